@@ -1,0 +1,19 @@
+"""hmfreduced: energy exchange in globally coupled mechanical phase oscillators.
+
+Full model (Eqs. mot1/motn) integrated with SUNDIALS CVODE, reduced two-body and deviation models
+(Eqs. m1a/mna/mea), and harmonic-balance closed forms derived with SymPy, after
+R. I. Sosa and D. H. Zanette, "Energy exchange in globally coupled mechanical phase oscillators",
+Phys. Rev. E 102 (2020).
+"""
+
+__version__ = "0.1.0"
+
+from .params import Params, draw_gamma, nondimensionalize  # noqa: E402
+from .integrate import Run, SolverError, default_transient, default_window  # noqa: E402
+from .full import simulate, forces, order_parameter  # noqa: E402
+
+__all__ = [
+    "Params", "draw_gamma", "nondimensionalize",
+    "Run", "SolverError", "default_transient", "default_window",
+    "simulate", "forces", "order_parameter",
+]

@@ -1,0 +1,239 @@
+"""Parameters of the forced, damped HMF ensemble in the paper's non-dimensional units.
+
+The equations of motion (Sosa & Zanette, Eqs. mot1/motn) in the time tau = omega t are
+
+    theta_1'' = Kbar R sin(Theta - theta_1) - gamma_1 theta_1' + F sin(tau - theta_1)        (mot1)
+    theta_n'' = Kbar R sin(Theta - theta_n) - gamma_n theta_n' + k sin(theta_1 - theta_n)    (motn)
+
+with Kbar = (N-1) K / N and k = K / N. ``gamma[0]`` is oscillator 1; ``gamma[1:]`` is the
+Omega-set (n = 2..N), over which the paper's <gamma> is taken. Gamma = sum of all gamma_n.
+
+Conversion from dimensional quantities (Sect. II): K -> K/omega^2, F -> F/omega^2,
+gamma_n -> gamma_n/omega, and rates w -> w/omega^3; see :func:`nondimensionalize`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+__all__ = ["Params", "draw_gamma", "nondimensionalize"]
+
+# A non-positive draw from the normal damping distribution is redrawn (the distribution is
+# truncated to gamma > 0). Redrawing too often means the requested distribution is not one with
+# positive support; we refuse rather than silently produce a very different distribution.
+_MAX_REDRAW_FRACTION = 0.05
+
+
+def _check_finite(name: str, value: float, *, positive: bool = False, nonnegative: bool = False) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a real number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {v}")
+    if positive and not v > 0:
+        raise ValueError(f"{name} must be > 0, got {v}")
+    if nonnegative and v < 0:
+        raise ValueError(f"{name} must be >= 0, got {v}")
+    return v
+
+
+def _check_N(N: Any) -> int:
+    if isinstance(N, bool) or not isinstance(N, (int, np.integer)):
+        if isinstance(N, float) and N.is_integer():
+            N = int(N)
+        else:
+            raise ValueError(f"N must be an integer, got {N!r}")
+    N = int(N)
+    if N < 2:
+        raise ValueError(f"N must be >= 2 (oscillator 1 plus a non-empty Omega-set), got {N}")
+    return N
+
+
+@dataclass(frozen=True, eq=False)
+class Params:
+    """One parameter set of the model, non-dimensional (Eqs. mot1/motn).
+
+    Attributes
+    ----------
+    N : int
+        Number of oscillators, N >= 2.
+    K : float
+        Coupling strength (>= 0). Use :meth:`from_Kbar` to give Kbar = (N-1) K / N instead.
+    F : float
+        Amplitude of the periodic force on oscillator 1 (>= 0).
+    gamma : ndarray, shape (N,)
+        Damping coefficients, all > 0; ``gamma[0]`` is oscillator 1. Stored read-only.
+    """
+
+    N: int
+    K: float
+    F: float
+    gamma: np.ndarray = field(repr=False)
+
+    def __post_init__(self) -> None:
+        N = _check_N(self.N)
+        K = _check_finite("K", self.K, nonnegative=True)
+        F = _check_finite("F", self.F, nonnegative=True)
+        try:
+            g = np.array(self.gamma, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError("gamma must be an array of N real numbers") from None
+        if g.ndim != 1:
+            raise ValueError(f"gamma must be one-dimensional of length N={N}, got shape {g.shape}")
+        if g.shape[0] != N:
+            raise ValueError(f"gamma must have length N={N}, got {g.shape[0]}")
+        if not np.all(np.isfinite(g)):
+            bad = int(np.flatnonzero(~np.isfinite(g))[0])
+            raise ValueError(f"gamma must be finite; gamma[{bad}] = {g[bad]}")
+        if not np.all(g > 0):
+            bad = int(np.flatnonzero(~(g > 0))[0])
+            raise ValueError(f"gamma must be > 0 for every oscillator; gamma[{bad}] = {g[bad]}")
+        g.setflags(write=False)
+        object.__setattr__(self, "N", N)
+        object.__setattr__(self, "K", K)
+        object.__setattr__(self, "F", F)
+        object.__setattr__(self, "gamma", g)
+
+    # ----------------------------------------------------------------- constructors
+    @classmethod
+    def from_Kbar(cls, N: int, Kbar: float, F: float, gamma) -> "Params":
+        """Build from Kbar = (N-1) K / N, the coupling the paper's captions mostly quote."""
+        N = _check_N(N)
+        Kbar = _check_finite("Kbar", Kbar, nonnegative=True)
+        return cls(N=N, K=Kbar * N / (N - 1), F=F, gamma=gamma)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Params":
+        """Inverse of :meth:`to_dict`."""
+        return cls(N=d["N"], K=d["K"], F=d["F"], gamma=np.asarray(d["gamma"], dtype=float))
+
+    def replace(self, **changes) -> "Params":
+        """A copy with some fields changed (``Kbar=`` is accepted in place of ``K``)."""
+        d = {"N": self.N, "K": self.K, "F": self.F, "gamma": self.gamma}
+        if "Kbar" in changes:
+            if "K" in changes:
+                raise ValueError("give K or Kbar, not both")
+            N = changes.get("N", self.N)
+            changes["K"] = _check_finite("Kbar", changes.pop("Kbar"), nonnegative=True) * N / (N - 1)
+        d.update(changes)
+        return Params(**d)
+
+    # ----------------------------------------------------------------- derived quantities
+    @property
+    def Kbar(self) -> float:
+        """Kbar = (N-1) K / N, coupling of each oscillator to the Omega-set mean field."""
+        return (self.N - 1) * self.K / self.N
+
+    @property
+    def k(self) -> float:
+        """k = K / N, pairwise coupling between oscillator 1 and one Omega-set oscillator."""
+        return self.K / self.N
+
+    @property
+    def gamma1(self) -> float:
+        return float(self.gamma[0])
+
+    @property
+    def gamma_omega(self) -> np.ndarray:
+        """Damping of the Omega-set, gamma_n for n = 2..N (shape (N-1,))."""
+        return self.gamma[1:]
+
+    @property
+    def gamma_mean(self) -> float:
+        """<gamma>, the mean damping over the Omega-set (the paper's <gamma>)."""
+        return float(np.mean(self.gamma[1:]))
+
+    @property
+    def sigma_gamma(self) -> float:
+        """Standard deviation of the Omega-set damping (population, ddof=0)."""
+        return float(np.std(self.gamma[1:]))
+
+    @property
+    def Gamma(self) -> float:
+        """Gamma = sum over all N oscillators of gamma_n (Eq. eta1a)."""
+        return float(np.sum(self.gamma))
+
+    # ----------------------------------------------------------------- identity and I/O
+    def _key(self) -> tuple:
+        return (self.N, self.K, self.F, self.gamma.tobytes())
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Params):
+            return NotImplemented
+        return self._key() == other._key()
+
+    def __hash__(self) -> int:
+        return hash(self._key())
+
+    def __repr__(self) -> str:
+        return (f"Params(N={self.N}, K={self.K:.6g} [Kbar={self.Kbar:.6g}, k={self.k:.6g}], F={self.F:.6g}, "
+                f"gamma_1={self.gamma1:.6g}, <gamma>={self.gamma_mean:.6g}, sigma_gamma={self.sigma_gamma:.3g})")
+
+    def to_dict(self) -> dict:
+        """JSON-ready dictionary with the parameters and their derived quantities."""
+        return {
+            "N": self.N, "K": self.K, "F": self.F, "gamma": self.gamma.tolist(),
+            "Kbar": self.Kbar, "k": self.k, "gamma_1": self.gamma1, "gamma_mean": self.gamma_mean,
+            "sigma_gamma": self.sigma_gamma, "Gamma": self.Gamma,
+        }
+
+
+def draw_gamma(N: int, mean: float, std: float, *, seed: int | None = 0,
+               gamma1: float | None = None) -> np.ndarray:
+    """Seeded damping coefficients as in the paper's figures: gamma_n ~ Normal(mean, std).
+
+    Policy for non-positive draws: each such value is redrawn from the same normal until it is
+    positive (a normal truncated to gamma > 0). If more than 5% of the draws would need it, the
+    requested distribution does not have effectively positive support and ValueError is raised.
+
+    Parameters
+    ----------
+    N : int
+        Number of oscillators (length of the result).
+    mean, std : float
+        Mean (> 0) and standard deviation (>= 0) of the normal distribution.
+    seed : int or None
+        Seed of ``numpy.random.default_rng``; the same seed gives the same array.
+    gamma1 : float, optional
+        If given, gamma[0] (oscillator 1) is set to this value instead of a draw.
+
+    Returns
+    -------
+    gamma : ndarray, shape (N,)
+    """
+    N = _check_N(N)
+    mean = _check_finite("gamma mean", mean, positive=True)
+    std = _check_finite("gamma std", std, nonnegative=True)
+    rng = np.random.default_rng(seed)
+    g = rng.normal(mean, std, size=N)
+    bad = g <= 0
+    if bad.mean() > _MAX_REDRAW_FRACTION:
+        raise ValueError(f"gamma ~ Normal({mean}, {std}) gives {bad.mean():.0%} non-positive damping "
+                         f"coefficients; use a smaller std or a larger mean")
+    while bad.any():
+        g[bad] = rng.normal(mean, std, size=int(bad.sum()))
+        bad = g <= 0
+    if gamma1 is not None:
+        g[0] = _check_finite("gamma1", gamma1, positive=True)
+    return g
+
+
+def nondimensionalize(omega: float, K: float, F: float, gamma) -> dict:
+    """Dimensional -> non-dimensional parameters of Sect. II (time tau = omega t).
+
+    Returns a dict with ``K = K/omega^2``, ``F = F/omega^2``, ``gamma = gamma/omega`` and
+    ``rate_scale = omega^3``, the factor that turns a non-dimensional rate w back into
+    energy per unit time.
+    """
+    omega = _check_finite("omega", omega, positive=True)
+    K = _check_finite("K", K, nonnegative=True)
+    F = _check_finite("F", F, nonnegative=True)
+    g = np.asarray(gamma, dtype=float)
+    if not np.all(np.isfinite(g)) or not np.all(g > 0):
+        raise ValueError("gamma must be finite and > 0")
+    return {"K": K / omega**2, "F": F / omega**2, "gamma": g / omega, "rate_scale": omega**3}
