@@ -11,18 +11,22 @@ average
 with the C-infinity bump g(x) ~ exp(-1/(x(1-x))) on each sub-window, which vanishes with all its
 derivatives at both ends. For a periodic or quasi-periodic integrand the error then falls faster
 than any power of the window length (weighted Birkhoff averages; Das & Yorke, Nonlinearity 31,
-2018): ~1e-4 of the oscillation amplitude for 10 periods per sub-window, ~2e-7 for 20, ~1.5e-9
-for 30 (see ``tests/test_averaging.py``).
+2018): for an oscillation at frequency 0.97-2, ~1e-4 of its amplitude for a sub-window of 10
+forcing periods, ~8e-7 for 20, ~5e-9 for 32 (see ``tests/test_averaging.py``).
 
 The weighted integrals are integrated as extra ODE states next to the dynamics
 (``d acc / dtau = g(tau) P(tau)``), so they are as accurate as the solver tolerance and no dense
 trajectory is ever stored. The window is cut into ``n_sub`` consecutive sub-windows, each with its
 own bump. The weight's own integral is accumulated too and each sub-window average is the ratio
 int g P / int g, so that the integrator's quadrature error on the weight cancels (with the bare
-normalisation, CVODE at rtol 1e-8 biases every average by ~2.5e-7 relative). The rate is the mean of the sub-window averages and its error estimate is their
-standard error, ``std(ddof=1)/sqrt(n_sub)``. For a stationary (periodic) state the spread measures
-the residual averaging error; a residual transient or a drift shows up as a large spread.
-The estimate does not include the integration error, which the tolerance studies measure.
+normalisation, CVODE at rtol 1e-8 biases every average by ~2.5e-7 relative).
+
+The rate is the mean of the sub-window averages. Its error estimate is their standard error,
+``std(ddof=1)/sqrt(n_sub)``, or, if larger, the difference between the means of the window's
+second and first halves: a residual transient makes consecutive sub-windows drift together, which
+the standard error of independent samples underestimates. For a stationary (periodic) state both
+measure the residual averaging error. The estimate does not include the integration error, which
+the tolerance studies measure.
 """
 
 from __future__ import annotations
@@ -39,7 +43,7 @@ __all__ = ["BUMP_NORM", "DEFAULT_PERIODS_PER_SUB", "DEFAULT_N_SUB", "taper", "su
 BUMP_NORM = 0.007029858406609657
 
 # 32 forcing periods per sub-window puts the truncation error of a sub-window average below
-# ~1e-9 of the integrand's oscillation amplitude (tests/test_averaging.py).
+# ~5e-9 of the integrand's oscillation amplitude (tests/test_averaging.py).
 DEFAULT_PERIODS_PER_SUB = 32
 # Eight sub-windows: enough for a spread, short enough for each to hold 32 periods in ~1600 tau.
 DEFAULT_N_SUB = 8
@@ -77,7 +81,8 @@ def subwindow_statistics(boundary_values: np.ndarray) -> tuple[np.ndarray, np.nd
     mean : ndarray, shape (m,)
         Mean of the sub-window averages (the reported value).
     err : ndarray, shape (m,)
-        Standard error of that mean, std(ddof=1) / sqrt(n_sub); NaN if n_sub < 2.
+        max(standard error std(ddof=1)/sqrt(n_sub), |mean(second half) - mean(first half)|);
+        NaN if n_sub < 2.
     """
     b = np.asarray(boundary_values, dtype=float)
     d = np.diff(b, axis=0)
@@ -89,5 +94,7 @@ def subwindow_statistics(boundary_values: np.ndarray) -> tuple[np.ndarray, np.nd
     if n_sub < 2:
         err = np.full(mean.shape, np.nan)
     else:
-        err = sub.std(axis=0, ddof=1) / math.sqrt(n_sub)
+        half = n_sub // 2
+        drift = np.abs(sub[n_sub - half:].mean(axis=0) - sub[:half].mean(axis=0))
+        err = np.maximum(sub.std(axis=0, ddof=1) / math.sqrt(n_sub), drift)
     return sub, mean, err

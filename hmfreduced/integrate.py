@@ -28,6 +28,7 @@ import os
 import sys
 import tempfile
 import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -44,9 +45,10 @@ TWO_PI = 2.0 * math.pi
 # Per-output-interval step limit: generous because steps stay small (h ~ 0.03) when oscillator 1
 # rings at sqrt(F) for F ~ 100, and output intervals can be a whole sub-window (~200 tau).
 DEFAULT_MAX_STEPS = 500_000
-# Transient: amplitudes of the slowest free mode decay as exp(-gamma_min tau / 2); 30/gamma_min
-# leaves exp(-15) ~ 3e-7 of an O(1) start. Never shorter than 50 forcing periods.
-_TRANSIENT_DAMPING_TIMES = 30.0
+# Transient: amplitudes of the slowest free mode decay as exp(-gamma_min tau / 2); 60/gamma_min
+# leaves exp(-30) of an O(1) start (at 30/gamma_min, w_1^Omega of a regime-1b case still drifted
+# by 1e-5 relative across the window). Never shorter than 50 forcing periods.
+_TRANSIENT_DAMPING_TIMES = 60.0
 _MIN_TRANSIENT = 50 * TWO_PI
 # A sub-window shorter than this many forcing periods makes tapered averages of the oscillating
 # power terms inaccurate (~1e-4 of their amplitude at 10 periods); we warn below it.
@@ -99,9 +101,10 @@ class Run:
     w_Omega, w_Gamma, w_F : ndarray, shape (N,)
         Stationary rates of Eq. (rate): mean of the tapered sub-window averages.
     w_Omega_err, w_Gamma_err, w_F_err : ndarray, shape (N,)
-        Standard error of those means over the sub-windows (averaging error only).
+        Averaging error of those means: sub-window standard error, or the drift between the
+        window's halves if larger (see :mod:`hmfreduced.averaging`). Excludes integration error.
     frequency, frequency_err : ndarray, shape (N,)
-        Mean frequency <theta_n'> and its standard error.
+        Mean frequency <theta_n'> and its error estimate.
     sub : dict of str -> ndarray, shape (n_sub, N)
         Per-sub-window averages of 'w_Omega', 'w_Gamma', 'w_F', 'frequency'.
     boundary_t : ndarray, shape (n_sub + 1,)
@@ -147,9 +150,10 @@ class Run:
 
     @property
     def balance_err(self) -> np.ndarray:
-        """Standard error of :attr:`balance` over the sub-windows."""
+        """Error estimate of :attr:`balance`, as for the rates (:func:`subwindow_statistics`)."""
         s = self.sub["w_Omega"] + self.sub["w_Gamma"] + self.sub["w_F"]
-        return s.std(axis=0, ddof=1) / math.sqrt(s.shape[0])
+        return subwindow_statistics(np.vstack([np.zeros((1, s.shape[1] + 1)),
+                                               np.cumsum(np.hstack([s, np.ones((s.shape[0], 1))]), axis=0)]))[2]
 
     def to_dict(self) -> dict:
         """JSON-ready dictionary (lists of N floats for per-oscillator quantities)."""
@@ -191,7 +195,7 @@ class Run:
 
 
 def default_transient(params) -> float:
-    """Default transient length: 30 / min(gamma), at least 50 forcing periods."""
+    """Default transient length: 60 / min(gamma), at least 50 forcing periods."""
     return max(_MIN_TRANSIENT, _TRANSIENT_DAMPING_TIMES / float(np.min(params.gamma)))
 
 
@@ -261,7 +265,10 @@ class _Driver:
             for i, t in enumerate(times):
                 solver = self._ode("dop853", self._rhs, old_api=False, rtol=self.rtol, atol=self.atol,
                                    nsteps=self.max_steps)
-                r = solver.solve(np.array([self.t if i == 0 else times[i - 1], t]), self.y if i == 0 else out[i - 1])
+                with warnings.catch_warnings():
+                    # scipy warns on failure; the failure is reported below as a SolverError
+                    warnings.simplefilter("ignore", UserWarning)
+                    r = solver.solve(np.array([self.t if i == 0 else times[i - 1], t]), self.y if i == 0 else out[i - 1])
                 if r.flag < 0 or len(r.values.t) < 2:
                     self._fail(r.flag, r.errors.t, r.message)
                 out[i] = r.values.y[-1]
@@ -372,7 +379,6 @@ def run_model(model: Model, *, transient: float | None = None, window: float | N
         raise ValueError(f"max_steps must be a positive integer, got {max_steps!r}")
     sub_len = window / n_sub
     if sub_len < _MIN_PERIODS_PER_SUB * TWO_PI:
-        import warnings
         warnings.warn(f"sub-windows of {sub_len:.3g} tau hold fewer than {_MIN_PERIODS_PER_SUB} forcing periods; "
                       f"tapered averages of the oscillating power terms will be inaccurate (use a longer window "
                       f"or fewer sub-windows)", RuntimeWarning, stacklevel=3)

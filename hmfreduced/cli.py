@@ -1,0 +1,194 @@
+"""The ``hmfreduced`` command line.
+
+    hmfreduced simulate  [parameter options] [run options] [--json]   full model, stationary rates
+    hmfreduced analytic  [parameter options] --regime {1a,1b,2} [--json]   closed forms
+    hmfreduced derive    [--check]                                    regenerate the SymPy derivations
+
+Parameter options, shared by every command that takes a parameter set:
+    --N, --K | --Kbar, --F, --gamma-mean, --gamma-std, --seed | --gamma-file, --gamma1
+
+Bad input exits with status 2 and a one-line message; a solver failure exits with status 3.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["main", "add_param_options", "params_from_args"]
+
+EXIT_USAGE = 2
+EXIT_SOLVER = 3
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error message (no usage dump) and exit status 2."""
+
+    def error(self, message):  # noqa: D401 - argparse API
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
+
+
+def add_param_options(p: argparse.ArgumentParser) -> None:
+    """The parameter-set options shared by every command (see module docstring)."""
+    g = p.add_argument_group("parameters (non-dimensional, Eqs. mot1/motn)")
+    g.add_argument("--N", type=int, default=100, help="number of oscillators (default 100)")
+    kk = g.add_mutually_exclusive_group(required=True)
+    kk.add_argument("--K", type=float, help="coupling strength K")
+    kk.add_argument("--Kbar", type=float, help="coupling Kbar = (N-1)K/N")
+    g.add_argument("--F", type=float, required=True, help="force amplitude F on oscillator 1")
+    g.add_argument("--gamma-mean", type=float, default=0.2, help="mean of the normal damping draw (default 0.2)")
+    g.add_argument("--gamma-std", type=float, default=0.05, help="std of the normal damping draw (default 0.05)")
+    gg = g.add_mutually_exclusive_group()
+    gg.add_argument("--seed", type=int, default=0, help="seed of the damping draw (default 0)")
+    gg.add_argument("--gamma-file", type=Path, help="file with the N damping coefficients (text or .npy)")
+    g.add_argument("--gamma1", type=float, help="set gamma_1 (oscillator 1) to this value")
+
+
+def add_run_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("integration")
+    g.add_argument("--transient", type=float, help="transient length in tau (default 60/min(gamma), >= 50 periods)")
+    g.add_argument("--window", type=float, help="averaging window in tau (default n_sub x 32 periods)")
+    g.add_argument("--n-sub", type=int, default=8, help="sub-windows for the error estimate (default 8)")
+    g.add_argument("--method", choices=("cvode", "dop853"), default="cvode", help="integrator (default cvode)")
+    g.add_argument("--rtol", type=float, default=1e-8, help="relative tolerance (default 1e-8)")
+    g.add_argument("--atol", type=float, default=1e-10, help="absolute tolerance (default 1e-10)")
+    g.add_argument("--initial", default="rest",
+                   help="initial condition: rest, corotating, or a file (text or .npy) with 2N values theta, theta'")
+    g.add_argument("--max-steps", type=int, default=500_000, help="solver step limit per output interval")
+    g.add_argument("--progress", action="store_true", help="print progress to stderr")
+
+
+def _load_array(path: Path, what: str) -> np.ndarray:
+    if not path.exists():
+        raise ValueError(f"{what} file {path} does not exist")
+    try:
+        a = np.load(path) if path.suffix == ".npy" else np.loadtxt(path, dtype=float, ndmin=1)
+    except Exception as exc:  # any unreadable file is bad input
+        raise ValueError(f"cannot read {what} file {path}: {exc}") from None
+    return np.asarray(a, dtype=float).ravel()
+
+
+def params_from_args(args):
+    """Build a Params from the shared options; raises ValueError on bad input."""
+    from .params import Params, draw_gamma
+
+    if args.gamma_file is not None:
+        gamma = _load_array(args.gamma_file, "gamma")
+        if gamma.shape[0] != args.N:
+            raise ValueError(f"gamma file {args.gamma_file} holds {gamma.shape[0]} values, need N={args.N}")
+        if args.gamma1 is not None:
+            gamma[0] = args.gamma1
+    else:
+        gamma = draw_gamma(args.N, args.gamma_mean, args.gamma_std, seed=args.seed, gamma1=args.gamma1)
+    if args.Kbar is not None:
+        return Params.from_Kbar(args.N, args.Kbar, args.F, gamma)
+    return Params(N=args.N, K=args.K, F=args.F, gamma=gamma)
+
+
+def _initial_from_args(args):
+    if args.initial in ("rest", "corotating"):
+        return args.initial
+    return _load_array(Path(args.initial), "initial-state")
+
+
+def _json_default(o):
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, np.generic):
+        return o.item()
+    raise TypeError(type(o).__name__)
+
+
+def _print_json(d) -> None:
+    print(json.dumps(d, default=_json_default))
+
+
+# --------------------------------------------------------------------------- commands
+def _cmd_simulate(args) -> int:
+    from .full import simulate
+    from .regimes import classify
+
+    params = params_from_args(args)
+    run = simulate(params, transient=args.transient, window=args.window, n_sub=args.n_sub, method=args.method,
+                   rtol=args.rtol, atol=args.atol, initial=_initial_from_args(args), max_steps=args.max_steps,
+                   progress=args.progress)
+    out = run.to_dict()
+    out["regime"] = classify(run).to_dict()
+    if args.json:
+        _print_json(out)
+    else:
+        print(run.summary())
+        print(f"regime (numerical): {out['regime']['regime']}  ({out['regime']['reason']})")
+    return 0
+
+
+def _cmd_analytic(args) -> int:
+    from .harmonic import summary
+
+    params = params_from_args(args)
+    s = summary(params, args.regime)
+    if args.json:
+        _print_json(s)
+        return 0
+    print(f"regime {args.regime} closed forms, {params!r}")
+    for key, val in s.items():
+        if key in ("w_Omega", "w_Gamma", "w_F", "params"):
+            continue
+        print(f"  {key}: {val}")
+    for key in ("w_Omega", "w_Gamma", "w_F"):
+        w = np.asarray(s[key])
+        print(f"  {key}: oscillator 1 {w[0]: .6e}; Omega-set mean {w[1:].mean(): .6e} "
+              f"range [{w[1:].min(): .6e}, {w[1:].max(): .6e}]")
+    return 0
+
+
+def _cmd_derive(args) -> int:
+    from .derive import run
+
+    return run(check=args.check)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="hmfreduced", description="Energy exchange in globally coupled mechanical phase oscillators "
+                "(Sosa & Zanette, PRE 102, 2020): full model, reduced models, closed forms.")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    s = sub.add_parser("simulate", help="integrate the full model and print the stationary rates")
+    add_param_options(s)
+    add_run_options(s)
+    s.add_argument("--json", action="store_true", help="print one JSON object")
+    s.set_defaults(func=_cmd_simulate)
+
+    a = sub.add_parser("analytic", help="closed-form amplitudes, frequencies and rates of one regime")
+    add_param_options(a)
+    a.add_argument("--regime", choices=("1a", "1b", "2"), required=True)
+    a.add_argument("--json", action="store_true", help="print one JSON object")
+    a.set_defaults(func=_cmd_analytic)
+
+    d = sub.add_parser("derive", help="regenerate the SymPy derivations (hmfreduced/_generated, derivations/REPORT.md)")
+    d.add_argument("--check", action="store_true", help="only check that the checked-in files are current")
+    d.set_defaults(func=_cmd_derive)
+    return p
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    from .integrate import SolverError
+
+    try:
+        return int(args.func(args) or 0)
+    except SolverError as exc:
+        print(f"hmfreduced {args.command}: solver failure: {exc}", file=sys.stderr)
+        return EXIT_SOLVER
+    except ValueError as exc:
+        print(f"hmfreduced {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+if __name__ == "__main__":
+    sys.exit(main())

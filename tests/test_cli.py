@@ -1,0 +1,75 @@
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from hmfreduced.cli import main
+
+SMALL = ["--N", "6", "--Kbar", "0.8", "--F", "20", "--transient", "60", "--window", str(4 * 12 * 2 * np.pi),
+         "--n-sub", "4"]
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, "-m", "hmfreduced", *args], capture_output=True, text=True, timeout=300)
+
+
+def test_simulate_json():
+    r = run_cli("simulate", *SMALL, "--json")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    for key in ("w_Omega", "w_Gamma", "w_F", "w_Omega_err", "w_Gamma_err", "w_F_err", "frequency"):
+        assert len(d[key]) == 6 and all(np.isfinite(d[key]))
+    assert d["params"]["N"] == 6 and d["params"]["Kbar"] == pytest.approx(0.8)
+    assert d["stats"]["nsteps"] > 0 and d["stats"]["nfev"] >= d["stats"]["nsteps"]
+    bal = np.array(d["w_Omega"]) + np.array(d["w_Gamma"]) + np.array(d["w_F"])
+    assert np.allclose(bal, d["balance"])
+    assert d["regime"]["regime"] in ("1a", "1b", "2", "other")
+
+
+def test_simulate_summary(capsys):
+    assert main(["simulate", *SMALL, "--gamma1", "0.3"]) == 0
+    out = capsys.readouterr().out
+    assert "w_1^Omega" in out and "gamma_1=0.3" in out and "rhs evaluations" in out
+
+
+def test_gamma_file_and_initial_file(tmp_path, capsys):
+    g = np.linspace(0.1, 0.3, 6)
+    np.savetxt(tmp_path / "g.txt", g)
+    np.save(tmp_path / "y0.npy", np.concatenate([np.zeros(6), np.ones(6)]))
+    assert main(["simulate", *SMALL, "--gamma-file", str(tmp_path / "g.txt"), "--initial",
+                 str(tmp_path / "y0.npy"), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert np.allclose(d["params"]["gamma"], g) and d["settings"]["initial"] == "array"
+
+
+@pytest.mark.parametrize("args, word", [
+    (["--N", "1", "--K", "1", "--F", "1"], "N must be >= 2"),
+    (["--N", "5", "--K", "nan", "--F", "1"], "K must be finite"),
+    (["--N", "5", "--K", "1", "--F", "-2"], "F must be >= 0"),
+    (["--N", "5", "--K", "1", "--F", "1", "--gamma-mean", "-0.2"], "gamma mean"),
+    (["--N", "5", "--K", "1", "--F", "1", "--gamma-file", "/nonexistent/g.txt"], "does not exist"),
+    (["--N", "5", "--K", "1", "--F", "1", "--rtol", "0"], "rtol"),
+    (["--N", "5", "--K", "1", "--F", "1", "--initial", "sideways"], "does not exist"),
+    (["--N", "5", "--K", "1", "--Kbar", "1", "--F", "1"], "not allowed with"),
+    (["--N", "five", "--K", "1", "--F", "1"], "invalid int"),
+    (["--N", "5", "--F", "1"], "required"),
+])
+def test_bad_input_exit_2_one_line(args, word):
+    r = run_cli("simulate", *args)
+    assert r.returncode == 2
+    assert word in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+
+
+def test_wrong_gamma_file_length(tmp_path):
+    np.savetxt(tmp_path / "g.txt", [0.1, 0.2, 0.3])
+    r = run_cli("simulate", "--N", "5", "--K", "1", "--F", "1", "--gamma-file", str(tmp_path / "g.txt"))
+    assert r.returncode == 2 and "need N=5" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_solver_failure_exit_3():
+    r = run_cli("simulate", *SMALL, "--max-steps", "2")
+    assert r.returncode == 3
+    assert "max_steps" in r.stderr and "Traceback" not in r.stderr
