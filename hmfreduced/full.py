@@ -72,6 +72,20 @@ def _terms(tau, theta, p, gamma, Kbar, k, F, fO, fG, fF, sn, cn):
 
 
 @numba.njit(cache=True)
+def _accumulate(tau, p, fO, fG, fF, ydot, offset, tau0, sub_len, n_sub):
+    """Accumulator derivatives g P^Omega, g P^Gamma, g P^F, g theta' (each (N,)) and g at ydot[offset:]."""
+    N = p.shape[0]
+    g = taper(tau, tau0, sub_len, n_sub)
+    for n in range(N):
+        gp = g * p[n]
+        ydot[offset + n] = fO[n] * gp
+        ydot[offset + N + n] = fG[n] * gp
+        ydot[offset + 2 * N + n] = fF[n] * gp
+        ydot[offset + 3 * N + n] = gp
+    ydot[offset + 4 * N] = g
+
+
+@numba.njit(cache=True)
 def _rhs(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub):
     """Right-hand side of (mot1)/(motn); with acc=True also the four accumulators."""
     N = gamma.shape[0]
@@ -85,14 +99,7 @@ def _rhs(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub):
         ydot[n] = p[n]
         ydot[N + n] = fO[n] + fG[n] + fF[n]
     if acc:
-        g = taper(tau, tau0, sub_len, n_sub)
-        for n in range(N):
-            gp = g * p[n]
-            ydot[2 * N + n] = fO[n] * gp
-            ydot[3 * N + n] = fG[n] * gp
-            ydot[4 * N + n] = fF[n] * gp
-            ydot[5 * N + n] = gp
-        ydot[6 * N] = g
+        _accumulate(tau, p, fO, fG, fF, ydot, 2 * N, tau0, sub_len, n_sub)
 
 
 def forces(tau: float, y: np.ndarray, params: Params) -> ForceTerms:

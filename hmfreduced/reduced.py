@@ -1,0 +1,154 @@
+"""Reduced models: the self-consistent two-body problem plus the linear deviations (Sect. III).
+
+Two-body equations for oscillator 1 and the mean phase Theta of the Omega-set, under R = 1,
+decorrelated friction and Kbar >> k:
+
+    theta_1'' = Kbar sin(Theta - theta_1) - gamma_1 theta_1' + F sin(tau - theta_1)       (m1a)
+    Theta''   = -<gamma> Theta' + k sin(theta_1 - Theta)                                 (mna)
+
+and the deviations epsilon_n = theta_n - Theta of the Omega-set (n = 2..N):
+
+    epsilon_n'' = -Kbar epsilon_n - gamma_n epsilon_n' - (gamma_n - <gamma>) Theta'      (mea)
+
+``form="linearised"`` replaces (m1a)/(mna) by their regime-1 linearisation in eta = tau - theta_1
+(valid when oscillator 1 is entrained, Eq. reg1):
+
+    eta''   = Kbar sin(tau - Theta) - gamma_1 (eta' - 1) - F eta                          (m1r1)
+    Theta'' = -<gamma> Theta' + k sin(tau - Theta)                                        (mnr1)
+
+integrated here in terms of theta_1 = tau - eta. The rates are computed exactly as for the full
+model (:func:`hmfreduced.full._terms` and the same accumulators) on the reconstructed phases
+theta_n = Theta + epsilon_n, so reduced and full numerics differ only by their dynamics.
+
+State ordering: positions q = [theta_1, Theta, epsilon_2..epsilon_N] (N + 1), then their
+velocities; n_state = 2N + 2. Accumulators follow as in :mod:`hmfreduced.full`.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from .full import _accumulate, _terms
+from .integrate import Model, Run, run_model
+from .params import Params
+
+__all__ = ["FORMS", "model", "simulate_reduced", "rhs", "to_reduced_state"]
+
+FORMS = ("two-body", "linearised")
+
+
+@numba.njit(cache=True)
+def _rhs(tau, y, ydot, gamma, Kbar, k, F, gmean, linear, work, acc, tau0, sub_len, n_sub):
+    N = gamma.shape[0]
+    M = N + 1
+    th1 = y[0]
+    Th = y[1]
+    v1 = y[M]
+    V = y[M + 1]
+    for i in range(M):
+        ydot[i] = y[M + i]
+    if linear:
+        # (m1r1) with eta = tau - theta_1, eta'' = -theta_1'', eta' - 1 = -theta_1'
+        ydot[M] = -Kbar * np.sin(tau - Th) - gamma[0] * v1 + F * (tau - th1)
+        ydot[M + 1] = -gmean * V + k * np.sin(tau - Th)                             # (mnr1)
+    else:
+        ydot[M] = Kbar * np.sin(Th - th1) - gamma[0] * v1 + F * np.sin(tau - th1)     # (m1a)
+        ydot[M + 1] = -gmean * V + k * np.sin(th1 - Th)                             # (mna)
+    for n in range(1, N):
+        ydot[M + 1 + n] = -Kbar * y[1 + n] - gamma[n] * y[M + 1 + n] - (gamma[n] - gmean) * V   # (mea)
+    if acc:
+        theta = work[5]
+        p = work[6]
+        theta[0] = th1
+        p[0] = v1
+        for n in range(1, N):
+            theta[n] = Th + y[1 + n]
+            p[n] = V + y[M + 1 + n]
+        _terms(tau, theta, p, gamma, Kbar, k, F, work[0], work[1], work[2], work[3], work[4])
+        _accumulate(tau, p, work[0], work[1], work[2], ydot, 2 * M, tau0, sub_len, n_sub)
+
+
+def _check_form(form: str) -> bool:
+    if form not in FORMS:
+        raise ValueError(f"form must be one of {FORMS}, got {form!r}")
+    return form == "linearised"
+
+
+def rhs(tau: float, y: np.ndarray, params: Params, form: str = "two-body") -> np.ndarray:
+    """d/dtau of the reduced state y (shape (2N+2,)), Eqs. (m1a)/(mna)/(mea) or (m1r1)/(mnr1)/(mea)."""
+    linear = _check_form(form)
+    N = params.N
+    y = np.ascontiguousarray(y, dtype=float)
+    if y.shape != (2 * N + 2,):
+        raise ValueError(f"reduced state must have shape (2N+2,) = ({2 * N + 2},), got {y.shape}")
+    ydot = np.empty(2 * N + 2)
+    _rhs(float(tau), y, ydot, params.gamma, params.Kbar, params.k, params.F, params.gamma_mean, linear,
+         np.empty((7, N)), False, 0.0, 1.0, 1)
+    return ydot
+
+
+def to_reduced_state(y_full: np.ndarray, N: int) -> np.ndarray:
+    """Map a full state [theta, theta'] (2N) to [theta_1, Theta, eps, theta_1', Theta', eps'] (2N+2).
+
+    Theta is the arithmetic mean phase <theta> of the Omega-set, as in the paper's reduction.
+    """
+    y = np.asarray(y_full, dtype=float)
+    th, v = y[:N], y[N:2 * N]
+    Th, V = th[1:].mean(), v[1:].mean()
+    return np.concatenate([[th[0], Th], th[1:] - Th, [v[0], V], v[1:] - V])
+
+
+def _initial(params: Params, spec) -> np.ndarray:
+    N = params.N
+    if isinstance(spec, str):
+        if spec == "rest":
+            return np.zeros(2 * N + 2)
+        if spec == "corotating":
+            return np.concatenate([np.zeros(N + 1), [1.0, 1.0], np.zeros(N - 1)])
+        raise ValueError(f"initial must be 'rest', 'corotating' or an array of shape ({2 * N},) (full state) "
+                         f"or ({2 * N + 2},) (reduced state), got {spec!r}")
+    y0 = np.array(spec, dtype=float)
+    if not np.all(np.isfinite(y0)):
+        raise ValueError("initial state must be finite")
+    if y0.shape == (2 * N,):
+        return to_reduced_state(y0, N)
+    if y0.shape == (2 * N + 2,):
+        return y0
+    raise ValueError(f"initial state must have shape ({2 * N},) (full) or ({2 * N + 2},) (reduced), got {y0.shape}")
+
+
+def model(params: Params, form: str = "two-body") -> Model:
+    """The reduced model as a :class:`~hmfreduced.integrate.Model`."""
+    linear = _check_form(form)
+    N = params.N
+    M = N + 1
+    gamma, Kbar, k, F, gmean = params.gamma, params.Kbar, params.k, params.F, params.gamma_mean
+    work = np.empty((7, N))
+
+    def make_rhs(acc: bool, tau0: float = 0.0, sub_len: float = 1.0, n_sub: int = 1):
+        def f(tau, y, ydot):
+            _rhs(tau, y, ydot, gamma, Kbar, k, F, gmean, linear, work, acc, tau0, sub_len, n_sub)
+        return f
+
+    def phases(y):
+        y = np.asarray(y)
+        return np.concatenate([y[..., 0:1], y[..., 1:2] + y[..., 2:M]], axis=-1)
+
+    def velocities(y):
+        y = np.asarray(y)
+        return np.concatenate([y[..., M:M + 1], y[..., M + 1:M + 2] + y[..., M + 2:2 * M]], axis=-1)
+
+    return Model(name=f"reduced ({form})", params=params, n_state=2 * M, make_rhs=make_rhs, phases=phases,
+                 velocities=velocities, initial=lambda spec: _initial(params, spec))
+
+
+def simulate_reduced(params: Params, form: str = "two-body", **options) -> Run:
+    """Integrate a reduced model and return its rates, with the options of :func:`run_model`.
+
+    The rates and frequencies are those of the reconstructed oscillators theta_n = Theta + eps_n,
+    so the result is directly comparable with :func:`hmfreduced.simulate` of the full model.
+    """
+    if not isinstance(params, Params):
+        raise TypeError(f"params must be a hmfreduced.Params, got {type(params).__name__}")
+    return run_model(model(params, form), **options)
