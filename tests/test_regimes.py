@@ -21,7 +21,8 @@ def test_clear_cases(params, regime):
     if regime == "1a":
         assert abs(c.slips_1) < 1e-6 and abs(c.slips_Theta) < 1e-6
     if regime == "1b":
-        assert abs(c.slips_1) < 1e-6 and c.slips_Theta > 10           # the Omega-set falls behind the force
+        # eta(tau) oscillates by Kbar/(F-1) ~ 0.008 rad (Eq. etar1b) but never slips
+        assert abs(c.slips_1) < 0.01 and c.slips_Theta > 10           # the Omega-set falls behind the force
         assert 0 < c.frequency_omega_mean < 0.01
     if regime == "2":
         assert c.slips_1 > 10 and c.frequency_1 == pytest.approx(c.frequency_omega_mean, abs=1e-9)
