@@ -11,9 +11,11 @@ __version__ = "0.1.0"
 from .params import Params, draw_gamma, nondimensionalize  # noqa: E402
 from .integrate import Run, SolverError, default_transient, default_window  # noqa: E402
 from .full import simulate, forces, order_parameter  # noqa: E402
+from .reduced import simulate_reduced  # noqa: E402
+from .regimes import classify  # noqa: E402
 
 __all__ = [
     "Params", "draw_gamma", "nondimensionalize",
     "Run", "SolverError", "default_transient", "default_window",
-    "simulate", "forces", "order_parameter",
+    "simulate", "forces", "order_parameter", "simulate_reduced", "classify",
 ]

@@ -2,6 +2,7 @@
 
     hmfreduced simulate  [parameter options] [run options] [--json]   full model, stationary rates
     hmfreduced analytic  [parameter options] --regime {1a,1b,2} [--json]   closed forms
+    hmfreduced validate  --case NAME | [parameter options] --regime R  full vs reduced vs analytic
     hmfreduced derive    [--check]                                    regenerate the SymPy derivations
 
 Parameter options, shared by every command that takes a parameter set:
@@ -32,14 +33,14 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
 
 
-def add_param_options(p: argparse.ArgumentParser) -> None:
+def add_param_options(p: argparse.ArgumentParser, required: bool = True) -> None:
     """The parameter-set options shared by every command (see module docstring)."""
     g = p.add_argument_group("parameters (non-dimensional, Eqs. mot1/motn)")
     g.add_argument("--N", type=int, default=100, help="number of oscillators (default 100)")
-    kk = g.add_mutually_exclusive_group(required=True)
+    kk = g.add_mutually_exclusive_group(required=required)
     kk.add_argument("--K", type=float, help="coupling strength K")
     kk.add_argument("--Kbar", type=float, help="coupling Kbar = (N-1)K/N")
-    g.add_argument("--F", type=float, required=True, help="force amplitude F on oscillator 1")
+    g.add_argument("--F", type=float, required=required, help="force amplitude F on oscillator 1")
     g.add_argument("--gamma-mean", type=float, default=0.2, help="mean of the normal damping draw (default 0.2)")
     g.add_argument("--gamma-std", type=float, default=0.05, help="std of the normal damping draw (default 0.05)")
     gg = g.add_mutually_exclusive_group()
@@ -146,6 +147,42 @@ def _cmd_analytic(args) -> int:
     return 0
 
 
+def _cmd_validate(args) -> int:
+    from .validate import CASES, validate
+
+    if args.case is not None:
+        if args.case not in CASES:
+            raise ValueError(f"unknown case {args.case!r}; known: {', '.join(CASES)}")
+        case = CASES[args.case]
+        params, regime, name = case.params(), args.regime or case.regime, case.name
+    else:
+        if (args.K is None and args.Kbar is None) or args.F is None or args.regime is None:
+            raise ValueError("give --case NAME, or --K/--Kbar, --F and --regime")
+        params, regime, name = params_from_args(args), args.regime, "custom"
+    v = validate(params, regime, name=name, transient=args.transient, window=args.window, rtol=args.rtol,
+                 atol=args.atol, method=args.method, initial=_initial_from_args(args), progress=args.progress)
+    if args.csv is not None:
+        _atomic_write_text(args.csv, v.to_csv())
+    if args.json:
+        print(v.to_json())
+    else:
+        print(v.table())
+    for msg in v.flagged:
+        print(f"hmfreduced validate: WARNING: {msg}", file=sys.stderr)
+    return 0
+
+
+def _atomic_write_text(path: Path, text: str) -> None:
+    import os
+    import tempfile
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
+    with os.fdopen(fd, "w") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
+
+
 def _cmd_derive(args) -> int:
     from .derive import run
 
@@ -168,6 +205,15 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--regime", choices=("1a", "1b", "2"), required=True)
     a.add_argument("--json", action="store_true", help="print one JSON object")
     a.set_defaults(func=_cmd_analytic)
+
+    v = sub.add_parser("validate", help="full vs reduced vs analytic, term by term, for a paper case or parameters")
+    v.add_argument("--case", help="a named paper case: fig2, fig3A, fig3B, fig3C, fig4A, fig4B, fig4C")
+    v.add_argument("--regime", choices=("1a", "1b", "2"), help="regime to validate (default: the case's)")
+    add_param_options(v, required=False)
+    add_run_options(v)
+    v.add_argument("--json", action="store_true", help="print one JSON object")
+    v.add_argument("--csv", type=Path, help="also write the table as CSV to this file")
+    v.set_defaults(func=_cmd_validate)
 
     d = sub.add_parser("derive", help="regenerate the SymPy derivations (hmfreduced/_generated, derivations/REPORT.md)")
     d.add_argument("--check", action="store_true", help="only check that the checked-in files are current")
