@@ -3,6 +3,7 @@
     hmfreduced simulate  [parameter options] [run options] [--json]   full model, stationary rates
     hmfreduced analytic  [parameter options] --regime {1a,1b,2} [--json]   closed forms
     hmfreduced validate  --case NAME | [parameter options] --regime R  full vs reduced vs analytic
+    hmfreduced figures   [--quick]                                    regenerate the paper's figures (main job)
     hmfreduced derive    [--check]                                    regenerate the SymPy derivations
 
 Parameter options, shared by every command that takes a parameter set:
@@ -183,6 +184,16 @@ def _atomic_write_text(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
+def _cmd_figures(args) -> int:
+    from .pipeline import run_all
+
+    out = run_all(quick=args.quick, outdir=args.outdir, check_derivations=not args.no_check)
+    for f in out["files"]:
+        print(f)
+    print(f"total wall time: {out['wall_time']:.1f} s")
+    return 0
+
+
 def _cmd_derive(args) -> int:
     from .derive import run
 
@@ -214,6 +225,12 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--json", action="store_true", help="print one JSON object")
     v.add_argument("--csv", type=Path, help="also write the table as CSV to this file")
     v.set_defaults(func=_cmd_validate)
+
+    f = sub.add_parser("figures", help="regenerate every figure of the paper and the validation summary (main job)")
+    f.add_argument("--quick", action="store_true", help="low-cost version (small N, short windows)")
+    f.add_argument("--outdir", type=Path, help="where to write the figures (default: figures/)")
+    f.add_argument("--no-check", action="store_true", help="skip the check that the derivations are current")
+    f.set_defaults(func=_cmd_figures)
 
     d = sub.add_parser("derive", help="regenerate the SymPy derivations (hmfreduced/_generated, derivations/REPORT.md)")
     d.add_argument("--check", action="store_true", help="only check that the checked-in files are current")
