@@ -18,7 +18,11 @@ and the deviations epsilon_n = theta_n - Theta of the Omega-set (n = 2..N):
 
 integrated here in terms of theta_1 = tau - eta. The rates are computed exactly as for the full
 model (:func:`hmfreduced.full._terms` and the same accumulators) on the reconstructed phases
-theta_n = Theta + epsilon_n, so reduced and full numerics differ only by their dynamics.
+theta_n = Theta + epsilon_n - <epsilon>, so reduced and full numerics differ only by their dynamics.
+The mean deviation is removed because Theta is the mean phase <theta> by definition, while (mea)
+keeps sum_n epsilon_n = 0 only to O(sigma_gamma^2): its oscillation at the forcing frequency,
+multiplied by the O(Kbar) swing of the coupling power, would otherwise bias w_1^Omega (by 13% in
+Fig. 3A's case; see tests/test_reduced.py).
 
 State ordering: positions q = [theta_1, Theta, epsilon_2..epsilon_N] (N + 1), then their
 velocities; n_state = 2N + 2. Accumulators follow as in :mod:`hmfreduced.full`.
@@ -60,11 +64,20 @@ def _rhs(tau, y, ydot, gamma, Kbar, k, F, gmean, linear, work, acc, tau0, sub_le
     if acc:
         theta = work[5]
         p = work[6]
+        # theta_n = Theta + eps_n - <eps>: Theta is the mean phase <theta> by definition, so the
+        # reconstruction keeps sum_n eps_n = 0, which (mea) conserves only to O(sigma_gamma^2)
+        e_mean = 0.0
+        v_mean = 0.0
+        for n in range(1, N):
+            e_mean += y[1 + n]
+            v_mean += y[M + 1 + n]
+        e_mean /= N - 1
+        v_mean /= N - 1
         theta[0] = th1
         p[0] = v1
         for n in range(1, N):
-            theta[n] = Th + y[1 + n]
-            p[n] = V + y[M + 1 + n]
+            theta[n] = Th + y[1 + n] - e_mean
+            p[n] = V + y[M + 1 + n] - v_mean
         _terms(tau, theta, p, gamma, Kbar, k, F, work[0], work[1], work[2], work[3], work[4])
         _accumulate(tau, p, work[0], work[1], work[2], ydot, 2 * M, tau0, sub_len, n_sub)
 
@@ -133,11 +146,13 @@ def model(params: Params, form: str = "two-body") -> Model:
 
     def phases(y):
         y = np.asarray(y)
-        return np.concatenate([y[..., 0:1], y[..., 1:2] + y[..., 2:M]], axis=-1)
+        eps = y[..., 2:M] - y[..., 2:M].mean(axis=-1, keepdims=True)
+        return np.concatenate([y[..., 0:1], y[..., 1:2] + eps], axis=-1)
 
     def velocities(y):
         y = np.asarray(y)
-        return np.concatenate([y[..., M:M + 1], y[..., M + 1:M + 2] + y[..., M + 2:2 * M]], axis=-1)
+        deps = y[..., M + 2:2 * M] - y[..., M + 2:2 * M].mean(axis=-1, keepdims=True)
+        return np.concatenate([y[..., M:M + 1], y[..., M + 1:M + 2] + deps], axis=-1)
 
     return Model(name=f"reduced ({form})", params=params, n_state=2 * M, make_rhs=make_rhs, phases=phases,
                  velocities=velocities, initial=lambda spec: _initial(params, spec))
