@@ -3,6 +3,7 @@
     hmfreduced simulate  [parameter options] [run options] [--json]   full model, stationary rates
     hmfreduced analytic  [parameter options] --regime {1a,1b,2} [--json]   closed forms
     hmfreduced validate  --case NAME | [parameter options] --regime R  full vs reduced vs analytic
+    hmfreduced map       [parameter options] --x F=lo:hi:n[:log] --y Kbar=... --out FILE   regime map
     hmfreduced figures   [--quick]                                    regenerate the paper's figures (main job)
     hmfreduced derive    [--check]                                    regenerate the SymPy derivations
 
@@ -194,6 +195,23 @@ def _cmd_figures(args) -> int:
     return 0
 
 
+def _cmd_map(args) -> int:
+    from .sweep import parse_axis, regime_map
+
+    base = params_from_args(args)
+    x, y = parse_axis(args.x), parse_axis(args.y)
+    opts = {k: v for k, v in dict(transient=args.transient, window=args.window, n_sub=args.n_sub, method=args.method,
+                                  rtol=args.rtol, atol=args.atol, initial=_initial_from_args(args),
+                                  max_steps=args.max_steps).items() if v is not None}
+    m = regime_map(base, x, y, out=args.out, run_options=opts, processes=args.processes)
+    names = {i: r for i, r in enumerate(("1a", "1b", "2", "other"))}
+    print(f"{m.y_name:>10s} \\ {m.x_name}: " + " ".join(f"{v:9.3g}" for v in m.x))
+    for i, yv in enumerate(m.y):
+        print(f"{yv:10.4g}    " + " ".join(f"{names.get(int(c), 'failed'):>9s}" for c in m.code[i]))
+    print(f"counts: {m.counts()}; data in {args.out}")
+    return 0
+
+
 def _cmd_derive(args) -> int:
     from .derive import run
 
@@ -231,6 +249,15 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--outdir", type=Path, help="where to write the figures (default: figures/)")
     f.add_argument("--no-check", action="store_true", help="skip the check that the derivations are current")
     f.set_defaults(func=_cmd_figures)
+
+    m = sub.add_parser("map", help="numerical regime on a grid of two parameters (resumable)")
+    add_param_options(m)
+    add_run_options(m)
+    m.add_argument("--x", required=True, help="x axis NAME=lo:hi:n[:log], NAME in F, K, Kbar, gamma1, gamma_mean")
+    m.add_argument("--y", required=True, help="y axis, same form")
+    m.add_argument("--out", type=Path, required=True, help="results .npz (rerun to resume)")
+    m.add_argument("--processes", type=int, default=2, help="worker processes (default 2)")
+    m.set_defaults(func=_cmd_map)
 
     d = sub.add_parser("derive", help="regenerate the SymPy derivations (hmfreduced/_generated, derivations/REPORT.md)")
     d.add_argument("--check", action="store_true", help="only check that the checked-in files are current")
