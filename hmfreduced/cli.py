@@ -56,9 +56,10 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--transient", type=float, help="transient length in tau (default 60/min(gamma), >= 50 periods)")
     g.add_argument("--window", type=float, help="averaging window in tau (default n_sub x 32 periods)")
     g.add_argument("--n-sub", type=int, default=8, help="sub-windows for the error estimate (default 8)")
-    g.add_argument("--method", choices=("cvode", "dop853"), default="cvode", help="integrator (default cvode)")
-    g.add_argument("--rtol", type=float, default=1e-8, help="relative tolerance (default 1e-8)")
-    g.add_argument("--atol", type=float, default=1e-10, help="absolute tolerance (default 1e-10)")
+    g.add_argument("--method", choices=("dop853", "cvode"), default=None,
+                   help="integrator (default dop853; validate: cvode, the reference)")
+    g.add_argument("--rtol", type=float, default=None, help="relative tolerance (default 1e-10)")
+    g.add_argument("--atol", type=float, default=None, help="absolute tolerance (default 1e-12)")
     g.add_argument("--initial", default="rest",
                    help="initial condition: rest, corotating, or a file (text or .npy) with 2N values theta, theta'")
     g.add_argument("--max-steps", type=int, default=500_000, help="solver step limit per output interval")
@@ -98,6 +99,11 @@ def _initial_from_args(args):
     return _load_array(Path(args.initial), "initial-state")
 
 
+def _solver_args(args) -> dict:
+    """method/rtol/atol given on the command line (the library's defaults otherwise)."""
+    return {k: getattr(args, k) for k in ("method", "rtol", "atol") if getattr(args, k) is not None}
+
+
 def _json_default(o):
     if isinstance(o, np.ndarray):
         return o.tolist()
@@ -116,9 +122,9 @@ def _cmd_simulate(args) -> int:
     from .regimes import classify
 
     params = params_from_args(args)
-    run = simulate(params, transient=args.transient, window=args.window, n_sub=args.n_sub, method=args.method,
-                   rtol=args.rtol, atol=args.atol, initial=_initial_from_args(args), max_steps=args.max_steps,
-                   progress=args.progress)
+    run = simulate(params, transient=args.transient, window=args.window, n_sub=args.n_sub,
+                   initial=_initial_from_args(args), max_steps=args.max_steps, progress=args.progress,
+                   **_solver_args(args))
     out = run.to_dict()
     out["regime"] = classify(run).to_dict()
     if args.json:
@@ -161,8 +167,8 @@ def _cmd_validate(args) -> int:
         if (args.K is None and args.Kbar is None) or args.F is None or args.regime is None:
             raise ValueError("give --case NAME, or --K/--Kbar, --F and --regime")
         params, regime, name = params_from_args(args), args.regime, "custom"
-    v = validate(params, regime, name=name, transient=args.transient, window=args.window, rtol=args.rtol,
-                 atol=args.atol, method=args.method, initial=_initial_from_args(args), progress=args.progress)
+    v = validate(params, regime, name=name, transient=args.transient, window=args.window,
+                 initial=_initial_from_args(args), progress=args.progress, **_solver_args(args))
     if args.csv is not None:
         _atomic_write_text(args.csv, v.to_csv())
     if args.json:
@@ -200,9 +206,9 @@ def _cmd_map(args) -> int:
 
     base = params_from_args(args)
     x, y = parse_axis(args.x), parse_axis(args.y)
-    opts = {k: v for k, v in dict(transient=args.transient, window=args.window, n_sub=args.n_sub, method=args.method,
-                                  rtol=args.rtol, atol=args.atol, initial=_initial_from_args(args),
-                                  max_steps=args.max_steps).items() if v is not None}
+    opts = {k: v for k, v in dict(transient=args.transient, window=args.window, n_sub=args.n_sub,
+                                  initial=_initial_from_args(args), max_steps=args.max_steps).items() if v is not None}
+    opts.update(_solver_args(args))
     m = regime_map(base, x, y, out=args.out, run_options=opts, processes=args.processes)
     names = {i: r for i, r in enumerate(("1a", "1b", "2", "other"))}
     print(f"{m.y_name:>10s} \\ {m.x_name}: " + " ".join(f"{v:9.3g}" for v in m.x))

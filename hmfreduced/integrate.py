@@ -11,10 +11,12 @@ A run has two phases:
 
 Methods (measured in ``bench/``):
 
+* ``"dop853"`` (default, rtol 1e-10, atol 1e-12): the explicit Dormand-Prince 8(5,3) method
+  (scikits.odes' wrapper of Hairer's code). At these tolerances it is 1.5-7x cheaper than CVODE at
+  rtol 1e-8 and its rate errors are 1e-13..1e-10 instead of 1e-8..1e-5 (bench/README.md).
 * ``"cvode"``: SUNDIALS CVODE, Adams-Moulton with fixed-point iteration (the model is not stiff:
-  BDF with a dense Jacobian is 7-11x slower at N = 100). The reference the validation uses.
-* ``"dop853"``: the explicit Dormand-Prince 8(5,3) method (scikits.odes' wrapper of Hairer's code),
-  cheaper per unit tau at equal tolerance and far more accurate on the rates.
+  BDF with a dense Jacobian is 7-11x slower at N = 100), order capped at 5
+  (``CVODE_MAX_ORDER``). The independent reference the validation uses.
 
 A solver failure raises :class:`SolverError` with the solver's flag and what to change.
 """
@@ -41,6 +43,16 @@ __all__ = ["Model", "Run", "SolverError", "run_model", "default_transient", "def
 
 METHODS = ("cvode", "dop853")
 TWO_PI = 2.0 * math.pi
+
+# Adams orders above 5 become stability-limited when some gamma_n is large: in regime 2 with
+# gamma_1 = 10 (Fig. 4, N = 100) CVODE at rtol 1e-10 took 584729 steps (34 s) at the default
+# maximum order 12 and 55499 steps (2 s) at order 5; in regime 1b order 5 costs 10-20% fewer
+# steps at a 4-6x larger (still tolerance-level) rate error. Measured with /tmp scripts recorded
+# in bench/README.md.
+CVODE_MAX_ORDER = 5
+DEFAULT_METHOD = "dop853"
+DEFAULT_RTOL = 1e-10
+DEFAULT_ATOL = 1e-12
 
 # Per-output-interval step limit: generous because steps stay small (h ~ 0.03) when oscillator 1
 # rings at sqrt(F) for F ~ 100, and output intervals can be a whole sub-window (~200 tau).
@@ -118,7 +130,7 @@ class Run:
     y_final : ndarray, shape (n_state,)
         Dynamical state at the end of the window (to continue a run).
     stats : dict
-        Solver statistics: 'nsteps', 'nfev', 'wall_time' (s), and per phase.
+        Solver statistics: 'nsteps' (accepted), 'nrejected', 'nfev', 'wall_time' (s), and per phase.
     settings : dict
         transient, window, n_sub, method, rtol, atol, initial, max_steps.
     """
@@ -224,6 +236,7 @@ class _Driver:
         self.t = float(t0)
         self.y = np.array(y0, dtype=float)
         self.nsteps = 0
+        self.nrejected = 0
         self.nfev = 0
         from scikits.odes import ode  # the package's only import of scikits.odes (see module docstring)
 
@@ -234,7 +247,8 @@ class _Driver:
                 self._messages.append(msg.decode() if isinstance(msg, bytes) else str(msg))
 
             self._solver = ode("cvode", rhs, old_api=False, lmm_type="ADAMS", nonlinsolver="fixedpoint",
-                               rtol=rtol, atol=atol, max_steps=max_steps, err_handler=err_handler)
+                               rtol=rtol, atol=atol, max_steps=max_steps, order=CVODE_MAX_ORDER,
+                               err_handler=err_handler)
             self._solver.init_step(self.t, self.y)
         elif method == "dop853":
             self._count = [0]
@@ -260,6 +274,7 @@ class _Driver:
                 out[i] = r.values.y
             info = self._solver.get_info()
             self.nsteps = int(info["NumSteps"])
+            self.nrejected = int(info["NumErrTestFails"])
             self.nfev = int(info["NumRhsEvals"])
         else:
             for i, t in enumerate(times):
@@ -272,8 +287,10 @@ class _Driver:
                 if r.flag < 0 or len(r.values.t) < 2:
                     self._fail(r.flag, r.errors.t, r.message)
                 out[i] = r.values.y[-1]
-                # Hairer's DOP853 reports the steps of its last call in IWORK(18).
-                self.nsteps += int(solver._integrator.solver._integrator.iwork[17])
+                # Hairer's DOP853 reports its accepted and rejected steps in IWORK(19), IWORK(20).
+                iwork = solver._integrator.solver._integrator.iwork
+                self.nsteps += int(iwork[18])
+                self.nrejected += int(iwork[19])
             self.nfev = self._count[0]
         if not np.all(np.isfinite(out)):
             raise SolverError(f"{self.method}: the state became non-finite before tau={times[-1]:.6g}; "
@@ -332,7 +349,8 @@ def _check_positive(name, value, *, allow_zero=False) -> float:
 
 
 def run_model(model: Model, *, transient: float | None = None, window: float | None = None,
-              n_sub: int = DEFAULT_N_SUB, method: str = "cvode", rtol: float = 1e-8, atol: float = 1e-10,
+              n_sub: int = DEFAULT_N_SUB, method: str = DEFAULT_METHOD, rtol: float = DEFAULT_RTOL,
+              atol: float = DEFAULT_ATOL,
               initial="rest", t_eval=None, max_steps: int = DEFAULT_MAX_STEPS,
               progress: bool | Callable[[str], None] = False, checkpoint: str | os.PathLike | None = None) -> Run:
     """Integrate ``model`` through a transient and an averaging window; return the stationary rates.
@@ -347,9 +365,10 @@ def run_model(model: Model, *, transient: float | None = None, window: float | N
         Length in tau of the averaging window; default :func:`default_window` (n_sub x 32 periods).
     n_sub : int
         Number of sub-windows (>= 2) for the error estimate.
-    method : {'cvode', 'dop853'}
+    method : {'dop853', 'cvode'}
+        Default 'dop853' (cheaper and more accurate on the rates; bench/README.md).
     rtol, atol : float
-        Solver tolerances (scikits.odes 2.7 hands CVODE float32-rounded values).
+        Solver tolerances, default 1e-10 and 1e-12 (scikits.odes 2.7 hands CVODE float32-rounded values).
     initial : 'rest', 'corotating' or array
         Initial condition (see the model's ``initial``).
     t_eval : array_like, optional
@@ -412,8 +431,8 @@ def run_model(model: Model, *, transient: float | None = None, window: float | N
     acc_at = [np.zeros(4 * N + 1)]
     theta_at = []
     samples_t, samples_y = [], []
-    stats = {"nsteps": 0, "nfev": 0, "wall_time": 0.0, "transient": {"nsteps": 0, "nfev": 0, "wall_time": 0.0},
-             "window": {"nsteps": 0, "nfev": 0, "wall_time": 0.0}}
+    stats = {k: {"nsteps": 0, "nrejected": 0, "nfev": 0, "wall_time": 0.0} for k in ("transient", "window")}
+    stats.update({"nsteps": 0, "nrejected": 0, "nfev": 0, "wall_time": 0.0})
     ckpt = Path(checkpoint) if checkpoint is not None else None
     key = _run_key(model, settings, t_eval) if ckpt is not None else None
     if ckpt is not None and ckpt.exists():
@@ -447,12 +466,13 @@ def run_model(model: Model, *, transient: float | None = None, window: float | N
         t_stop = seg_ends[i]
         inside = t_eval[(t_eval > t_now) & (t_eval < t_stop)]
         times = np.concatenate([inside, [t_stop]])
-        n0, f0, c0 = driver.nsteps, driver.nfev, time.perf_counter()
+        n0, r0, f0, c0 = driver.nsteps, driver.nrejected, driver.nfev, time.perf_counter()
         ys = driver.advance(times)
         dt = time.perf_counter() - c0
         for key_ in (phase, None):
             d = stats if key_ is None else stats[key_]
             d["nsteps"] += driver.nsteps - n0
+            d["nrejected"] += driver.nrejected - r0
             d["nfev"] += driver.nfev - f0
             d["wall_time"] += dt
         if t_eval.size:

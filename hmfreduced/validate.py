@@ -3,7 +3,7 @@
 For one parameter set and regime, every rate of every oscillator and the regime's amplitudes and
 frequencies are computed three ways:
 
-1. full: Eqs. (mot1)/(motn) under CVODE (:func:`hmfreduced.simulate`), with error bars;
+1. full: Eqs. (mot1)/(motn) under CVODE at rtol 1e-10 (:func:`hmfreduced.simulate`), with error bars;
 2. reduced: Eqs. (m1a)/(mna)/(mea) under the same integrator (:func:`hmfreduced.reduced.simulate_reduced`);
 3. analytic: the harmonic-balance closed forms (:mod:`hmfreduced.harmonic`).
 
@@ -210,7 +210,7 @@ def _vector_errors(a, b):
 
 
 def validate(params: Params, regime: str, *, name: str = "custom", transient=None, window=None,
-             rtol: float = 1e-8, atol: float = 1e-10, method: str = "cvode", initial="rest",
+             rtol: float = 1e-10, atol: float = 1e-12, method: str = "cvode", initial="rest",
              source: str = "paper", progress=False) -> Validation:
     """Full vs reduced vs analytic for ``regime`` at ``params``: the error budget, term by term."""
     from . import harmonic
