@@ -450,6 +450,9 @@ def run_model(model: Model, *, transient: float | None = None, window: float | N
             else:
                 report(f"{model.name}: checkpoint {ckpt} is for other arguments; starting afresh")
 
+    if seg_done == 0 and t_eval.size and t_eval[0] == 0.0:
+        samples_t.append(0.0)
+        samples_y.append(np.concatenate([model.phases(y0), model.velocities(y0)]))
     driver = None
     phase = None
     for i in range(seg_done, len(seg_ends)):

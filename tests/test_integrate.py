@@ -57,9 +57,10 @@ def test_free_relaxation_with_coupling_momentum_decays_exponentially():
     p = h.Params(N=N, K=3.0, F=0.0, gamma=np.full(N, 0.4))
     rng = np.random.default_rng(1)
     y0 = np.concatenate([rng.uniform(-1, 1, N), rng.uniform(-1, 1, N)])
-    t = np.linspace(0.5, 20, 30)
+    t = np.linspace(0.0, 20, 30)
     with pytest.warns(RuntimeWarning, match="forcing periods"):
         run = h.simulate(p, initial=y0, transient=10.0, window=12.0, n_sub=2, t_eval=t)
+    assert np.array_equal(run.t, t) and np.array_equal(run.theta[0], y0[:N])
     assert np.allclose(run.dtheta.sum(axis=1), y0[N:].sum() * np.exp(-0.4 * t), rtol=1e-6, atol=1e-8)
 
 
