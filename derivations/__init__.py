@@ -1,0 +1,9 @@
+"""SymPy derivations of the paper's reduced equations, harmonic-balance solutions and energy rates.
+
+Run ``python3 -m derivations.generate`` (from the repository root) to regenerate
+``hmfreduced/_generated/`` and ``derivations/REPORT.md``; ``--check`` compares instead of writing.
+
+Modules: :mod:`.symbols`, :mod:`.core` (steps, expansion, projection, comparison), :mod:`.paper`
+(transcribed formulas), :mod:`.reduction` (a), :mod:`.regime1`, :mod:`.regime1a`, :mod:`.regime1b`,
+:mod:`.regime2` (b), :mod:`.rates` (c), :mod:`.codegen`, :mod:`.report`, :mod:`.generate`.
+"""

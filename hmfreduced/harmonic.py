@@ -1,0 +1,287 @@
+"""Harmonic-balance closed forms of the three regimes (Sosa & Zanette, Sects. III-IV).
+
+Thin wrappers over the SymPy-generated code in :mod:`hmfreduced._generated` (written by
+``python3 -m derivations.generate``; see derivations/REPORT.md for every formula's derivation and its
+agreement with the paper). For a :class:`~hmfreduced.params.Params` and a regime:
+
+* regime "1a" -- oscillator 1 and the Omega-set locked to the force: Phi, (eta1a), (epsr1a); rates
+  (w1a1), (w1a);
+* regime "1b" -- oscillator 1 entrained, the Omega-set precessing: (A1b), (nu1b), (etar1b), (eps1b); rates
+  (w1b1), (w1b);
+* regime "2" -- weak forcing, everything precessing: a_1, (A2), (nu2), (r), Theta_0; rates (w21), (w2).
+
+``source`` chooses the formulas:
+
+* ``"paper"`` (default, the lines of the paper's figures): the printed formulas. Quantities the paper does
+  not print (Psi, psi_1, Theta_0) are then taken from the derivation.
+* ``"derived"``: the derivation with the same ansatz carried consistently -- in 1a the exact locked state
+  (sin eta = Gamma/F, sin(theta_1 - Theta) = <gamma>/k); in 1b the O(A^2) mean of eta and the
+  -gamma_1 <eta'^2> part of w_1^Gamma; everywhere the k-coupling of the deviations that (mea) drops kept
+  at its mean (stiffness Kbar + k cos(theta_1 - Theta)), so that every per-oscillator balance
+  w_n^Omega + w_n^Gamma + w_n^F = 0 holds exactly.
+
+Rates are arrays of shape (N,), index 0 = oscillator 1 as in ``Params.gamma``. Per-oscillator
+deviations (eps, eps_amp, eps_mean) have shape (N-1,), aligned with ``Params.gamma_omega`` (n = 2..N).
+:func:`conditions` measures the a-priori hypotheses of each regime as ratios.
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any, Mapping
+
+import numpy as np
+
+from ._generated import regime1a as _g1a
+from ._generated import regime1b as _g1b
+from ._generated import regime2 as _g2
+from .params import Params
+
+__all__ = ["REGIMES", "SOURCES", "HarmonicSolution", "solve", "regime_1a", "regime_1b", "regime_2", "conditions",
+           "summary", "MUCH_LESS", "LESS", "SMALL"]
+
+REGIMES = ("1a", "1b", "2")
+SOURCES = ("paper", "derived")
+
+# "a << b" is taken to hold when a/b <= MUCH_LESS: one decade, the separation the paper's own examples
+# come closest to (e.g. Kbar/F = 0.1 in Fig. 2); a looser reading would call every O(1) ratio "small".
+MUCH_LESS = 0.1
+# "a < b" (strict inequalities of the paper, e.g. (reg1a) <gamma> < k) holds when a/b < LESS.
+LESS = 1.0
+# amplitudes, phases and frequencies the ansatz assumes small (eta, A, nu, a_1, eps_n, Theta_0): |x| <= SMALL.
+SMALL = 0.1
+
+_MODULES = {"1a": _g1a, "1b": _g1b, "2": _g2}
+_RATES = ("w1_Omega", "w1_Gamma", "w1_F", "wn_Omega", "wn_Gamma", "wn_F")
+# quantities of each regime: (name, per-oscillator?)
+_QUANTITIES = {
+    "1a": (("Phi", False), ("eta", False), ("eps", True)),
+    "1b": (("A", False), ("nu", False), ("Psi", False), ("eta_mean", False), ("eta_amp", False), ("psi1", False),
+           ("eps_amp", True), ("eps_mean", True)),
+    "2": (("r", False), ("a1", False), ("A", False), ("nu", False), ("Theta0", False), ("eps_amp", True),
+          ("eps_mean", True)),
+}
+
+
+def _check_regime(regime: str) -> str:
+    if regime not in REGIMES:
+        raise ValueError(f"unknown regime {regime!r}; expected one of " + ", ".join(repr(r) for r in REGIMES))
+    return regime
+
+
+def _check_source(source: str) -> str:
+    if source not in SOURCES:
+        raise ValueError(f"unknown source {source!r}; expected 'paper' (printed formulas) or 'derived'")
+    return source
+
+
+def _call(fn, values: dict):
+    names = list(inspect.signature(fn).parameters)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return fn(**{n: values[n] for n in names})
+
+
+def _values(params: Params) -> dict:
+    return {"N": params.N, "Kbar": params.Kbar, "k": params.k, "F": params.F, "gamma1": params.gamma1,
+            "gamma_mean": params.gamma_mean, "gamma_n": params.gamma_omega}
+
+
+@dataclass(frozen=True)
+class HarmonicSolution:
+    """Closed-form solution of one regime for one parameter set.
+
+    Attributes
+    ----------
+    regime : {"1a", "1b", "2"}
+    source : {"paper", "derived"}
+    params : Params
+    quantities : mapping
+        Amplitudes, phases and frequencies of the regime (floats), and per-oscillator deviations
+        (ndarray, shape (N-1,), aligned with ``params.gamma_omega``); also readable as attributes
+        (``sol.A``, ``sol.nu`` ...).
+    w_Omega, w_Gamma, w_F : ndarray, shape (N,)
+        Rates of energy exchange with the Omega-set, by friction and with the force (n = 1) or
+        oscillator 1 (n >= 2); index 0 is oscillator 1.
+    status : mapping
+        Agreement of each derived quantity with the paper (from the derivation).
+    notes : tuple of str
+    """
+
+    regime: str
+    source: str
+    params: Params
+    quantities: Mapping[str, Any]
+    w_Omega: np.ndarray
+    w_Gamma: np.ndarray
+    w_F: np.ndarray
+    status: Mapping[str, str] = field(default_factory=dict)
+    notes: tuple = ()
+
+    def __getattr__(self, name: str):
+        q = object.__getattribute__(self, "quantities")
+        if name in q:
+            return q[name]
+        raise AttributeError(f"{type(self).__name__} of regime {self.regime} has no quantity {name!r}; "
+                             f"available: {', '.join(q)}")
+
+    @property
+    def w(self) -> np.ndarray:
+        """w_Omega + w_Gamma + w_F, shape (N,): zero in a stationary state (Eq. rate)."""
+        return self.w_Omega + self.w_Gamma + self.w_F
+
+    def __str__(self) -> str:
+        q = ", ".join(f"{k}={v:.4g}" for k, v in self.quantities.items() if np.ndim(v) == 0)
+        return (f"HarmonicSolution(regime {self.regime}, {self.source}: {q}; w_1 = ({self.w_Omega[0]:.4g}, "
+                f"{self.w_Gamma[0]:.4g}, {self.w_F[0]:.4g}); max |balance| = {np.nanmax(np.abs(self.w)):.2g})")
+
+
+def solve(params: Params, regime: str, *, source: str = "paper") -> HarmonicSolution:
+    """Closed-form amplitudes and rates of ``regime`` ("1a", "1b" or "2") for ``params``.
+
+    ``source="paper"`` evaluates the printed formulas, ``source="derived"`` the consistent derivation
+    (see the module docstring). Values are nan where the regime's solution does not exist (e.g. Phi
+    when <gamma> > k): check :func:`conditions`.
+    """
+    _check_regime(regime)
+    _check_source(source)
+    mod = _MODULES[regime]
+    vals = _values(params)
+    N = params.N
+    quantities, notes = {}, []
+    for name, per_osc in _QUANTITIES[regime]:
+        fn = getattr(mod, f"{source}_{name}", None)
+        if fn is None:
+            fn = getattr(mod, f"derived_{name}")
+            notes.append(f"{name} is not printed in the paper; its derived value is used")
+        v = _call(fn, vals)
+        if per_osc:
+            quantities[name] = np.broadcast_to(np.asarray(v, dtype=float), (N - 1,)).copy()
+        else:
+            quantities[name] = float(v)
+    if regime == "2":
+        quantities["rbar"] = 1.0 - quantities["r"]
+    rates = {}
+    for name in _RATES:
+        v = _call(getattr(mod, f"{source}_{name}"), vals)
+        rates[name] = float(v) if name.startswith("w1") else np.broadcast_to(np.asarray(v, dtype=float), (N - 1,))
+    out = {}
+    for kind in ("Omega", "Gamma", "F"):
+        arr = np.empty(N)
+        arr[0] = rates[f"w1_{kind}"]
+        arr[1:] = rates[f"wn_{kind}"]
+        arr.setflags(write=False)
+        out[kind] = arr
+    for v in quantities.values():
+        if isinstance(v, np.ndarray):
+            v.setflags(write=False)
+    return HarmonicSolution(regime, source, params, MappingProxyType(quantities), out["Omega"], out["Gamma"],
+                            out["F"], MappingProxyType(dict(mod.STATUS)), tuple(notes))
+
+
+def regime_1a(params: Params, *, source: str = "paper") -> HarmonicSolution:
+    """Regime 1a: Phi, eta (eta1a), eps_n (epsr1a), rates (w1a1), (w1a)."""
+    return solve(params, "1a", source=source)
+
+
+def regime_1b(params: Params, *, source: str = "paper") -> HarmonicSolution:
+    """Regime 1b: A (A1b), nu (nu1b), eta (etar1b), eps_n (eps1b), rates (w1b1), (w1b)."""
+    return solve(params, "1b", source=source)
+
+
+def regime_2(params: Params, *, source: str = "paper") -> HarmonicSolution:
+    """Regime 2: a_1, A (A2), nu (nu2), r (r), Theta_0, eps_n, rates (w21), (w2)."""
+    return solve(params, "2", source=source)
+
+
+# ----------------------------------------------------------------------------------- conditions
+def _cond(ratio: float, threshold: float, meaning: str, strict: bool = False) -> dict:
+    ratio = float(ratio)
+    holds = bool(math.isfinite(ratio) and (ratio < threshold if strict else ratio <= threshold))
+    return {"ratio": ratio, "holds": holds, "meaning": meaning, "threshold": threshold}
+
+
+def conditions(params: Params, regime: str, *, source: str = "paper") -> dict:
+    """The a-priori hypotheses of ``regime`` as measures: {name: {"ratio", "holds", "meaning", "threshold"}}.
+
+    "a << b" holds when a/b <= MUCH_LESS, "a < b" when a/b < LESS, and a quantity the ansatz assumes
+    small when its modulus is <= SMALL. Common to all regimes: sigma_gamma/<gamma> (small dispersion,
+    Sect. III) and k/Kbar = 1/(N-1) (Kbar >> k in (mea)). Regime 1: (reg1) Kbar/F, gamma_1/F; 1a: (reg1a)
+    <gamma>/k, Gamma/F, eta, max|eps_n|; 1b: (reg1b) k/<gamma>, A, nu, eta mean and amplitude,
+    max|eps_n| amplitude; 2: F/Kbar, F/gamma_1, a_1, A, nu, |Theta_0| = <gamma> nu/k, max|eps_n|.
+    The solution-dependent measures use :func:`solve` with ``source``.
+    """
+    _check_regime(regime)
+    p = params
+    c = {
+        "sigma_gamma/<gamma>": _cond(p.sigma_gamma / p.gamma_mean, MUCH_LESS,
+                                     "small damping dispersion sigma_gamma << <gamma> (Sect. III)"),
+        "k/Kbar": _cond(p.k / p.Kbar if p.Kbar > 0 else math.inf, MUCH_LESS,
+                        "Kbar >> k, i.e. N >> 1: the k-coupling dropped in (mea)"),
+    }
+    sol = solve(p, regime, source=source)
+    q = sol.quantities
+
+    def maxabs(a):
+        a = np.abs(np.asarray(a, dtype=float))
+        return float(np.max(a)) if a.size else 0.0
+
+    if regime in ("1a", "1b"):
+        c["Kbar/F"] = _cond(p.Kbar / p.F if p.F > 0 else math.inf, MUCH_LESS, "(reg1) F >> Kbar")
+        c["gamma1/F"] = _cond(p.gamma1 / p.F if p.F > 0 else math.inf, MUCH_LESS, "(reg1) F >> gamma_1")
+    if regime == "1a":
+        c["<gamma>/k"] = _cond(p.gamma_mean / p.k if p.k > 0 else math.inf, LESS,
+                               "(reg1a) <gamma> < k: the Omega-set can lock (also necessary in the full model)",
+                               strict=True)
+        c["Gamma/F"] = _cond(p.Gamma / p.F if p.F > 0 else math.inf, LESS,
+                             "sin(eta) = Gamma/F: a locked state needs Gamma < F", strict=True)
+        c["eta"] = _cond(abs(q["eta"]), SMALL, "|eta| << 1 (Eq. theta1)")
+        c["max|eps_n|"] = _cond(maxabs(q["eps"]), SMALL, "small deviations eps_n in the Omega-set")
+    elif regime == "1b":
+        c["k/<gamma>"] = _cond(p.k / p.gamma_mean, MUCH_LESS, "(reg1b) <gamma> >> k")
+        c["A"] = _cond(q["A"], SMALL, "A << 1 (anz1)")
+        c["nu"] = _cond(q["nu"], SMALL, "nu << 1 (anz1)")
+        c["eta_mean"] = _cond(abs(q["eta_mean"]), SMALL, "|eta| << 1: mean of (etar1b)")
+        c["eta_amp"] = _cond(q["eta_amp"], SMALL, "|eta| << 1: oscillation of (etar1b)")
+        c["max|eps_n|"] = _cond(maxabs(q["eps_amp"]) + maxabs(q["eps_mean"]), SMALL,
+                                "small deviations eps_n (eps1b)")
+    else:
+        c["F/Kbar"] = _cond(p.F / p.Kbar if p.Kbar > 0 else math.inf, MUCH_LESS, "regime 2: F << Kbar")
+        c["F/gamma1"] = _cond(p.F / p.gamma1, MUCH_LESS, "regime 2: F << gamma_1")
+        c["a1"] = _cond(q["a1"], SMALL, "a_1 << 1 (small oscillation of theta_1)")
+        c["A"] = _cond(q["A"], SMALL, "A << 1 (A2)")
+        c["nu"] = _cond(q["nu"], SMALL, "nu << 1 (nu2)")
+        c["|Theta0|"] = _cond(abs(q["Theta0"]), SMALL, "small phase offset Theta_0 = -<gamma> nu/k of the Omega-set "
+                              "behind oscillator 1 (> 1: the Omega-set cannot follow)")
+        c["max|eps_n|"] = _cond(maxabs(q["eps_amp"]) + maxabs(q["eps_mean"]), SMALL, "small deviations eps_n")
+    return c
+
+
+def _json(v):
+    if isinstance(v, np.ndarray):
+        return [_json(x) for x in v.tolist()]
+    if isinstance(v, (float, np.floating)):
+        v = float(v)
+        return v if math.isfinite(v) else None
+    if isinstance(v, (list, tuple)):
+        return [_json(x) for x in v]
+    if isinstance(v, dict):
+        return {str(k): _json(x) for k, x in v.items()}
+    return v
+
+
+def summary(params: Params, regime: str, *, source: str = "paper") -> dict:
+    """JSON-ready summary: parameters, quantities, the three rates (lists of N floats), balance, conditions.
+
+    Non-finite numbers (a regime whose solution does not exist) become None.
+    """
+    sol = solve(params, regime, source=source)
+    return _json({
+        "regime": regime, "source": source, "params": params.to_dict(),
+        "quantities": dict(sol.quantities),
+        "w_Omega": sol.w_Omega, "w_Gamma": sol.w_Gamma, "w_F": sol.w_F, "balance": sol.w,
+        "conditions": conditions(params, regime, source=source),
+        "status": dict(sol.status), "notes": list(sol.notes),
+    })
