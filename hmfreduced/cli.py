@@ -139,19 +139,25 @@ def _cmd_analytic(args) -> int:
     from .harmonic import summary
 
     params = params_from_args(args)
-    s = summary(params, args.regime)
+    s = summary(params, args.regime, source=args.source)
     if args.json:
         _print_json(s)
         return 0
-    print(f"regime {args.regime} closed forms, {params!r}")
-    for key, val in s.items():
-        if key in ("w_Omega", "w_Gamma", "w_F", "params"):
-            continue
-        print(f"  {key}: {val}")
+    print(f"regime {args.regime} closed forms ({args.source}), {params!r}")
+    for key, val in s["quantities"].items():
+        if isinstance(val, list):
+            v = np.asarray([np.nan if x is None else x for x in val], dtype=float)
+            print(f"  {key:10s} n=2..{params.N}: range [{np.nanmin(v):.6g}, {np.nanmax(v):.6g}]")
+        else:
+            print(f"  {key:10s} = {val}")
     for key in ("w_Omega", "w_Gamma", "w_F"):
-        w = np.asarray(s[key])
-        print(f"  {key}: oscillator 1 {w[0]: .6e}; Omega-set mean {w[1:].mean(): .6e} "
+        w = np.asarray(s[key], dtype=float)
+        print(f"  {key:10s}: oscillator 1 {w[0]: .6e}; Omega-set mean {w[1:].mean(): .6e} "
               f"range [{w[1:].min(): .6e}, {w[1:].max(): .6e}]")
+    print("  a-priori conditions:")
+    for name, c in s["conditions"].items():
+        ratio = "nan" if c["ratio"] is None else f"{c['ratio']:.4g}"
+        print(f"    {name:20s} {ratio:>10s}  {'holds' if c['holds'] else 'FAILS'}  ({c['meaning']})")
     return 0
 
 
@@ -238,6 +244,8 @@ def build_parser() -> argparse.ArgumentParser:
     a = sub.add_parser("analytic", help="closed-form amplitudes, frequencies and rates of one regime")
     add_param_options(a)
     a.add_argument("--regime", choices=("1a", "1b", "2"), required=True)
+    a.add_argument("--source", choices=("paper", "derived"), default="paper",
+                   help="the paper's printed formulas (default) or the consistent derivation")
     a.add_argument("--json", action="store_true", help="print one JSON object")
     a.set_defaults(func=_cmd_analytic)
 

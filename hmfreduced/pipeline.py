@@ -44,8 +44,10 @@ SUBSTITUTES = {
              "the caption's parameters reach regime 1b, not 1a: (reg1a) needs <gamma> < k = Kbar/(N-1)"),
 }
 
-# Quick mode (for the tests): small N and short windows; same structure, low cost.
-_QUICK = dict(N=12, transient_factor=20.0, window=4 * 16 * TWO_PI)
+# Quick mode (for the tests): smaller N and short windows; same structure, low cost. N stays large
+# enough that k = Kbar/(N-1) keeps every caption in the regime it reaches at N = 100 (Fig. 2's caption
+# must still fail (reg1a): k = 10/59 = 0.17 < <gamma>).
+_QUICK = dict(N=60, transient_factor=20.0, window=8 * 12 * TWO_PI)
 
 
 def repo_root() -> Path:

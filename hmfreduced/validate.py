@@ -157,7 +157,8 @@ class Validation:
     flagged: list = field(default_factory=list)
     runs: dict = field(default_factory=dict, repr=False)
 
-    COLUMNS = ("quantity", "full", "full_err", "reduced", "analytic", "reduction_err", "hb_err", "note")
+    COLUMNS = ("quantity", "full", "full_err", "reduced", "analytic", "derived", "reduction_err", "hb_err",
+               "hb_err_derived", "note")
 
     def table(self) -> str:
         """Readable terminal table."""
@@ -167,14 +168,17 @@ class Validation:
             lines.append(f"  !!! {msg}")
         lines.append(f"  numerical regime: full {self.classification['full']['regime']}, "
                      f"reduced {self.classification['reduced']['regime']}")
-        fmt = "  {:<22s} {:>14s} {:>9s} {:>14s} {:>14s} {:>11s} {:>11s}  {}"
-        lines.append(fmt.format("quantity", "full", "+-", "reduced", "analytic", "reduct.err", "HB err", ""))
+        fmt = "  {:<16s} {:>13s} {:>8s} {:>13s} {:>13s} {:>13s} {:>10s} {:>10s} {:>10s}"
+        lines.append(fmt.format("quantity", "full", "+-", "reduced", "paper", "derived", "reduct.err",
+                                "HB paper", "HB derived"))
         for r in self.rows:
-            def f(v, spec=".6e"):
+            def f(v, spec=".5e"):
                 return "—" if v is None or (isinstance(v, float) and math.isnan(v)) else format(v, spec)
             lines.append(fmt.format(r["quantity"], f(r["full"]), f(r["full_err"], ".1e"), f(r["reduced"]),
-                                    f(r["analytic"]), f(r["reduction_err"], ".2e"), f(r["hb_err"], ".2e"),
-                                    r.get("note", "")))
+                                    f(r["analytic"]), f(r["derived"]), f(r["reduction_err"], ".2e"),
+                                    f(r["hb_err"], ".2e"), f(r["hb_err_derived"], ".2e")))
+        lines.append("  errors: reduced vs full, closed form vs reduced; relative, or for w_n/eps_n rows the per-n "
+                     "error over the RMS of the values (max or RMS over n)")
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
@@ -209,25 +213,37 @@ def _vector_errors(a, b):
     return float(np.max(np.abs(e))), float(np.sqrt(np.mean(e ** 2))), e
 
 
+# measured quantity -> name of the closed-form quantity, per regime (hmfreduced.harmonic)
+_ANALYTIC_NAMES = {
+    "1a": {"eta": "eta", "Phi": "Phi", "eps": "eps"},
+    "1b": {"eta": "eta_mean", "eta_amp": "eta_amp", "A": "A", "nu": "nu", "eps": "eps_amp"},
+    "2": {"A": "A", "nu": "nu", "a1": "a1", "r": "r", "eps": "eps_amp"},
+}
+
+
 def validate(params: Params, regime: str, *, name: str = "custom", transient=None, window=None,
              rtol: float = 1e-10, atol: float = 1e-12, method: str = "cvode", initial="rest",
-             source: str = "paper", progress=False) -> Validation:
-    """Full vs reduced vs analytic for ``regime`` at ``params``: the error budget, term by term."""
+             progress=False) -> Validation:
+    """Full vs reduced vs closed forms (the paper's printed and the consistent derived ones) for ``regime``.
+
+    The full and reduced models run with the same integrator settings; the amplitudes are fitted on
+    trajectory samples of the last periods of the window (:func:`measure_amplitudes`). A run whose
+    numerical regime differs from ``regime`` is listed in ``flagged``.
+    """
     from . import harmonic
+    from .integrate import default_transient, default_window
 
     if regime not in ("1a", "1b", "2"):
         raise ValueError(f"regime must be '1a', '1b' or '2', got {regime!r}")
-    opts = dict(transient=transient, window=window, rtol=rtol, atol=atol, method=method, initial=initial,
-                progress=progress)
-    from .integrate import default_transient, default_window
     T0 = default_transient(params) if transient is None else transient
     W = default_window() if window is None else window
     t_end = T0 + W
     t_eval = np.linspace(t_end - _FIT_PERIODS * TWO_PI, t_end, _FIT_PERIODS * _FIT_SAMPLES + 1)
-    opts.update(transient=T0, window=W, t_eval=t_eval)
+    opts = dict(transient=T0, window=W, rtol=rtol, atol=atol, method=method, initial=initial, progress=progress,
+                t_eval=t_eval)
     full = simulate(params, **opts)
     red = simulate_reduced(params, **opts)
-    ana = harmonic.solve(params, regime, source=source)
+    ana = {src: harmonic.solve(params, regime, source=src) for src in ("paper", "derived")}
     cls = {"full": classify(full).to_dict(), "reduced": classify(red).to_dict()}
     flagged = []
     for which in ("full", "reduced"):
@@ -240,38 +256,53 @@ def validate(params: Params, regime: str, *, name: str = "custom", transient=Non
     rows, per_n = [], {}
     for w in ("w_Omega", "w_Gamma", "w_F"):
         fv, fe, rv = getattr(full, w), getattr(full, w + "_err"), getattr(red, w)
-        av = np.asarray(getattr(ana, w), dtype=float)
+        av = {src: np.asarray(getattr(a, w), dtype=float) for src, a in ana.items()}
         sym = w.replace("w_", "")
         rows.append({"quantity": f"w_1^{sym}", "full": float(fv[0]), "full_err": float(fe[0]),
-                     "reduced": float(rv[0]), "analytic": float(av[0]),
-                     "reduction_err": _rel(rv[0], fv[0]), "hb_err": _rel(av[0], rv[0]), "note": "relative"})
-        rmax, rrms, re = _vector_errors(rv[1:], fv[1:])
-        hmax, hrms, he = _vector_errors(av[1:], rv[1:])
+                     "reduced": float(rv[0]), "analytic": float(av["paper"][0]), "derived": float(av["derived"][0]),
+                     "reduction_err": _rel(rv[0], fv[0]), "hb_err": _rel(av["paper"][0], rv[0]),
+                     "hb_err_derived": _rel(av["derived"][0], rv[0]), "note": "relative"})
+        rmax, rrms, _ = _vector_errors(rv[1:], fv[1:])
+        h = {src: _vector_errors(a[1:], rv[1:]) for src, a in av.items()}
         rows.append({"quantity": f"w_n^{sym} max", "full": float(np.max(np.abs(fv[1:]))),
                      "full_err": float(np.max(fe[1:])), "reduced": float(np.max(np.abs(rv[1:]))),
-                     "analytic": float(np.max(np.abs(av[1:]))), "reduction_err": rmax, "hb_err": hmax,
-                     "note": "max_n |err_n| / RMS_n"})
+                     "analytic": float(np.max(np.abs(av["paper"][1:]))),
+                     "derived": float(np.max(np.abs(av["derived"][1:]))), "reduction_err": rmax,
+                     "hb_err": h["paper"][0], "hb_err_derived": h["derived"][0], "note": "max_n |err_n| / RMS_n"})
         rows.append({"quantity": f"w_n^{sym} rms", "full": float(np.sqrt(np.mean(fv[1:] ** 2))), "full_err": None,
-                     "reduced": float(np.sqrt(np.mean(rv[1:] ** 2))), "analytic": float(np.sqrt(np.mean(av[1:] ** 2))),
-                     "reduction_err": rrms, "hb_err": hrms, "note": "RMS_n err_n / RMS_n"})
-        per_n.update({f"{w}_full": fv, f"{w}_full_err": fe, f"{w}_reduced": rv, f"{w}_analytic": av})
+                     "reduced": float(np.sqrt(np.mean(rv[1:] ** 2))),
+                     "analytic": float(np.sqrt(np.mean(av["paper"][1:] ** 2))),
+                     "derived": float(np.sqrt(np.mean(av["derived"][1:] ** 2))), "reduction_err": rrms,
+                     "hb_err": h["paper"][1], "hb_err_derived": h["derived"][1], "note": "RMS_n err_n / RMS_n"})
+        if w == "w_Omega":
+            # The exact sum rule sum_{n>=2} w_n^Omega = 0 (an average of a total derivative) which the
+            # closed forms break at O(sigma^2): the error left once their Omega-set mean is removed.
+            h0 = {src: _vector_errors(a[1:] - a[1:].mean(), rv[1:]) for src, a in av.items()}
+            rows.append({"quantity": "w_n^Omega max, sum rule", "full": float(np.sum(fv[1:])), "full_err": None,
+                         "reduced": float(np.sum(rv[1:])), "analytic": float(np.sum(av["paper"][1:])),
+                         "derived": float(np.sum(av["derived"][1:])), "reduction_err": None,
+                         "hb_err": h0["paper"][0], "hb_err_derived": h0["derived"][0],
+                         "note": "values: sum_n w_n^Omega; errors: max_n |err_n| / RMS_n with the mean removed"})
+        per_n.update({f"{w}_full": fv, f"{w}_full_err": fe, f"{w}_reduced": rv, f"{w}_analytic": av["paper"],
+                      f"{w}_derived": av["derived"]})
     per_n["gamma"] = params.gamma
 
     mf, mr = measure_amplitudes(full, regime), measure_amplitudes(red, regime)
-    ana_amp = ana.amplitudes
-    for key in ("eta", "eta_amp", "Phi", "A", "nu", "a1", "r"):
-        if key in mf and key in ana_amp:
-            rows.append({"quantity": key, "full": mf[key], "full_err": None, "reduced": mr[key],
-                         "analytic": float(ana_amp[key]), "reduction_err": _rel(mr[key], mf[key]),
-                         "hb_err": _rel(float(ana_amp[key]), mr[key]), "note": "relative"})
-    if "eps" in ana_amp:
-        ea = np.abs(np.asarray(ana_amp["eps"], dtype=float))
-        ef, er = np.abs(mf["eps"]), np.abs(mr["eps"])
-        rmax, rrms, _ = _vector_errors(er, ef)
-        hmax, hrms, _ = _vector_errors(ea, er)
-        rows.append({"quantity": "|eps_n| max", "full": float(ef.max()), "full_err": None, "reduced": float(er.max()),
-                     "analytic": float(ea.max()), "reduction_err": rmax, "hb_err": hmax,
-                     "note": "max_n |err_n| / RMS_n"})
-        per_n.update({"eps_full": ef, "eps_reduced": er, "eps_analytic": ea})
+    names = _ANALYTIC_NAMES[regime]
+    for key, aname in names.items():
+        if key == "eps":
+            continue
+        a, d = float(ana["paper"].quantities[aname]), float(ana["derived"].quantities[aname])
+        rows.append({"quantity": key, "full": mf[key], "full_err": None, "reduced": mr[key], "analytic": a,
+                     "derived": d, "reduction_err": _rel(mr[key], mf[key]), "hb_err": _rel(a, mr[key]),
+                     "hb_err_derived": _rel(d, mr[key]), "note": "relative"})
+    ea = {src: np.abs(np.asarray(a.quantities[names["eps"]], dtype=float)) for src, a in ana.items()}
+    ef, er = np.abs(mf["eps"]), np.abs(mr["eps"])
+    rmax, _, _ = _vector_errors(er, ef)
+    rows.append({"quantity": "|eps_n| max", "full": float(ef.max()), "full_err": None, "reduced": float(er.max()),
+                 "analytic": float(ea["paper"].max()), "derived": float(ea["derived"].max()), "reduction_err": rmax,
+                 "hb_err": _vector_errors(ea["paper"], er)[0], "hb_err_derived": _vector_errors(ea["derived"], er)[0],
+                 "note": "max_n |err_n| / RMS_n"})
+    per_n.update({"eps_full": ef, "eps_reduced": er, "eps_analytic": ea["paper"], "eps_derived": ea["derived"]})
     return Validation(name=name, regime=regime, params=params, rows=rows, per_n=per_n, classification=cls,
-                      conditions=conditions, flagged=flagged, runs={"full": full, "reduced": red, "analytic": ana})
+                      conditions=conditions, flagged=flagged, runs={"full": full, "reduced": red, **ana})

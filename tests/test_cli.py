@@ -73,3 +73,19 @@ def test_solver_failure_exit_3():
     r = run_cli("simulate", *SMALL, "--max-steps", "2")
     assert r.returncode == 3
     assert "max_steps" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_analytic_json_and_text(capsys):
+    assert main(["analytic", "--N", "10", "--Kbar", "0.8", "--F", "100", "--regime", "1b", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert len(d["w_Omega"]) == len(d["w_Gamma"]) == len(d["w_F"]) == 10
+    assert "A" in d["quantities"] and "nu" in d["quantities"]
+    assert d["conditions"]["k/<gamma>"]["ratio"] == pytest.approx(0.8 / 9 / np.mean(d["params"]["gamma"][1:]))
+    assert main(["analytic", "--N", "10", "--K", "10", "--F", "100", "--regime", "1a", "--source", "derived"]) == 0
+    out = capsys.readouterr().out
+    assert "a-priori conditions" in out and "(reg1a)" in out
+
+
+def test_analytic_bad_regime():
+    r = run_cli("analytic", "--N", "10", "--K", "1", "--F", "1", "--regime", "3")
+    assert r.returncode == 2 and "invalid choice" in r.stderr and len(r.stderr.strip().splitlines()) == 1
