@@ -1,0 +1,86 @@
+"""Three-way validation: the closed forms approach the reduced numerics in their stated limits."""
+import csv
+import io
+import json
+
+import numpy as np
+import pytest
+
+import hmfreduced as h
+from hmfreduced.validate import CASES, measure_amplitudes, validate
+
+TWO_PI = 2 * np.pi
+N = 20
+Z = np.random.default_rng(2).standard_normal(N)
+OPTS = dict(window=8 * 32 * TWO_PI)
+
+
+def row(v, q):
+    return next(r for r in v.rows if r["quantity"] == q)
+
+
+def test_regime_1b_hb_error_falls_with_F():
+    """(reg1) F >> Kbar, gamma_1: the truncation of (w1b1) shrinks as F grows (eta's swing ~ Kbar/F)."""
+    err = {}
+    for F in (10.0, 100.0):
+        v = validate(h.Params.from_Kbar(N, 0.8, F, 0.2 + 0.01 * Z), "1b", **OPTS)
+        assert not v.flagged
+        err[F] = abs(row(v, "w_1^Omega")["hb_err"])
+    assert err[100.0] < 0.6 * err[10.0]
+
+
+def test_regime_2_hb_error_falls_as_F_squared():
+    """Regime 2 limit F << Kbar, gamma_1: the harmonic balance is an expansion in F (a_1, A ~ F)."""
+    err = {}
+    for F in (0.4, 0.1):
+        g = 0.2 + 0.01 * Z
+        g[0] = 10.0
+        v = validate(h.Params.from_Kbar(N, 0.8, F, g), "2", **OPTS)
+        assert not v.flagged
+        err[F] = abs(row(v, "w_1^Omega")["hb_err"])
+    assert err[0.1] < err[0.4] / 8            # (0.4/0.1)^2 = 16 for an O(F^2) truncation
+
+
+def test_regime_1a_eta_error_falls_with_F():
+    """(eta1a) eta = Gamma/F linearises the exact sin(eta) = Gamma/F: relative error (Gamma/F)^2 / 6."""
+    err = {}
+    for F in (20.0, 80.0):
+        p = h.Params(N=N, K=float(N), F=F, gamma=0.05 + 0.003 * Z)
+        v = validate(p, "1a", **OPTS)
+        assert not v.flagged
+        err[F] = abs(row(v, "eta")["hb_err"])
+        G = p.Gamma / F
+        assert err[F] == pytest.approx((np.arcsin(G) - G) / G, rel=0.05)
+        assert abs(row(v, "eta")["hb_err_derived"]) < 1e-3 * err[F]      # the derived form is exact
+    assert err[80.0] < err[20.0] / 10
+
+
+def test_table_json_csv_and_flags():
+    p = h.Params.from_Kbar(N, 0.8, 0.5, np.r_[10.0, 0.2 + 0.01 * Z[1:]])
+    v = validate(p, "1b", **OPTS)                     # regime 2 parameters, asked as 1b
+    assert v.flagged and "reached regime '2'" in v.flagged[0]
+    text = v.table()
+    assert "!!!" in text and "w_1^Omega" in text
+    d = json.loads(v.to_json())
+    assert d["classification"]["full"]["regime"] == "2" and len(d["per_n"]["w_F_full"]) == N
+    rows = list(csv.DictReader(io.StringIO(v.to_csv())))
+    assert {r["quantity"] for r in rows} >= {"w_1^Omega", "w_n^Gamma max", "A", "nu", "|eps_n| max"}
+    with pytest.raises(ValueError, match="regime"):
+        validate(p, "3")
+
+
+def test_amplitudes_measured_match_known_oscillation():
+    """measure_amplitudes on the single forced oscillator: theta_1 = nu tau + A cos(...) with A known."""
+    p = h.Params(N=3, K=0.0, F=0.05, gamma=np.array([1.0, 0.5, 0.5]))
+    t = np.linspace(400, 400 + 6 * TWO_PI, 385)
+    run = h.simulate(p, transient=300.0, window=4 * 12 * TWO_PI, n_sub=4, t_eval=t)
+    # for K = 0 the Omega-set is at rest; oscillator 1's oscillation: amplitude F / sqrt(1 + gamma^2)
+    m = measure_amplitudes(run, "2")
+    assert m["a1"] == pytest.approx(0.05 / np.sqrt(2), rel=2e-3)
+
+
+def test_cases_are_the_captions():
+    assert CASES["fig2"].params().Kbar == pytest.approx(10.0)
+    assert CASES["fig3B"].params().K == pytest.approx(3.0) and CASES["fig3B"].params().gamma1 == 1.6
+    assert CASES["fig4C"].params().F == 0.5 and CASES["fig4C"].params().gamma1 == 10.0
+    assert CASES["fig3A"].params().gamma_mean == pytest.approx(0.2, abs=0.01)
