@@ -8,7 +8,7 @@ setup:
 	@bash tools/setup.sh
 
 run: setup
-	$(PY) -m hmfreduced simulate --N 100 --Kbar 0.8 --F 100 --gamma-mean 0.2 --gamma-std 0.05 --seed 1 --progress
+	$(PY) -m hmfreduced figures
 
 test: setup
 	$(PY) -m pytest

@@ -21,7 +21,9 @@ def save(fig, outdir: Path, stem: str, data: dict) -> list[Path]:
     paths = []
     for ext in ("png", "pdf"):
         p = outdir / f"{stem}.{ext}"
-        fig.savefig(p, dpi=150 if ext == "png" else None, bbox_inches="tight")
+        # no creation date in the PDF, so an unchanged figure regenerates byte for byte
+        fig.savefig(p, dpi=150 if ext == "png" else None, bbox_inches="tight",
+                    metadata={"CreationDate": None} if ext == "pdf" else None)
         paths.append(p)
     plt.close(fig)
     p = outdir / f"{stem}.json"

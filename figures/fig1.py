@@ -23,7 +23,7 @@ def draw(*, panels=None, fig1, outdir):
         th = np.asarray(d["theta"])
         s = t - t[0]
         rel = th - t[:, None]
-        rel -= 2 * np.pi * np.round(rel[0, 0] / (2 * np.pi))     # start oscillator 1 near the force
+        rel -= 2 * np.pi * np.round(rel[0] / (2 * np.pi))        # each phase starts on its branch nearest the force
         ax.plot(s, np.zeros_like(s), "k--", lw=1.0, label="force")
         ax.plot(s, rel[:, 0], "k-", lw=2.4, label="oscillator 1")
         for j in range(1, rel.shape[1]):

@@ -158,7 +158,7 @@ class Validation:
     runs: dict = field(default_factory=dict, repr=False)
 
     COLUMNS = ("quantity", "full", "full_err", "reduced", "analytic", "derived", "reduction_err", "hb_err",
-               "hb_err_derived", "note")
+               "hb_err_derived", "total_err", "total_err_derived", "note")
 
     def table(self) -> str:
         """Readable terminal table."""
@@ -168,17 +168,18 @@ class Validation:
             lines.append(f"  !!! {msg}")
         lines.append(f"  numerical regime: full {self.classification['full']['regime']}, "
                      f"reduced {self.classification['reduced']['regime']}")
-        fmt = "  {:<16s} {:>13s} {:>8s} {:>13s} {:>13s} {:>13s} {:>10s} {:>10s} {:>10s}"
+        fmt = "  {:<16s} {:>13s} {:>8s} {:>13s} {:>13s} {:>13s} {:>10s} {:>10s} {:>10s} {:>10s} {:>10s}"
         lines.append(fmt.format("quantity", "full", "+-", "reduced", "paper", "derived", "reduct.err",
-                                "HB paper", "HB derived"))
+                                "HB paper", "HB derived", "tot paper", "tot deriv"))
         for r in self.rows:
             def f(v, spec=".5e"):
                 return "—" if v is None or (isinstance(v, float) and math.isnan(v)) else format(v, spec)
             lines.append(fmt.format(r["quantity"], f(r["full"]), f(r["full_err"], ".1e"), f(r["reduced"]),
                                     f(r["analytic"]), f(r["derived"]), f(r["reduction_err"], ".2e"),
-                                    f(r["hb_err"], ".2e"), f(r["hb_err_derived"], ".2e")))
-        lines.append("  errors: reduced vs full, closed form vs reduced; relative, or for w_n/eps_n rows the per-n "
-                     "error over the RMS of the values (max or RMS over n)")
+                                    f(r["hb_err"], ".2e"), f(r["hb_err_derived"], ".2e"), f(r["total_err"], ".2e"),
+                                    f(r["total_err_derived"], ".2e")))
+        lines.append("  errors: reduction = reduced vs full, HB = closed form vs reduced, tot = closed form vs full; "
+                     "relative, or for w_n/eps_n rows the per-n error over the RMS of the values (max or RMS over n)")
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
@@ -261,19 +262,23 @@ def validate(params: Params, regime: str, *, name: str = "custom", transient=Non
         rows.append({"quantity": f"w_1^{sym}", "full": float(fv[0]), "full_err": float(fe[0]),
                      "reduced": float(rv[0]), "analytic": float(av["paper"][0]), "derived": float(av["derived"][0]),
                      "reduction_err": _rel(rv[0], fv[0]), "hb_err": _rel(av["paper"][0], rv[0]),
-                     "hb_err_derived": _rel(av["derived"][0], rv[0]), "note": "relative"})
+                     "hb_err_derived": _rel(av["derived"][0], rv[0]), "total_err": _rel(av["paper"][0], fv[0]),
+                     "total_err_derived": _rel(av["derived"][0], fv[0]), "note": "relative"})
         rmax, rrms, _ = _vector_errors(rv[1:], fv[1:])
         h = {src: _vector_errors(a[1:], rv[1:]) for src, a in av.items()}
+        tot = {src: _vector_errors(a[1:], fv[1:]) for src, a in av.items()}
         rows.append({"quantity": f"w_n^{sym} max", "full": float(np.max(np.abs(fv[1:]))),
                      "full_err": float(np.max(fe[1:])), "reduced": float(np.max(np.abs(rv[1:]))),
                      "analytic": float(np.max(np.abs(av["paper"][1:]))),
                      "derived": float(np.max(np.abs(av["derived"][1:]))), "reduction_err": rmax,
-                     "hb_err": h["paper"][0], "hb_err_derived": h["derived"][0], "note": "max_n |err_n| / RMS_n"})
+                     "hb_err": h["paper"][0], "hb_err_derived": h["derived"][0], "total_err": tot["paper"][0],
+                     "total_err_derived": tot["derived"][0], "note": "max_n |err_n| / RMS_n"})
         rows.append({"quantity": f"w_n^{sym} rms", "full": float(np.sqrt(np.mean(fv[1:] ** 2))), "full_err": None,
                      "reduced": float(np.sqrt(np.mean(rv[1:] ** 2))),
                      "analytic": float(np.sqrt(np.mean(av["paper"][1:] ** 2))),
                      "derived": float(np.sqrt(np.mean(av["derived"][1:] ** 2))), "reduction_err": rrms,
-                     "hb_err": h["paper"][1], "hb_err_derived": h["derived"][1], "note": "RMS_n err_n / RMS_n"})
+                     "hb_err": h["paper"][1], "hb_err_derived": h["derived"][1], "total_err": tot["paper"][1],
+                     "total_err_derived": tot["derived"][1], "note": "RMS_n err_n / RMS_n"})
         if w == "w_Omega":
             # The exact sum rule sum_{n>=2} w_n^Omega = 0 (an average of a total derivative) which the
             # closed forms break at O(sigma^2): the error left once their Omega-set mean is removed.
@@ -282,6 +287,8 @@ def validate(params: Params, regime: str, *, name: str = "custom", transient=Non
                          "reduced": float(np.sum(rv[1:])), "analytic": float(np.sum(av["paper"][1:])),
                          "derived": float(np.sum(av["derived"][1:])), "reduction_err": None,
                          "hb_err": h0["paper"][0], "hb_err_derived": h0["derived"][0],
+                         "total_err": _vector_errors(av["paper"][1:] - av["paper"][1:].mean(), fv[1:])[0],
+                         "total_err_derived": _vector_errors(av["derived"][1:] - av["derived"][1:].mean(), fv[1:])[0],
                          "note": "values: sum_n w_n^Omega; errors: max_n |err_n| / RMS_n with the mean removed"})
         per_n.update({f"{w}_full": fv, f"{w}_full_err": fe, f"{w}_reduced": rv, f"{w}_analytic": av["paper"],
                       f"{w}_derived": av["derived"]})
@@ -295,13 +302,15 @@ def validate(params: Params, regime: str, *, name: str = "custom", transient=Non
         a, d = float(ana["paper"].quantities[aname]), float(ana["derived"].quantities[aname])
         rows.append({"quantity": key, "full": mf[key], "full_err": None, "reduced": mr[key], "analytic": a,
                      "derived": d, "reduction_err": _rel(mr[key], mf[key]), "hb_err": _rel(a, mr[key]),
-                     "hb_err_derived": _rel(d, mr[key]), "note": "relative"})
+                     "hb_err_derived": _rel(d, mr[key]), "total_err": _rel(a, mf[key]),
+                     "total_err_derived": _rel(d, mf[key]), "note": "relative"})
     ea = {src: np.abs(np.asarray(a.quantities[names["eps"]], dtype=float)) for src, a in ana.items()}
     ef, er = np.abs(mf["eps"]), np.abs(mr["eps"])
     rmax, _, _ = _vector_errors(er, ef)
     rows.append({"quantity": "|eps_n| max", "full": float(ef.max()), "full_err": None, "reduced": float(er.max()),
                  "analytic": float(ea["paper"].max()), "derived": float(ea["derived"].max()), "reduction_err": rmax,
                  "hb_err": _vector_errors(ea["paper"], er)[0], "hb_err_derived": _vector_errors(ea["derived"], er)[0],
+                 "total_err": _vector_errors(ea["paper"], ef)[0], "total_err_derived": _vector_errors(ea["derived"], ef)[0],
                  "note": "max_n |err_n| / RMS_n"})
     per_n.update({"eps_full": ef, "eps_reduced": er, "eps_analytic": ea["paper"], "eps_derived": ea["derived"]})
     return Validation(name=name, regime=regime, params=params, rows=rows, per_n=per_n, classification=cls,
