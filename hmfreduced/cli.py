@@ -22,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ._io import atomic_write_text, json_default
+
 __all__ = ["main", "add_param_options", "params_from_args"]
 
 EXIT_USAGE = 2
@@ -104,16 +106,8 @@ def _solver_args(args) -> dict:
     return {k: getattr(args, k) for k in ("method", "rtol", "atol") if getattr(args, k) is not None}
 
 
-def _json_default(o):
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, np.generic):
-        return o.item()
-    raise TypeError(type(o).__name__)
-
-
 def _print_json(d) -> None:
-    print(json.dumps(d, default=_json_default))
+    print(json.dumps(d, default=json_default))
 
 
 # --------------------------------------------------------------------------- commands
@@ -176,7 +170,7 @@ def _cmd_validate(args) -> int:
     v = validate(params, regime, name=name, transient=args.transient, window=args.window,
                  initial=_initial_from_args(args), progress=args.progress, **_solver_args(args))
     if args.csv is not None:
-        _atomic_write_text(args.csv, v.to_csv())
+        atomic_write_text(args.csv, v.to_csv())
     if args.json:
         print(v.to_json())
     else:
@@ -184,17 +178,6 @@ def _cmd_validate(args) -> int:
     for msg in v.flagged:
         print(f"hmfreduced validate: WARNING: {msg}", file=sys.stderr)
     return 0
-
-
-def _atomic_write_text(path: Path, text: str) -> None:
-    import os
-    import tempfile
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
 
 
 def _cmd_figures(args) -> int:

@@ -28,7 +28,6 @@ import json
 import math
 import os
 import sys
-import tempfile
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -37,6 +36,7 @@ from typing import Callable
 
 import numpy as np
 
+from ._io import atomic_write
 from .averaging import DEFAULT_N_SUB, DEFAULT_PERIODS_PER_SUB, subwindow_statistics
 
 __all__ = ["Model", "Run", "SolverError", "run_model", "default_transient", "default_window", "METHODS"]
@@ -315,18 +315,7 @@ class _Driver:
 # --------------------------------------------------------------------------- checkpoints
 def _atomic_save(path: Path, **arrays) -> None:
     """Write an .npz so that an interruption never leaves a partial file at ``path``."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, **arrays)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic_write(path, lambda fh: np.savez(fh, **arrays))
 
 
 def _run_key(model: Model, settings: dict, t_eval: np.ndarray) -> str:

@@ -19,13 +19,13 @@ import json
 import math
 import os
 import sys
-import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
+from ._io import atomic_write_text, json_default
 from .validate import CASES, Case, validate
 
 __all__ = ["PANELS", "SUBSTITUTES", "panel", "fig1_data", "code_version", "repo_root", "cache_dir",
@@ -68,21 +68,6 @@ def code_version() -> str:
     return h.hexdigest()[:16]
 
 
-def _atomic_write(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def _cached(kind: str, spec: dict, compute, *, progress) -> dict:
     key = hashlib.sha256(json.dumps({"kind": kind, "spec": spec, "code": code_version()}, sort_keys=True,
                                     default=float).encode()).hexdigest()[:24]
@@ -97,17 +82,9 @@ def _cached(kind: str, spec: dict, compute, *, progress) -> dict:
     t0 = time.perf_counter()
     data = compute()
     data["wall_time"] = time.perf_counter() - t0
-    _atomic_write(path, json.dumps(data, default=_json_default))
+    atomic_write_text(path, json.dumps(data, default=json_default))
     progress(f"  {kind}: computed in {data['wall_time']:.1f} s")
     return data
-
-
-def _json_default(o):
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, np.generic):
-        return o.item()
-    raise TypeError(type(o).__name__)
 
 
 def _case_for(case: Case, quick: bool) -> Case:
@@ -234,7 +211,7 @@ def write_validation_summary(panels: dict, path: Path, *, quick: bool) -> None:
                 f"{k}: {_fmt(v.get('ratio'), '.3g')} ({'holds' if v.get('holds') else 'fails'})"
                 for k, v in conds.items())]
         lines.append("")
-    _atomic_write(path, "\n".join(lines) + "\n")
+    atomic_write_text(path, "\n".join(lines) + "\n")
 
 
 def _load_figure_script(path: Path):
