@@ -1,0 +1,54 @@
+"""The findings of docs/findings.md at the paper's N = 100 (slow: ~2 minutes; `make test-slow`)."""
+import pytest
+
+from hmfreduced.pipeline import SUBSTITUTES
+from hmfreduced.validate import CASES, validate
+
+pytestmark = pytest.mark.slow
+
+
+def row(v, q):
+    return next(r for r in v.rows if r["quantity"] == q)
+
+
+@pytest.fixture(scope="module")
+def panels():
+    out = {name: validate(c.params(), c.regime, name=name) for name, c in CASES.items()}
+    sub = SUBSTITUTES["fig2"][0]
+    out["fig2*"] = validate(sub.params(), sub.regime, name=sub.name)
+    return out
+
+
+def test_fig2_caption_is_not_regime_1a(panels):
+    v = panels["fig2"]
+    assert v.classification["full"]["regime"] == "1b" and v.flagged
+    assert v.params.k < v.params.gamma_mean                        # (reg1a) fails
+    assert panels["fig2*"].classification["full"]["regime"] == "1a" and not panels["fig2*"].flagged
+
+
+@pytest.mark.parametrize("name", ["fig3A", "fig3B", "fig3C", "fig4A", "fig4B", "fig4C"])
+def test_captions_reach_their_regime_and_oscillator_1_holds(panels, name):
+    v = panels[name]
+    assert not v.flagged, v.flagged
+    w1 = row(v, "w_1^Omega")
+    assert abs(w1["total_err"]) < 0.05                             # a few per cent ...
+    assert abs(w1["hb_err"]) < 3e-3                                # ... nearly all of it the reduction's
+    for q in ("w_1^Gamma", "w_1^F"):
+        assert abs(row(v, q)["total_err"]) < 1e-3
+
+
+@pytest.mark.parametrize("name", ["fig3A", "fig3B", "fig3C", "fig4A", "fig4B", "fig4C"])
+def test_omega_set_offset_breaks_the_sum_rule(panels, name):
+    """(w1b)/(w2) err on w_n^Omega mostly by a common offset: removing it shrinks the HB error >= 3x."""
+    v = panels[name]
+    raw = row(v, "w_n^Omega max")["hb_err"]
+    fixed = row(v, "w_n^Omega max, sum rule")["hb_err"]
+    assert abs(row(v, "w_n^Omega max, sum rule")["full"]) < 1e-9 * row(v, "w_n^Omega max")["full"] * 100
+    assert fixed < raw / 3
+
+
+def test_regime_1a_exact_rates(panels):
+    v = panels["fig2*"]
+    for q in ("w_1^Omega", "w_1^Gamma", "w_1^F", "w_n^Gamma max"):
+        assert abs(row(v, q)["total_err"]) < 1e-9
+    assert abs(row(v, "Phi")["total_err_derived"]) < 1e-6 < abs(row(v, "Phi")["total_err"])
