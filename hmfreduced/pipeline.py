@@ -81,9 +81,9 @@ def _cached(kind: str, spec: dict, compute, *, progress) -> dict:
             progress(f"  {kind}: unreadable cache entry {path.name}; recomputing")
     t0 = time.perf_counter()
     data = compute()
-    data["wall_time"] = time.perf_counter() - t0
+    # no timings in the data: a regenerated figure's data must be identical when the physics is
     atomic_write_text(path, json.dumps(data, default=json_default))
-    progress(f"  {kind}: computed in {data['wall_time']:.1f} s")
+    progress(f"  {kind}: computed in {time.perf_counter() - t0:.1f} s")
     return data
 
 
