@@ -36,7 +36,8 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["BUMP_NORM", "DEFAULT_PERIODS_PER_SUB", "DEFAULT_N_SUB", "taper", "subwindow_statistics"]
+__all__ = ["BUMP_NORM", "DEFAULT_PERIODS_PER_SUB", "DEFAULT_N_SUB", "taper", "subwindow_statistics",
+           "mean_and_error"]
 
 # int_0^1 exp(-1/(x(1-x))) dx, computed once with scipy.integrate.quad (abs. error < 1e-15);
 # tests/test_averaging.py recomputes it.
@@ -89,12 +90,20 @@ def subwindow_statistics(boundary_values: np.ndarray) -> tuple[np.ndarray, np.nd
     if np.any(d[:, -1] <= 0):
         raise ValueError("a sub-window accumulated no weight")
     sub = d[:, :-1] / d[:, -1:]
+    mean, err = mean_and_error(sub)
+    return sub, mean, err
+
+
+def mean_and_error(sub: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Mean of sub-window averages ``sub`` (shape (n_sub, m)) and its error estimate.
+
+    err = max(standard error std(ddof=1)/sqrt(n_sub), |mean(second half) - mean(first half)|);
+    NaN if n_sub < 2.
+    """
     n_sub = sub.shape[0]
     mean = sub.mean(axis=0)
     if n_sub < 2:
-        err = np.full(mean.shape, np.nan)
-    else:
-        half = n_sub // 2
-        drift = np.abs(sub[n_sub - half:].mean(axis=0) - sub[:half].mean(axis=0))
-        err = np.maximum(sub.std(axis=0, ddof=1) / math.sqrt(n_sub), drift)
-    return sub, mean, err
+        return mean, np.full(mean.shape, np.nan)
+    half = n_sub // 2
+    drift = np.abs(sub[n_sub - half:].mean(axis=0) - sub[:half].mean(axis=0))
+    return mean, np.maximum(sub.std(axis=0, ddof=1) / math.sqrt(n_sub), drift)

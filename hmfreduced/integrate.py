@@ -37,7 +37,7 @@ from typing import Callable
 import numpy as np
 
 from ._io import atomic_write
-from .averaging import DEFAULT_N_SUB, DEFAULT_PERIODS_PER_SUB, subwindow_statistics
+from .averaging import DEFAULT_N_SUB, DEFAULT_PERIODS_PER_SUB, mean_and_error, subwindow_statistics
 
 __all__ = ["Model", "Run", "SolverError", "run_model", "default_transient", "default_window", "METHODS"]
 
@@ -162,10 +162,8 @@ class Run:
 
     @property
     def balance_err(self) -> np.ndarray:
-        """Error estimate of :attr:`balance`, as for the rates (:func:`subwindow_statistics`)."""
-        s = self.sub["w_Omega"] + self.sub["w_Gamma"] + self.sub["w_F"]
-        return subwindow_statistics(np.vstack([np.zeros((1, s.shape[1] + 1)),
-                                               np.cumsum(np.hstack([s, np.ones((s.shape[0], 1))]), axis=0)]))[2]
+        """Error estimate of :attr:`balance`, as for the rates (:func:`mean_and_error`)."""
+        return mean_and_error(self.sub["w_Omega"] + self.sub["w_Gamma"] + self.sub["w_F"])[1]
 
     def to_dict(self) -> dict:
         """JSON-ready dictionary (lists of N floats for per-oscillator quantities)."""

@@ -86,19 +86,19 @@ def case_params(name: str) -> Params:
 
 
 # --------------------------------------------------------------------------- amplitude fits
-def _fit_amplitude(t, x, w):
-    """Amplitude of the harmonic at angular frequency w in x(t), with mean, trend and 2nd harmonic."""
-    cols = [np.ones_like(t), t - t.mean(), np.cos(w * t), np.sin(w * t), np.cos(2 * w * t), np.sin(2 * w * t)]
-    coef, *_ = np.linalg.lstsq(np.column_stack(cols), x, rcond=None)
-    return float(np.hypot(coef[2], coef[3])), float(coef[0])
-
-
 def _fit_amplitudes(t, X, w):
-    """Vectorised over the columns of X (shape (n_t, m)); returns amplitudes (m,) and means (m,)."""
+    """Amplitude of the harmonic at angular frequency w in each column of X (shape (n_t, m)), fitted
+    with mean, linear trend and second harmonic; returns amplitudes (m,) and means (m,)."""
     cols = np.column_stack([np.ones_like(t), t - t.mean(), np.cos(w * t), np.sin(w * t),
                             np.cos(2 * w * t), np.sin(2 * w * t)])
     coef, *_ = np.linalg.lstsq(cols, X, rcond=None)
     return np.hypot(coef[2], coef[3]), coef[0]
+
+
+def _fit_amplitude(t, x, w):
+    """:func:`_fit_amplitudes` for one series x(t): (amplitude, mean) as floats."""
+    amp, mean = _fit_amplitudes(t, np.asarray(x)[:, None], w)
+    return float(amp[0]), float(mean[0])
 
 
 def measure_amplitudes(run, regime: str) -> dict:
@@ -111,7 +111,6 @@ def measure_amplitudes(run, regime: str) -> dict:
     t, th = run.t, run.theta
     if t.size < 8:
         raise ValueError("the run holds no trajectory samples: pass t_eval over the last periods")
-    N = th.shape[1]
     nu = float(np.mean(run.frequency[1:]))
     w = 1.0 - nu
     R, Theta = order_parameter(th)
@@ -138,7 +137,6 @@ def measure_amplitudes(run, regime: str) -> dict:
         a1, _ = _fit_amplitude(t, th[:, 0] - nu * t, w)
         out["a1"] = a1
         out["r"] = (A / a1) ** 2 if a1 > 0 else float("nan")
-    del N
     return out
 
 
