@@ -20,6 +20,7 @@ from pathlib import Path
 import sympy as sp
 
 from . import paper, reduction, regime1, regime1a, regime1b, regime2
+from . import ringdown
 from .codegen import Quantity, module_source
 from .core import STATUS_IDENTICAL, Comparison
 from .identities import all_identities
@@ -39,7 +40,9 @@ def derive_all() -> dict:
     d1a = regime1a.derive(red, reg1)
     d1b = regime1b.derive(red, reg1)
     d2 = regime2.derive(red)
-    return {"reduction": red, "regime1": reg1, "regime1a": d1a, "regime1b": d1b, "regime2": d2}
+    out = {"reduction": red, "regime1": reg1, "regime1a": d1a, "regime1b": d1b, "regime2": d2}
+    out["ringdown"] = ringdown.derive()  # (d) ring-down at F = 0; writes its own module (scipy elliptic integrals)
+    return out
 
 
 @functools.lru_cache(maxsize=None)
@@ -234,6 +237,7 @@ def _generated_files() -> tuple:
     for mod, (title, fn, doc) in MODULES.items():
         q, status = fn(D[mod])
         files[GENERATED / f"{mod}.py"] = module_source(title, mod, doc, q, status)
+    files.update(ringdown.generated_files(D["ringdown"]))
     files[REPORT] = report_source(D, list(identities()))
     return tuple(files.items())
 
