@@ -21,12 +21,25 @@ own bump. The weight's own integral is accumulated too and each sub-window avera
 int g P / int g, so that the integrator's quadrature error on the weight cancels (with the bare
 normalisation, CVODE at rtol 1e-8 biases every average by ~2.5e-7 relative).
 
-The rate is the mean of the sub-window averages. Its error estimate is their standard error,
-``std(ddof=1)/sqrt(n_sub)``, or, if larger, the difference between the means of the window's
-second and first halves: a residual transient makes consecutive sub-windows drift together, which
-the standard error of independent samples underestimates. For a stationary (periodic) state both
-measure the residual averaging error. The estimate does not include the integration error, which
-the tolerance studies measure.
+Error bars. Sub-window averages scatter (a residual transient, a non-periodic state), which their
+standard error measures, but every sub-window also *leaks* the same fraction of the oscillating
+integrands through its finite bump, a systematic error that is identical in every sub-window and so
+invisible to their spread (on Fig. 3A's case at 32 periods per sub-window the leakage is 6e-6 of
+w_1^Omega while the spread is 1.6e-8). We therefore accumulate a second taper, one bump over the
+whole window, whose leakage is far smaller (it is as long as all the sub-windows together; the
+leakage falls faster than any power of the length). The reported rate is the whole-window average;
+its error is
+
+    max(|whole - mean of sub-windows|, standard error of the sub-windows, drift between halves)
+
+The first term bounds the sub-window leakage (and so, conservatively, the whole window's); the second
+the scatter; the third a residual transient, which makes consecutive sub-windows drift together. The
+estimate does not include the integration error, which the tolerance studies measure.
+
+Accumulator layout (defined here, filled by :func:`hmfreduced.kernels.accumulate`): after the
+model's dynamical states, two blocks of 4N + 1 values, first with the sub-window taper, then with
+the whole-window taper; each block holds int g P^Omega_n, int g P^Gamma_n, int g P^F_n,
+int g theta_n' (n = 1..N, in that order) and int g.
 """
 
 from __future__ import annotations
@@ -36,18 +49,22 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["BUMP_NORM", "DEFAULT_PERIODS_PER_SUB", "DEFAULT_N_SUB", "taper", "subwindow_statistics",
-           "mean_and_error"]
+__all__ = ["BUMP_NORM", "DEFAULT_PERIODS_PER_SUB", "DEFAULT_N_SUB", "TERMS", "accumulator_size", "taper",
+           "subwindow_statistics", "mean_and_error", "window_statistics"]
+
+#: The averaged quantities of one accumulator block, in layout order (each of N values).
+TERMS = ("w_Omega", "w_Gamma", "w_F", "frequency")
+
+
+def accumulator_size(N: int) -> int:
+    """Number of accumulator states for N oscillators: two tapers x (4N + 1)."""
+    return 2 * (len(TERMS) * N + 1)
 
 # int_0^1 exp(-1/(x(1-x))) dx, computed once with scipy.integrate.quad (abs. error < 1e-15);
 # tests/test_averaging.py recomputes it.
 BUMP_NORM = 0.007029858406609657
 
-# 32 forcing periods per sub-window puts the truncation error of a sub-window average below
-# ~5e-9 of the integrand's oscillation amplitude (tests/test_averaging.py).
-DEFAULT_PERIODS_PER_SUB = 32
-# Eight sub-windows: enough for a spread, short enough for each to hold 32 periods in ~1600 tau.
-DEFAULT_N_SUB = 8
+from .options import DEFAULT_N_SUB, DEFAULT_PERIODS_PER_SUB  # noqa: E402 - the defaults live with the options
 
 
 @numba.njit(cache=True)
@@ -107,3 +124,29 @@ def mean_and_error(sub: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     half = n_sub // 2
     drift = np.abs(sub[n_sub - half:].mean(axis=0) - sub[:half].mean(axis=0))
     return mean, np.maximum(sub.std(axis=0, ddof=1) / math.sqrt(n_sub), drift)
+
+
+def window_statistics(boundary_values: np.ndarray, final_whole: np.ndarray) -> dict:
+    """Rates and honest error bars from the accumulators (see the module docstring).
+
+    Parameters
+    ----------
+    boundary_values : ndarray, shape (n_sub + 1, m + 1)
+        The sub-window-taper block at the n_sub + 1 sub-window boundaries (last column: int g).
+    final_whole : ndarray, shape (m + 1,)
+        The whole-window-taper block at the end of the window (its start value is 0).
+
+    Returns
+    -------
+    dict with 'value' (m,) the whole-window averages, 'err' (m,) their error estimate, 'sub'
+    (n_sub, m) the sub-window averages, 'sub_mean' (m,), 'leakage' (m,) = |value - sub_mean|,
+    'spread' (m,) = the standard-error/drift estimate of the sub-window mean.
+    """
+    sub, sub_mean, spread = subwindow_statistics(boundary_values)
+    w = np.asarray(final_whole, dtype=float)
+    if not w[-1] > 0:
+        raise ValueError("the averaging window accumulated no weight")
+    value = w[:-1] / w[-1]
+    leakage = np.abs(value - sub_mean)
+    return {"value": value, "err": np.maximum(leakage, spread), "sub": sub, "sub_mean": sub_mean,
+            "leakage": leakage, "spread": spread}

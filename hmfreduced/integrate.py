@@ -1,33 +1,43 @@
-"""Time integration (the only module that imports scikits.odes) and the stationary-rate runner.
+"""Time integration (the only module that imports scikits.odes): the method table and the run plan.
 
-A run has two phases:
+A run of :func:`run_model` follows a *plan* of segments from its start time t0 (0, or the end of the
+run it continues):
 
-1. transient, tau in [0, transient]: the dynamics alone (``Model.n_state`` states);
-2. averaging window, tau in [transient, transient + window]: the dynamics plus four accumulators
-   per oscillator, d acc/dtau = g(tau) P(tau) for the power terms P^Omega, P^Gamma, P^F and the
-   velocity, with the sub-window taper g of :mod:`hmfreduced.averaging`. The rates are read from
-   the accumulators at the n_sub + 1 sub-window boundaries; nothing dense is stored unless the
-   caller asks for a trajectory with ``t_eval``.
+1. transient, tau in [t0, t0 + transient]: the dynamics alone (``Model.n_state`` states), cut into
+   up to 10 segments for progress reports and checkpoints;
+2. averaging window, tau in [t0 + transient, t0 + transient + window], one segment per sub-window:
+   the dynamics plus the accumulators of :mod:`hmfreduced.averaging` (tapered integrals of the power
+   terms P^Omega, P^Gamma, P^F and the velocity, d acc/dtau = g(tau) P(tau)), read at the sub-window
+   boundaries. Nothing dense is stored unless trajectory samples are asked for (``t_eval``).
 
-Methods (measured in ``bench/``):
+The force F sin(tau - theta_1) is evaluated at absolute tau, so a run that continues another one
+(``initial=run``: it starts at ``run.t_end`` from ``run``'s state) sees the force's phase continue.
 
-* ``"dop853"`` (default, rtol 1e-10, atol 1e-12): the explicit Dormand-Prince 8(5,3) method
-  (scikits.odes' wrapper of Hairer's code). At these tolerances it is 1.5-7x cheaper than CVODE at
-  rtol 1e-8 and its rate errors are 1e-13..1e-10 instead of 1e-8..1e-5 (bench/README.md).
-* ``"cvode"``: SUNDIALS CVODE, Adams-Moulton with fixed-point iteration (the model is not stiff:
-  BDF with a dense Jacobian is 7-11x slower at N = 100), order capped at 5
-  (``CVODE_MAX_ORDER``). The independent reference the validation uses.
+Methods (``METHOD_TABLE``; measured in bench/README.md), each a small adapter with one contract —
+``start(t0, y0)``, ``advance(times) -> states``, ``stats``, ``advice(status)``:
 
-A solver failure raises :class:`SolverError` with the solver's flag and what to change.
+* ``"dop853"`` (default, rtol 1e-10, atol 1e-12): the Dormand-Prince 8(5,3) pair compiled together
+  with the model's right-hand side (:mod:`hmfreduced._steppers`), one solver per phase, dense output
+  for trajectory samples, the accumulators outside the error norm;
+* ``"cvode"``: SUNDIALS CVODE through scikits.odes, Adams-Moulton with fixed-point iteration (the
+  model is not stiff: BDF with a dense Jacobian is 7-11x slower at N = 100), maximum order
+  ``RunOptions.cvode_max_order`` (default 5). The independent reference of the validation;
+* ``"rk4"``: the paper's fixed-step classical Runge-Kutta (default dt = 2 pi/100), compiled, so its
+  error against the adaptive methods can be seen (bench/README.md).
+
+A solver failure raises :class:`SolverError` with what to change; Ctrl-C raises KeyboardInterrupt
+within about a second, with any checkpoint left consistent.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import math
-import os
+import signal
 import sys
+import threading
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -36,43 +46,31 @@ from typing import Callable
 
 import numpy as np
 
-from ._io import atomic_write
-from .averaging import DEFAULT_N_SUB, DEFAULT_PERIODS_PER_SUB, mean_and_error, subwindow_statistics
+from . import _steppers
+from ._io import atomic_write, json_default
+from .averaging import TERMS, accumulator_size, window_statistics
+from .options import METHODS, MIN_PERIODS_PER_SUB, RunOptions, default_transient, default_window
 
-__all__ = ["Model", "Run", "SolverError", "run_model", "default_transient", "default_window", "METHODS"]
+__all__ = ["Model", "Run", "State", "SolverError", "run_model", "default_transient", "default_window",
+           "METHODS", "METHOD_TABLE", "RunOptions", "save_state", "load_state"]
 
-METHODS = ("cvode", "dop853")
 TWO_PI = 2.0 * math.pi
-
-# Adams orders above 5 become stability-limited when some gamma_n is large: in regime 2 with
-# gamma_1 = 10 (Fig. 4, N = 100) CVODE at rtol 1e-10 took 584729 steps (34 s) at the default
-# maximum order 12 and 55499 steps (2 s) at order 5; in regime 1b order 5 costs 10-20% fewer
-# steps at a 4-6x larger (still tolerance-level) rate error. Measured with /tmp scripts recorded
-# in bench/README.md.
-CVODE_MAX_ORDER = 5
-DEFAULT_METHOD = "dop853"
-DEFAULT_RTOL = 1e-10
-DEFAULT_ATOL = 1e-12
-
-# Per-output-interval step limit: generous because steps stay small (h ~ 0.03) when oscillator 1
-# rings at sqrt(F) for F ~ 100, and output intervals can be a whole sub-window (~200 tau).
-DEFAULT_MAX_STEPS = 500_000
-# Transient: amplitudes of the slowest free mode decay as exp(-gamma_min tau / 2); 60/gamma_min
-# leaves exp(-30) of an O(1) start (at 30/gamma_min, w_1^Omega of a regime-1b case still drifted
-# by 1e-5 relative across the window). Never shorter than 50 forcing periods.
-_TRANSIENT_DAMPING_TIMES = 60.0
-_MIN_TRANSIENT = 50 * TWO_PI
-# A sub-window shorter than this many forcing periods makes tapered averages of the oscillating
-# power terms inaccurate (~1e-4 of their amplitude at 10 periods); we warn below it.
-_MIN_PERIODS_PER_SUB = 10
 # A requested dense trajectory above this many bytes is refused (use fewer t_eval points).
 _MAX_TRAJECTORY_BYTES = 2 * 1024**3
+# Work per compiled chunk (state components x stages) before control returns to Python: ~0.1-0.5 s,
+# so that progress is reported and Ctrl-C is honoured promptly at every size.
+_CHUNK_WORK = 20_000_000
+# A sample time this close (relative) below a segment end is the segment end (t_eval built with
+# linspace may land 1 ulp short of a boundary computed another way).
+_TIME_EPS = 8 * np.finfo(float).eps
+STATE_FORMAT = "hmfreduced-state-1"
 
 
 class SolverError(RuntimeError):
     """The integrator could not reach an output time; the message says what to change."""
 
 
+# --------------------------------------------------------------------------- models and results
 @dataclass(frozen=True)
 class Model:
     """A model as data: what :func:`run_model` needs to integrate it and average its powers.
@@ -82,24 +80,63 @@ class Model:
     name : str
     params : Params
     n_state : int
-        Number of dynamical states (accumulators come after them).
-    make_rhs : callable
-        ``make_rhs(acc, tau0=0., sub_len=1., n_sub=1) -> f(tau, y, ydot)`` filling ydot in place;
-        with ``acc=True`` it also fills the 4N + 1 accumulator derivatives y[n_state:]
-        (``ACCUMULATORS`` order: g P^Omega, g P^Gamma, g P^F, g theta', each (N,), then g).
+        Number of dynamical states (the accumulators of :mod:`hmfreduced.averaging` follow them).
+    kernel : numba function
+        ``kernel(tau, y, ydot, args)`` filling ydot in place; with accumulating ``args`` it also
+        fills the ``accumulator_size(N)`` accumulator derivatives y[n_state:].
+    make_args : callable
+        ``make_args(acc, tau0=0., sub_len=1., n_sub=1) -> args`` (a tuple) for ``kernel``.
     phases, velocities : callable
         Map a state array (..., n_state) to the N phases / velocities theta_n, theta_n'.
     initial : callable
-        ``initial(spec) -> y0`` of shape (n_state,), for spec 'rest', 'corotating' or an array.
+        ``initial(spec) -> y0`` of shape (n_state,), for 'rest', 'corotating', a full state
+        [theta, theta'] of shape (2N,) or the model's own state.
     """
 
     name: str
     params: object
     n_state: int
-    make_rhs: Callable
+    kernel: Callable
+    make_args: Callable
     phases: Callable
     velocities: Callable
     initial: Callable
+
+    def rhs(self, acc: bool = False, tau0: float = 0.0, sub_len: float = 1.0, n_sub: int = 1):
+        """A Python callable f(tau, y, ydot) (for solvers that call back into Python)."""
+        kernel, args = self.kernel, self.make_args(acc, tau0, sub_len, n_sub)
+
+        def f(tau, y, ydot):
+            kernel(tau, y, ydot, args)
+        return f
+
+
+@dataclass(frozen=True)
+class State:
+    """A point to continue from: the time ``t_end`` and the model's state there.
+
+    Written by :func:`save_state` / ``simulate --save-state`` and read by :func:`load_state`; a valid
+    ``initial`` of every run (which then starts at ``t_end`` unless ``t0`` is given).
+
+    Attributes
+    ----------
+    t_end : float
+    model : str
+        Name of the model whose state ``state`` is.
+    state : ndarray, shape (n_state,)
+    theta_final, dtheta_final : ndarray, shape (N,)
+        Phases and velocities of the N oscillators (what another model starts from).
+    params : dict
+        ``Params.to_dict()`` of the run that produced the state (informative; a continuation may use
+        other parameters: natural-parameter continuation).
+    """
+
+    t_end: float
+    model: str
+    state: np.ndarray
+    theta_final: np.ndarray
+    dtheta_final: np.ndarray
+    params: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -111,10 +148,10 @@ class Run:
     params : Params
     model : str
     w_Omega, w_Gamma, w_F : ndarray, shape (N,)
-        Stationary rates of Eq. (rate): mean of the tapered sub-window averages.
+        Stationary rates of Eq. (rate): whole-window tapered averages.
     w_Omega_err, w_Gamma_err, w_F_err : ndarray, shape (N,)
-        Averaging error of those means: sub-window standard error, or the drift between the
-        window's halves if larger (see :mod:`hmfreduced.averaging`). Excludes integration error.
+        Their averaging error: max(taper leakage, sub-window scatter, drift); see
+        :mod:`hmfreduced.averaging`. Excludes integration error.
     frequency, frequency_err : ndarray, shape (N,)
         Mean frequency <theta_n'> and its error estimate.
     sub : dict of str -> ndarray, shape (n_sub, N)
@@ -127,12 +164,16 @@ class Run:
         Times of the requested trajectory samples (empty if none asked).
     theta, dtheta : ndarray, shape (n_t, N)
         Phases and velocities at ``t``.
-    y_final : ndarray, shape (n_state,)
-        Dynamical state at the end of the window (to continue a run).
+    t_start, t_end : float
+        Start and end time of the run (continuation starts at ``t_end``).
+    state : ndarray, shape (n_state,)
+        The model's dynamical state at ``t_end``.
+    theta_final, dtheta_final : ndarray, shape (N,)
+        Phases and velocities of the N oscillators at ``t_end``.
     stats : dict
         Solver statistics: 'nsteps' (accepted), 'nrejected', 'nfev', 'wall_time' (s), and per phase.
     settings : dict
-        transient, window, n_sub, method, rtol, atol, initial, max_steps.
+        What the run used (:meth:`RunOptions.settings`) and ``t_start``.
     """
 
     params: object
@@ -151,9 +192,18 @@ class Run:
     t: np.ndarray
     theta: np.ndarray
     dtheta: np.ndarray
-    y_final: np.ndarray
+    t_start: float
+    t_end: float
+    state: np.ndarray
+    theta_final: np.ndarray
+    dtheta_final: np.ndarray
     stats: dict
     settings: dict = field(default_factory=dict)
+
+    @property
+    def y_final(self) -> np.ndarray:
+        """The model's state at ``t_end`` (alias of ``state``; pass the Run itself to continue)."""
+        return self.state
 
     @property
     def balance(self) -> np.ndarray:
@@ -162,33 +212,87 @@ class Run:
 
     @property
     def balance_err(self) -> np.ndarray:
-        """Error estimate of :attr:`balance`, as for the rates (:func:`mean_and_error`)."""
-        return mean_and_error(self.sub["w_Omega"] + self.sub["w_Gamma"] + self.sub["w_F"])[1]
+        """Error estimate of :attr:`balance`: the sum of the three rates' error bars."""
+        return self.w_Omega_err + self.w_Gamma_err + self.w_F_err
+
+    def end_state(self) -> State:
+        """The :class:`State` at ``t_end`` (what :func:`save_state` writes)."""
+        return State(self.t_end, self.model, self.state.copy(), self.theta_final.copy(), self.dtheta_final.copy(),
+                     self.params.to_dict())
 
     def to_dict(self) -> dict:
-        """JSON-ready dictionary (lists of N floats for per-oscillator quantities)."""
-        return {
+        """JSON-safe dictionary (lists of N floats for per-oscillator quantities; NaN -> None)."""
+        d = {
             "model": self.model,
             "params": self.params.to_dict(),
             "settings": self.settings,
-            "w_Omega": self.w_Omega.tolist(), "w_Gamma": self.w_Gamma.tolist(), "w_F": self.w_F.tolist(),
-            "w_Omega_err": self.w_Omega_err.tolist(), "w_Gamma_err": self.w_Gamma_err.tolist(),
-            "w_F_err": self.w_F_err.tolist(),
-            "frequency": self.frequency.tolist(), "frequency_err": self.frequency_err.tolist(),
-            "balance": self.balance.tolist(),
+            "t_start": self.t_start, "t_end": self.t_end,
+            "w_Omega": self.w_Omega, "w_Gamma": self.w_Gamma, "w_F": self.w_F,
+            "w_Omega_err": self.w_Omega_err, "w_Gamma_err": self.w_Gamma_err, "w_F_err": self.w_F_err,
+            "frequency": self.frequency, "frequency_err": self.frequency_err,
+            "balance": self.balance,
             "stats": self.stats,
         }
+        return _json_safe(d)
+
+    def to_xarray(self):
+        """The trajectory samples as an ``xarray.Dataset`` on a ``tau`` coordinate.
+
+        Variables: theta, dtheta (tau, oscillator); R, Theta (tau) of Eq. (Z) over the Omega-set
+        (Theta unwrapped); for a reduced model also eps (tau, oscillator), eps_n = theta_n - Theta for
+        the Omega-set (NaN for oscillator 1). Rates per oscillator: w_Omega, w_Gamma, w_F, frequency
+        with their errors. Parameters, settings and the package version are attributes.
+        """
+        import xarray as xr
+
+        from . import __version__
+
+        N = self.params.N
+        tau = xr.DataArray(self.t, dims="tau", attrs={"long_name": "time", "units": "1 (omega t)"})
+        osc = np.arange(1, N + 1)
+        Z = np.exp(1j * self.theta[:, 1:]).mean(axis=1) if self.t.size else np.zeros(0, complex)
+        Theta = np.unwrap(np.angle(Z)) if self.t.size else np.zeros(0)
+        if self.t.size:
+            Theta = Theta + TWO_PI * np.round((self.theta[:, 1:].mean(axis=1) - Theta).mean() / TWO_PI)
+        data = {
+            "theta": (("tau", "oscillator"), self.theta, {"long_name": "phase theta_n", "units": "rad"}),
+            "dtheta": (("tau", "oscillator"), self.dtheta, {"long_name": "velocity theta_n'", "units": "1"}),
+            "R": (("tau",), np.abs(Z), {"long_name": "order parameter R of the Omega-set (Eq. Z)"}),
+            "Theta": (("tau",), Theta, {"long_name": "mean phase Theta of the Omega-set (Eq. Z), unwrapped",
+                                        "units": "rad"}),
+        }
+        if self.model.startswith("reduced"):
+            eps = np.full(self.theta.shape, np.nan)
+            if self.t.size:
+                eps[:, 1:] = self.theta[:, 1:] - self.theta[:, 1:].mean(axis=1, keepdims=True)
+            data["eps"] = (("tau", "oscillator"), eps, {"long_name": "deviation eps_n = theta_n - Theta (Eq. mea)",
+                                                        "units": "rad"})
+        for name in ("w_Omega", "w_Gamma", "w_F", "frequency"):
+            data[name] = (("oscillator",), getattr(self, name), {"long_name": f"stationary {name} (Eq. rate)"})
+            data[name + "_err"] = (("oscillator",), getattr(self, name + "_err"), {"long_name": f"error of {name}"})
+        ds = xr.Dataset(data, coords={"tau": tau, "oscillator": ("oscillator", osc, {"long_name": "oscillator n"}),
+                                      "gamma": ("oscillator", np.asarray(self.params.gamma),
+                                                {"long_name": "damping gamma_n"})})
+        p = self.params
+        ds.attrs.update({"model": self.model, "N": p.N, "K": p.K, "Kbar": p.Kbar, "k": p.k, "F": p.F,
+                         "gamma_mean": p.gamma_mean, "sigma_gamma": p.sigma_gamma,
+                         "settings": json.dumps(self.settings, default=json_default),
+                         "t_start": self.t_start, "t_end": self.t_end,
+                         "hmfreduced_version": __version__,
+                         "title": "hmfreduced trajectory (Sosa & Zanette, PRE 102, 2020, Eqs. mot1/motn)"})
+        return ds
 
     def summary(self) -> str:
         """A short readable summary: oscillator 1, Omega-set statistics, balance, solver cost."""
-        p = self.params
+        p, st = self.params, self.settings
         w = (self.w_Omega, self.w_Gamma, self.w_F)
         e = (self.w_Omega_err, self.w_Gamma_err, self.w_F_err)
+        solver = (f"rk4 dt={st['dt']:g}" if st["method"] == "rk4"
+                  else f"{st['method']} rtol={st['rtol']:g} atol={st['atol']:g}")
         lines = [
             f"{self.model} model, {p!r}",
-            f"tau: transient {self.settings['transient']:.6g}, window {self.settings['window']:.6g} "
-            f"({self.settings['n_sub']} sub-windows); {self.settings['method']} rtol={self.settings['rtol']:g} "
-            f"atol={self.settings['atol']:g}",
+            f"tau: {self.t_start:.6g} -> {self.t_end:.6g} (transient {st['transient']:.6g}, window "
+            f"{st['window']:.6g} in {st['n_sub']} sub-windows); {solver}",
             f"oscillator 1: frequency {self.frequency[0]:.8g} +- {self.frequency_err[0]:.1e}",
         ]
         for name, v, err in zip(("w_1^Omega", "w_1^Gamma", "w_1^F"), w, e):
@@ -204,305 +308,541 @@ class Run:
         return "\n".join(lines)
 
 
-def default_transient(params) -> float:
-    """Default transient length: 60 / min(gamma), at least 50 forcing periods."""
-    return max(_MIN_TRANSIENT, _TRANSIENT_DAMPING_TIMES / float(np.min(params.gamma)))
+def _json_safe(o):
+    """Nested dict/list/array -> plain JSON types, NaN and inf -> None."""
+    if isinstance(o, dict):
+        return {str(k): _json_safe(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_json_safe(v) for v in o]
+    if isinstance(o, np.ndarray):
+        return _json_safe(o.tolist())
+    if isinstance(o, np.generic):
+        o = o.item()
+    if isinstance(o, float) and not math.isfinite(o):
+        return None
+    return o
 
 
-def default_window(n_sub: int = DEFAULT_N_SUB) -> float:
-    """Default window: n_sub sub-windows of 32 forcing periods each."""
-    return n_sub * DEFAULT_PERIODS_PER_SUB * TWO_PI
+# --------------------------------------------------------------------------- saved states
+def save_state(source, path) -> None:
+    """Write the end state of a :class:`Run` (or a :class:`State`) to ``path`` (.npz), atomically.
+
+    Format ``hmfreduced-state-1``: an .npz with 'format', 'tau' (float), 'model' (str), 'state'
+    (n_state,), 'theta' and 'dtheta' (N,), 'params' (JSON text) and 'sha256' of the numbers.
+    """
+    st = source.end_state() if isinstance(source, Run) else source
+    if not isinstance(st, State):
+        raise ValueError(f"save_state needs a Run or a State, got {type(source).__name__}")
+    arrays = {"tau": np.array(float(st.t_end)), "state": np.asarray(st.state, float),
+              "theta": np.asarray(st.theta_final, float), "dtheta": np.asarray(st.dtheta_final, float)}
+    arrays["sha256"] = np.array(_digest(arrays, st.model))
+    atomic_write(path, lambda fh: np.savez(fh, format=np.array(STATE_FORMAT), model=np.array(st.model),
+                                           params=np.array(json.dumps(st.params, default=json_default)), **arrays))
 
 
-# --------------------------------------------------------------------------- solver drivers
+def _digest(arrays: dict, model: str) -> str:
+    h = hashlib.sha256(model.encode())
+    for k in ("tau", "state", "theta", "dtheta"):
+        h.update(np.ascontiguousarray(arrays[k], dtype="<f8").tobytes())
+    return h.hexdigest()
+
+
+def load_state(path) -> State:
+    """Read a state written by :func:`save_state`; ValueError (one line) if it is not one or is corrupt."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"state file {path} does not exist")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            if "format" not in z.files or str(z["format"]) != STATE_FORMAT:
+                raise ValueError("not a hmfreduced state file")
+            arrays = {k: np.asarray(z[k]) for k in ("tau", "state", "theta", "dtheta")}
+            model, sha, params = str(z["model"]), str(z["sha256"]), str(z["params"])
+    except ValueError as exc:
+        raise ValueError(f"cannot read state file {path}: {exc}") from None
+    except Exception as exc:  # truncated zip, bad CRC, missing member: all "corrupt"
+        raise ValueError(f"cannot read state file {path}: corrupt or truncated ({type(exc).__name__})") from None
+    for k, v in arrays.items():
+        if v.dtype.kind != "f" or (k == "tau" and v.shape != ()) or (k != "tau" and v.ndim != 1):
+            raise ValueError(f"cannot read state file {path}: '{k}' has dtype {v.dtype} and shape {v.shape}")
+    if arrays["theta"].shape != arrays["dtheta"].shape or _digest(arrays, model) != sha:
+        raise ValueError(f"cannot read state file {path}: checksum mismatch (the file was modified or is corrupt)")
+    if not all(np.all(np.isfinite(v)) for v in arrays.values()):
+        raise ValueError(f"cannot read state file {path}: non-finite values")
+    try:
+        params = json.loads(params)
+    except json.JSONDecodeError:
+        params = {}
+    return State(float(arrays["tau"]), model, arrays["state"], arrays["theta"], arrays["dtheta"], params)
+
+
+def _start(model: Model, options: RunOptions) -> tuple[float, np.ndarray]:
+    """(t0, y0): the start time and the model's initial state, continuation included."""
+    init = options.initial
+    N = model.params.N
+    if isinstance(init, (Run, State)):
+        if init.theta_final.shape != (N,):
+            raise ValueError(f"cannot continue from a state of N={init.theta_final.shape[0]} oscillators "
+                             f"with N={N}")
+        if init.model == model.name and np.shape(init.state) == (model.n_state,):
+            y0 = np.array(init.state, dtype=float)
+        else:
+            y0 = model.initial(np.concatenate([init.theta_final, init.dtheta_final]))
+        t0 = float(init.t_end) if options.t0 is None else options.t0
+    else:
+        y0 = model.initial(init)
+        t0 = 0.0 if options.t0 is None else options.t0
+    return t0, np.ascontiguousarray(y0, dtype=float)
+
+
+# --------------------------------------------------------------------------- the method table
 _CVODE_ADVICE = {
     -1: "too many steps before the next output: raise max_steps (now {max_steps}) or shorten the output interval",
     -2: "too much accuracy requested: loosen rtol/atol (now {rtol:g}/{atol:g})",
     -3: "repeated error-test failures (step size too small): loosen rtol/atol, or the solution may be blowing up",
     -4: "repeated convergence failures of the fixed-point iteration: the problem may be stiff here; "
-        "try method='dop853' or smaller tolerances",
+        "try method 'dop853' or smaller tolerances",
     -8: "the right-hand side failed (non-finite values?): check the parameters",
 }
 
 
-class _Driver:
-    """Steps one solver forward through increasing output times; counts the work done."""
+class _Method:
+    """The adapter contract: ``start(t0, y0)``, ``advance(times) -> (len(times), n) states``,
+    ``stats`` (nsteps, nrejected, nfev), ``advice(status)``."""
 
-    def __init__(self, method, rhs, t0, y0, rtol, atol, max_steps):
-        self.method = method
-        self.rtol, self.atol, self.max_steps = rtol, atol, max_steps
+    def __init__(self, model: Model, acc: bool, accargs: tuple, options: RunOptions, n_out: int):
+        self.model, self.options, self.n_out = model, options, n_out
+        self.args = model.make_args(acc, *accargs)
+        self.nsteps = self.nrejected = self.nfev = 0
+
+    def fail(self, t, what: str, advice: str):
+        raise SolverError(f"{self.options.method} failed at tau={t:.6g} ({what}): {advice}")
+
+
+class _Compiled(_Method):
+    """Shared driver of the compiled loops (dop853, rk4): chunks, samples, Ctrl-C, statistics."""
+
+    def start(self, t0, y0, h0=0.0):
         self.t = float(t0)
         self.y = np.array(y0, dtype=float)
-        self.nsteps = 0
-        self.nrejected = 0
-        self.nfev = 0
+        n = self.y.shape[0]
+        self.stats = np.zeros(3, dtype=np.int64)
+        self.max_chunk = max(1, _CHUNK_WORK // (n * 16))
+        self._alloc(n, h0)
+
+    def advance(self, times, samples=np.zeros(0)):
+        """Integrate to each output time; samples (a subset of the way there) are filled on the fly.
+
+        Returns the states at ``times`` (all components) and the first n_out components at ``samples``.
+        """
+        out = np.empty((len(times), self.y.shape[0]))
+        s_out = np.empty((len(samples), self.n_out))
+        i_s = 0
+        for i, t_stop in enumerate(times):
+            base = int(self.stats[0] + self.stats[1])
+            while True:
+                _check_interrupt()
+                status, self.t, i_s = self._chunk(float(t_stop), samples, i_s, s_out, base)
+                if status == 0:
+                    break
+                if status < 0:
+                    self.fail(self.t, _steppers.STATUS_TEXT[status], self.advice(status))
+            out[i] = self.y
+        self.nsteps, self.nrejected, self.nfev = (int(v) for v in self.stats)
+        return out, s_out
+
+
+class _Dop853(_Compiled):
+    def _alloc(self, n, h0):
+        self.K = np.zeros((_steppers.N_STAGES_EXTENDED, n))
+        self.ystage, self.ynew = np.empty(n), np.empty(n)
+        self.F = np.empty((7, n))
+        self.hstate = np.array([float(h0), 1e-4])
+        self.model.kernel(self.t, self.y, self.K[0], self.args)
+        self.stats[2] += 1
+
+    def _chunk(self, t_stop, samples, i_s, s_out, base):
+        o = self.options
+        status, t, i_s, _ = _steppers.dop853_chunk(
+            self.model.kernel, self.args, self.t, self.y, self.hstate, t_stop, samples, i_s, s_out, self.n_out,
+            o.rtol, o.atol, self.model.n_state, base + o.max_steps, self.max_chunk, self.K, self.ystage,
+            self.ynew, self.F, self.stats)
+        return status, t, i_s
+
+    def advice(self, status):
+        o = self.options
+        if status == -1:
+            return f"raise max_steps (now {o.max_steps}) or loosen rtol/atol (now {o.rtol:g}/{o.atol:g})"
+        if status == -2:
+            return (f"the step size became too small: loosen rtol/atol (now {o.rtol:g}/{o.atol:g}); if the "
+                    f"solution is smooth the problem may be stiff here: try method 'cvode'")
+        return "the solution became non-finite: check the parameters, or tighten rtol/atol"
+
+
+class _Rk4(_Compiled):
+    def _alloc(self, n, h0):
+        self.k = [np.empty(n) for _ in range(5)]
+
+    def _chunk(self, t_stop, samples, i_s, s_out, base):
+        k1, k2, k3, k4, ys = self.k
+        status, t, i_s, _ = _steppers.rk4_chunk(self.model.kernel, self.args, self.t, self.y, self.options.dt, t_stop,
+                                                samples, i_s, s_out, self.n_out, self.max_chunk, k1, k2, k3, k4, ys,
+                                                self.stats)
+        return status, t, i_s
+
+    def advice(self, status):
+        return f"the solution became non-finite: use a smaller step dt (now {self.options.dt:g}) or an adaptive method"
+
+
+class _Cvode(_Method):
+    def start(self, t0, y0, h0=0.0):
         from scikits.odes import ode  # the package's only import of scikits.odes (see module docstring)
 
-        if method == "cvode":
-            self._messages = []
+        o = self.options
+        self.t = float(t0)
+        self._messages = []
+        kernel, args = self.model.kernel, self.args
 
-            def err_handler(error_code, module, function, msg, user_data=None):
-                self._messages.append(msg.decode() if isinstance(msg, bytes) else str(msg))
+        def rhs(t, y, ydot):
+            if _INTERRUPT.is_set():
+                return -1          # unrecoverable: CVODE returns at once, the driver raises KeyboardInterrupt
+            kernel(t, y, ydot, args)
+            return 0
 
-            self._solver = ode("cvode", rhs, old_api=False, lmm_type="ADAMS", nonlinsolver="fixedpoint",
-                               rtol=rtol, atol=atol, max_steps=max_steps, order=CVODE_MAX_ORDER,
-                               err_handler=err_handler)
-            self._solver.init_step(self.t, self.y)
-        elif method == "dop853":
-            self._count = [0]
+        def err_handler(error_code, module, function, msg, user_data=None):
+            self._messages.append(msg.decode() if isinstance(msg, bytes) else str(msg))
 
-            def counted(t, y, ydot):
-                self._count[0] += 1
-                rhs(t, y, ydot)
+        self._solver = ode("cvode", rhs, old_api=False, lmm_type="ADAMS", nonlinsolver="fixedpoint",
+                           rtol=o.rtol, atol=o.atol, max_steps=o.max_steps, order=o.cvode_max_order,
+                           err_handler=err_handler)
+        self._solver.init_step(self.t, np.array(y0, dtype=float))
 
-            self._rhs = counted
-            self._ode = ode
-        else:
-            raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    def advance(self, times, samples=np.zeros(0)):
+        allt = np.union1d(times, samples)
+        out = np.empty((len(times), 0))
+        s_out = np.empty((len(samples), self.n_out))
+        res = {}
+        for t in allt:
+            r = self._solver.step(float(t))
+            _check_interrupt()
+            if r.flag < 0:
+                t_err = r.errors.t if r.errors.t is not None else self.t
+                detail = "; ".join(m.strip() for m in self._messages[-2:]) or str(r.message)
+                self.fail(float(np.atleast_1d(t_err)[0]), f"flag {r.flag}: {detail}", self.advice(int(r.flag)))
+            res[float(t)] = np.array(r.values.y)
+            self.t = float(t)
+        out = np.array([res[float(t)] for t in times])
+        for i, t in enumerate(samples):
+            s_out[i] = res[float(t)][:self.n_out]
+        info = self._solver.get_info()
+        self.nsteps, self.nrejected, self.nfev = (int(info["NumSteps"]), int(info["NumErrTestFails"]),
+                                                  int(info["NumRhsEvals"]))
+        return out, s_out
 
-    def advance(self, times) -> np.ndarray:
-        """Integrate to each of the increasing ``times``; return the states there, shape (len, n)."""
-        times = np.asarray(times, dtype=float)
-        out = np.empty((len(times), self.y.shape[0]))
-        if self.method == "cvode":
-            for i, t in enumerate(times):
-                r = self._solver.step(t)
-                if r.flag < 0:
-                    self._fail(r.flag, r.errors.t, r.message)
-                out[i] = r.values.y
-            info = self._solver.get_info()
-            self.nsteps = int(info["NumSteps"])
-            self.nrejected = int(info["NumErrTestFails"])
-            self.nfev = int(info["NumRhsEvals"])
-        else:
-            for i, t in enumerate(times):
-                solver = self._ode("dop853", self._rhs, old_api=False, rtol=self.rtol, atol=self.atol,
-                                   nsteps=self.max_steps)
-                with warnings.catch_warnings():
-                    # scipy warns on failure; the failure is reported below as a SolverError
-                    warnings.simplefilter("ignore", UserWarning)
-                    r = solver.solve(np.array([self.t if i == 0 else times[i - 1], t]), self.y if i == 0 else out[i - 1])
-                if r.flag < 0 or len(r.values.t) < 2:
-                    self._fail(r.flag, r.errors.t, r.message)
-                out[i] = r.values.y[-1]
-                # Hairer's DOP853 reports its accepted and rejected steps in IWORK(19), IWORK(20).
-                iwork = solver._integrator.solver._integrator.iwork
-                self.nsteps += int(iwork[18])
-                self.nrejected += int(iwork[19])
-            self.nfev = self._count[0]
-        if not np.all(np.isfinite(out)):
-            raise SolverError(f"{self.method}: the state became non-finite before tau={times[-1]:.6g}; "
-                              f"tighten rtol/atol (now {self.rtol:g}/{self.atol:g}) or check the parameters")
-        self.t = float(times[-1])
-        self.y = out[-1].copy()
-        return out
+    def advice(self, flag):
+        o = self.options
+        return _CVODE_ADVICE.get(flag, "loosen rtol/atol or raise max_steps").format(max_steps=o.max_steps, rtol=o.rtol,
+                                                                                      atol=o.atol)
 
-    def _fail(self, flag, t_err, message):
-        t_txt = f"{float(np.atleast_1d(t_err)[0]):.6g}" if t_err is not None else f">{self.t:.6g}"
-        if self.method == "cvode":
-            advice = _CVODE_ADVICE.get(int(flag), "loosen rtol/atol or raise max_steps").format(
-                max_steps=self.max_steps, rtol=self.rtol, atol=self.atol)
-            detail = "; ".join(m.strip() for m in self._messages[-2:]) or str(message)
-        else:
-            advice = (f"raise max_steps (now {self.max_steps}) or loosen rtol/atol (now {self.rtol:g}/{self.atol:g}); "
-                      f"if steps become tiny the problem may be stiff here: try method='cvode'")
-            detail = str(message)
-        raise SolverError(f"{self.method} failed at tau={t_txt} with flag {flag} ({detail}): {advice}")
+
+#: method name -> adapter class (the runner knows nothing of the methods beyond the adapter contract)
+METHOD_TABLE = {"dop853": _Dop853, "cvode": _Cvode, "rk4": _Rk4}
+assert tuple(sorted(METHOD_TABLE)) == tuple(sorted(METHODS))
+
+
+# --------------------------------------------------------------------------- Ctrl-C
+_INTERRUPT = threading.Event()
+
+
+def _check_interrupt():
+    if _INTERRUPT.is_set():
+        _INTERRUPT.clear()
+        raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def _interrupt_guard():
+    """Turn SIGINT into a flag the drivers check (CVODE would otherwise report it as a solver failure)."""
+    if threading.current_thread() is not threading.main_thread() or \
+            signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+        yield
+        return
+    _INTERRUPT.clear()
+    signal.signal(signal.SIGINT, lambda signum, frame: _INTERRUPT.set())
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        if _INTERRUPT.is_set():
+            _INTERRUPT.clear()
+            raise KeyboardInterrupt
+
+
+# --------------------------------------------------------------------------- the plan
+@dataclass(frozen=True)
+class _Plan:
+    """Segment ends of a run and the phase of each: transient segments, then one per sub-window."""
+
+    t0: float
+    transient: float
+    window: float
+    n_sub: int
+    ends: tuple        # segment end times
+    n_transient: int   # how many of them belong to the transient
+
+    @property
+    def tau0(self) -> float:
+        return self.t0 + self.transient
+
+    @property
+    def sub_len(self) -> float:
+        return self.window / self.n_sub
+
+    @property
+    def boundaries(self) -> np.ndarray:
+        b = self.tau0 + self.sub_len * np.arange(self.n_sub + 1)
+        b[-1] = self.t_end
+        return b
+
+    @property
+    def t_end(self) -> float:
+        return self.ends[-1]
+
+
+def _make_plan(t0: float, transient: float, window: float, n_sub: int) -> _Plan:
+    n_tr = 0 if transient == 0 else max(1, min(10, int(transient // (20 * TWO_PI))))
+    ends = [t0 + transient * (i + 1) / n_tr for i in range(n_tr)]
+    if n_tr:
+        ends[-1] = t0 + transient
+    tau0 = t0 + transient
+    sub = tau0 + (window / n_sub) * np.arange(1, n_sub + 1)
+    sub[-1] = tau0 + window
+    return _Plan(t0, transient, window, n_sub, tuple(ends) + tuple(float(s) for s in sub), n_tr)
+
+
+def _check_t_eval(t_eval, plan: _Plan, N: int) -> np.ndarray:
+    t_eval = np.zeros(0) if t_eval is None else np.asarray(t_eval, dtype=float).ravel()
+    if t_eval.size:
+        lo, hi = plan.t0, plan.t_end
+        if not np.all(np.isfinite(t_eval)) or np.any(np.diff(t_eval) <= 0):
+            raise ValueError("t_eval must be strictly increasing and finite")
+        slack = _TIME_EPS * max(1.0, abs(hi))
+        if t_eval[0] < lo - slack or t_eval[-1] > hi + slack:
+            raise ValueError(f"t_eval must lie within the run [{lo:.6g}, {hi:.6g}], got "
+                             f"[{t_eval[0]:.6g}, {t_eval[-1]:.6g}]")
+        t_eval = np.clip(t_eval, lo, hi)
+        nbytes = t_eval.size * 2 * N * 8
+        if nbytes > _MAX_TRAJECTORY_BYTES:
+            raise ValueError(f"the requested trajectory ({t_eval.size} times x {2 * N} values = "
+                             f"{nbytes / 2**30:.1f} GiB) is too large to keep in memory; ask for fewer t_eval points")
+    return t_eval
 
 
 # --------------------------------------------------------------------------- checkpoints
-def _atomic_save(path: Path, **arrays) -> None:
-    """Write an .npz so that an interruption never leaves a partial file at ``path``."""
-    atomic_write(path, lambda fh: np.savez(fh, **arrays))
-
-
-def _run_key(model: Model, settings: dict, t_eval: np.ndarray) -> str:
+def _run_key(model: Model, settings: dict, t0: float, y0: np.ndarray, t_eval: np.ndarray) -> str:
     from . import __version__
-    blob = json.dumps({"model": model.name, "params": model.params.to_dict(), "settings": settings,
+    blob = json.dumps({"model": model.name, "params": model.params.to_dict(), "settings": settings, "t0": t0,
+                       "y0": hashlib.sha256(y0.tobytes()).hexdigest(),
                        "t_eval": hashlib.sha256(t_eval.tobytes()).hexdigest(), "version": __version__},
-                      sort_keys=True)
+                      sort_keys=True, default=json_default)
     return hashlib.sha256(blob.encode()).hexdigest()
 
 
-# --------------------------------------------------------------------------- the runner
-def _check_positive(name, value, *, allow_zero=False) -> float:
+@dataclass
+class _Progress:
+    """What the loop has done so far: everything a checkpoint holds."""
+
+    seg_done: int
+    t: float
+    y: np.ndarray
+    acc_at: list          # sub-window-block accumulators at the boundaries so far
+    theta_at: list        # phases at the boundaries so far
+    samples: np.ndarray   # (len(t_eval), 2N), filled up to n_samples
+    n_samples: int
+    stats: dict
+
+
+def _save_checkpoint(path: Path, key: str, pr: _Progress) -> None:
+    atomic_write(path, lambda fh: np.savez(
+        fh, key=np.array(key), seg_done=np.array(pr.seg_done), t=np.array(pr.t), y=pr.y,
+        acc_at=np.array(pr.acc_at, dtype=float).reshape(len(pr.acc_at), -1) if pr.acc_at else np.zeros((0, 0)),
+        theta_at=np.array(pr.theta_at, dtype=float).reshape(len(pr.theta_at), -1) if pr.theta_at else np.zeros((0, 0)),
+        samples=pr.samples[:pr.n_samples], stats=np.array(json.dumps(pr.stats))))
+
+
+def _load_checkpoint(path: Path, key: str, plan: _Plan, model: Model, n_t: int, say) -> _Progress | None:
+    """The progress stored at ``path`` if it is for these arguments and intact; None otherwise (warned)."""
+    N, n_state = model.params.N, model.n_state
+    n_acc = accumulator_size(N)
     try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
-        raise ValueError(f"{name} must be finite and {'>= 0' if allow_zero else '> 0'}, got {value!r}")
-    return v
+        with np.load(path, allow_pickle=False) as z:
+            if str(z["key"]) != key:
+                say(f"{model.name}: checkpoint {path} is for other arguments; starting afresh")
+                return None
+            seg = int(z["seg_done"])
+            t = float(z["t"])
+            y = np.array(z["y"], dtype=float)
+            acc_at = np.array(z["acc_at"], dtype=float)
+            theta_at = np.array(z["theta_at"], dtype=float)
+            samples = np.array(z["samples"], dtype=float)
+            stats = json.loads(str(z["stats"]))
+    except Exception as exc:  # truncated (BadZipFile), flipped bytes (bad CRC), missing members, bad JSON
+        warnings.warn(f"checkpoint {path} is unreadable ({type(exc).__name__}: {exc}); recomputing from the start",
+                      RuntimeWarning, stacklevel=4)
+        return None
+    n_win = max(0, seg - plan.n_transient)
+    expect_y = n_state + (n_acc if seg > plan.n_transient else 0)
+    shapes_ok = (0 < seg <= len(plan.ends) and math.isclose(t, plan.ends[seg - 1]) and y.shape == (expect_y,)
+                 and (acc_at.shape == (n_win + 1, n_acc // 2) if n_win else acc_at.size == 0)
+                 and (theta_at.shape == (n_win + 1, N) if n_win else theta_at.size == 0)
+                 and samples.ndim == 2 and samples.shape[1] == 2 * N and samples.shape[0] <= n_t
+                 and isinstance(stats, dict) and "nsteps" in stats)
+    if not shapes_ok or not (np.all(np.isfinite(y)) and np.all(np.isfinite(acc_at)) and np.all(np.isfinite(samples))):
+        warnings.warn(f"checkpoint {path} holds arrays of the wrong shape or non-finite values; recomputing from "
+                      f"the start", RuntimeWarning, stacklevel=4)
+        return None
+    full = np.empty((n_t, 2 * N))
+    full[:samples.shape[0]] = samples
+    return _Progress(seg, t, y, list(acc_at), list(theta_at), full, samples.shape[0], stats)
 
 
-def run_model(model: Model, *, transient: float | None = None, window: float | None = None,
-              n_sub: int = DEFAULT_N_SUB, method: str = DEFAULT_METHOD, rtol: float = DEFAULT_RTOL,
-              atol: float = DEFAULT_ATOL,
-              initial="rest", t_eval=None, max_steps: int = DEFAULT_MAX_STEPS,
-              progress: bool | Callable[[str], None] = False, checkpoint: str | os.PathLike | None = None) -> Run:
+# --------------------------------------------------------------------------- the runner
+def _reporter(progress, total: float, name: str):
+    """(line callback, bar or None): tqdm on a terminal for progress=True; a callable gets lines."""
+    if callable(progress):
+        return progress, None
+    if progress and sys.stderr.isatty():
+        from tqdm import tqdm
+        bar = tqdm(total=total, unit="tau", desc=name, leave=False, file=sys.stderr,
+                   bar_format="{desc}: {percentage:3.0f}%|{bar}| tau {n:.0f}/{total:.0f} [{elapsed}<{remaining}]")
+        return (lambda line: None), bar
+    return (lambda line: None), None
+
+
+def run_model(model: Model, options: RunOptions | None = None, *, t_eval=None, **overrides) -> Run:
     """Integrate ``model`` through a transient and an averaging window; return the stationary rates.
 
     Parameters
     ----------
     model : Model
         From :func:`hmfreduced.full.model` or :func:`hmfreduced.reduced.model`.
-    transient : float, optional
-        Length in tau of the discarded transient; default :func:`default_transient`.
-    window : float, optional
-        Length in tau of the averaging window; default :func:`default_window` (n_sub x 32 periods).
-    n_sub : int
-        Number of sub-windows (>= 2) for the error estimate.
-    method : {'dop853', 'cvode'}
-        Default 'dop853' (cheaper and more accurate on the rates; bench/README.md).
-    rtol, atol : float
-        Solver tolerances, default 1e-10 and 1e-12 (scikits.odes 2.7 hands CVODE float32-rounded values).
-    initial : 'rest', 'corotating' or array
-        Initial condition (see the model's ``initial``).
+    options : RunOptions, optional
+        The run options (defaults: :class:`~hmfreduced.options.RunOptions`); keyword ``overrides``
+        (``transient=``, ``window=``, ``n_sub=``, ``method=``, ``rtol=``, ``atol=``, ``dt=``,
+        ``initial=``, ``t0=``, ``max_steps=``, ``cvode_max_order=``, ``progress=``, ``checkpoint=``)
+        replace single fields.
     t_eval : array_like, optional
-        Increasing times in [0, transient + window] at which to keep theta, theta'.
-    max_steps : int
-        Step limit per output interval.
-    progress : bool or callable
-        True prints one line per segment to stderr; a callable receives those lines.
-    checkpoint : path, optional
-        An .npz written atomically at every segment; rerunning with the same arguments resumes
-        from it (results then agree with an uninterrupted run to solver tolerance).
+        Increasing times within the run at which to keep theta, theta' (``Run.t``, ``theta``,
+        ``dtheta``).
+
+    ``initial`` may be a :class:`Run` or a :class:`State`: the run then starts at its end time with
+    its state (the force's phase continues), for the same or other parameters.
     """
+    opts = RunOptions.build(options, **overrides)
     params = model.params
     N = params.N
-    transient = default_transient(params) if transient is None else _check_positive("transient", transient, allow_zero=True)
-    if isinstance(n_sub, bool) or not isinstance(n_sub, (int, np.integer)) or n_sub < 2:
-        raise ValueError(f"n_sub must be an integer >= 2, got {n_sub!r}")
-    n_sub = int(n_sub)
-    window = default_window(n_sub) if window is None else _check_positive("window", window)
-    rtol = _check_positive("rtol", rtol)
-    atol = _check_positive("atol", atol)
-    if rtol >= 1:
-        raise ValueError(f"rtol must be < 1, got {rtol}")
-    if method not in METHODS:
-        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
-        raise ValueError(f"max_steps must be a positive integer, got {max_steps!r}")
-    sub_len = window / n_sub
-    if sub_len < _MIN_PERIODS_PER_SUB * TWO_PI:
-        warnings.warn(f"sub-windows of {sub_len:.3g} tau hold fewer than {_MIN_PERIODS_PER_SUB} forcing periods; "
-                      f"tapered averages of the oscillating power terms will be inaccurate (use a longer window "
-                      f"or fewer sub-windows)", RuntimeWarning, stacklevel=3)
-    y0 = model.initial(initial)
-    t_end = transient + window
-    t_eval = np.zeros(0) if t_eval is None else np.asarray(t_eval, dtype=float).ravel()
-    if t_eval.size:
-        if not np.all(np.isfinite(t_eval)) or np.any(np.diff(t_eval) <= 0) or t_eval[0] < 0 or t_eval[-1] > t_end:
-            raise ValueError(f"t_eval must be strictly increasing, finite and within [0, {t_end:.6g}]")
-        nbytes = t_eval.size * 2 * N * 8
-        if nbytes > _MAX_TRAJECTORY_BYTES:
-            raise ValueError(f"the requested trajectory ({t_eval.size} times x {2 * N} values = {nbytes / 2**30:.1f} GiB) "
-                             f"is too large to keep in memory; ask for fewer t_eval points")
-    init_desc = initial if isinstance(initial, str) else "array"
-    settings = {"transient": transient, "window": window, "n_sub": n_sub, "method": method, "rtol": rtol,
-                "atol": atol, "initial": init_desc, "max_steps": int(max_steps)}
-    report = _progress_printer(progress)
-
-    # Segments: ~10 for the transient (for progress and checkpoints), then one per sub-window.
-    n_tr = 0 if transient == 0 else max(1, min(10, int(transient // (20 * TWO_PI))))
-    seg_ends = [transient * (i + 1) / n_tr for i in range(n_tr)]
-    boundaries = transient + sub_len * np.arange(n_sub + 1)
-    boundaries[-1] = t_end
-    seg_ends += list(boundaries[1:])
-    n_state = model.n_state
-
-    # ---- state of the run, possibly restored from a checkpoint
-    seg_done = 0
-    t_now = 0.0
-    y_now = y0
-    acc_at = [np.zeros(4 * N + 1)]
-    theta_at = []
-    samples_t, samples_y = [], []
-    stats = {k: {"nsteps": 0, "nrejected": 0, "nfev": 0, "wall_time": 0.0} for k in ("transient", "window")}
-    stats.update({"nsteps": 0, "nrejected": 0, "nfev": 0, "wall_time": 0.0})
-    ckpt = Path(checkpoint) if checkpoint is not None else None
-    key = _run_key(model, settings, t_eval) if ckpt is not None else None
+    transient, window = opts.resolve(params)
+    if window / opts.n_sub < MIN_PERIODS_PER_SUB * TWO_PI:
+        warnings.warn(f"sub-windows of {window / opts.n_sub:.3g} tau hold fewer than {MIN_PERIODS_PER_SUB} forcing "
+                      f"periods: the tapered averages leak up to ~1e-3 of the oscillating power terms (the error bars "
+                      f"include it); use a longer window or fewer sub-windows", RuntimeWarning, stacklevel=3)
+    t0, y0 = _start(model, opts)
+    plan = _make_plan(t0, transient, window, opts.n_sub)
+    t_eval = _check_t_eval(t_eval, plan, N)
+    settings = dict(opts.settings(params), t_start=t0)
+    say, bar = _reporter(opts.progress, plan.t_end - t0, model.name)
+    ckpt = opts.checkpoint
+    key = _run_key(model, settings, t0, y0, t_eval) if ckpt is not None else None
+    pr = None
     if ckpt is not None and ckpt.exists():
-        with np.load(ckpt, allow_pickle=False) as z:
-            if str(z["key"]) == key:
-                seg_done = int(z["seg_done"])
-                t_now = float(z["t"])
-                y_now = z["y"]
-                acc_at = list(z["acc_at"])
-                theta_at = list(z["theta_at"])
-                samples_t = list(z["samples_t"])
-                samples_y = list(z["samples_y"])
-                stats = json.loads(str(z["stats"]))
-                report(f"{model.name}: resuming from checkpoint {ckpt} at tau={t_now:.6g}")
-            else:
-                report(f"{model.name}: checkpoint {ckpt} is for other arguments; starting afresh")
+        pr = _load_checkpoint(ckpt, key, plan, model, t_eval.size, say)
+        if pr is not None:
+            say(f"{model.name}: resuming from checkpoint {ckpt} at tau={pr.t:.6g}")
+    if pr is None:
+        zero = {"nsteps": 0, "nrejected": 0, "nfev": 0, "wall_time": 0.0}
+        pr = _Progress(0, t0, y0, [], [], np.empty((t_eval.size, 2 * N)), 0,
+                       {"transient": dict(zero), "window": dict(zero), **zero})
+        if t_eval.size and t_eval[0] == t0:
+            pr.samples[0] = np.concatenate([model.phases(y0), model.velocities(y0)])
+            pr.n_samples = 1
+    try:
+        with _interrupt_guard():
+            _loop(model, opts, plan, t_eval, pr, say, bar, ckpt, key)
+    finally:
+        if bar is not None:
+            bar.close()
+    return _assemble(model, plan, t_eval, pr, settings)
 
-    if seg_done == 0 and t_eval.size and t_eval[0] == 0.0:
-        samples_t.append(0.0)
-        samples_y.append(np.concatenate([model.phases(y0), model.velocities(y0)]))
-    driver = None
-    phase = None
-    for i in range(seg_done, len(seg_ends)):
-        in_window = i >= n_tr
-        if in_window and phase != "window":
-            if len(y_now) == n_state:
-                theta_at = [np.asarray(model.phases(y_now), dtype=float)]
-                y_now = np.concatenate([y_now, np.zeros(4 * N + 1)])
-            driver = _Driver(method, model.make_rhs(True, transient, sub_len, n_sub), t_now, y_now, rtol, atol, max_steps)
-            phase = "window"
-        elif not in_window and phase is None:
-            driver = _Driver(method, model.make_rhs(False), t_now, y_now, rtol, atol, max_steps)
-            phase = "transient"
-        t_stop = seg_ends[i]
-        inside = t_eval[(t_eval > t_now) & (t_eval < t_stop)]
-        times = np.concatenate([inside, [t_stop]])
-        n0, r0, f0, c0 = driver.nsteps, driver.nrejected, driver.nfev, time.perf_counter()
-        ys = driver.advance(times)
+
+def _loop(model, opts, plan, t_eval, pr, say, bar, ckpt, key):
+    """Integrate segment by segment (a phase change starts a new solver), saving a checkpoint after each."""
+    N, n_state = model.params.N, model.n_state
+    n_acc = accumulator_size(N)
+    driver, phase = None, None
+    if bar is not None:
+        bar.update(pr.t - plan.t0)
+    for i in range(pr.seg_done, len(plan.ends)):
+        in_window = i >= plan.n_transient
+        want = "window" if in_window else "transient"
+        if phase != want:
+            if in_window and pr.y.shape[0] == n_state:      # window starts: add the accumulators
+                pr.theta_at = [np.asarray(model.phases(pr.y), dtype=float)]
+                pr.acc_at = [np.zeros(n_acc // 2)]
+                pr.y = np.concatenate([pr.y, np.zeros(n_acc)])
+            accargs = (plan.tau0, plan.sub_len, plan.n_sub) if in_window else ()
+            h0 = getattr(driver, "hstate", [0.0])[0] if driver is not None else 0.0
+            driver = METHOD_TABLE[opts.method](model, in_window, accargs, opts, n_out=n_state)
+            driver.start(pr.t, pr.y, h0)
+            counted = (driver.nsteps, driver.nrejected, driver.nfev)
+            phase = want
+        t_stop = plan.ends[i]
+        slack = _TIME_EPS * max(1.0, abs(t_stop))
+        inside = t_eval[(t_eval > pr.t + slack) & (t_eval <= t_stop + slack)]
+        inside = np.minimum(inside, t_stop)
+        c0 = time.perf_counter()
+        ys, s_out = driver.advance(np.array([t_stop]), inside)
         dt = time.perf_counter() - c0
-        for key_ in (phase, None):
-            d = stats if key_ is None else stats[key_]
-            d["nsteps"] += driver.nsteps - n0
-            d["nrejected"] += driver.nrejected - r0
-            d["nfev"] += driver.nfev - f0
+        new = (driver.nsteps, driver.nrejected, driver.nfev)
+        for d in (pr.stats[phase], pr.stats):
+            for k, a, b in zip(("nsteps", "nrejected", "nfev"), new, counted):
+                d[k] += a - b
             d["wall_time"] += dt
-        if t_eval.size:
-            hit = np.isin(t_eval, times)
-            for t_s in t_eval[hit]:
-                j = int(np.flatnonzero(times == t_s)[0])
-                samples_t.append(t_s)
-                samples_y.append(np.concatenate([model.phases(ys[j, :n_state]), model.velocities(ys[j, :n_state])]))
-        t_now, y_now = t_stop, ys[-1]
+        counted = new
+        for j in range(inside.size):
+            st = s_out[j]
+            pr.samples[pr.n_samples] = np.concatenate([model.phases(st), model.velocities(st)])
+            pr.n_samples += 1
+        if bar is not None:
+            bar.update(t_stop - pr.t)
+        pr.t, pr.y = t_stop, ys[-1].copy()
         if in_window:
-            acc_at.append(y_now[n_state:].copy())
-            theta_at.append(np.asarray(model.phases(y_now[:n_state]), dtype=float))
-        report(f"{model.name}: tau {t_now:.6g}/{t_end:.6g} ({phase}, segment {i + 1}/{len(seg_ends)}, "
-               f"{stats['wall_time']:.1f} s)")
+            pr.acc_at.append(pr.y[n_state:n_state + n_acc // 2].copy())
+            pr.theta_at.append(np.asarray(model.phases(pr.y[:n_state]), dtype=float))
+        pr.seg_done = i + 1
+        say(f"{model.name}: tau {pr.t:.6g}/{plan.t_end:.6g} ({phase}, segment {i + 1}/{len(plan.ends)}, "
+            f"{pr.stats['wall_time']:.1f} s)")
         if ckpt is not None:
-            _atomic_save(ckpt, key=np.array(key), seg_done=np.array(i + 1), t=np.array(t_now), y=y_now,
-                         acc_at=np.array(acc_at), theta_at=np.array(theta_at),
-                         samples_t=np.array(samples_t, dtype=float),
-                         samples_y=np.array(samples_y, dtype=float).reshape(len(samples_y), 2 * N),
-                         stats=np.array(json.dumps(stats)))
+            _save_checkpoint(ckpt, key, pr)
 
-    sub, mean, err = subwindow_statistics(np.array(acc_at))
-    names = ("w_Omega", "w_Gamma", "w_F", "frequency")
-    parts = {nm: (mean[j * N:(j + 1) * N], err[j * N:(j + 1) * N], sub[:, j * N:(j + 1) * N]) for j, nm in enumerate(names)}
-    samples_y = np.array(samples_y, dtype=float).reshape(len(samples_y), 2 * N)
+
+def _assemble(model: Model, plan: _Plan, t_eval, pr: _Progress, settings: dict) -> Run:
+    N, n_state = model.params.N, model.n_state
+    B = accumulator_size(N) // 2
+    st = window_statistics(np.array(pr.acc_at), pr.y[n_state + B:n_state + 2 * B])
+    part = {nm: slice(j * N, (j + 1) * N) for j, nm in enumerate(TERMS)}
+    val, err = st["value"], st["err"]
+    y = pr.y[:n_state].copy()
+    samples = pr.samples[:pr.n_samples]
     return Run(
-        params=params, model=model.name,
-        w_Omega=parts["w_Omega"][0], w_Gamma=parts["w_Gamma"][0], w_F=parts["w_F"][0],
-        w_Omega_err=parts["w_Omega"][1], w_Gamma_err=parts["w_Gamma"][1], w_F_err=parts["w_F"][1],
-        frequency=parts["frequency"][0], frequency_err=parts["frequency"][1],
-        sub={nm: parts[nm][2] for nm in names},
-        boundary_t=boundaries, boundary_theta=np.array(theta_at),
-        t=np.array(samples_t, dtype=float), theta=samples_y[:, :N], dtheta=samples_y[:, N:],
-        y_final=np.asarray(y_now[:n_state]).copy(), stats=stats, settings=settings,
+        params=model.params, model=model.name,
+        w_Omega=val[part["w_Omega"]], w_Gamma=val[part["w_Gamma"]], w_F=val[part["w_F"]],
+        w_Omega_err=err[part["w_Omega"]], w_Gamma_err=err[part["w_Gamma"]], w_F_err=err[part["w_F"]],
+        frequency=val[part["frequency"]], frequency_err=err[part["frequency"]],
+        sub={nm: st["sub"][:, part[nm]] for nm in TERMS},
+        boundary_t=plan.boundaries, boundary_theta=np.array(pr.theta_at),
+        t=np.asarray(t_eval[:pr.n_samples], dtype=float), theta=samples[:, :N].copy(), dtheta=samples[:, N:].copy(),
+        t_start=plan.t0, t_end=plan.t_end, state=y,
+        theta_final=np.asarray(model.phases(y), dtype=float).copy(),
+        dtheta_final=np.asarray(model.velocities(y), dtype=float).copy(),
+        stats=pr.stats, settings=settings,
     )
-
-
-def _progress_printer(progress):
-    if callable(progress):
-        return progress
-    if progress:
-        return lambda line: print(line, file=sys.stderr, flush=True)
-    return lambda line: None

@@ -17,7 +17,7 @@ and the deviations epsilon_n = theta_n - Theta of the Omega-set (n = 2..N):
     Theta'' = -<gamma> Theta' + k sin(tau - Theta)                                        (mnr1)
 
 integrated here in terms of theta_1 = tau - eta. The rates are computed exactly as for the full
-model (:func:`hmfreduced.full._terms` and the same accumulators) on the reconstructed phases
+model (:func:`hmfreduced.kernels.force_terms` and the same accumulators) on the reconstructed phases
 theta_n = Theta + epsilon_n - <epsilon>, so reduced and full numerics differ only by their dynamics.
 The mean deviation is removed because Theta is the mean phase <theta> by definition, while (mea)
 keeps sum_n epsilon_n = 0 only to O(sigma_gamma^2): its oscillation at the forcing frequency,
@@ -33,8 +33,9 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from .full import _accumulate, _terms
 from .integrate import Model, Run, run_model
+from .kernels import accumulate, force_terms
+from .options import RunOptions
 from .params import Params
 
 __all__ = ["FORMS", "model", "simulate_reduced", "rhs", "to_reduced_state"]
@@ -78,8 +79,15 @@ def _rhs(tau, y, ydot, gamma, Kbar, k, F, gmean, linear, work, acc, tau0, sub_le
         for n in range(1, N):
             theta[n] = Th + y[1 + n] - e_mean
             p[n] = V + y[M + 1 + n] - v_mean
-        _terms(tau, theta, p, gamma, Kbar, k, F, work[0], work[1], work[2], work[3], work[4])
-        _accumulate(tau, p, work[0], work[1], work[2], ydot, 2 * M, tau0, sub_len, n_sub)
+        force_terms(tau, theta, p, gamma, Kbar, k, F, work[0], work[1], work[2], work[3], work[4])
+        accumulate(tau, p, work[0], work[1], work[2], ydot, 2 * M, tau0, sub_len, n_sub)
+
+
+@numba.njit(cache=True)
+def kernel(tau, y, ydot, args):
+    """:func:`_rhs` with packed args = (gamma, Kbar, k, F, gmean, linear, work, acc, tau0, sub_len, n_sub)."""
+    gamma, Kbar, k, F, gmean, linear, work, acc, tau0, sub_len, n_sub = args
+    _rhs(tau, y, ydot, gamma, Kbar, k, F, gmean, linear, work, acc, tau0, sub_len, n_sub)
 
 
 def _check_form(form: str) -> bool:
@@ -96,8 +104,8 @@ def rhs(tau: float, y: np.ndarray, params: Params, form: str = "two-body") -> np
     if y.shape != (2 * N + 2,):
         raise ValueError(f"reduced state must have shape (2N+2,) = ({2 * N + 2},), got {y.shape}")
     ydot = np.empty(2 * N + 2)
-    _rhs(float(tau), y, ydot, params.gamma, params.Kbar, params.k, params.F, params.gamma_mean, linear,
-         np.empty((7, N)), False, 0.0, 1.0, 1)
+    _rhs(float(tau), y, ydot, params.gamma, float(params.Kbar), float(params.k), float(params.F),
+         float(params.gamma_mean), linear, np.empty((7, N)), False, 0.0, 1.0, 1)
     return ydot
 
 
@@ -136,13 +144,12 @@ def model(params: Params, form: str = "two-body") -> Model:
     linear = _check_form(form)
     N = params.N
     M = N + 1
-    gamma, Kbar, k, F, gmean = params.gamma, params.Kbar, params.k, params.F, params.gamma_mean
-    work = np.empty((7, N))
+    gamma, Kbar, k, F = params.gamma, float(params.Kbar), float(params.k), float(params.F)
+    gmean = float(params.gamma_mean)
 
-    def make_rhs(acc: bool, tau0: float = 0.0, sub_len: float = 1.0, n_sub: int = 1):
-        def f(tau, y, ydot):
-            _rhs(tau, y, ydot, gamma, Kbar, k, F, gmean, linear, work, acc, tau0, sub_len, n_sub)
-        return f
+    def make_args(acc: bool, tau0: float = 0.0, sub_len: float = 1.0, n_sub: int = 1):
+        return (gamma, Kbar, k, F, gmean, bool(linear), np.empty((7, N)), bool(acc), float(tau0), float(sub_len),
+                int(n_sub))
 
     def phases(y):
         y = np.asarray(y)
@@ -154,16 +161,18 @@ def model(params: Params, form: str = "two-body") -> Model:
         deps = y[..., M + 2:2 * M] - y[..., M + 2:2 * M].mean(axis=-1, keepdims=True)
         return np.concatenate([y[..., M:M + 1], y[..., M + 1:M + 2] + deps], axis=-1)
 
-    return Model(name=f"reduced ({form})", params=params, n_state=2 * M, make_rhs=make_rhs, phases=phases,
-                 velocities=velocities, initial=lambda spec: _initial(params, spec))
+    return Model(name=f"reduced ({form})", params=params, n_state=2 * M, kernel=kernel, make_args=make_args,
+                 phases=phases, velocities=velocities, initial=lambda spec: _initial(params, spec))
 
 
-def simulate_reduced(params: Params, form: str = "two-body", **options) -> Run:
-    """Integrate a reduced model and return its rates, with the options of :func:`run_model`.
+def simulate_reduced(params: Params, form: str = "two-body", options: RunOptions | None = None, *, t_eval=None,
+                     **overrides) -> Run:
+    """Integrate a reduced model and return its rates, with the options of :func:`hmfreduced.simulate`.
 
     The rates and frequencies are those of the reconstructed oscillators theta_n = Theta + eps_n,
-    so the result is directly comparable with :func:`hmfreduced.simulate` of the full model.
+    so the result is directly comparable with :func:`hmfreduced.simulate` of the full model. A full
+    run (or state) given as ``initial`` is mapped to the reduced state by :func:`to_reduced_state`.
     """
     if not isinstance(params, Params):
         raise TypeError(f"params must be a hmfreduced.Params, got {type(params).__name__}")
-    return run_model(model(params, form), **options)
+    return run_model(model(params, form), options, t_eval=t_eval, **overrides)

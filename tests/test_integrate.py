@@ -151,20 +151,20 @@ def test_regime_1a_rates_against_paper():
 def test_solver_failure_is_clear():
     p = h.Params.from_Kbar(4, 1.0, 10.0, np.full(4, 0.2))
     with pytest.raises(h.SolverError, match="max_steps"):
-        h.simulate(p, transient=10.0, window=4 * 10 * TWO_PI, n_sub=4, max_steps=3)
+        h.simulate(p, transient=10.0, window=4 * 12 * TWO_PI, n_sub=4, max_steps=3)
     with pytest.raises(h.SolverError, match="max_steps"):
-        h.simulate(p, transient=10.0, window=4 * 10 * TWO_PI, n_sub=4, max_steps=3, method="dop853")
+        h.simulate(p, transient=10.0, window=4 * 12 * TWO_PI, n_sub=4, max_steps=3, method="dop853")
 
 
 @pytest.mark.parametrize("kw, word", [
     (dict(transient=-1.0), "transient"), (dict(window=0.0), "window"), (dict(n_sub=1), "n_sub"),
     (dict(rtol=float("nan")), "rtol"), (dict(rtol=2.0), "rtol"), (dict(atol=-1.0), "atol"),
-    (dict(method="rk4"), "method"), (dict(initial="spinning"), "initial"), (dict(initial=np.zeros(3)), "shape"),
+    (dict(method="rk5"), "method"), (dict(initial="spinning"), "initial"), (dict(initial=np.zeros(3)), "shape"),
     (dict(t_eval=[3.0, 1.0]), "t_eval"), (dict(max_steps=0), "max_steps"),
 ])
 def test_bad_run_options(kw, word):
     p = h.Params(N=2, K=1.0, F=1.0, gamma=[0.1, 0.1])
-    opts = dict(transient=1.0, window=4 * 10 * TWO_PI, n_sub=4)
+    opts = dict(transient=1.0, window=4 * 12 * TWO_PI, n_sub=4)
     opts.update(kw)
     with pytest.raises(ValueError, match=word):
         h.simulate(p, **opts)

@@ -69,6 +69,6 @@ def test_reduction_error_scales_as_sigma_squared():
 def test_reduced_bad_initial():
     p = h.Params(N=3, K=1.0, F=1.0, gamma=np.full(3, 0.1))
     with pytest.raises(ValueError, match="shape"):
-        simulate_reduced(p, initial=np.zeros(5), transient=1.0, window=4 * 10 * TWO_PI, n_sub=4)
+        simulate_reduced(p, initial=np.zeros(5), transient=1.0, window=4 * 12 * TWO_PI, n_sub=4)
     with pytest.raises(TypeError, match="Params"):
         simulate_reduced({"N": 3})

@@ -1,0 +1,261 @@
+"""Run options: every option of a stationary-rate run, its default and its validation, in one place.
+
+A :class:`RunOptions` is frozen and validated when it is built, so that the Python API, the command
+line, the validation, the figure pipeline and the sweeps all pass one checked object down to
+:func:`hmfreduced.integrate.run_model` (as diffrax's ``SaveAt``/``PIDController`` or the keyword
+checks of scipy's ``OdeSolver.__init__``). Options that depend on the parameters (the default
+transient, which follows min(gamma)) stay ``None`` here and are resolved by :meth:`RunOptions.resolve`.
+
+    RunOptions(transient=None, window=None, n_sub=8, method="dop853", rtol=1e-10, atol=1e-12,
+               dt=None, initial="rest", t0=None, max_steps=500_000, cvode_max_order=5,
+               progress=False, checkpoint=None)
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import asdict, dataclass, fields, replace
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+__all__ = ["RunOptions", "METHODS", "DEFAULT_METHOD", "check_number", "check_int", "default_transient",
+           "default_window", "MIN_PERIODS_PER_SUB"]
+
+TWO_PI = 2.0 * math.pi
+
+#: Integration methods (see :mod:`hmfreduced.integrate`): the adaptive DOP853 8(5,3) compiled with
+#: the right-hand side (default), SUNDIALS CVODE (Adams, fixed point; the validation's reference),
+#: and the paper's fixed-step classical Runge-Kutta.
+METHODS = ("dop853", "cvode", "rk4")
+DEFAULT_METHOD = "dop853"
+DEFAULT_RTOL = 1e-10
+DEFAULT_ATOL = 1e-12
+# The paper integrates with fixed-step RK4 at 100 steps per forcing period.
+DEFAULT_RK4_DT = TWO_PI / 100
+DEFAULT_N_SUB = 8
+DEFAULT_PERIODS_PER_SUB = 32
+# Step limit per output interval: steps stay small (h ~ 0.03) when oscillator 1 rings at sqrt(F) for
+# F ~ 100, and an output interval can be a whole sub-window (~200 tau).
+DEFAULT_MAX_STEPS = 500_000
+# Adams orders above 5 become stability-limited when some gamma_n is large: in regime 2 with
+# gamma_1 = 10 (Fig. 4, N = 100) CVODE at rtol 1e-10 took 584729 steps (34 s) at SUNDIALS' default
+# maximum order 12 and 55499 steps (2 s) at order 5 (bench/cvode_order.py, bench/README.md).
+DEFAULT_CVODE_MAX_ORDER = 5
+# Smallest tolerance accepted: scikits.odes 2.7 hands CVODE float32-rounded tolerances, and a value
+# below float32's smallest normal (1.2e-38) would silently become 0 or a denormal there; far above
+# that, double precision cannot deliver a relative accuracy below ~1e-15 anyway.
+MIN_RTOL = 1e-15
+MIN_ATOL = 1e-30
+# Transient: amplitudes of the slowest free mode decay as exp(-gamma_min tau / 2); 60/gamma_min
+# leaves exp(-30) of an O(1) start (at 30/gamma_min, w_1^Omega of a regime-1b case still drifted by
+# 1e-5 relative across the window). Never shorter than 50 forcing periods.
+TRANSIENT_DAMPING_TIMES = 60.0
+MIN_TRANSIENT = 50 * TWO_PI
+# Sub-windows shorter than this leak more than ~1e-3 of the oscillating integrands into the averages
+# (tests/test_averaging.py: 1.3e-1 relative error on w_1^Omega of Fig. 3A at 10 periods, 4.6e-3 at
+# 16, 6e-6 at 32); below it we warn. The reported error bars include the leakage either way.
+MIN_PERIODS_PER_SUB = 12
+
+
+def check_number(name: str, value: Any, *, positive: bool = False, nonnegative: bool = False,
+                 below: float | None = None, at_least: float | None = None) -> float:
+    """``value`` as a finite float, or ValueError with one line naming ``name``."""
+    if isinstance(value, bool) or isinstance(value, (complex, np.complexfloating)):
+        raise ValueError(f"{name} must be a real number, got {value!r}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a real number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {v}")
+    if positive and not v > 0:
+        raise ValueError(f"{name} must be > 0, got {v:g}")
+    if nonnegative and v < 0:
+        raise ValueError(f"{name} must be >= 0, got {v:g}")
+    if below is not None and not v < below:
+        raise ValueError(f"{name} must be < {below:g}, got {v:g}")
+    if at_least is not None and v < at_least:
+        raise ValueError(f"{name} must be >= {at_least:g}, got {v:g}")
+    return v
+
+
+def check_int(name: str, value: Any, *, minimum: int, maximum: int | None = None) -> int:
+    """``value`` as an int within [minimum, maximum], or ValueError with one line naming ``name``."""
+    if isinstance(value, bool):
+        raise ValueError(f"{name} must be an integer, got {value!r}")
+    if isinstance(value, (float, np.floating)) and float(value).is_integer():
+        value = int(value)
+    if not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{name} must be an integer, got {value!r}")
+    v = int(value)
+    if v < minimum:
+        raise ValueError(f"{name} must be >= {minimum}, got {v}")
+    if maximum is not None and v > maximum:
+        raise ValueError(f"{name} must be <= {maximum}, got {v}")
+    return v
+
+
+def default_transient(params) -> float:
+    """Default transient length: 60 / min(gamma), at least 50 forcing periods."""
+    return max(MIN_TRANSIENT, TRANSIENT_DAMPING_TIMES / float(np.min(params.gamma)))
+
+
+def default_window(n_sub: int = DEFAULT_N_SUB) -> float:
+    """Default window: n_sub sub-windows of 32 forcing periods each."""
+    return n_sub * DEFAULT_PERIODS_PER_SUB * TWO_PI
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """Options of one run of :func:`hmfreduced.integrate.run_model`; validated on construction.
+
+    Attributes
+    ----------
+    transient : float or None
+        Length in tau of the discarded transient (>= 0); None: :func:`default_transient` of the
+        parameters (60 / min(gamma), at least 50 forcing periods).
+    window : float or None
+        Length in tau of the averaging window (> 0); None: n_sub sub-windows of 32 forcing periods.
+    n_sub : int
+        Number of sub-windows of the window (>= 2), for the error estimate.
+    method : {'dop853', 'cvode', 'rk4'}
+        Integrator (:data:`hmfreduced.integrate.METHOD_TABLE`).
+    rtol, atol : float
+        Tolerances of the adaptive methods (ignored by rk4). 1e-15 <= rtol < 1; atol >= 1e-30.
+    dt : float or None
+        rk4's fixed step (default 2 pi / 100, the paper's); refused for the adaptive methods.
+    initial : 'rest', 'corotating', array, Run or State
+        Initial condition. A :class:`~hmfreduced.integrate.Run` or a
+        :class:`~hmfreduced.integrate.State` continues from its end (time and state).
+    t0 : float or None
+        Start time; None: the end time of a Run/State given as ``initial``, else 0. The force
+        F sin(tau - theta_1) is evaluated at absolute tau, so its phase is continuous.
+    max_steps : int
+        Step limit of the adaptive methods per output interval.
+    cvode_max_order : int
+        Maximum Adams order of CVODE (1..12).
+    progress : bool or callable
+        True: a progress bar on stderr (tqdm, only when stderr is a terminal); a callable receives one
+        line per segment.
+    checkpoint : path or None
+        An .npz written atomically after every segment; a rerun with the same arguments resumes.
+    """
+
+    transient: float | None = None
+    window: float | None = None
+    n_sub: int = DEFAULT_N_SUB
+    method: str = DEFAULT_METHOD
+    rtol: float = DEFAULT_RTOL
+    atol: float = DEFAULT_ATOL
+    dt: float | None = None
+    initial: Any = "rest"
+    t0: float | None = None
+    max_steps: int = DEFAULT_MAX_STEPS
+    cvode_max_order: int = DEFAULT_CVODE_MAX_ORDER
+    progress: bool | Callable[[str], None] = False
+    checkpoint: str | os.PathLike | None = None
+
+    def __post_init__(self) -> None:
+        set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 - frozen dataclass
+        if self.transient is not None:
+            set_("transient", check_number("transient", self.transient, nonnegative=True))
+        set_("n_sub", check_int("n_sub", self.n_sub, minimum=2, maximum=100_000))
+        if self.window is not None:
+            set_("window", check_number("window", self.window, positive=True))
+        if self.method not in METHODS:
+            raise ValueError(f"method must be one of {', '.join(METHODS)}, got {self.method!r}")
+        set_("rtol", check_number("rtol", self.rtol, at_least=MIN_RTOL, below=1.0))
+        set_("atol", check_number("atol", self.atol, at_least=MIN_ATOL))
+        if self.dt is not None:
+            if self.method != "rk4":
+                raise ValueError(f"dt is the fixed step of method 'rk4'; method {self.method!r} chooses its own steps")
+            set_("dt", check_number("dt", self.dt, positive=True))
+        elif self.method == "rk4":
+            set_("dt", DEFAULT_RK4_DT)
+        if self.t0 is not None:
+            set_("t0", check_number("t0", self.t0))
+        set_("max_steps", check_int("max_steps", self.max_steps, minimum=1, maximum=10**12))
+        set_("cvode_max_order", check_int("cvode_max_order", self.cvode_max_order, minimum=1, maximum=12))
+        if not (isinstance(self.progress, bool) or callable(self.progress)):
+            raise ValueError(f"progress must be True, False or a callable, got {self.progress!r}")
+        if self.checkpoint is not None:
+            try:
+                set_("checkpoint", Path(self.checkpoint))
+            except TypeError:
+                raise ValueError(f"checkpoint must be a path, got {self.checkpoint!r}") from None
+        _check_initial_spec(self.initial)
+
+    # ------------------------------------------------------------------ construction helpers
+    @classmethod
+    def build(cls, options: "RunOptions | None" = None, **overrides) -> "RunOptions":
+        """``options`` (or the defaults) with ``overrides`` applied; unknown names are refused."""
+        known = {f.name for f in fields(cls)}
+        bad = sorted(set(overrides) - known)
+        if bad:
+            raise ValueError(f"unknown run option{'s' if len(bad) > 1 else ''} {', '.join(bad)}; "
+                             f"known: {', '.join(sorted(known))}")
+        if options is None:
+            return cls(**overrides)
+        if not isinstance(options, cls):
+            raise ValueError(f"options must be a RunOptions, got {type(options).__name__}")
+        return replace(options, **overrides) if overrides else options
+
+    def replace(self, **changes) -> "RunOptions":
+        return RunOptions.build(self, **changes)
+
+    def resolve(self, params) -> tuple[float, float]:
+        """(transient, window) for ``params``, defaults filled in."""
+        T = default_transient(params) if self.transient is None else self.transient
+        W = default_window(self.n_sub) if self.window is None else self.window
+        return T, W
+
+    def settings(self, params) -> dict:
+        """The JSON-safe record of what a run used (kept in ``Run.settings``)."""
+        T, W = self.resolve(params)
+        d = {"transient": T, "window": W, "n_sub": self.n_sub, "method": self.method,
+             "max_steps": self.max_steps, "initial": describe_initial(self.initial)}
+        if self.method == "rk4":
+            d["dt"] = self.dt
+        else:
+            d.update(rtol=self.rtol, atol=self.atol)
+        if self.method == "cvode":
+            d["cvode_max_order"] = self.cvode_max_order
+        return d
+
+    def to_dict(self) -> dict:
+        """JSON-safe dictionary of the options (initial described, callables dropped)."""
+        d = asdict(self)
+        d["initial"] = describe_initial(self.initial)
+        d["progress"] = bool(self.progress)
+        d["checkpoint"] = None if self.checkpoint is None else str(self.checkpoint)
+        return d
+
+
+def describe_initial(initial) -> str:
+    if isinstance(initial, str):
+        return initial
+    tau = getattr(initial, "t_end", None)
+    if tau is not None:
+        return f"continued from {type(initial).__name__} at tau={float(tau):.17g}"
+    return "array"
+
+
+def _check_initial_spec(initial) -> None:
+    if isinstance(initial, str):
+        if initial not in ("rest", "corotating"):
+            raise ValueError(f"initial must be 'rest', 'corotating', an array, a Run or a State, got {initial!r}")
+        return
+    if hasattr(initial, "t_end") and hasattr(initial, "state"):
+        return
+    try:
+        a = np.asarray(initial)
+    except Exception:
+        raise ValueError(f"initial must be 'rest', 'corotating', an array, a Run or a State, got {initial!r}") from None
+    if a.dtype.kind not in "iuf" or a.ndim != 1:
+        raise ValueError(f"an initial state must be a one-dimensional array of real numbers, got "
+                         f"dtype {a.dtype} and shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError("initial state must be finite")
