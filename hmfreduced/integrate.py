@@ -129,6 +129,9 @@ class State:
     params : dict
         ``Params.to_dict()`` of the run that produced the state (informative; a continuation may use
         other parameters: natural-parameter continuation).
+    method, h_last : str, float
+        The method of that run and its last step size, so that a continuation with the same method
+        goes on with the same step instead of restarting (0: unknown).
     """
 
     t_end: float
@@ -137,6 +140,8 @@ class State:
     theta_final: np.ndarray
     dtheta_final: np.ndarray
     params: dict = field(default_factory=dict)
+    method: str = ""
+    h_last: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -218,7 +223,7 @@ class Run:
     def end_state(self) -> State:
         """The :class:`State` at ``t_end`` (what :func:`save_state` writes)."""
         return State(self.t_end, self.model, self.state.copy(), self.theta_final.copy(), self.dtheta_final.copy(),
-                     self.params.to_dict())
+                     self.params.to_dict(), self.settings.get("method", ""), float(self.stats.get("h_last", 0.0)))
 
     def to_dict(self) -> dict:
         """JSON-safe dictionary (lists of N floats for per-oscillator quantities; NaN -> None)."""
@@ -328,21 +333,24 @@ def save_state(source, path) -> None:
     """Write the end state of a :class:`Run` (or a :class:`State`) to ``path`` (.npz), atomically.
 
     Format ``hmfreduced-state-1``: an .npz with 'format', 'tau' (float), 'model' (str), 'state'
-    (n_state,), 'theta' and 'dtheta' (N,), 'params' (JSON text) and 'sha256' of the numbers.
+    (n_state,), 'theta' and 'dtheta' (N,), 'params' (JSON text), 'method' and 'h_last' (the step size
+    to go on with) and 'sha256' of the numbers.
     """
     st = source.end_state() if isinstance(source, Run) else source
     if not isinstance(st, State):
         raise ValueError(f"save_state needs a Run or a State, got {type(source).__name__}")
     arrays = {"tau": np.array(float(st.t_end)), "state": np.asarray(st.state, float),
-              "theta": np.asarray(st.theta_final, float), "dtheta": np.asarray(st.dtheta_final, float)}
+              "theta": np.asarray(st.theta_final, float), "dtheta": np.asarray(st.dtheta_final, float),
+              "h_last": np.array(float(st.h_last))}
     arrays["sha256"] = np.array(_digest(arrays, st.model))
     atomic_write(path, lambda fh: np.savez(fh, format=np.array(STATE_FORMAT), model=np.array(st.model),
+                                           method=np.array(st.method),
                                            params=np.array(json.dumps(st.params, default=json_default)), **arrays))
 
 
 def _digest(arrays: dict, model: str) -> str:
     h = hashlib.sha256(model.encode())
-    for k in ("tau", "state", "theta", "dtheta"):
+    for k in ("tau", "state", "theta", "dtheta", "h_last"):
         h.update(np.ascontiguousarray(arrays[k], dtype="<f8").tobytes())
     return h.hexdigest()
 
@@ -353,17 +361,18 @@ def load_state(path) -> State:
     if not path.is_file():
         raise ValueError(f"state file {path} does not exist")
     try:
-        with np.load(path, allow_pickle=False) as z:
+        with open(path, "rb") as fh, np.load(fh, allow_pickle=False) as z:
             if "format" not in z.files or str(z["format"]) != STATE_FORMAT:
                 raise ValueError("not a hmfreduced state file")
-            arrays = {k: np.asarray(z[k]) for k in ("tau", "state", "theta", "dtheta")}
-            model, sha, params = str(z["model"]), str(z["sha256"]), str(z["params"])
+            arrays = {k: np.asarray(z[k]) for k in ("tau", "state", "theta", "dtheta", "h_last")}
+            model, sha, params, method = str(z["model"]), str(z["sha256"]), str(z["params"]), str(z["method"])
     except ValueError as exc:
         raise ValueError(f"cannot read state file {path}: {exc}") from None
     except Exception as exc:  # truncated zip, bad CRC, missing member: all "corrupt"
         raise ValueError(f"cannot read state file {path}: corrupt or truncated ({type(exc).__name__})") from None
     for k, v in arrays.items():
-        if v.dtype.kind != "f" or (k == "tau" and v.shape != ()) or (k != "tau" and v.ndim != 1):
+        if v.dtype.kind != "f" or (k in ("tau", "h_last") and v.shape != ()) or \
+                (k not in ("tau", "h_last") and v.ndim != 1):
             raise ValueError(f"cannot read state file {path}: '{k}' has dtype {v.dtype} and shape {v.shape}")
     if arrays["theta"].shape != arrays["dtheta"].shape or _digest(arrays, model) != sha:
         raise ValueError(f"cannot read state file {path}: checksum mismatch (the file was modified or is corrupt)")
@@ -373,7 +382,8 @@ def load_state(path) -> State:
         params = json.loads(params)
     except json.JSONDecodeError:
         params = {}
-    return State(float(arrays["tau"]), model, arrays["state"], arrays["theta"], arrays["dtheta"], params)
+    return State(float(arrays["tau"]), model, arrays["state"], arrays["theta"], arrays["dtheta"], params, method,
+                 float(arrays["h_last"]))
 
 
 def _start(model: Model, options: RunOptions) -> tuple[float, np.ndarray]:
@@ -675,7 +685,7 @@ def _load_checkpoint(path: Path, key: str, plan: _Plan, model: Model, n_t: int, 
     N, n_state = model.params.N, model.n_state
     n_acc = accumulator_size(N)
     try:
-        with np.load(path, allow_pickle=False) as z:
+        with open(path, "rb") as fh, np.load(fh, allow_pickle=False) as z:
             if str(z["key"]) != key:
                 say(f"{model.name}: checkpoint {path} is for other arguments; starting afresh")
                 return None
@@ -747,6 +757,7 @@ def run_model(model: Model, options: RunOptions | None = None, *, t_eval=None, *
                       f"periods: the tapered averages leak up to ~1e-3 of the oscillating power terms (the error bars "
                       f"include it); use a longer window or fewer sub-windows", RuntimeWarning, stacklevel=3)
     t0, y0 = _start(model, opts)
+    h0 = _continued_step(opts.initial, opts.method)
     plan = _make_plan(t0, transient, window, opts.n_sub)
     t_eval = _check_t_eval(t_eval, plan, N)
     settings = dict(opts.settings(params), t_start=t0)
@@ -767,14 +778,23 @@ def run_model(model: Model, options: RunOptions | None = None, *, t_eval=None, *
             pr.n_samples = 1
     try:
         with _interrupt_guard():
-            _loop(model, opts, plan, t_eval, pr, say, bar, ckpt, key)
+            _loop(model, opts, plan, t_eval, pr, say, bar, ckpt, key, h0)
     finally:
         if bar is not None:
             bar.close()
     return _assemble(model, plan, t_eval, pr, settings)
 
 
-def _loop(model, opts, plan, t_eval, pr, say, bar, ckpt, key):
+def _continued_step(initial, method) -> float:
+    """The last step size of the run being continued (so that continuing costs no restart), else 0."""
+    if isinstance(initial, Run):
+        initial = initial.end_state()
+    if isinstance(initial, State) and initial.method == method:
+        return max(0.0, float(initial.h_last))
+    return 0.0
+
+
+def _loop(model, opts, plan, t_eval, pr, say, bar, ckpt, key, h0=0.0):
     """Integrate segment by segment (a phase change starts a new solver), saving a checkpoint after each."""
     N, n_state = model.params.N, model.n_state
     n_acc = accumulator_size(N)
@@ -790,7 +810,7 @@ def _loop(model, opts, plan, t_eval, pr, say, bar, ckpt, key):
                 pr.acc_at = [np.zeros(n_acc // 2)]
                 pr.y = np.concatenate([pr.y, np.zeros(n_acc)])
             accargs = (plan.tau0, plan.sub_len, plan.n_sub) if in_window else ()
-            h0 = getattr(driver, "hstate", [0.0])[0] if driver is not None else 0.0
+            h0 = getattr(driver, "hstate", [h0])[0] if driver is not None else h0
             driver = METHOD_TABLE[opts.method](model, in_window, accargs, opts, n_out=n_state)
             driver.start(pr.t, pr.y, h0)
             counted = (driver.nsteps, driver.nrejected, driver.nfev)
@@ -823,6 +843,8 @@ def _loop(model, opts, plan, t_eval, pr, say, bar, ckpt, key):
             f"{pr.stats['wall_time']:.1f} s)")
         if ckpt is not None:
             _save_checkpoint(ckpt, key, pr)
+    if driver is not None and hasattr(driver, "hstate"):
+        pr.stats["h_last"] = float(driver.hstate[0])
 
 
 def _assemble(model: Model, plan: _Plan, t_eval, pr: _Progress, settings: dict) -> Run:

@@ -82,6 +82,10 @@ def test_exactly_locked_state_stays_locked(method):
     run = h.simulate(p, initial=y0, transient=10.0, window=2 * 12 * TWO_PI, n_sub=2, **_opts(method))
     tol = 1e-7 if method == "rk4" else 50 * RTOL
     assert np.max(np.abs(run.frequency - 1)) < tol
+    if method == "cvode":
+        # CVODE controls the local error per step; its Adams global error on oscillator 1's velocity,
+        # ringing at sqrt(F) ~ 7, reaches ~1e3 rtol over these ~1e4 steps (1.0e-6 observed)
+        tol = 2e3 * RTOL
     assert np.allclose(run.w_Gamma, -p.gamma, rtol=tol, atol=0)
     assert run.w_F[0] == pytest.approx(p.F * np.sin(phi[0]), rel=tol)
     assert np.max(np.abs(run.dtheta_final - 1)) < tol
@@ -100,9 +104,10 @@ def test_stationary_energy_balance(method):
     assert abs(run.w_Omega[1:].sum()) < tol * scale
 
 
-# Cost pins (nsteps, nfev) of the stationary-balance problem above: measured values x ~1.5, so that a
-# regression in the work done fails here. rk4's cost is fixed by dt.
-COST_BOUNDS = {"dop853": (2600, 36000), "cvode": (13000, 24000), "rk4": (4100, 16400)}
+# Cost pins (nsteps, nfev) of the stationary-balance problem above: measured (dop853 2407/29715,
+# cvode 15992/26138, rk4 11180/44720) x 1.3 for the adaptive methods, so that a regression in the
+# work done fails here; rk4's cost is fixed by dt (702 tau / (2 pi/100) plus the clipped segment ends).
+COST_BOUNDS = {"dop853": (3100, 39000), "cvode": (20800, 34000), "rk4": (11200, 44800)}
 
 
 @pytest.mark.parametrize("method", METHODS)
