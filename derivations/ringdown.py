@@ -38,7 +38,19 @@ from sympy.printing.numpy import SciPyPrinter
 from . import paper
 from .codegen import HEADER, Quantity, _needed
 from .core import Derivation, compare, is_zero
-from .symbols import Gamma, K, Kbar, N, delta, epsilon, gamma1, gamma_mean, gamma_n, k, tau
+from .symbols import (
+    Gamma,
+    K,
+    Kbar,
+    N,
+    delta,
+    epsilon,
+    gamma1,
+    gamma_mean,
+    gamma_n,
+    k,
+    tau,
+)
 
 theta1, Theta = paper.theta1, paper.Theta
 d_ = paper.d
@@ -273,8 +285,18 @@ def backbone(D: Derivation) -> None:
            "m = 1, J = 16 sqrt(K), omega = 0",
            integrand=integrand, period=T, omega=omega, omega_series=ratio, J_libration=Jlib, J_series=Jser,
            J_separatrix=16 * sp.sqrt(Kp))
+    # weak damping shifts the frequency: exactly sqrt(K - gamma_phi^2/4) at small amplitude; the O(gamma^2 a^2)
+    # cross term is not derived (the averaged flow is first order in gamma)
+    damp = sp.sqrt(1 - gphi**2 / (4 * Kp))
+    lin = (omega * damp).subs(m, ma)
+    if sp.simplify(sp.limit(lin, a, 0) - sp.sqrt(Kp - gphi**2 / 4)) != 0:
+        raise AssertionError("damped backbone at a -> 0")
+    D.step("damped backbone", "with weak damping the libration frequency is omega(a) sqrt(1 - gamma_phi^2/(4K)) "
+           "+ O(gamma_phi^2 a^2): exact at a -> 0 (the linear relative mode), and the averaged flow, first order "
+           "in gamma_phi, does not shift omega(a); the amplitude-dependence of the O(gamma^2) shift is not derived",
+           omega_damped=lin)
     D.results.update(omega_backbone=omega.subs(m, ma), J_lib=Jlib.subs(m, ma), omega_series=ratio * sp.sqrt(Kp),
-                     J_lib_m=Jlib, T_lib_m=T)
+                     J_lib_m=Jlib, T_lib_m=T, omega_damped=lin.subs(gphi, GAMMA_PHI))
     D.comparisons.append(compare("ring-down (b): backbone", "omega(a)/sqrt(K)", ratio, 1 - a**2 / 16,
                                  hypotheses="pendulum phi'' = -K sin phi", order="O(a^2)", scaling={a: epsilon * a},
                                  kept=2, variant="ring-down", base=False, param_meaning="the amplitude a",
@@ -302,7 +324,23 @@ def slow_flow(D: Derivation) -> None:
            "Amplitude: da/dtau = -gamma_phi J(a)/J'(a) = -(gamma_phi/2) a (1 + 5 a^2/96 + O(a^4)); to that order "
            "a^2 = a0^2 e^{-gamma_phi tau}/(1 + 5 a0^2 (1 - e^{-gamma_phi tau})/96)",
            dadtau=dadt, dadtau_series=ser, a_squared=a2, J_tau=J0 * sp.exp(-gphi * tau))
-    D.results.update(dadtau_series=ser.subs(gphi, GAMMA_PHI), a_slowflow=asol.subs(gphi, GAMMA_PHI))
+    # initial condition of the averaged flow: the envelope of the damped linear mode, not the energy at tau_off
+    sig, x0, v0 = gphi / 2, sp.Symbol("x0", real=True), sp.Symbol("v0", real=True)
+    w = sp.sqrt(K - sig**2)
+    xt = sp.exp(-sig * tau) * (x0 * sp.cos(w * tau) + (v0 + sig * x0) / w * sp.sin(w * tau))
+    _check(sp.simplify(sp.diff(xt, tau, 2) + gphi * sp.diff(xt, tau) + K * xt), "damped linear mode")
+    if sp.simplify(xt.subs(tau, 0) - x0) != 0 or sp.simplify(sp.diff(xt, tau).subs(tau, 0) - v0) != 0:
+        raise AssertionError("damped linear mode initial values")
+    A2 = x0**2 + (v0 + sig * x0) ** 2 / w**2
+    eps_eff = K * (1 - sp.cos(phi0)) + K * (phid0 + sig * sp.sin(phi0)) ** 2 / (2 * w**2)
+    D.step("slow-flow initial condition", "the averaged flow starts from the envelope, not from the energy at tau_off: "
+           "the damped linear mode x = e^{-sigma tau}(x0 cos w tau + (v0 + sigma x0)/w sin w tau), sigma = "
+           "gamma_phi/2, w^2 = K - sigma^2, has envelope A^2 = x0^2 + (v0 + sigma x0)^2/w^2, which differs from "
+           "the energy amplitude x0^2 + v0^2/K at O(gamma_phi/sqrt(K)). For the pendulum: eps_eff = K (1 - cos phi0) "
+           "+ K (phi'0 + sigma sin phi0)^2/(2 w^2), exact for small amplitude (a heuristic continuation at large "
+           "amplitude)", x_damped=xt, envelope_sq=A2, eps_eff=eps_eff)
+    D.results.update(dadtau_series=ser.subs(gphi, GAMMA_PHI), a_slowflow=asol.subs(gphi, GAMMA_PHI),
+                     eps_eff=eps_eff.subs({gphi: GAMMA_PHI, K: K_REL}))
     D.comparisons.append(compare("ring-down (b): slow flow", "da/dtau", ser, -gphi * a / 2,
                                  hypotheses="weak damping, libration", order="linear: a ~ exp(-gamma_phi tau/2)",
                                  scaling={a: epsilon * a}, kept=1, variant="ring-down", base=False,
@@ -530,6 +568,9 @@ def quantities(D: Derivation) -> list[Quantity]:
         Quantity("deviation_decay", res["dev_decay"], "Amplitude decay rate gamma_n/2 of eps_n."),
         Quantity("backbone_frequency", res["omega_backbone"].subs(toK), "Exact libration frequency of phi at "
                  "amplitude a: pi sqrt(K) / (2 K(sin^2(a/2))) (scipy's ellipk takes the parameter m).", chain=chain),
+        Quantity("backbone_frequency_damped", res["omega_damped"].subs(toK), "Libration frequency with weak "
+                 "damping: backbone(a) sqrt(1 - gamma_phi^2/(4K)), exact at small amplitude, O(gamma_phi^2 a^2) "
+                 "not derived.", chain=chain),
         Quantity("backbone_frequency_series", res["omega_series"].subs(toK),
                  "Small-amplitude backbone sqrt(K) (1 - a^2/16 + a^4/3072 - 23 a^6/737280).", chain=chain),
         Quantity("libration_action", res["J_lib"].subs(toK), "Action oint phi' dphi of a libration of amplitude a: "
@@ -540,6 +581,9 @@ def quantities(D: Derivation) -> list[Quantity]:
                  "eye holds twice that).", chain=chain),
         Quantity("amplitude_slow_flow", res["a_slowflow"], "Libration amplitude under weak damping to O(a^3): "
                  "a^2 = a0^2 e^{-gamma_phi tau}/(1 + 5 a0^2 (1 - e^{-gamma_phi tau})/96)."),
+        Quantity("slow_flow_initial_energy", res["eps_eff"], "Relative energy per reduced mass from which the averaged "
+                 "libration flow starts: K (1 - cos phi0) + K (phi'0 + sigma sin phi0)^2/(2 (K - sigma^2)), sigma = "
+                 "gamma_phi/2 (the damped linear envelope; exact at small amplitude)."),
         Quantity("rotation_action_tau", res["J_rot_tau"], "Slow-flow rotation action J(tau) = J0 e^{-gamma_phi tau} - "
                  "2 pi d X'0 (e^{-gamma_bar tau} - e^{-gamma_phi tau})/(gamma_phi - gamma_bar)."),
         Quantity("capture_time_d0", res["tau_capture_d0"].subs(toK), "Capture time ln(J0/(8 sqrt K))/gamma_phi "

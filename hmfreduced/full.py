@@ -24,13 +24,14 @@ P^X_n = f^X_n theta_n' and of theta_n').
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numba
 import numpy as np
 
 from .integrate import Model, Run, run_model
-from .kernels import accumulate, force_terms
+from .kernels import accumulate, check_switch, force_amplitude, force_terms
 from .options import RunOptions
 from .params import Params
 
@@ -64,9 +65,10 @@ def _rhs(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub):
 
 @numba.njit(cache=True)
 def kernel(tau, y, ydot, args):
-    """:func:`_rhs` with its arguments packed, args = (gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub)."""
-    gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub = args
-    _rhs(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub)
+    """:func:`_rhs` with its arguments packed, args = (gamma, Kbar, k, F, tau_off, ramp, work, acc, tau0,
+    sub_len, n_sub); the force amplitude is F(tau) of :func:`~hmfreduced.kernels.force_amplitude`."""
+    gamma, Kbar, k, F, tau_off, ramp, work, acc, tau0, sub_len, n_sub = args
+    _rhs(tau, y, ydot, gamma, Kbar, k, force_amplitude(tau, F, tau_off, ramp), work, acc, tau0, sub_len, n_sub)
 
 
 def forces(tau: float, y: np.ndarray, params: Params) -> ForceTerms:
@@ -126,16 +128,22 @@ def initial_state(params: Params, initial="rest") -> np.ndarray:
     return y0
 
 
-def model(params: Params) -> Model:
-    """The full model as a :class:`~hmfreduced.integrate.Model` for :func:`run_model`."""
+def model(params: Params, *, tau_off: float = math.inf, ramp: float = 0.0) -> Model:
+    """The full model as a :class:`~hmfreduced.integrate.Model` for :func:`run_model`.
+
+    ``tau_off``, ``ramp``: the force is switched off at tau_off, abruptly or over a ramp
+    (:func:`~hmfreduced.kernels.force_amplitude`); the default is a constant force.
+    """
     N = params.N
     gamma, Kbar, k, F = params.gamma, float(params.Kbar), float(params.k), float(params.F)
+    tau_off, ramp = check_switch(tau_off, ramp)
 
     def make_args(acc: bool, tau0: float = 0.0, sub_len: float = 1.0, n_sub: int = 1):
-        return (gamma, Kbar, k, F, np.empty((5, N)), bool(acc), float(tau0), float(sub_len), int(n_sub))
+        return (gamma, Kbar, k, F, tau_off, ramp, np.empty((5, N)), bool(acc), float(tau0), float(sub_len),
+                int(n_sub))
 
     return Model(
-        name="full",
+        name="full" + _switch_name(tau_off, ramp),
         params=params,
         n_state=2 * N,
         kernel=kernel,
@@ -144,6 +152,11 @@ def model(params: Params) -> Model:
         velocities=lambda y: y[..., N:2 * N],
         initial=lambda initial: initial_state(params, initial),
     )
+
+
+def _switch_name(tau_off: float, ramp: float) -> str:
+    """Model-name suffix of a switched force (names key checkpoints, so they must differ)."""
+    return "" if tau_off == math.inf else f" (F off at tau={tau_off:.17g}, ramp {ramp:.17g})"
 
 
 def simulate(params: Params, options: RunOptions | None = None, *, t_eval=None, **overrides) -> Run:

@@ -17,12 +17,14 @@ from the same code that drives the dynamics. The accumulator layout is :mod:`hmf
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 
 from .averaging import taper
 
-__all__ = ["force_terms", "accumulate"]
+__all__ = ["force_terms", "accumulate", "force_amplitude", "check_switch"]
 
 
 @numba.njit(cache=True)
@@ -79,3 +81,37 @@ def accumulate(tau, p, fO, fG, fF, ydot, offset, tau0, sub_len, n_sub):
         ydot[offset + B + 3 * N + n] = gw * p[n]
     ydot[offset + 4 * N] = gs
     ydot[offset + B + 4 * N] = gw
+
+
+# ------------------------------------------------------------------ switched force (ring-down)
+@numba.njit(cache=True)
+def force_amplitude(tau, F, tau_off, ramp):
+    """The force amplitude F(tau): F before tau_off, 0 from tau_off + ramp on.
+
+    ramp = 0 switches abruptly (F(tau_off) = 0); ramp > 0 lowers F over [tau_off, tau_off + ramp]
+    along the C-infinity step S(x) = e^{-1/(1-x)} / (e^{-1/x} + e^{-1/(1-x)}), x = (tau - tau_off)/ramp,
+    so that an adaptive solver sees a smooth right-hand side. tau_off = inf: a constant force.
+    """
+    if tau < tau_off:
+        return F
+    if ramp <= 0.0 or tau >= tau_off + ramp:
+        return 0.0
+    x = (tau - tau_off) / ramp
+    if x <= 0.0:
+        return F
+    a = math.exp(-1.0 / x)
+    b = math.exp(-1.0 / (1.0 - x))
+    return F * b / (a + b)
+
+
+def check_switch(tau_off, ramp) -> tuple[float, float]:
+    """(tau_off, ramp) as floats, or ValueError with one line (tau_off may be inf: never switched)."""
+    try:
+        t_off, r = float(tau_off), float(ramp)
+    except (TypeError, ValueError):
+        raise ValueError(f"tau_off and ramp must be real numbers, got {tau_off!r}, {ramp!r}") from None
+    if math.isnan(t_off) or t_off == -math.inf:
+        raise ValueError(f"tau_off must be a real number or inf, got {tau_off!r}")
+    if not math.isfinite(r) or r < 0:
+        raise ValueError(f"ramp must be finite and >= 0, got {ramp!r}")
+    return t_off, r

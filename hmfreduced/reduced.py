@@ -30,11 +30,14 @@ velocities; n_state = 2N + 2. Accumulators follow as in :mod:`hmfreduced.full`.
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 
 from .integrate import Model, Run, run_model
-from .kernels import accumulate, force_terms
+from .full import _switch_name
+from .kernels import accumulate, check_switch, force_amplitude, force_terms
 from .options import RunOptions
 from .params import Params
 
@@ -85,9 +88,11 @@ def _rhs(tau, y, ydot, gamma, Kbar, k, F, gmean, linear, work, acc, tau0, sub_le
 
 @numba.njit(cache=True)
 def kernel(tau, y, ydot, args):
-    """:func:`_rhs` with packed args = (gamma, Kbar, k, F, gmean, linear, work, acc, tau0, sub_len, n_sub)."""
-    gamma, Kbar, k, F, gmean, linear, work, acc, tau0, sub_len, n_sub = args
-    _rhs(tau, y, ydot, gamma, Kbar, k, F, gmean, linear, work, acc, tau0, sub_len, n_sub)
+    """:func:`_rhs` with packed args = (gamma, Kbar, k, F, tau_off, ramp, gmean, linear, work, acc, tau0, sub_len,
+    n_sub); the force amplitude is F(tau) of :func:`~hmfreduced.kernels.force_amplitude`."""
+    gamma, Kbar, k, F, tau_off, ramp, gmean, linear, work, acc, tau0, sub_len, n_sub = args
+    _rhs(tau, y, ydot, gamma, Kbar, k, force_amplitude(tau, F, tau_off, ramp), gmean, linear, work, acc, tau0,
+         sub_len, n_sub)
 
 
 def _check_form(form: str) -> bool:
@@ -139,17 +144,22 @@ def _initial(params: Params, spec) -> np.ndarray:
     raise ValueError(f"initial state must have shape ({2 * N},) (full) or ({2 * N + 2},) (reduced), got {y0.shape}")
 
 
-def model(params: Params, form: str = "two-body") -> Model:
-    """The reduced model as a :class:`~hmfreduced.integrate.Model`."""
+def model(params: Params, form: str = "two-body", *, tau_off: float = math.inf, ramp: float = 0.0) -> Model:
+    """The reduced model as a :class:`~hmfreduced.integrate.Model`.
+
+    ``tau_off``, ``ramp``: the force is switched off at tau_off, abruptly or over a ramp
+    (:func:`~hmfreduced.kernels.force_amplitude`); the default is a constant force.
+    """
     linear = _check_form(form)
     N = params.N
     M = N + 1
     gamma, Kbar, k, F = params.gamma, float(params.Kbar), float(params.k), float(params.F)
     gmean = float(params.gamma_mean)
+    tau_off, ramp = check_switch(tau_off, ramp)
 
     def make_args(acc: bool, tau0: float = 0.0, sub_len: float = 1.0, n_sub: int = 1):
-        return (gamma, Kbar, k, F, gmean, bool(linear), np.empty((7, N)), bool(acc), float(tau0), float(sub_len),
-                int(n_sub))
+        return (gamma, Kbar, k, F, tau_off, ramp, gmean, bool(linear), np.empty((7, N)), bool(acc), float(tau0),
+                float(sub_len), int(n_sub))
 
     def phases(y):
         y = np.asarray(y)
@@ -161,7 +171,7 @@ def model(params: Params, form: str = "two-body") -> Model:
         deps = y[..., M + 2:2 * M] - y[..., M + 2:2 * M].mean(axis=-1, keepdims=True)
         return np.concatenate([y[..., M:M + 1], y[..., M + 1:M + 2] + deps], axis=-1)
 
-    return Model(name=f"reduced ({form})", params=params, n_state=2 * M, kernel=kernel, make_args=make_args,
+    return Model(name=f"reduced ({form})" + _switch_name(tau_off, ramp), params=params, n_state=2 * M, kernel=kernel, make_args=make_args,
                  phases=phases, velocities=velocities, initial=lambda spec: _initial(params, spec))
 
 

@@ -27,11 +27,13 @@ __all__ = [
     "deviation_frequency_k",
     "deviation_decay",
     "backbone_frequency",
+    "backbone_frequency_damped",
     "backbone_frequency_series",
     "libration_action",
     "rotation_action",
     "separatrix_action",
     "amplitude_slow_flow",
+    "slow_flow_initial_energy",
     "rotation_action_tau",
     "capture_time_d0",
     "capture_time_fast",
@@ -221,6 +223,23 @@ def backbone_frequency(Kbar, k, a):
     return (1/2)*numpy.pi*numpy.sqrt(K)/scipy.special.ellipk(numpy.sin((1/2)*a)**2)
 
 
+def backbone_frequency_damped(N, Kbar, k, gamma1, gamma_mean, a):
+    """Libration frequency with weak damping: backbone(a) sqrt(1 - gamma_phi^2/(4K)), exact at small
+    amplitude, O(gamma_phi^2 a^2) not derived.
+
+    Parameters
+    ----------
+    N : number of oscillators (int)
+    Kbar : Kbar = (N-1) K / N
+    k : k = K / N
+    gamma1 : damping of oscillator 1
+    gamma_mean : <gamma>, mean damping over the Omega-set
+    a : libration amplitude of phi = theta_1 - Theta (rad; float or ndarray)
+    """
+    K = Kbar + k
+    return (1/2)*numpy.pi*numpy.sqrt(K)*numpy.sqrt(1 - 1/4*(gamma1*(N - 1) + gamma_mean)**2/(K*N**2))/scipy.special.ellipk(numpy.sin((1/2)*a)**2)
+
+
 def backbone_frequency_series(Kbar, k, a):
     """Small-amplitude backbone sqrt(K) (1 - a^2/16 + a^4/3072 - 23 a^6/737280).
 
@@ -287,6 +306,24 @@ def amplitude_slow_flow(N, gamma1, gamma_mean, tau, a0):
     a0 : libration amplitude at tau = 0
     """
     return a0*numpy.sqrt(((5/96)*a0**2*(1 - numpy.exp(-tau*(gamma1*(N - 1) + gamma_mean)/N)) + 1)**(-1.0))*numpy.exp(-1/2*tau*(gamma1*(N - 1) + gamma_mean)/N)
+
+
+def slow_flow_initial_energy(N, Kbar, k, gamma1, gamma_mean, phi0, phidot0):
+    """Relative energy per reduced mass from which the averaged libration flow starts: K (1 - cos phi0)
+    + K (phi'0 + sigma sin phi0)^2/(2 (K - sigma^2)), sigma = gamma_phi/2 (the damped linear
+    envelope; exact at small amplitude).
+
+    Parameters
+    ----------
+    N : number of oscillators (int)
+    Kbar : Kbar = (N-1) K / N
+    k : k = K / N
+    gamma1 : damping of oscillator 1
+    gamma_mean : <gamma>, mean damping over the Omega-set
+    phi0 : phi = theta_1 - Theta at the switch-off
+    phidot0 : phi' at the switch-off
+    """
+    return (1 - numpy.cos(phi0))*(Kbar + k) + (Kbar + k)*(phidot0 + (1/2)*(gamma1*(N - 1) + gamma_mean)*numpy.sin(phi0)/N)**2/(2*Kbar + 2*k - 1/2*(gamma1*(N - 1) + gamma_mean)**2/N**2)
 
 
 def rotation_action_tau(N, gamma1, gamma_mean, tau, J0, Xdot0):

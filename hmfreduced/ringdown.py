@@ -1,0 +1,871 @@
+"""Ring-down: the force switched off, the energy left to dissipate -- full, reduced and closed forms.
+
+The paper's conclusion names the follow-up: the ensemble's dynamics once the excitation is turned off.
+A ring-down run continues a stationary :class:`~hmfreduced.integrate.Run` (same parameters, the force's
+phase continuous) with the force amplitude F(tau) of :func:`hmfreduced.kernels.force_amplitude`: F
+until tau_off, then 0 (abruptly, or over a C-infinity ramp).
+
+**Energy.** The full model, Eqs. (mot1)/(motn), derives from
+
+    E = sum_n theta_n'^2/2 + k sum_{i<j} (1 - cos(theta_i - theta_j))
+      = sum_n theta_n'^2/2 + Kbar (1 - R cos(theta_1 - Theta)) + (N - 1) Kbar (1 - R^2)/2,
+
+with R exp(i Theta) of Eq. (Z): the pair energy of oscillator 1 with the Omega-set plus the
+Omega-set's internal energy, O(N) (derivations/ringdown.py, step "energy"). Then exactly
+dE/dtau = sum_n P_n^Gamma + P_1^F with P_n^Gamma = -gamma_n theta_n'^2, P_1^F = F(tau) sin(tau -
+theta_1) theta_1'. The reduced model (m1a)/(mna)/(mea) conserves, without friction and force,
+
+    E_red = theta_1'^2/2 + (N-1) Theta'^2/2 + Kbar (1 - cos(theta_1 - Theta)) + sum_n (eps_n'^2 + Kbar eps_n^2)/2,
+
+and its per-oscillator terms (n >= 2: Theta'^2/2 + eps_n'^2/2 is oscillator n's kinetic energy) are
+P_n^Omega = -Kbar eps_n eps_n', P_n^F = k sin(theta_1 - Theta) Theta' and
+P_n^Gamma = -<gamma> Theta'^2 - gamma_n eps_n'^2 - (gamma_n - <gamma>) Theta' eps_n'; they sum to
+dE_red/dtau exactly. (The full model's -gamma_n theta_n'^2 on the reconstructed phases differs by
+Theta' sum_n (gamma_n - <gamma>) eps_n', the correlation the decorrelation hypothesis drops.)
+
+**Ledger.** The cumulative work W_n^X(tau) = int_{t0}^{tau} P_n^X of each named term on each oscillator
+is integrated as 3N extra states beside the dynamics (no dense storage is needed; samples are kept
+only where asked). E(tau) - E(t0) = sum_n W_n^Gamma + W_1^F closes to solver tolerance
+(tests/test_ringdown.py), in the stationary state and during ring-down.
+
+**Time-resolved rates** (:func:`tapered_rates`): the C-infinity bump of :mod:`hmfreduced.averaging`
+over a sliding window of length L, applied to the cumulative works by parts,
+<P>_g(c) = -int g'(s - c) W(s) ds / int g. L defaults to four periods of the slowest local
+oscillation (the forcing period 2 pi, the relative mode 2 pi/sqrt(K - gamma_phi^2/4) and the
+deviations 2 pi/sqrt(Kbar - gamma_n^2/4), whichever is longest): the bump leaks 2.7e-3 of an
+oscillation with four periods in the window (2.8e-2 with three, 0.68 with one).
+
+**Amplitude and frequency** of the relative phase phi = theta_1 - <theta> (:func:`libration`): turning
+points (scipy.signal.find_peaks on phi and -phi, refined by a parabola through the three samples),
+amplitude a = half the distance between consecutive extrema, frequency pi / (their time difference).
+This is the definition the backbone omega(a) of the pendulum uses (a turning-point amplitude, a
+period), so the comparison needs no model of the waveform; the analytic signal (Hilbert transform)
+would report the fundamental's amplitude, which differs from the turning point by the pendulum's
+harmonics (O(a^2)). For the deviations eps_n, linear and narrow-band, :func:`analytic_envelope` uses
+scipy.signal.hilbert (amplitude and frequency at every sample).
+
+The closed forms are those of derivations/ringdown.py (hmfreduced/_generated/ringdown.py);
+:func:`closed_forms` evaluates them for a switch-off state and :func:`ringdown` compares the three.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+
+import numba
+import numpy as np
+
+from ._generated import ringdown as g
+from .averaging import BUMP_NORM
+from .full import kernel as _full_kernel
+from .integrate import METHOD_TABLE, Model, Run, State
+from .kernels import check_switch, force_amplitude, force_terms
+from .options import RunOptions
+from .params import Params
+from .reduced import kernel as _reduced_kernel
+
+__all__ = [
+    "REGIMES",
+    "RingDown",
+    "RingdownComparison",
+    "analytic_envelope",
+    "capture_time",
+    "closed_forms",
+    "default_rate_window",
+    "energy",
+    "libration",
+    "potential",
+    "reduced_energy",
+    "ringdown",
+    "ringdown_run",
+    "tapered_rates",
+]
+
+TWO_PI = 2.0 * math.pi
+# Sliding-window length in periods of the slowest local oscillation (see the module docstring).
+RATE_WINDOW_PERIODS = 4
+# Samples per period of the fastest oscillation (the relative mode at sqrt(K), the deviations at
+# sqrt(Kbar), the force at 1): enough for the turning-point parabola (error ~ (2 pi/n)^4/... < 1e-6 at 64).
+SAMPLES_PER_PERIOD = 64
+# Default ring-down length: the slowest linear two-body mode decays by exp(-RINGDOWN_DECAYS) in amplitude.
+RINGDOWN_DECAYS = 10.0
+REGIMES = ("1a", "1b", "2")
+# Largest amplitude at which the elliptic closed forms are evaluated: at a = pi, m = 1 makes them
+# 0 * inf; at pi (1 - 1e-7) the libration action is within 1e-12 of its limit 16 sqrt(K).
+_A_TOP = math.pi * (1 - 1e-7)
+
+
+# ----------------------------------------------------------------------------------- energies
+def potential(theta, Kbar: float) -> np.ndarray:
+    """V = k sum_{i<j}(1 - cos(theta_i - theta_j)) in O(N): Kbar (1 - R cos(theta_1 - Theta)) + (N-1) Kbar (1 - R^2)/2.
+
+    theta : array (..., N), index 0 = oscillator 1. Returns an array of shape (...).
+    """
+    theta = np.asarray(theta, dtype=float)
+    N = theta.shape[-1]
+    C = np.cos(theta[..., 1:]).mean(axis=-1)
+    S = np.sin(theta[..., 1:]).mean(axis=-1)
+    th1 = theta[..., 0]
+    R_cos = C * np.cos(th1) + S * np.sin(th1)
+    one_minus_R2 = 1.0 - (C * C + S * S)
+    return Kbar * (1.0 - R_cos) + (N - 1) * Kbar * one_minus_R2 / 2
+
+
+def energy(theta, dtheta, Kbar: float) -> dict:
+    """Energy of the full model: 'E', 'E1' (theta_1'^2/2), 'E_Omega' (sum_{n>=2} theta_n'^2/2), 'V'."""
+    dtheta = np.asarray(dtheta, dtype=float)
+    E1 = dtheta[..., 0] ** 2 / 2
+    EO = (dtheta[..., 1:] ** 2).sum(axis=-1) / 2
+    V = potential(theta, Kbar)
+    return {"E": E1 + EO + V, "E1": E1, "E_Omega": EO, "V": V}
+
+
+def reduced_energy(y, N: int, Kbar: float) -> dict:
+    """Conserved energy of the reduced model for states y (..., 2N + 2) = [theta_1, Theta, eps, velocities]."""
+    y = np.asarray(y, dtype=float)
+    M = N + 1
+    th1, Th, eps = y[..., 0], y[..., 1], y[..., 2:M]
+    v1, V, deps = y[..., M], y[..., M + 1], y[..., M + 2:2 * M]
+    E1 = v1**2 / 2
+    EO = (N - 1) * V**2 / 2 + (deps**2).sum(axis=-1) / 2
+    Vp = Kbar * (1 - np.cos(th1 - Th)) + Kbar * (eps**2).sum(axis=-1) / 2
+    return {"E": E1 + EO + Vp, "E1": E1, "E_Omega": EO, "V": Vp}
+
+
+# ------------------------------------------------------------------------------ ledger kernels
+@numba.njit(cache=True)
+def _full_ledger(tau, y, ydot, args):
+    """The full model's kernel, then the powers of its three named terms into ydot[2N:5N]."""
+    dyn, gamma, Kbar, k, F, tau_off, ramp, work = args
+    _full_kernel(tau, y, ydot, dyn)
+    N = gamma.shape[0]
+    force_terms(tau, y[:N], y[N:2 * N], gamma, Kbar, k, force_amplitude(tau, F, tau_off, ramp), work[0], work[1],
+                work[2], work[3], work[4])
+    for n in range(N):
+        p = y[N + n]
+        ydot[2 * N + n] = work[0][n] * p
+        ydot[3 * N + n] = work[1][n] * p
+        ydot[4 * N + n] = work[2][n] * p
+
+
+@numba.njit(cache=True)
+def _reduced_ledger(tau, y, ydot, args):
+    """The reduced model's kernel, then its per-oscillator powers (module docstring) into ydot[2N+2:5N+2]."""
+    dyn, gamma, Kbar, k, F, tau_off, ramp, gmean = args
+    _reduced_kernel(tau, y, ydot, dyn)
+    N = gamma.shape[0]
+    M = N + 1
+    o = 2 * M
+    th1, Th, v1, V = y[0], y[1], y[M], y[M + 1]
+    ydot[o] = Kbar * math.sin(Th - th1) * v1
+    ydot[o + N] = -gamma[0] * v1 * v1
+    ydot[o + 2 * N] = force_amplitude(tau, F, tau_off, ramp) * math.sin(tau - th1) * v1
+    pF = k * math.sin(th1 - Th) * V
+    for n in range(1, N):
+        e = y[1 + n]
+        de = y[M + 1 + n]
+        ydot[o + n] = -Kbar * e * de
+        ydot[o + N + n] = -gmean * V * V - gamma[n] * de * de - (gamma[n] - gmean) * V * de
+        ydot[o + 2 * N + n] = pF
+
+
+def _ledger_model(params: Params, which: str, tau_off: float, ramp: float) -> Model:
+    """The model plus 3N work accumulators, as a Model the method adapters integrate."""
+    from . import full, reduced
+
+    N = params.N
+    if which == "full":
+        base = full.model(params, tau_off=tau_off, ramp=ramp)
+        args = (base.make_args(False), params.gamma, float(params.Kbar), float(params.k),
+                float(params.F), tau_off, ramp, np.empty((5, N)))
+        kern = _full_ledger
+    else:
+        base = reduced.model(params, "two-body", tau_off=tau_off, ramp=ramp)
+        args = (base.make_args(False), params.gamma, float(params.Kbar), float(params.k),
+                float(params.F), tau_off, ramp, float(params.gamma_mean))
+        kern = _reduced_ledger
+    return Model(name=base.name, params=params, n_state=base.n_state, kernel=kern,
+                 make_args=lambda acc, *a: args, phases=base.phases, velocities=base.velocities,
+                 initial=base.initial)
+
+
+# ------------------------------------------------------------------------------------- results
+@dataclass(frozen=True)
+class RingDown:
+    """A run through the switch-off with the energy ledger. Arrays of shape (n_t, N): oscillator index last.
+
+    Attributes
+    ----------
+    model : {'full', 'reduced'}
+    params : Params
+    tau_off, ramp : float
+        The force is F until tau_off and 0 from tau_off + ramp on.
+    t0, t_end : float
+        Start (the stationary run's end) and end of the ring-down run.
+    t : ndarray, shape (n_t,)
+        Sample times, t[0] = t0.
+    theta, dtheta : ndarray, shape (n_t, N)
+        Phases and velocities (the reduced model's reconstructed theta_n = Theta + eps_n - <eps>).
+    E, E1, E_Omega, V : ndarray, shape (n_t,)
+        The model's energy (full: E of the module docstring; reduced: E_red), the kinetic energies of
+        oscillator 1 and of the Omega-set, and the potential energy.
+    W : dict of str -> ndarray, shape (n_t, N)
+        Cumulative work since t0 of the named terms 'Omega', 'Gamma', 'F' on each oscillator.
+    phi, phidot : ndarray, shape (n_t,)
+        Relative phase theta_1 - Theta (Theta = <theta>, the Omega-set's mean phase) and its rate.
+    Xdot : ndarray, shape (n_t,)
+        Velocity of the centre of mass, (theta_1' + (N-1) Theta')/N.
+    eps : ndarray, shape (n_t, N-1)
+        Deviations theta_n - Theta of the Omega-set.
+    stats : dict
+        Solver work (nsteps, nrejected, nfev per segment, summed) and the method.
+    """
+
+    model: str
+    params: Params
+    tau_off: float
+    ramp: float
+    t0: float
+    t_end: float
+    t: np.ndarray
+    theta: np.ndarray
+    dtheta: np.ndarray
+    E: np.ndarray
+    E1: np.ndarray
+    E_Omega: np.ndarray
+    V: np.ndarray
+    W: dict
+    phi: np.ndarray
+    phidot: np.ndarray
+    Xdot: np.ndarray
+    eps: np.ndarray
+    stats: dict = field(default_factory=dict)
+
+    @property
+    def ledger_residual(self) -> np.ndarray:
+        """E(tau) - E(t0) - (sum_n W_n^Gamma + W_1^F): zero up to the integration error."""
+        return self.E - self.E[0] - (self.W["Gamma"].sum(axis=1) + self.W["F"][:, 0])
+
+    @property
+    def dissipated(self) -> dict:
+        """Energy dissipated by friction since t0: 'osc1', 'Omega' (summed over n >= 2), shape (n_t,)."""
+        return {"osc1": -self.W["Gamma"][:, 0], "Omega": -self.W["Gamma"][:, 1:].sum(axis=1)}
+
+    def at_switch(self) -> int:
+        """Index of the first sample at or after tau_off."""
+        return int(np.searchsorted(self.t, self.tau_off))
+
+
+def _check_rd_options(options, overrides) -> RunOptions:
+    return RunOptions.build(options, **overrides)
+
+
+def ringdown_run(params: Params, start, *, model: str = "full", tau_off: float | None = None, ramp: float = 0.0,
+                 duration: float | None = None, options: RunOptions | None = None, dt_sample: float | None = None,
+                 **overrides) -> RingDown:
+    """Continue ``start`` (a stationary Run or State of ``params``) through the switch-off of the force.
+
+    Parameters
+    ----------
+    params : Params
+    start : Run or State
+        Where to start: at ``start.t_end`` from its state (a full-model start is mapped to the reduced
+        state by :func:`hmfreduced.reduced.to_reduced_state` when ``model='reduced'``).
+    model : {'full', 'reduced'}
+        The full model (mot1)/(motn) or the reduced two-body model (m1a)/(mna)/(mea).
+    tau_off : float, optional
+        Switch-off time, in [t0, t0 + duration]; default t0 (switch off at once). inf: never (the
+        stationary ledger).
+    ramp : float
+        0: abrupt; > 0: the force falls smoothly over [tau_off, tau_off + ramp], which must end within the run.
+    duration : float, optional
+        Length of the run after t0; default: RINGDOWN_DECAYS over the slowest linear two-body decay
+        rate, after tau_off + ramp.
+    options : RunOptions, optional
+        Method ('dop853', 'cvode', 'rk4'), rtol, atol, dt, max_steps, cvode_max_order are used.
+    dt_sample : float, optional
+        Spacing of the samples; default SAMPLES_PER_PERIOD per period of the fastest oscillation.
+    """
+    from . import reduced
+
+    if not isinstance(params, Params):
+        raise ValueError(f"params must be a hmfreduced.Params, got {type(params).__name__}")
+    if model not in ("full", "reduced"):
+        raise ValueError(f"model must be 'full' or 'reduced', got {model!r}")
+    if not isinstance(start, (Run, State)):
+        raise ValueError(f"start must be a Run or State to continue, got {type(start).__name__}")
+    opts = _check_rd_options(options, overrides)
+    N = params.N
+    if start.theta_final.shape != (N,):
+        raise ValueError(f"cannot continue a state of N={start.theta_final.shape[0]} with N={N}")
+    t0 = float(start.t_end)
+    tau_off = t0 if tau_off is None else tau_off
+    tau_off, ramp = check_switch(tau_off, ramp)
+    if duration is None:
+        off_end = (tau_off + ramp - t0) if math.isfinite(tau_off) else 0.0
+        duration = max(off_end, 0.0) + RINGDOWN_DECAYS / _slowest_rate(params)
+    duration = float(duration)
+    if not math.isfinite(duration) or duration <= 0:
+        raise ValueError(f"duration must be finite and > 0, got {duration!r}")
+    t_end = t0 + duration
+    if math.isfinite(tau_off):
+        if not t0 <= tau_off <= t_end:
+            raise ValueError(f"tau_off={tau_off:g} lies outside the run [{t0:g}, {t_end:g}]")
+        if tau_off + ramp > t_end:
+            raise ValueError(f"the ramp ({ramp:g}) ends at tau={tau_off + ramp:g}, after the run's end {t_end:g}")
+    if dt_sample is None:
+        w_fast = max(1.0, math.sqrt(float(params.Kbar + params.k)))
+        dt_sample = TWO_PI / w_fast / SAMPLES_PER_PERIOD
+    dt_sample = float(dt_sample)
+    if not math.isfinite(dt_sample) or dt_sample <= 0:
+        raise ValueError(f"dt_sample must be finite and > 0, got {dt_sample!r}")
+
+    # the model's state at t0
+    if model == "full":
+        y_dyn = (np.array(start.state, dtype=float) if np.shape(start.state) == (2 * N,)
+                 else np.concatenate([start.theta_final, start.dtheta_final]))
+    else:
+        red_like = start.model.startswith("reduced") and np.shape(start.state) == (2 * N + 2,)
+        y_dyn = (np.array(start.state, dtype=float) if red_like
+                 else reduced.to_reduced_state(np.concatenate([start.theta_final, start.dtheta_final]), N))
+
+    # segments: [t0, tau_off] with the constant force, [tau_off, tau_off + ramp] on the ramp, then F = 0;
+    # each segment's right-hand side is smooth, so the adaptive methods never step across the switch
+    cuts = [t0]
+    plan = []
+    if math.isfinite(tau_off) and tau_off > t0:
+        cuts.append(tau_off)
+        plan.append((math.inf, 0.0))
+    if math.isfinite(tau_off) and ramp > 0:
+        cuts.append(tau_off + ramp)
+        plan.append((tau_off, ramp))
+    if math.isfinite(tau_off):
+        if cuts[-1] < t_end:
+            cuts.append(t_end)
+            plan.append((cuts[-2], 0.0))
+    else:
+        cuts.append(t_end)
+        plan.append((math.inf, 0.0))
+    n_samples = int(math.floor(duration / dt_sample + 1e-9))
+    t_s = t0 + dt_sample * np.arange(1, n_samples + 1)
+    t_s = np.union1d(t_s, np.array(cuts[1:]))
+    n_dyn = y_dyn.shape[0]
+    y = np.concatenate([y_dyn, np.zeros(3 * N)])
+    rows = [y.copy()]
+    stats = {"nsteps": 0, "nrejected": 0, "nfev": 0, "method": opts.method, "segments": len(plan)}
+    for (a, b), (sw_off, sw_ramp) in zip(itertools.pairwise(cuts), plan, strict=True):
+        lm = _ledger_model(params, model, sw_off, sw_ramp)
+        meth = METHOD_TABLE[opts.method](lm, False, (), opts, y.shape[0])
+        meth.start(a, y)
+        samples = t_s[(t_s > a) & (t_s <= b)]
+        out, s_out = meth.advance(np.array([b]), samples)
+        y = np.array(out[-1], dtype=float)
+        rows.extend(s_out)
+        for key in ("nsteps", "nrejected", "nfev"):
+            stats[key] += int(getattr(meth, key))
+    Y = np.array(rows)
+    t = np.concatenate([[t0], t_s])
+    base = _ledger_model(params, model, tau_off, ramp)
+    theta = np.asarray(base.phases(Y[:, :n_dyn]))
+    dtheta = np.asarray(base.velocities(Y[:, :n_dyn]))
+    en = energy(theta, dtheta, float(params.Kbar)) if model == "full" else reduced_energy(Y[:, :n_dyn], N,
+                                                                                         float(params.Kbar))
+    acc = Y[:, n_dyn:]
+    W = {"Omega": acc[:, :N], "Gamma": acc[:, N:2 * N], "F": acc[:, 2 * N:3 * N]}
+    if model == "full":
+        Th, V = theta[:, 1:].mean(axis=1), dtheta[:, 1:].mean(axis=1)
+        eps = theta[:, 1:] - Th[:, None]
+    else:
+        Th, V = Y[:, 1], Y[:, N + 2]
+        eps = Y[:, 2:N + 1]
+    phi = theta[:, 0] - Th
+    phidot = dtheta[:, 0] - V
+    Xdot = (dtheta[:, 0] + (N - 1) * V) / N
+    return RingDown(model=model, params=params, tau_off=tau_off, ramp=ramp, t0=t0, t_end=t_end, t=t, theta=theta,
+                    dtheta=dtheta, E=en["E"], E1=en["E1"], E_Omega=en["E_Omega"], V=en["V"], W=W, phi=phi,
+                    phidot=phidot, Xdot=Xdot, eps=eps, stats=stats)
+
+
+def _two_body(params: Params) -> tuple:
+    p = params
+    return int(p.N), float(p.Kbar), float(p.k), float(p.gamma[0]), float(p.gamma_mean)
+
+
+def _slowest_rate(params: Params) -> float:
+    """Smallest decay rate among the linear two-body modes (the characteristic cubic's roots)."""
+    N, Kb, k, g1, gm = _two_body(params)
+    roots = np.roots(g.char_poly_coeffs(N, Kb, k, g1, gm))
+    return float(np.min(-roots.real))
+
+
+# --------------------------------------------------------------------------------- analysis
+def default_rate_window(params: Params) -> float:
+    """RATE_WINDOW_PERIODS periods of the slowest local oscillation (force, relative mode, deviations)."""
+    N, Kb, k, g1, gm = _two_body(params)
+    periods = [TWO_PI]
+    w_rel = g.relative_frequency(N, Kb, k, g1, gm) if g.K_rel(Kb, k) > g.gamma_phi(N, g1, gm) ** 2 / 4 else 0.0
+    if w_rel > 0:
+        periods.append(TWO_PI / w_rel)
+    gn = np.asarray(params.gamma[1:])
+    under = gn[Kb > gn**2 / 4]
+    if under.size:
+        periods.append(TWO_PI / float(np.min(g.deviation_frequency(Kb, under))))
+    return RATE_WINDOW_PERIODS * max(periods)
+
+
+def tapered_rates(rd: RingDown, window: float | None = None, step: float | None = None) -> dict:
+    """Sliding tapered averages of every named power, per oscillator and per group, against time.
+
+    <P>_g(c) = -int g'(s - c) W(s) ds / int g(s - c) ds over [c - L/2, c + L/2], with the bump g of
+    :mod:`hmfreduced.averaging` and the sampled cumulative works W (module docstring).
+
+    Returns a dict: 'tau' (window centres, shape (n_c,)), 'window' (L), and for X in Omega, Gamma, F:
+    'w_X' (n_c, N), 'w_X_osc1' and 'w_X_Omega' (group sums, (n_c,)).
+    """
+    L = default_rate_window(rd.params) if window is None else float(window)
+    t = rd.t
+    dt = float(np.median(np.diff(t)))
+    m = int(round(L / dt))
+    if m < 16 or m >= t.size:
+        raise ValueError(f"rate window {L:g} must hold at least 16 samples and fit in the run ({t[-1] - t[0]:g})")
+    x = (np.arange(m + 1) / m)[1:-1]
+    gw = np.exp(-1.0 / (x * (1.0 - x))) / BUMP_NORM
+    dg = gw * (1.0 - 2.0 * x) / (x * (1.0 - x)) ** 2 / (m * dt)     # d g / d s
+    stride = max(1, int(round((step if step is not None else L / 8) / dt)))
+    starts = np.arange(0, t.size - m, stride)
+    out = {"tau": t[starts] + m * dt / 2, "window": m * dt}
+    norm = gw.sum()
+    for X in ("Omega", "Gamma", "F"):
+        W = rd.W[X]
+        r = np.empty((starts.size, W.shape[1]))
+        for i, s0 in enumerate(starts):
+            r[i] = -(dg[:, None] * W[s0 + 1:s0 + m]).sum(axis=0) / norm
+        out[f"w_{X}"] = r
+        out[f"w_{X}_osc1"] = r[:, 0]
+        out[f"w_{X}_Omega"] = r[:, 1:].sum(axis=1)
+    return out
+
+
+def _turning_points(t, x):
+    """Times and values of the extrema of a sampled oscillation (parabolic refinement)."""
+    from scipy.signal import find_peaks
+
+    idx = np.sort(np.concatenate([find_peaks(x)[0], find_peaks(-x)[0]]))
+    idx = idx[(idx > 0) & (idx < x.size - 1)]
+    if idx.size == 0:
+        return np.zeros(0), np.zeros(0)
+    y0, y1, y2 = x[idx - 1], x[idx], x[idx + 1]
+    den = y0 - 2 * y1 + y2
+    off = np.where(den != 0, 0.5 * (y0 - y2) / np.where(den != 0, den, 1.0), 0.0)
+    dt = t[1] - t[0]
+    return t[idx] + off * dt, y1 - 0.25 * (y0 - y2) * off
+
+
+def libration(rd: RingDown, after: float | None = None) -> dict:
+    """Amplitude and frequency of the relative phase phi from its turning points (module docstring).
+
+    Returns 'tau' (mid-times of consecutive opposite extrema), 'a' (half their distance), 'omega'
+    (pi over their separation) and 'backbone' (the closed form omega(a) at the measured a).
+    """
+    t0 = rd.tau_off + rd.ramp if after is None else after
+    sel = rd.t >= t0
+    t, ph = rd.t[sel], rd.phi[sel]
+    empty = {"tau": np.zeros(0), "a": np.zeros(0), "omega": np.zeros(0), "backbone": np.zeros(0),
+             "backbone_damped": np.zeros(0)}
+    if t.size < 3:
+        return empty
+    ph = ph - TWO_PI * np.round(ph[-1] / TWO_PI)     # the final libration centre
+    tp, xp = _turning_points(t, ph)
+    tp, xp = tp[np.abs(xp) < np.pi], xp[np.abs(xp) < np.pi]    # turning points of librations only
+    if tp.size < 2:
+        return empty
+    alt = (np.sign(xp[1:]) != np.sign(xp[:-1]))
+    tm = 0.5 * (tp[1:] + tp[:-1])[alt]
+    # geometric mean of consecutive |extrema|: the envelope at the mid-time for exponential decay (the
+    # arithmetic mean is biased by cosh(decay per half period) - 1, 7% in Fig. 3A's ring-down)
+    a = np.sqrt(np.abs(xp[1:] * xp[:-1]))[alt]
+    om = np.pi / np.diff(tp)[alt]
+    N, Kb, k, g1, gm = _two_body(rd.params)
+    aa = np.minimum(a, _A_TOP)
+    under = g.K_rel(Kb, k) > g.gamma_phi(N, g1, gm) ** 2 / 4
+    damped = g.backbone_frequency_damped(N, Kb, k, g1, gm, aa) if under else np.full(a.shape, np.nan)
+    return {"tau": tm, "a": a, "omega": om, "backbone": g.backbone_frequency(Kb, k, aa), "backbone_damped": damped}
+
+
+def analytic_envelope(t, x, trim: float = 0.1) -> dict:
+    """Amplitude and instantaneous frequency of a narrow-band signal x(t) from scipy.signal.hilbert.
+
+    The mean is removed first; the first and last ``trim`` of the record (edge effects of the
+    transform) are dropped. Returns 'tau', 'amplitude', 'frequency'.
+    """
+    from scipy.signal import hilbert
+
+    x = np.asarray(x, dtype=float)
+    z = hilbert(x - x.mean())
+    n = x.size
+    i0, i1 = int(trim * n), int((1 - trim) * n)
+    ph = np.unwrap(np.angle(z))
+    freq = np.gradient(ph, t)
+    return {"tau": t[i0:i1], "amplitude": np.abs(z)[i0:i1], "frequency": freq[i0:i1]}
+
+
+def capture_time(rd: RingDown) -> float:
+    """Last time the relative energy phi'^2/2 + K(1 - cos phi) is at or above the separatrix value 2K.
+
+    NaN if it never was after tau_off (a libration from the start).
+    """
+    N, Kb, k, g1, gm = _two_body(rd.params)
+    Kr = g.K_rel(Kb, k)
+    sel = rd.t >= rd.tau_off + rd.ramp
+    t, e = rd.t[sel], rd.phidot[sel] ** 2 / 2 + Kr * (1 - np.cos(rd.phi[sel])) - 2 * Kr
+    above = np.flatnonzero(e >= 0)
+    if above.size == 0:
+        return float("nan")
+    i = above[-1]
+    if i + 1 >= t.size:
+        return float(t[-1])
+    return float(t[i] + (t[i + 1] - t[i]) * e[i] / (e[i] - e[i + 1]))
+
+
+# ------------------------------------------------------------------------------ closed forms
+def _linear_integrals(N, Kb, k, g1, gm, Xd0, phi0, phid0):
+    """int_0^inf of X'^2, X' phi', phi'^2 for the linearised two-body system (Lyapunov equation)."""
+    from scipy.linalg import solve_continuous_lyapunov
+
+    Kr = g.K_rel(Kb, k)
+    gb, gp, cX, d = g.gamma_bar(N, g1, gm), g.gamma_phi(N, g1, gm), g.c_X(N, g1, gm), g.d_X(g1, gm)
+    # z = (X', phi, phi'): X'' = -gb X' - cX phi', phi'' = -K phi - gp phi' - d X'
+    A = np.array([[-gb, 0.0, -cX], [0.0, 0.0, 1.0], [-d, -Kr, -gp]])
+    z0 = np.array([Xd0, phi0, phid0])
+    P = solve_continuous_lyapunov(A, -np.outer(z0, z0))
+    return P[0, 0], P[0, 2], P[2, 2]
+
+
+def closed_forms(params: Params, Xd0: float, phi0: float, phid0: float, E_dev=0.0) -> dict:
+    """The ring-down's closed forms for a switch-off state (X', phi, phi') of the two-body problem.
+
+    E_dev is the energy in the Omega-set's deviations at the switch-off (dissipated in the Omega-set), a
+    float or per oscillator (shape (N-1,)).
+    Returns a dict with 'rotating' (bool), 'E_R', 'E_phi', 'L1' (energy dissipated in oscillator 1),
+    'L_Omega', 'share1' (L1 over the total), 'rigid_rate' (O(d^2)), 'roots' (linear two-body roots),
+    'tau_c' (capture time after the switch-off, NaN for a libration), 'a0' (libration amplitude at the
+    start of the libration), 'tau_lib' (when the libration starts), 'J_lib0'.
+    """
+    N, Kb, k, g1, gm = _two_body(params)
+    Kr = g.K_rel(Kb, k)
+    mu = g.reduced_mass(N)
+    E_dev_n = np.atleast_1d(np.asarray(E_dev, dtype=float))
+    E_dev = float(E_dev_n.sum())
+    phi0 = float(np.angle(np.exp(1j * phi0)))
+    E_R = N * Xd0**2 / 2
+    eps0 = phid0**2 / 2 + Kr * (1 - math.cos(phi0))
+    E_phi = mu * eps0
+    sR, sP = g.share_rigid_osc1(N, g1, gm), g.share_relative_osc1(N, g1, gm)
+    out = {"E_R": E_R, "E_phi": E_phi, "E_dev": E_dev, "E_dev_n": E_dev_n, "rigid_rate": g.rigid_rate(N, Kb, k, g1, gm),
+           "roots": np.roots(g.char_poly_coeffs(N, Kb, k, g1, gm))}
+    if eps0 > 2 * Kr:
+        from scipy.optimize import brentq
+
+        J0 = g.rotation_action(Kb, k, eps0)
+        Js = g.separatrix_action(Kb, k)
+        f = lambda tt: g.rotation_action_tau(N, g1, gm, tt, J0, Xd0) - Js
+        hi = 1.0
+        while f(hi) > 0 and hi < 1e8:
+            hi *= 2
+        tau_c = brentq(f, 0.0, hi, xtol=1e-12)
+        u0 = J0 / TWO_PI
+        C = g.cross_integral_rotation(N, g1, gm, Xd0, u0, tau_c)
+        L1 = sR * E_R + sP * E_phi + 2 * mu * g1 * C
+        out.update(rotating=True, tau_c=tau_c, J0=J0, tau_lib=tau_c, J_lib0=2 * Js, a0=math.pi)
+    else:
+        IXX, IXP, IPP = _linear_integrals(N, Kb, k, g1, gm, Xd0, phi0, phid0)
+        d, gb, gp = g.d_X(g1, gm), g.gamma_bar(N, g1, gm), g.gamma_phi(N, g1, gm)
+        # exact energy balance of the two-body problem fixes int phi'^2 with the nonlinear E_phi
+        IPP = (E_R + E_phi - N * gb * IXX - 2 * mu * d * IXP) / (mu * gp)
+        L1 = g1 * (IXX + 2 * mu * IXP + mu**2 * IPP)
+        # the averaged flow starts from the damped envelope (derivations: "slow-flow initial condition")
+        under = Kr > g.gamma_phi(N, g1, gm) ** 2 / 4
+        eps_eff = float(g.slow_flow_initial_energy(N, Kb, k, g1, gm, phi0, phid0)) if under else eps0
+        a0 = 2 * math.asin(min(1.0, math.sqrt(max(eps_eff, 0.0) / (2 * Kr))))
+        out.update(rotating=False, tau_c=float("nan"), J0=float("nan"), tau_lib=0.0,
+                   J_lib0=float(g.libration_action(Kb, k, a0)) if a0 > 0 else 0.0, a0=a0)
+    total = E_R + E_phi + E_dev
+    out.update(L1=L1, L_Omega=total - L1, share1=L1 / total if total > 0 else float("nan"), E0=total)
+    return out
+
+
+def amplitude_closed(params: Params, cf: dict, tau) -> np.ndarray:
+    """Slow-flow libration amplitude at times tau after the switch-off: J(a) = J_lib0 exp(-gamma_phi (tau - tau_lib))."""
+    from scipy.optimize import brentq
+
+    N, Kb, k, g1, gm = _two_body(params)
+    gp = g.gamma_phi(N, g1, gm)
+    tau = np.atleast_1d(np.asarray(tau, dtype=float))
+    out = np.full(tau.shape, np.nan)
+    # J(a) is evaluated below the top: at a = pi the closed form is 0 * inf (J -> 16 sqrt(K) continuously)
+    a_top = _A_TOP
+    J_top = float(g.libration_action(Kb, k, a_top))
+    for i, tt in enumerate(tau):
+        if tt < cf["tau_lib"] or cf["J_lib0"] <= 0:
+            continue
+        J = cf["J_lib0"] * math.exp(-gp * (tt - cf["tau_lib"]))
+        if J >= J_top:
+            out[i] = a_top
+            continue
+        out[i] = brentq(lambda a, J=J: g.libration_action(Kb, k, a) - J, 1e-12, a_top, xtol=1e-14)
+    return out
+
+
+def _state_at(rd: RingDown, i: int) -> tuple[float, float, float, float]:
+    """(X', phi, phi', E_dev) of the sample i."""
+    eps = rd.eps[i]
+    if rd.model == "full":
+        deps = rd.dtheta[i, 1:] - rd.dtheta[i, 1:].mean()
+        # internal energy of the Omega-set: kinetic of the deviations + (N-1) Kbar (1 - R^2)/2
+        C, S = np.cos(rd.theta[i, 1:]).mean(), np.sin(rd.theta[i, 1:]).mean()
+        # per oscillator: its deviation's kinetic energy plus its share of the internal energy,
+        # (N-1) Kbar (1 - R^2)/2 = sum_n Kbar (1 - R cos(theta_n - Theta_Z))/2 (Z's phase Theta_Z)
+        Th_Z = math.atan2(S, C)
+        R = math.hypot(C, S)
+        E_dev = 0.5 * deps**2 + float(rd.params.Kbar) * (1 - R * np.cos(rd.theta[i, 1:] - Th_Z)) / 2
+    else:
+        # reduced model: (eps'^2 + Kbar eps^2)/2 per oscillator, from the reconstruction
+        deps = rd.dtheta[i, 1:] - rd.dtheta[i, 1:].mean()
+        E_dev = 0.5 * (deps**2 + float(rd.params.Kbar) * eps**2)
+    return float(rd.Xdot[i]), float(rd.phi[i]), float(rd.phidot[i]), E_dev
+
+
+# ------------------------------------------------------------------------- three-way comparison
+def regime_case(regime: str):
+    """The paper's panel of ``regime``: 1a -> Fig. 2 at Kbar = 50 (pipeline.SUBSTITUTES), 1b -> Fig. 3A, 2 -> Fig. 4A."""
+    from .pipeline import SUBSTITUTES
+    from .validate import CASES
+
+    if regime not in REGIMES:
+        raise ValueError(f"regime must be one of {', '.join(REGIMES)}, got {regime!r}")
+    return {"1a": SUBSTITUTES["fig2"][0], "1b": CASES["fig3A"], "2": CASES["fig4A"]}[regime]
+
+
+# The stationary start: the default transient, then a short window (4 sub-windows of 12 periods) whose
+# boundaries the classifier reads; only the end state is used.
+_START_N_SUB = 4
+_START_WINDOW = _START_N_SUB * 12 * TWO_PI
+
+
+@dataclass
+class RingdownComparison:
+    """Full vs reduced vs closed forms for one ring-down; ``rows`` hold the error budget.
+
+    Errors are relative: reduction = reduced vs full, closed = closed form (fed with the reduced model's
+    switch-off state) vs reduced, total = closed form (fed with the full model's state) vs full.
+    """
+
+    name: str
+    regime: str
+    params: Params
+    tau_off: float
+    ramp: float
+    rows: list
+    classification: dict
+    closed: dict
+    flagged: list = field(default_factory=list)
+    runs: dict = field(default_factory=dict, repr=False)
+
+    COLUMNS = ("quantity", "full", "reduced", "closed_reduced", "closed_full", "reduction_err", "closed_err",
+               "total_err", "note")
+
+    def table(self) -> str:
+        lines = [f"{self.name}: ring-down from regime {self.regime} -- {self.params!r}",
+                 (f"  force off at tau={self.tau_off:.6g} (ramp {self.ramp:g}); stationary regime: full "
+                  f"{self.classification['full']}, reduced {self.classification['reduced']}")]
+        for msg in self.flagged:
+            lines.append(f"  !!! {msg}")
+        fmt = "  {:<30s} {:>12s} {:>12s} {:>12s} {:>12s} {:>10s} {:>10s} {:>10s}"
+        lines.append(fmt.format("quantity", "full", "reduced", "closed(red)", "closed(full)", "reduct.err",
+                                "closed err", "total err"))
+
+        def f(v, spec=".5e"):
+            return "--" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, spec)
+        for r in self.rows:
+            lines.append(fmt.format(r["quantity"], f(r["full"]), f(r["reduced"]), f(r["closed_reduced"]),
+                                    f(r["closed_full"]), f(r["reduction_err"], ".2e"), f(r["closed_err"], ".2e"),
+                                    f(r["total_err"], ".2e")))
+        lines.append("  errors: reduction = reduced vs full, closed = closed form vs reduced, total = closed form vs "
+                     "full (relative; rows marked 'abs' are absolute)")
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict:
+        def clean(v):
+            if isinstance(v, dict):
+                return {k: clean(x) for k, x in v.items()}
+            if isinstance(v, (list, tuple)):
+                return [clean(x) for x in v]
+            if isinstance(v, np.ndarray):
+                return clean(v.tolist())
+            if isinstance(v, complex):
+                return [clean(v.real), clean(v.imag)]
+            if isinstance(v, (bool, np.bool_)):
+                return bool(v)
+            if isinstance(v, (int, np.integer)):
+                return int(v)
+            if isinstance(v, (float, np.floating)):
+                return float(v) if math.isfinite(v) else None
+            return v
+        return clean({"name": self.name, "regime": self.regime, "params": self.params.to_dict(),
+                      "tau_off": self.tau_off, "ramp": self.ramp, "rows": self.rows,
+                      "classification": self.classification, "closed": self.closed, "flagged": self.flagged,
+                      "ledger": {m: {"max_abs_residual": float(np.max(np.abs(r.ledger_residual))),
+                                     "E0": float(r.E[0])} for m, r in self.runs.items()}})
+
+
+def _rel(a, b):
+    if a is None or b is None or not (math.isfinite(a) and math.isfinite(b)) or b == 0:
+        return float("nan")
+    return float((a - b) / abs(b))
+
+
+def _row(q, full, red, c_red, c_full, note="", absolute=False):
+    err = (lambda a, b: float(a - b) if (a is not None and b is not None) else float("nan")) if absolute else _rel
+    return {"quantity": q, "full": full, "reduced": red, "closed_reduced": c_red, "closed_full": c_full,
+            "reduction_err": err(red, full), "closed_err": err(c_red, red), "total_err": err(c_full, full),
+            "note": note}
+
+
+def _measure(rd: RingDown, cf: dict) -> dict:
+    """The ring-down's measured quantities (after tau_off + ramp), as :func:`closed_forms` predicts them."""
+    i0 = int(np.searchsorted(rd.t, rd.tau_off + rd.ramp))
+    t = rd.t[i0:] - rd.t[i0]
+    E = rd.E[i0:]
+    L1 = float(-(rd.W["Gamma"][-1, 0] - rd.W["Gamma"][i0, 0]))
+    LO = float(-(rd.W["Gamma"][-1, 1:].sum() - rd.W["Gamma"][i0, 1:].sum()))
+    out = {"E0": float(E[0]), "E_end_fraction": float(E[-1] / E[0]), "share1": L1 / (L1 + LO), "L1": L1}
+    # late energy decay rate: fit of log E over the last third
+    j = t >= t[-1] * 2 / 3
+    out["E_late_rate"] = float(-np.polyfit(t[j], np.log(E[j]), 1)[0])
+    out["t_late_mid"] = float(t[-1] * 5 / 6)
+    # rigid rotation: log |X'| over the first 2/gamma_bar (where the rigid mode dominates X')
+    N, Kb, k, g1, gm = _two_body(rd.params)
+    gb = g.gamma_bar(N, g1, gm)
+    X = np.abs(rd.Xdot[i0:])
+    j = (t <= 2.0 / gb) & (X > 0)
+    out["rigid_rate"] = float(-np.polyfit(t[j], np.log(X[j]), 1)[0]) if j.sum() > 8 else float("nan")
+    lib = libration(rd, after=rd.t[i0] + (cf["tau_lib"] if cf["rotating"] else 0.0))
+    big = lib["a"] > 0.05
+    out["backbone_dev"] = float(np.max(np.abs(lib["omega"][big] / lib["backbone"][big] - 1))) if big.any() \
+        else float("nan")
+    out["backbone_damped_dev"] = (float(np.max(np.abs(lib["omega"][big] / lib["backbone_damped"][big] - 1)))
+                                  if big.any() else float("nan"))
+    out["lib"] = lib
+    out["tau_c"] = capture_time(rd) - rd.t[i0] if cf["rotating"] else float("nan")
+    return out
+
+
+def _late_rate_closed(params: Params, cf: dict) -> float:
+    """The slowest energy decay: twice the slowest two-body root, or the least-damped deviation's gamma_n.
+
+    The deviations are excited after the switch-off too (the relative mode drives them through
+    -(gamma_n - <gamma>) Theta' near resonance), so their late energies are not those at tau_off; the
+    measured rate, a fit over a mixture of the least-damped modes, lies above this bound.
+    """
+    r = 2 * float(np.min(-np.real(cf["roots"])))
+    return min(r, float(np.min(np.asarray(params.gamma[1:]))))
+
+
+def ringdown(params: Params | None = None, regime: str = "1b", *, name: str | None = None, ramp: float = 0.0,
+             delay: float = 0.0, duration: float | None = None, options: RunOptions | None = None,
+             start_options: RunOptions | None = None, progress=False, **overrides) -> RingdownComparison:
+    """Ring-down from a stationary state of ``regime``: full vs reduced vs closed forms.
+
+    Parameters
+    ----------
+    params : Params, optional
+        Default: the paper's panel of the regime (:func:`regime_case`).
+    regime : {'1a', '1b', '2'}
+        The stationary regime the ring-down starts from (checked with :func:`hmfreduced.classify`; a
+        mismatch is listed in ``flagged``).
+    ramp, delay : float
+        The force is switched off ``delay`` after the stationary run's end, over ``ramp`` (0: abruptly).
+    duration : float, optional
+        Ring-down length after the stationary end (default: see :func:`ringdown_run`).
+    options : RunOptions, optional
+        Integration of the ring-down (method, tolerances); ``overrides`` replace single fields.
+    start_options : RunOptions, optional
+        The stationary runs (default: the default transient, then 4 sub-windows of 12 periods).
+    """
+    from .full import simulate
+    from .reduced import simulate_reduced
+    from .regimes import classify
+
+    if regime not in REGIMES:
+        raise ValueError(f"regime must be one of {', '.join(REGIMES)}, got {regime!r}")
+    if params is None:
+        case = regime_case(regime)
+        params, name = case.params(), name or case.name
+    name = name or "custom"
+    if not isinstance(params, Params):
+        raise ValueError(f"params must be a hmfreduced.Params, got {type(params).__name__}")
+    delay, ramp = float(delay), float(ramp)
+    if not math.isfinite(delay) or delay < 0:
+        raise ValueError(f"delay must be finite and >= 0, got {delay!r}")
+    check_switch(0.0, ramp)
+    opts = RunOptions.build(options, **overrides)
+    sopts = start_options or RunOptions(window=_START_WINDOW, n_sub=_START_N_SUB, method=opts.method,
+                                        rtol=opts.rtol, atol=opts.atol, progress=progress)
+    start_f = simulate(params, sopts)
+    start_r = simulate_reduced(params, "two-body", sopts)
+    cls = {"full": classify(start_f).regime, "reduced": classify(start_r).regime}
+    flagged = [f"the stationary {m} model is in regime {r!r}, not {regime!r}" for m, r in cls.items() if r != regime]
+    tau_off = start_f.t_end + delay
+    if duration is None:
+        duration = delay + ramp + RINGDOWN_DECAYS / _slowest_rate(params)
+    runs = {"full": ringdown_run(params, start_f, model="full", tau_off=tau_off, ramp=ramp, duration=duration,
+                                 options=opts),
+            "reduced": ringdown_run(params, start_r, model="reduced", tau_off=tau_off, ramp=ramp,
+                                    duration=duration, options=opts)}
+    closed, meas = {}, {}
+    for m, rd in runs.items():
+        closed[m] = closed_forms(params, *_state_at(rd, int(np.searchsorted(rd.t, tau_off + ramp))))
+        meas[m] = _measure(rd, closed[m])
+    cr, cfu = closed["reduced"], closed["full"]
+    mf, mr = meas["full"], meas["reduced"]
+    rows = [
+        _row("E at switch-off", mf["E0"], mr["E0"], cr["E0"], cfu["E0"], "closed: E_R + E_phi + E_dev of the state"),
+        _row("E_end / E0", mf["E_end_fraction"], mr["E_end_fraction"], None, None, "left at the end (abs)",
+             absolute=True),
+        _row("share dissipated in osc 1", mf["share1"], mr["share1"], cr["share1"], cfu["share1"],
+             "L_1 / (L_1 + L_Omega); closed: infinite horizon"),
+        _row("late energy decay rate", mf["E_late_rate"], mr["E_late_rate"], _late_rate_closed(params, cr),
+             _late_rate_closed(params, cfu), "fit of log E, last third; closed: slowest mode (a lower bound)"),
+    ]
+    N, Kb, k, g1, gm = _two_body(params)
+    if abs(g.d_X(g1, gm)) < 0.3 * math.sqrt(g.K_rel(Kb, k)) and cfu["E_R"] > cfu["E_phi"]:
+        rows.append(_row("rigid decay rate", mf["rigid_rate"], mr["rigid_rate"], cr["rigid_rate"], cfu["rigid_rate"],
+                         "log|X'| over 2/gamma_bar; closed: O(d^2)"))
+    if cr["rotating"] or cfu["rotating"]:
+        rows.append(_row("capture time", mf["tau_c"], mr["tau_c"], cr["tau_c"], cfu["tau_c"],
+                         "after the switch-off; relative energy below 2K for good"))
+    rows.append(_row("max |omega/backbone - 1|", mf["backbone_dev"], mr["backbone_dev"], 0.0, 0.0,
+                     "librations with a > 0.05 (abs)", absolute=True))
+    rows.append(_row("max |omega/damped backbone - 1|", mf["backbone_damped_dev"], mr["backbone_damped_dev"], 0.0,
+                     0.0, "backbone x sqrt(1 - gamma_phi^2/4K) (abs)", absolute=True))
+    # slow flow: the amplitude one damping time 1/gamma_phi into the libration
+    gp = g.gamma_phi(N, g1, gm)
+    for m, lib_src in (("full", mf), ("reduced", mr)):
+        lib = lib_src["lib"]
+        lib_src["a_1"] = float("nan")
+        if lib["tau"].size:
+            t_lib = closed[m]["tau_lib"] + 1.0 / gp
+            rel_t = lib["tau"] - (tau_off + ramp)
+            if rel_t[0] <= t_lib <= rel_t[-1]:
+                lib_src["a_1"] = float(np.interp(t_lib, rel_t, lib["a"]))
+    if math.isfinite(mf["a_1"]) or math.isfinite(mr["a_1"]):
+        a_cr = float(amplitude_closed(params, cr, cr["tau_lib"] + 1.0 / gp)[0])
+        a_cf = float(amplitude_closed(params, cfu, cfu["tau_lib"] + 1.0 / gp)[0])
+        rows.append(_row("amplitude at tau_lib + 1/gamma_phi", mf["a_1"], mr["a_1"], a_cr, a_cf,
+                         "turning points vs slow flow J = J0 exp(-gamma_phi tau)"))
+    summary = {m: {kk: (v if not isinstance(v, np.ndarray) else v.tolist()) for kk, v in c.items()
+                   if kk != "E_dev_n"} for m, c in closed.items()}
+    return RingdownComparison(name=name, regime=regime, params=params, tau_off=tau_off, ramp=ramp, rows=rows,
+                              classification=cls, closed=summary, flagged=flagged, runs=runs)
