@@ -6,6 +6,8 @@
     hmfreduced map       [parameter options] --x F=lo:hi:n[:log] --y Kbar=... --out FILE   regime map
     hmfreduced figures   [--quick]                                    regenerate the paper's figures (main job)
     hmfreduced derive    [--check]                                    regenerate the SymPy derivations
+    hmfreduced ringdown  [parameter options] --from-regime {1a,1b,2} [--ramp T] [--delay T] [--json]
+                                                                      the force switched off: full vs reduced vs closed
 
 Parameter options, shared by every command that takes a parameter set:
     --N, --K | --Kbar, --F, --gamma-mean, --gamma-std, --seed | --gamma-file, --gamma1
@@ -259,7 +261,49 @@ def build_parser() -> argparse.ArgumentParser:
     d = sub.add_parser("derive", help="regenerate the SymPy derivations (hmfreduced/_generated, derivations/REPORT.md)")
     d.add_argument("--check", action="store_true", help="only check that the checked-in files are current")
     d.set_defaults(func=_cmd_derive)
+    _add_ringdown_parser(sub)
     return p
+
+
+# --------------------------------------------------------------------------- ringdown (issue 10)
+def _add_ringdown_parser(sub) -> None:
+    r = sub.add_parser("ringdown", help="switch the force off in a stationary state: full vs reduced vs closed forms")
+    r.add_argument("--from-regime", choices=("1a", "1b", "2"), required=True,
+                   help="stationary regime to start from; without --K/--Kbar/--F its paper panel (1a: Fig. 2 at "
+                        "Kbar=50, 1b: Fig. 3A, 2: Fig. 4A) at --N oscillators")
+    add_param_options(r, required=False)
+    r.add_argument("--ramp", type=float, default=0.0, help="switch-off ramp length in tau (default 0: abrupt)")
+    r.add_argument("--delay", type=float, default=0.0, help="switch off this long after the stationary run's end")
+    r.add_argument("--duration", type=float, help="ring-down length in tau (default: 10 decays of the slowest mode)")
+    r.add_argument("--method", choices=("dop853", "cvode", "rk4"), default=None, help="integrator (default dop853)")
+    r.add_argument("--rtol", type=float, default=None, help="relative tolerance (default 1e-10)")
+    r.add_argument("--atol", type=float, default=None, help="absolute tolerance (default 1e-12)")
+    r.add_argument("--json", action="store_true", help="print one JSON object")
+    r.set_defaults(func=_cmd_ringdown)
+
+
+def _cmd_ringdown(args) -> int:
+    from dataclasses import replace
+
+    from .ringdown import regime_case, ringdown
+
+    given = [x is not None for x in (args.K if args.K is not None else args.Kbar, args.F)]
+    if any(given) and not all(given):
+        raise ValueError("give both --K/--Kbar and --F, or neither (the regime's paper panel)")
+    if all(given):
+        params, name = params_from_args(args), "custom"
+    else:
+        case = replace(regime_case(args.from_regime), N=args.N)
+        params, name = case.params(), case.name
+    c = ringdown(params, args.from_regime, name=name, ramp=args.ramp, delay=args.delay, duration=args.duration,
+                 **_solver_args(args))
+    if args.json:
+        print(json.dumps(c.to_dict(), allow_nan=False))
+    else:
+        print(c.table())
+    for msg in c.flagged:
+        print(f"hmfreduced ringdown: WARNING: {msg}", file=sys.stderr)
+    return 0
 
 
 def main(argv=None) -> int:

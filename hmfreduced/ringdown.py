@@ -95,6 +95,9 @@ REGIMES = ("1a", "1b", "2")
 # Largest amplitude at which the elliptic closed forms are evaluated: at a = pi, m = 1 makes them
 # 0 * inf; at pi (1 - 1e-7) the libration action is within 1e-12 of its limit 16 sqrt(K).
 _A_TOP = math.pi * (1 - 1e-7)
+# Backbone comparisons use librations of amplitude below this: nearer the separatrix the half-period
+# measurement averages omega over a steep omega(a) (3e-3 bias at a = 2.8 for gamma/sqrt(K) = 0.01).
+BACKBONE_A_MAX = 2.5
 
 
 # ----------------------------------------------------------------------------------- energies
@@ -699,27 +702,31 @@ class RingdownComparison:
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
-        def clean(v):
-            if isinstance(v, dict):
-                return {k: clean(x) for k, x in v.items()}
-            if isinstance(v, (list, tuple)):
-                return [clean(x) for x in v]
-            if isinstance(v, np.ndarray):
-                return clean(v.tolist())
-            if isinstance(v, complex):
-                return [clean(v.real), clean(v.imag)]
-            if isinstance(v, (bool, np.bool_)):
-                return bool(v)
-            if isinstance(v, (int, np.integer)):
-                return int(v)
-            if isinstance(v, (float, np.floating)):
-                return float(v) if math.isfinite(v) else None
-            return v
-        return clean({"name": self.name, "regime": self.regime, "params": self.params.to_dict(),
+        """JSON-safe dictionary (NaN and inf -> None)."""
+        return _json_safe({"name": self.name, "regime": self.regime, "params": self.params.to_dict(),
                       "tau_off": self.tau_off, "ramp": self.ramp, "rows": self.rows,
                       "classification": self.classification, "closed": self.closed, "flagged": self.flagged,
                       "ledger": {m: {"max_abs_residual": float(np.max(np.abs(r.ledger_residual))),
                                      "E0": float(r.E[0])} for m, r in self.runs.items()}})
+
+
+def _json_safe(v):
+    """Nested dicts, lists, arrays and numpy scalars as plain JSON types; NaN and inf -> None."""
+    if isinstance(v, dict):
+        return {str(k): _json_safe(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_json_safe(x) for x in v]
+    if isinstance(v, np.ndarray):
+        return _json_safe(v.tolist())
+    if isinstance(v, (complex, np.complexfloating)):
+        return [_json_safe(float(v.real)), _json_safe(float(v.imag))]
+    if isinstance(v, (bool, np.bool_)):
+        return bool(v)
+    if isinstance(v, (int, np.integer)):
+        return int(v)
+    if isinstance(v, (float, np.floating)):
+        return float(v) if math.isfinite(v) else None
+    return v
 
 
 def _rel(a, b):
@@ -754,7 +761,8 @@ def _measure(rd: RingDown, cf: dict) -> dict:
     j = (t <= 2.0 / gb) & (X > 0)
     out["rigid_rate"] = float(-np.polyfit(t[j], np.log(X[j]), 1)[0]) if j.sum() > 8 else float("nan")
     lib = libration(rd, after=rd.t[i0] + (cf["tau_lib"] if cf["rotating"] else 0.0))
-    big = lib["a"] > 0.05
+    # away from the separatrix: a half period there averages omega over a steep omega(a) (tests/test_ringdown.py)
+    big = (lib["a"] > 0.05) & (lib["a"] < BACKBONE_A_MAX)
     out["backbone_dev"] = float(np.max(np.abs(lib["omega"][big] / lib["backbone"][big] - 1))) if big.any() \
         else float("nan")
     out["backbone_damped_dev"] = (float(np.max(np.abs(lib["omega"][big] / lib["backbone_damped"][big] - 1)))
@@ -812,6 +820,15 @@ def ringdown(params: Params | None = None, regime: str = "1b", *, name: str | No
     if not math.isfinite(delay) or delay < 0:
         raise ValueError(f"delay must be finite and >= 0, got {delay!r}")
     check_switch(0.0, ramp)
+    if duration is not None:
+        duration = float(duration)
+        if not math.isfinite(duration) or duration <= 0:
+            raise ValueError(f"duration must be finite and > 0, got {duration!r}")
+        if delay > duration:
+            raise ValueError(f"the switch-off (delay {delay:g}) lies outside the run (duration {duration:g})")
+        if delay + ramp > duration:
+            raise ValueError(f"the ramp ({ramp:g}) ends at delay + ramp = {delay + ramp:g}, after the run's end "
+                             f"(duration {duration:g})")
     opts = RunOptions.build(options, **overrides)
     sopts = start_options or RunOptions(window=_START_WINDOW, n_sub=_START_N_SUB, method=opts.method,
                                         rtol=opts.rtol, atol=opts.atol, progress=progress)
@@ -838,7 +855,7 @@ def ringdown(params: Params | None = None, regime: str = "1b", *, name: str | No
              absolute=True),
         _row("share dissipated in osc 1", mf["share1"], mr["share1"], cr["share1"], cfu["share1"],
              "L_1 / (L_1 + L_Omega); closed: infinite horizon"),
-        _row("late energy decay rate", mf["E_late_rate"], mr["E_late_rate"], _late_rate_closed(params, cr),
+        _row("late E decay rate (closed: bound)", mf["E_late_rate"], mr["E_late_rate"], _late_rate_closed(params, cr),
              _late_rate_closed(params, cfu), "fit of log E, last third; closed: slowest mode (a lower bound)"),
     ]
     N, Kb, k, g1, gm = _two_body(params)
@@ -849,7 +866,7 @@ def ringdown(params: Params | None = None, regime: str = "1b", *, name: str | No
         rows.append(_row("capture time", mf["tau_c"], mr["tau_c"], cr["tau_c"], cfu["tau_c"],
                          "after the switch-off; relative energy below 2K for good"))
     rows.append(_row("max |omega/backbone - 1|", mf["backbone_dev"], mr["backbone_dev"], 0.0, 0.0,
-                     "librations with a > 0.05 (abs)", absolute=True))
+                     f"librations with 0.05 < a < {BACKBONE_A_MAX:g} (abs)", absolute=True))
     rows.append(_row("max |omega/damped backbone - 1|", mf["backbone_damped_dev"], mr["backbone_damped_dev"], 0.0,
                      0.0, "backbone x sqrt(1 - gamma_phi^2/4K) (abs)", absolute=True))
     # slow flow: the amplitude one damping time 1/gamma_phi into the libration
@@ -868,6 +885,7 @@ def ringdown(params: Params | None = None, regime: str = "1b", *, name: str | No
         rows.append(_row("amplitude at tau_lib + 1/gamma_phi", mf["a_1"], mr["a_1"], a_cr, a_cf,
                          "turning points vs slow flow J = J0 exp(-gamma_phi tau)"))
     summary = {m: {kk: (v if not isinstance(v, np.ndarray) else v.tolist()) for kk, v in c.items()
-                   if kk != "E_dev_n"} for m, c in closed.items()}
+                   if kk not in ("E_dev_n", "roots")} | {"roots": [[float(r.real), float(r.imag)] for r in c["roots"]]}
+               for m, c in closed.items()}
     return RingdownComparison(name=name, regime=regime, params=params, tau_off=tau_off, ramp=ramp, rows=rows,
                               classification=cls, closed=summary, flagged=flagged, runs=runs)
