@@ -33,8 +33,20 @@ its error is
     max(|whole - mean of sub-windows|, standard error of the sub-windows, drift between halves)
 
 The first term bounds the sub-window leakage (and so, conservatively, the whole window's); the second
-the scatter; the third a residual transient, which makes consecutive sub-windows drift together. The
-estimate does not include the integration error, which the tolerance studies measure.
+the scatter; the third a residual transient, which makes consecutive sub-windows drift together.
+For the adaptive methods an integration floor INTEGRATION_FLOOR x rtol x (|w^Omega_n| + |w^Gamma_n| +
+|w^F_n|) is added: the power terms are integrated to ~rtol of the powers they are made of, which
+nearly cancel in a stationary state. Measured against tighter references, the integration error of
+a rate was 0.14 (Fig. 3A, N = 100, rtol 1e-10) to 1.2 (N = 20, rtol 1e-12) times rtol x that
+magnitude; the floor takes 4 (tests/test_error_bars.py: at 64 periods per sub-window the averaging
+error is below this floor). rk4 has no tolerance, so its error bars exclude its truncation error (compare
+with an adaptive method; bench/README.md).
+
+Measured on Fig. 3A's case (N = 100, regime 1b; w_1^Omega = -5.922753e-4), relative error of the
+sub-window mean against an independent reference, by forcing periods per sub-window: 13 % at 10,
+2.9 % at 12, 0.46 % at 16, 1.4e-4 at 24, 1.1e-5 at 32, below 1e-8 at 64. The whole-window average
+is far better at each length; the warning below 12 periods (``options.MIN_PERIODS_PER_SUB``) marks
+where even the error bars become a large fraction of the smallest rates.
 
 Accumulator layout (defined here, filled by :func:`hmfreduced.kernels.accumulate`): after the
 model's dynamical states, two blocks of 4N + 1 values, first with the sub-window taper, then with
@@ -51,6 +63,10 @@ import numpy as np
 
 __all__ = ["BUMP_NORM", "DEFAULT_PERIODS_PER_SUB", "DEFAULT_N_SUB", "TERMS", "accumulator_size", "taper",
            "subwindow_statistics", "mean_and_error", "window_statistics"]
+
+#: Integration error of a rate, in units of rtol x the magnitude of the powers it balances (measured
+#: 0.14-1.2; see the module docstring).
+INTEGRATION_FLOOR = 4.0
 
 #: The averaged quantities of one accumulator block, in layout order (each of N values).
 TERMS = ("w_Omega", "w_Gamma", "w_F", "frequency")
@@ -126,7 +142,8 @@ def mean_and_error(sub: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return mean, np.maximum(sub.std(axis=0, ddof=1) / math.sqrt(n_sub), drift)
 
 
-def window_statistics(boundary_values: np.ndarray, final_whole: np.ndarray) -> dict:
+def window_statistics(boundary_values: np.ndarray, final_whole: np.ndarray, rtol: float = 0.0,
+                      power_scale: np.ndarray | None = None) -> dict:
     """Rates and honest error bars from the accumulators (see the module docstring).
 
     Parameters
@@ -135,6 +152,8 @@ def window_statistics(boundary_values: np.ndarray, final_whole: np.ndarray) -> d
         The sub-window-taper block at the n_sub + 1 sub-window boundaries (last column: int g).
     final_whole : ndarray, shape (m + 1,)
         The whole-window-taper block at the end of the window (its start value is 0).
+    rtol, power_scale : float, ndarray (m,)
+        Integration floor rtol x power_scale added to the error (0: none).
 
     Returns
     -------
@@ -148,5 +167,7 @@ def window_statistics(boundary_values: np.ndarray, final_whole: np.ndarray) -> d
         raise ValueError("the averaging window accumulated no weight")
     value = w[:-1] / w[-1]
     leakage = np.abs(value - sub_mean)
-    return {"value": value, "err": np.maximum(leakage, spread), "sub": sub, "sub_mean": sub_mean,
-            "leakage": leakage, "spread": spread}
+    err = np.maximum(leakage, spread)
+    if rtol and power_scale is not None:
+        err = err + INTEGRATION_FLOOR * rtol * np.asarray(power_scale, dtype=float)
+    return {"value": value, "err": err, "sub": sub, "sub_mean": sub_mean, "leakage": leakage, "spread": spread}

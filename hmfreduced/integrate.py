@@ -850,8 +850,13 @@ def _loop(model, opts, plan, t_eval, pr, say, bar, ckpt, key, h0=0.0):
 def _assemble(model: Model, plan: _Plan, t_eval, pr: _Progress, settings: dict) -> Run:
     N, n_state = model.params.N, model.n_state
     B = accumulator_size(N) // 2
-    st = window_statistics(np.array(pr.acc_at), pr.y[n_state + B:n_state + 2 * B])
     part = {nm: slice(j * N, (j + 1) * N) for j, nm in enumerate(TERMS)}
+    whole = pr.y[n_state + B:n_state + 2 * B]
+    value = whole[:-1] / whole[-1] if whole[-1] > 0 else np.zeros(B - 1)
+    power = sum(np.abs(value[part[nm]]) for nm in ("w_Omega", "w_Gamma", "w_F"))
+    scale = np.concatenate([power, power, power, np.abs(value[part["frequency"]])])
+    rtol = 0.0 if settings["method"] == "rk4" else settings["rtol"]
+    st = window_statistics(np.array(pr.acc_at), whole, rtol=rtol, power_scale=scale)
     val, err = st["value"], st["err"]
     y = pr.y[:n_state].copy()
     samples = pr.samples[:pr.n_samples]
