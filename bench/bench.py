@@ -8,7 +8,8 @@ Run from the repository root::
 What is timed, side by side in one process and with interleaved repetitions (medians reported):
 
 * ``hmf-cvode``  : ``hmfreduced.simulate(method='cvode')`` (scikits.odes CVODE, Adams + fixed point);
-* ``hmf-dop853`` : ``hmfreduced.simulate(method='dop853')`` (scikits.odes wrapper of Hairer's DOP853);
+* ``hmf-dop853`` : ``hmfreduced.simulate(method='dop853')`` (first stage: scikits.odes' wrapper of Hairer's
+  DOP853; now hmfreduced's compiled DOP853, see floor_bench.py);
 * ``scipy-dop853``: ``scipy.integrate.solve_ivp(method='DOP853')`` with a plain numpy right-hand
   side of the same equations (O(N) mean field), written here independently of hmfreduced;
 * ``rk4``        : fixed-step classical Runge-Kutta, dt = 2 pi / 100 (the paper's method),
@@ -497,8 +498,8 @@ def run_one(name, rtol, params, y0, spans, exe, workdir):
     """One run of one method; adds "cpu", the CPU time of the run (the C program measures its own)."""
     if name == "native-cvode":
         # the same maximum Adams order as hmfreduced's CVODE driver
-        from hmfreduced.integrate import CVODE_MAX_ORDER
-        return run_native(params, y0, spans, rtol, exe, workdir, max_order=CVODE_MAX_ORDER)
+        from hmfreduced.options import DEFAULT_CVODE_MAX_ORDER
+        return run_native(params, y0, spans, rtol, exe, workdir, max_order=DEFAULT_CVODE_MAX_ORDER)
     c = time.process_time()
     if name == "hmf-cvode":
         r = run_hmf(params, y0, spans, "cvode", rtol)

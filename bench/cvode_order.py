@@ -11,7 +11,6 @@ import time
 import numpy as np
 
 import hmfreduced as h
-import hmfreduced.integrate as integrate
 
 CASES = {
     "1b": h.Params.from_Kbar(100, 0.8, 100.0, h.draw_gamma(100, 0.2, 0.05, seed=1)),
@@ -22,10 +21,9 @@ print("|---|---:|---:|---:|---:|---:|---:|")
 for name, p in CASES.items():
     ref = h.simulate(p, method="dop853", rtol=1e-12, atol=1e-14)
     for order in (12, 5):
-        integrate.CVODE_MAX_ORDER = order
         for rtol in (1e-8, 1e-10):
             t = time.perf_counter()
-            r = h.simulate(p, method="cvode", rtol=rtol, atol=rtol * 1e-2)
+            r = h.simulate(p, method="cvode", rtol=rtol, atol=rtol * 1e-2, cvode_max_order=order)
             wall = time.perf_counter() - t
             err = max(np.max(np.abs(getattr(r, k) - getattr(ref, k))) / np.max(np.abs(getattr(ref, k)))
                       for k in ("w_Omega", "w_Gamma", "w_F"))
