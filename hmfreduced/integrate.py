@@ -452,7 +452,7 @@ class _Compiled(_Method):
             base = int(self.stats[0] + self.stats[1])
             while True:
                 _check_interrupt()
-                status, self.t, i_s = self._chunk(float(t_stop), samples, i_s, s_out, base)
+                status, self.t, i_s = _stale_cache_guard(self._chunk, float(t_stop), samples, i_s, s_out, base)
                 if status == 0:
                     break
                 if status < 0:
@@ -460,6 +460,22 @@ class _Compiled(_Method):
             out[i] = self.y
         self.nsteps, self.nrejected, self.nfev = (int(v) for v in self.stats)
         return out, s_out
+
+
+def _stale_cache_guard(chunk, *args):
+    """Call a compiled loop; if numba's on-disk cache holds a stale entry, recompile without it.
+
+    The loops take the model's kernel (a numba dispatcher) as an argument, and numba keys their
+    cache entries by that dispatcher; after the kernel's source changes, loading such an entry raises
+    ReferenceError ("underlying object has vanished"). Then the loops are recompiled in memory.
+    """
+    try:
+        return chunk(*args)
+    except ReferenceError:
+        from numba.core.caching import NullCache
+        for fn in (_steppers.dop853_chunk, _steppers.rk4_chunk, _steppers.dop853_initial_step):
+            fn._cache = NullCache()
+        return chunk(*args)
 
 
 class _Dop853(_Compiled):

@@ -38,7 +38,8 @@ from .kernels import accumulate, force_terms
 from .options import RunOptions
 from .params import Params
 
-__all__ = ["FORMS", "model", "simulate_reduced", "rhs", "to_reduced_state"]
+__all__ = ["FORMS", "model", "simulate_reduced", "rhs", "to_reduced_state", "two_body_rhs", "two_body_jac",
+           "linearised_rhs", "linearised_jac", "deviation_rhs", "two_body_args"]
 
 FORMS = ("two-body", "linearised")
 
@@ -176,3 +177,74 @@ def simulate_reduced(params: Params, form: str = "two-body", options: RunOptions
     if not isinstance(params, Params):
         raise TypeError(f"params must be a hmfreduced.Params, got {type(params).__name__}")
     return run_model(model(params, form), options, t_eval=t_eval, **overrides)
+
+
+# --------------------------------------------------------------------------- parameter-level API
+# Plain functions of scalar parameters, arrays in and out, for use with scipy.integrate.solve_ivp:
+#     solve_ivp(two_body_rhs, (0, T), y0, args=(Kbar, k, F, gamma1, gamma_mean), jac=two_body_jac)
+# State of the two-body problem: y = [theta_1, Theta, theta_1', Theta'].
+
+def two_body_rhs(tau, y, Kbar, k, F, gamma1, gamma_mean):
+    """Eqs. (m1a)/(mna): d/dtau of y = [theta_1, Theta, theta_1', Theta'] (4 states).
+
+    theta_1'' = Kbar sin(Theta - theta_1) - gamma_1 theta_1' + F sin(tau - theta_1)      (m1a)
+    Theta''   = -<gamma> Theta' + k sin(theta_1 - Theta)                                (mna)
+
+    ``y`` may carry extra trailing axes (vectorised: shape (4, m)).
+    """
+    th1, Th, v1, V = y[0], y[1], y[2], y[3]
+    return np.array([v1, V,
+                     Kbar * np.sin(Th - th1) - gamma1 * v1 + F * np.sin(tau - th1),
+                     -gamma_mean * V + k * np.sin(th1 - Th)])
+
+
+def two_body_jac(tau, y, Kbar, k, F, gamma1, gamma_mean):
+    """Jacobian d(two_body_rhs)/dy, shape (4, 4)."""
+    th1, Th = y[0], y[1]
+    c = np.cos(Th - th1)
+    cf = np.cos(tau - th1)
+    return np.array([[0.0, 0.0, 1.0, 0.0],
+                     [0.0, 0.0, 0.0, 1.0],
+                     [-Kbar * c - F * cf, Kbar * c, -gamma1, 0.0],
+                     [k * c, -k * c, 0.0, -gamma_mean]])
+
+
+def linearised_rhs(tau, y, Kbar, k, F, gamma1, gamma_mean):
+    """Eqs. (m1r1)/(mnr1) in terms of theta_1 = tau - eta: d/dtau of [theta_1, Theta, theta_1', Theta'].
+
+    eta''   = Kbar sin(tau - Theta) - gamma_1 (eta' - 1) - F eta                         (m1r1)
+    Theta'' = -<gamma> Theta' + k sin(tau - Theta)                                       (mnr1)
+    """
+    th1, Th, v1, V = y[0], y[1], y[2], y[3]
+    return np.array([v1, V,
+                     -Kbar * np.sin(tau - Th) - gamma1 * v1 + F * (tau - th1),
+                     -gamma_mean * V + k * np.sin(tau - Th)])
+
+
+def linearised_jac(tau, y, Kbar, k, F, gamma1, gamma_mean):
+    """Jacobian d(linearised_rhs)/dy, shape (4, 4)."""
+    c = np.cos(tau - y[1])
+    return np.array([[0.0, 0.0, 1.0, 0.0],
+                     [0.0, 0.0, 0.0, 1.0],
+                     [-F, Kbar * c, -gamma1, 0.0],
+                     [0.0, -k * c, 0.0, -gamma_mean]])
+
+
+def deviation_rhs(tau, y, Theta_dot, Kbar, gamma_n, gamma_mean):
+    """Eq. (mea) for the deviations: d/dtau of y = [eps_2..eps_N, eps_2'..eps_N'] (2(N-1) states).
+
+    eps_n'' = -Kbar eps_n - gamma_n eps_n' - (gamma_n - <gamma>) Theta'                   (mea)
+
+    ``Theta_dot`` is Theta'(tau): a number or a callable of tau (e.g. a dense solution of
+    :func:`two_body_rhs`); ``gamma_n`` the Omega-set's damping, shape (N-1,).
+    """
+    g = np.asarray(gamma_n, dtype=float)
+    m = g.shape[0]
+    V = Theta_dot(tau) if callable(Theta_dot) else Theta_dot
+    eps, deps = y[:m], y[m:]
+    return np.concatenate([deps, -Kbar * eps - g * deps - (g - gamma_mean) * V])
+
+
+def two_body_args(params: Params) -> tuple:
+    """(Kbar, k, F, gamma_1, <gamma>) of a Params, in the order the functions above take them."""
+    return (float(params.Kbar), float(params.k), float(params.F), float(params.gamma1), float(params.gamma_mean))
