@@ -16,7 +16,22 @@ and the deviations epsilon_n = theta_n - Theta of the Omega-set (n = 2..N):
     eta''   = Kbar sin(tau - Theta) - gamma_1 (eta' - 1) - F eta                          (m1r1)
     Theta'' = -<gamma> Theta' + k sin(tau - Theta)                                        (mnr1)
 
-integrated here in terms of theta_1 = tau - eta. The rates are computed exactly as for the full
+integrated here in terms of theta_1 = tau - eta.
+
+``form="second-order"`` keeps what the reduction drops at O(sigma_gamma^2) (derivations/second_order.py):
+the order parameter's deficit R = 1 - m2/2 with m2 = <eps^2>, the friction-velocity correlation
+C = <(gamma_n - <gamma>) eps_n'>, and the coupling of the deviations to oscillator 1 to second order in eps:
+
+    theta_1'' = Kbar R sin(Theta - theta_1) - gamma_1 theta_1' + F sin(tau - theta_1)
+    Theta''   = -<gamma> Theta' - C + k R sin(theta_1 - Theta)
+    eps_n''   = -Kbar eps_n - gamma_n eps_n' - (gamma_n - <gamma>) Theta' + C
+                - k cos(theta_1 - Theta) eps_n - (k/2) sin(theta_1 - Theta) (eps_n^2 - m2)
+
+Averaged over the Omega-set the last equation is homogeneous in <eps>, so sum_n eps_n = 0 holds
+exactly (C is the force that keeps the mean of the deviations at zero); dropped: O(sigma^3) (the
+third moment <eps^3>, the cubic terms of Kbar R sin(Theta_Z - theta_n)).
+
+The rates are computed exactly as for the full
 model (:func:`hmfreduced.full._terms` and the same accumulators) on the reconstructed phases
 theta_n = Theta + epsilon_n - <epsilon>, so reduced and full numerics differ only by their dynamics.
 The mean deviation is removed because Theta is the mean phase <theta> by definition, while (mea)
@@ -39,11 +54,11 @@ from .params import Params
 
 __all__ = ["FORMS", "model", "simulate_reduced", "rhs", "to_reduced_state"]
 
-FORMS = ("two-body", "linearised")
+FORMS = ("two-body", "linearised", "second-order")
 
 
 @numba.njit(cache=True)
-def _rhs(tau, y, ydot, gamma, Kbar, k, F, gmean, linear, work, acc, tau0, sub_len, n_sub):
+def _rhs(tau, y, ydot, gamma, Kbar, k, F, gmean, form, work, acc, tau0, sub_len, n_sub):
     N = gamma.shape[0]
     M = N + 1
     th1 = y[0]
@@ -52,15 +67,35 @@ def _rhs(tau, y, ydot, gamma, Kbar, k, F, gmean, linear, work, acc, tau0, sub_le
     V = y[M + 1]
     for i in range(M):
         ydot[i] = y[M + i]
-    if linear:
-        # (m1r1) with eta = tau - theta_1, eta'' = -theta_1'', eta' - 1 = -theta_1'
-        ydot[M] = -Kbar * np.sin(tau - Th) - gamma[0] * v1 + F * (tau - th1)
-        ydot[M + 1] = -gmean * V + k * np.sin(tau - Th)                             # (mnr1)
+    if form == _SECOND:
+        # O(sigma_gamma^2): the Omega-set moments m2 = <eps^2> (R = 1 - m2/2, <cos eps> = R) and the
+        # friction-velocity correlation C = <(gamma_n - <gamma>) eps_n'>
+        m2 = 0.0
+        C = 0.0
+        for n in range(1, N):
+            m2 += y[1 + n] * y[1 + n]
+            C += (gamma[n] - gmean) * y[M + 1 + n]
+        m2 /= N - 1
+        C /= N - 1
+        R = 1.0 - 0.5 * m2
+        s1 = np.sin(th1 - Th)
+        c1 = np.cos(th1 - Th)
+        ydot[M] = -Kbar * R * s1 - gamma[0] * v1 + F * np.sin(tau - th1)
+        ydot[M + 1] = -gmean * V - C + k * R * s1
+        for n in range(1, N):
+            e = y[1 + n]
+            ydot[M + 1 + n] = (-Kbar * e - gamma[n] * y[M + 1 + n] - (gamma[n] - gmean) * V + C
+                               - k * c1 * e - 0.5 * k * s1 * (e * e - m2))
     else:
-        ydot[M] = Kbar * np.sin(Th - th1) - gamma[0] * v1 + F * np.sin(tau - th1)     # (m1a)
-        ydot[M + 1] = -gmean * V + k * np.sin(th1 - Th)                             # (mna)
-    for n in range(1, N):
-        ydot[M + 1 + n] = -Kbar * y[1 + n] - gamma[n] * y[M + 1 + n] - (gamma[n] - gmean) * V   # (mea)
+        if form == _LINEAR:
+            # (m1r1) with eta = tau - theta_1, eta'' = -theta_1'', eta' - 1 = -theta_1'
+            ydot[M] = -Kbar * np.sin(tau - Th) - gamma[0] * v1 + F * (tau - th1)
+            ydot[M + 1] = -gmean * V + k * np.sin(tau - Th)                             # (mnr1)
+        else:
+            ydot[M] = Kbar * np.sin(Th - th1) - gamma[0] * v1 + F * np.sin(tau - th1)     # (m1a)
+            ydot[M + 1] = -gmean * V + k * np.sin(th1 - Th)                             # (mna)
+        for n in range(1, N):
+            ydot[M + 1 + n] = -Kbar * y[1 + n] - gamma[n] * y[M + 1 + n] - (gamma[n] - gmean) * V   # (mea)
     if acc:
         theta = work[5]
         p = work[6]
@@ -82,21 +117,25 @@ def _rhs(tau, y, ydot, gamma, Kbar, k, F, gmean, linear, work, acc, tau0, sub_le
         _accumulate(tau, p, work[0], work[1], work[2], ydot, 2 * M, tau0, sub_len, n_sub)
 
 
-def _check_form(form: str) -> bool:
+_TWO_BODY, _LINEAR, _SECOND = 0, 1, 2
+
+
+def _check_form(form: str) -> int:
     if form not in FORMS:
         raise ValueError(f"form must be one of {FORMS}, got {form!r}")
-    return form == "linearised"
+    return FORMS.index(form)
 
 
 def rhs(tau: float, y: np.ndarray, params: Params, form: str = "two-body") -> np.ndarray:
-    """d/dtau of the reduced state y (shape (2N+2,)), Eqs. (m1a)/(mna)/(mea) or (m1r1)/(mnr1)/(mea)."""
-    linear = _check_form(form)
+    """d/dtau of the reduced state y (shape (2N+2,)): Eqs. (m1a)/(mna)/(mea), (m1r1)/(mnr1)/(mea), or the
+    second-order reduction (``form="second-order"``, see the module docstring)."""
+    code = _check_form(form)
     N = params.N
     y = np.ascontiguousarray(y, dtype=float)
     if y.shape != (2 * N + 2,):
         raise ValueError(f"reduced state must have shape (2N+2,) = ({2 * N + 2},), got {y.shape}")
     ydot = np.empty(2 * N + 2)
-    _rhs(float(tau), y, ydot, params.gamma, params.Kbar, params.k, params.F, params.gamma_mean, linear,
+    _rhs(float(tau), y, ydot, params.gamma, params.Kbar, params.k, params.F, params.gamma_mean, code,
          np.empty((7, N)), False, 0.0, 1.0, 1)
     return ydot
 
@@ -133,7 +172,7 @@ def _initial(params: Params, spec) -> np.ndarray:
 
 def model(params: Params, form: str = "two-body") -> Model:
     """The reduced model as a :class:`~hmfreduced.integrate.Model`."""
-    linear = _check_form(form)
+    code = _check_form(form)
     N = params.N
     M = N + 1
     gamma, Kbar, k, F, gmean = params.gamma, params.Kbar, params.k, params.F, params.gamma_mean
@@ -141,7 +180,7 @@ def model(params: Params, form: str = "two-body") -> Model:
 
     def make_rhs(acc: bool, tau0: float = 0.0, sub_len: float = 1.0, n_sub: int = 1):
         def f(tau, y, ydot):
-            _rhs(tau, y, ydot, gamma, Kbar, k, F, gmean, linear, work, acc, tau0, sub_len, n_sub)
+            _rhs(tau, y, ydot, gamma, Kbar, k, F, gmean, code, work, acc, tau0, sub_len, n_sub)
         return f
 
     def phases(y):
