@@ -55,6 +55,10 @@ class _Printer(NumPyPrinter):
     def __init__(self):
         super().__init__({"fully_qualified_modules": True, "allow_unknown_functions": False})
 
+    def _print_OmegaMean(self, expr):
+        # the mean over the Omega-set: gamma_n is the array of its dampings (derivations/second_order.py)
+        return f"numpy.mean({self._print(expr.args[0])})"
+
 
 def _p(expr) -> str:
     return _Printer().doprint(expr)

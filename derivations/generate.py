@@ -19,7 +19,7 @@ from pathlib import Path
 
 import sympy as sp
 
-from . import paper, reduction, regime1, regime1a, regime1b, regime2
+from . import paper, reduction, regime1, regime1a, regime1b, regime2, second_order
 from .codegen import Quantity, module_source
 from .core import STATUS_IDENTICAL, Comparison
 from .identities import all_identities
@@ -39,7 +39,9 @@ def derive_all() -> dict:
     d1a = regime1a.derive(red, reg1)
     d1b = regime1b.derive(red, reg1)
     d2 = regime2.derive(red)
-    return {"reduction": red, "regime1": reg1, "regime1a": d1a, "regime1b": d1b, "regime2": d2}
+    d2o = second_order.derive(red, d1b, d2)
+    return {"reduction": red, "regime1": reg1, "regime1a": d1a, "regime1b": d1b, "regime2": d2,
+            "second_order": d2o}
 
 
 @functools.lru_cache(maxsize=None)
@@ -161,7 +163,7 @@ def quantities_1b(D) -> tuple[list[Quantity], dict]:
     dr = {n: sp.factor(v) for n, v in res["rates_derived"].items() if not n.endswith("_nu2")}
     q += _rate_quantities("w1b1", "w1b", pr, dr, comps, chain_p, [], "derived", "1b")
     status = {x.name.replace("derived_", ""): x.status for x in q if x.name.startswith("derived_") and x.status}
-    return q, status
+    return q + second_order_quantities("1b"), status
 
 
 def quantities_2(D) -> tuple[list[Quantity], dict]:
@@ -202,7 +204,59 @@ def quantities_2(D) -> tuple[list[Quantity], dict]:
         dr[n] = sp.factor(v.subs({A: _A, nu: _nu}))
     q += _rate_quantities("w21", "w2", pr, dr, comps, chain_p, chain_d, "derived", "2")
     status = {x.name.replace("derived_", ""): x.status for x in q if x.name.startswith("derived_") and x.status}
-    return q, status
+    return q + second_order_quantities("2"), status
+
+
+SO_DOC = {
+    "consistent": "consistent first-order form (Theta as derived; deviations with the common-mode force C that keeps "
+                  "sum_n eps_n = 0, so sum_n w_n^Omega = 0 exactly)",
+    "second_order": "second-order form (C in the equation of Theta: effective damping gamma_R + i gamma_I = "
+                    "<chi gamma>/<chi>; consistent deviations; w_1^Omega = (N-1) <w_n^Gamma>)",
+}
+
+
+def second_order_quantities(regime: str) -> list[Quantity]:
+    """``consistent_*`` and ``second_order_*`` functions of a regime module (derivations/second_order.py)."""
+    S = derive_all()["second_order"]
+    Kd_ = Kbar if regime == "1b" else Kbar + k
+    eff = second_order.effective_damping(Kd_)
+    M0, M1, gR, gI = second_order.M0, second_order.M1, second_order.gamma_R, second_order.gamma_I
+    chain_eff = [(M0, eff[M0]), (M1, eff[M1]), (gR, eff[gR]), (gI, eff[gI])]
+    E0 = second_order.e0
+    out = []
+    for variant, prefix in (("consistent", "consistent"), ("second-order", "second_order")):
+        res = S.results[f"{regime}_{variant}"]
+        sol, dev, rates = res["sol"], res["dev"], res["rates"]
+        doc = SO_DOC[prefix]
+        chain = list(chain_eff)
+        if regime == "1b":
+            eps_amp = sp.sqrt(sp.factor(sp.cancel(dev[regime1b.Ec] ** 2 + dev[regime1b.Es] ** 2)))
+            if variant == "second-order":
+                A2 = sol["A2"]
+                out += [Quantity(f"{prefix}_A", sp.sqrt(sp.factor(A2)), f"A, {doc}.", chain=chain),
+                        Quantity(f"{prefix}_nu", sp.factor(sol[nu]), f"nu, {doc}.", chain=chain),
+                        Quantity(f"{prefix}_eta_mean", sp.factor(res["eta_mean"]), f"mean of eta, {doc}.",
+                                 chain=chain)]
+        else:
+            A_of_F = sp.sqrt(sp.factor(sol["A_sq_of_F"]))
+            chain += [(_A, A_of_F), (_nu, sp.factor(sol[nu]))]
+            eps_amp = sp.sqrt(sp.factor(sp.cancel(dev[regime1b.Ec] ** 2 + dev[regime1b.Es] ** 2)))
+            if variant == "second-order":
+                a12 = sp.factor(sol["a1_sq"])
+                out += [Quantity(f"{prefix}_A", _A, f"A, {doc}.", chain=chain),
+                        Quantity(f"{prefix}_nu", _nu, f"nu, {doc}.", chain=chain),
+                        Quantity(f"{prefix}_a1", sp.sqrt(a12), f"a_1, {doc}.", chain=chain),
+                        Quantity(f"{prefix}_r", sp.factor(sp.cancel(_A**2 / a12)), f"r = A^2/a_1^2, {doc}.",
+                                 chain=chain),
+                        Quantity(f"{prefix}_Theta0", -gamma_mean * _nu / k, f"Theta_0 = -<gamma> nu/k, {doc}.",
+                                 chain=chain)]
+        out += [Quantity(f"{prefix}_eps_amp", eps_amp, f"|amplitude| of eps_n, {doc}.", chain=chain),
+                Quantity(f"{prefix}_eps_mean", sp.factor(dev[E0]), f"constant part of eps_n, {doc}.", chain=chain)]
+        for name in ("w1_Omega", "w1_Gamma", "w1_F", "wn_Omega", "wn_Gamma", "wn_F"):
+            e = rates[name]
+            e = e if e.has(second_order.OmegaMean) else sp.factor(e)
+            out.append(Quantity(f"{prefix}_{name}", e, f"{RATE_DOC[name]}; regime {regime}, {doc}.", chain=chain))
+    return out
 
 
 MODULES = {

@@ -130,6 +130,7 @@ def solve_eta(D: Derivation, ph: dict, sol: dict) -> dict:
     uv = sp.solve(lead, [U, V], dict=True)[0]
     mean0 = sp.solve(order_part(h[0], epsilon, 0), eta0)[0]
     mean2 = sp.solve(h[0].subs(epsilon, 1), eta0)[0]
+    D.results["eta_mean_PQ"] = mean2  # the mean of eta as a function of the Theta oscillation (P, Q)
     mean2 = simplify_rational(mean2.subs(sol))
     B2 = simplify_rational(uv[U] ** 2 + uv[V] ** 2)
     D.step("(m1r1): harmonic balance for eta", "eta'' + gamma_1 eta' + F eta = gamma_1 + Kbar sin(tau - Theta), "
@@ -234,6 +235,9 @@ def energy_rates(D: Derivation, ph: dict, sol: dict, uv: dict, dev_paper: dict, 
            **{f"derived_{n}": v for n, v in out["derived"].items()}, eta_amp2=B2)
     D.results["rates_paper_chain"] = out["paper chain"]
     D.results["rates_derived"] = out["derived"]
+    # the averages before any solution is substituted (reused by derivations/second_order.py)
+    D.results["rates_raw"] = {n: raw[n]["total"] for n in raw}
+    D.results["w1_Gamma_mu2"] = w1G_mu2
     A_d = D.results["A"]
     printed = {**paper.w1b1, **paper.w1b}
     for name in ("w1_Omega", "w1_Gamma", "w1_F", "wn_Omega", "wn_Gamma", "wn_F"):

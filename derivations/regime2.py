@@ -220,6 +220,7 @@ def energy_rates(D: Derivation, ap: dict, dev_mea: dict, dev_k: dict) -> None:
            **{f"derived_{n}": v for n, v in out["derived"].items()})
     D.results["rates_paper_chain"] = out["paper hypotheses"]
     D.results["rates_derived"] = out["derived"]
+    D.results["rates_raw"] = {n: raw[n]["total"] for n in raw}  # reused by derivations/second_order.py
     D.results["rates_A"] = {"nu": sol[nu], "Theta0": sol[Theta0], "a1_sq": a12, "p1": sol[p1], "q1": sol[q1]}
     # the frequency 1 - nu of the oscillation, dropped in <theta_1'^2> = nu^2 + (1-nu)^2 a_1^2/2
     omega_corr = sp.expand(kinetic_square(ph["theta1"], nu) - (nu**2 + (p1**2 + q1**2) / 2))

@@ -19,6 +19,16 @@ agreement with the paper). For a :class:`~hmfreduced.params.Params` and a regime
   -gamma_1 <eta'^2> part of w_1^Gamma; everywhere the k-coupling of the deviations that (mea) drops kept
   at its mean (stiffness Kbar + k cos(theta_1 - Theta)), so that every per-oscillator balance
   w_n^Omega + w_n^Gamma + w_n^F = 0 holds exactly.
+* ``"consistent"``: "derived", with the deviations' common mode fixed by the definition of Theta (the
+  correlation C = <(gamma_n - <gamma>) eps_n'> kept in their equation), so that sum_{n>=2} eps_n = 0 and
+  sum_n w_n^Omega = 0 hold by construction; Theta as in "derived".
+* ``"second-order"``: the O(sigma_gamma^2) reduction (derivations/second_order.py): C also in the equation
+  of Theta, where it acts as the effective damping gamma_R + i gamma_I = <chi gamma>/<chi>,
+  chi_n = 1/(Kd - 1 + i gamma_n) (Omega-set means over the actual dampings); consistent deviations;
+  w_1^Omega = (N-1) <w_n^Gamma>, so all exact sum rules hold. In regime 1a both equal "derived": in the
+  locked state C = 0 and the static response of the deviations is uniform.
+
+A quantity a source does not define is taken from the next source of ``FALLBACK`` (said in ``notes``).
 
 Rates are arrays of shape (N,), index 0 = oscillator 1 as in ``Params.gamma``. Per-oscillator
 deviations (eps, eps_amp, eps_mean) have shape (N-1,), aligned with ``Params.gamma_omega`` (n = 2..N).
@@ -44,7 +54,9 @@ __all__ = ["REGIMES", "SOURCES", "HarmonicSolution", "solve", "regime_1a", "regi
            "summary", "MUCH_LESS", "LESS", "SMALL"]
 
 REGIMES = ("1a", "1b", "2")
-SOURCES = ("paper", "derived")
+SOURCES = ("paper", "derived", "consistent", "second-order")
+# where a source takes a quantity it does not define (the quantity is then identical, or not printed)
+FALLBACK = {"paper": "derived", "consistent": "derived", "second-order": "consistent"}
 
 # "a << b" is taken to hold when a/b <= MUCH_LESS: one decade, the separation the paper's own examples
 # come closest to (e.g. Kbar/F = 0.1 in Fig. 2); a looser reading would call every O(1) ratio "small".
@@ -74,8 +86,18 @@ def _check_regime(regime: str) -> str:
 
 def _check_source(source: str) -> str:
     if source not in SOURCES:
-        raise ValueError(f"unknown source {source!r}; expected 'paper' (printed formulas) or 'derived'")
+        raise ValueError(f"unknown source {source!r}; expected one of " + ", ".join(repr(s) for s in SOURCES))
     return source
+
+
+def _function(mod, source: str, name: str):
+    """The generated function of ``name`` for ``source``, following FALLBACK; (function, source used)."""
+    src = source
+    while True:
+        fn = getattr(mod, f"{src.replace('-', '_')}_{name}", None)
+        if fn is not None:
+            return fn, src
+        src = FALLBACK[src]
 
 
 def _call(fn, values: dict):
@@ -96,7 +118,7 @@ class HarmonicSolution:
     Attributes
     ----------
     regime : {"1a", "1b", "2"}
-    source : {"paper", "derived"}
+    source : {"paper", "derived", "consistent", "second-order"}
     params : Params
     quantities : mapping
         Amplitudes, phases and frequencies of the regime (floats), and per-oscillator deviations
@@ -141,8 +163,9 @@ class HarmonicSolution:
 def solve(params: Params, regime: str, *, source: str = "paper") -> HarmonicSolution:
     """Closed-form amplitudes and rates of ``regime`` ("1a", "1b" or "2") for ``params``.
 
-    ``source="paper"`` evaluates the printed formulas, ``source="derived"`` the consistent derivation
-    (see the module docstring). Values are nan where the regime's solution does not exist (e.g. Phi
+    ``source`` is one of SOURCES: the printed formulas ("paper"), the derivation carried consistently
+    ("derived"), with the sum rules by construction ("consistent"), or the O(sigma_gamma^2) reduction
+    ("second-order"); see the module docstring. Values are nan where the regime's solution does not exist (e.g. Phi
     when <gamma> > k): check :func:`conditions`.
     """
     _check_regime(regime)
@@ -152,10 +175,10 @@ def solve(params: Params, regime: str, *, source: str = "paper") -> HarmonicSolu
     N = params.N
     quantities, notes = {}, []
     for name, per_osc in _QUANTITIES[regime]:
-        fn = getattr(mod, f"{source}_{name}", None)
-        if fn is None:
-            fn = getattr(mod, f"derived_{name}")
-            notes.append(f"{name} is not printed in the paper; its derived value is used")
+        fn, used = _function(mod, source, name)
+        if used != source:
+            notes.append(f"{name} is not printed in the paper; its derived value is used" if source == "paper"
+                         else f"{name} of {source!r} is that of {used!r}")
         v = _call(fn, vals)
         if per_osc:
             quantities[name] = np.broadcast_to(np.asarray(v, dtype=float), (N - 1,)).copy()
@@ -165,7 +188,7 @@ def solve(params: Params, regime: str, *, source: str = "paper") -> HarmonicSolu
         quantities["rbar"] = 1.0 - quantities["r"]
     rates = {}
     for name in _RATES:
-        v = _call(getattr(mod, f"{source}_{name}"), vals)
+        v = _call(_function(mod, source, name)[0], vals)
         rates[name] = float(v) if name.startswith("w1") else np.broadcast_to(np.asarray(v, dtype=float), (N - 1,))
     out = {}
     for kind in ("Omega", "Gamma", "F"):

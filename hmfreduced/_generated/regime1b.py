@@ -36,6 +36,25 @@ __all__ = [
     "derived_wn_Gamma",
     "paper_wn_F",
     "derived_wn_F",
+    "consistent_eps_amp",
+    "consistent_eps_mean",
+    "consistent_w1_Omega",
+    "consistent_w1_Gamma",
+    "consistent_w1_F",
+    "consistent_wn_Omega",
+    "consistent_wn_Gamma",
+    "consistent_wn_F",
+    "second_order_A",
+    "second_order_nu",
+    "second_order_eta_mean",
+    "second_order_eps_amp",
+    "second_order_eps_mean",
+    "second_order_w1_Omega",
+    "second_order_w1_Gamma",
+    "second_order_w1_F",
+    "second_order_wn_Omega",
+    "second_order_wn_Gamma",
+    "second_order_wn_F",
     "STATUS",
 ]
 
@@ -417,3 +436,336 @@ def derived_wn_F(Kbar, k, gamma_mean, gamma_n):
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
     return (1/2)*k**2*(Kbar**2*gamma_mean - Kbar*gamma_mean - Kbar*gamma_n + gamma_mean**2*gamma_n + gamma_n)/((gamma_mean**2 + 1)*(Kbar**2 - 2*Kbar + gamma_n**2 + 1))
+
+
+def consistent_eps_amp(Kbar, k, gamma_mean, gamma_n):
+    """|amplitude| of eps_n, consistent first-order form (Theta as derived; deviations with the common-
+    mode force C that keeps sum_n eps_n = 0, so sum_n w_n^Omega = 0 exactly).
+
+    Parameters
+    ----------
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    gamma_mean : <gamma>, mean damping over the Omega-set
+    gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
+    """
+    M_0 = numpy.mean((gamma_n**2 + (Kbar - 1)**2)**(-1.0))
+    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar - 1)**2))
+    gamma_R = M_1/(M_0**2*(Kbar - 1)**2 + M_1**2)
+    gamma_I = (Kbar - 1)*(-M_0/(M_0**2*(Kbar - 1)**2 + M_1**2) + 1)
+    return k*numpy.sqrt((gamma_I**2 + gamma_R**2 - 2*gamma_R*gamma_n + gamma_n**2)/(Kbar**2 - 2*Kbar + gamma_n**2 + 1))/numpy.sqrt(gamma_mean**2 + 1)
+
+
+def consistent_eps_mean(Kbar, k, gamma_mean, gamma_n):
+    """constant part of eps_n, consistent first-order form (Theta as derived; deviations with the
+    common-mode force C that keeps sum_n eps_n = 0, so sum_n w_n^Omega = 0 exactly).
+
+    Parameters
+    ----------
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    gamma_mean : <gamma>, mean damping over the Omega-set
+    gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
+    """
+    M_0 = numpy.mean((gamma_n**2 + (Kbar - 1)**2)**(-1.0))
+    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar - 1)**2))
+    gamma_R = M_1/(M_0**2*(Kbar - 1)**2 + M_1**2)
+    gamma_I = (Kbar - 1)*(-M_0/(M_0**2*(Kbar - 1)**2 + M_1**2) + 1)
+    return (1/2)*k**2*(Kbar**2*gamma_mean - Kbar**2*gamma_n - Kbar*gamma_I*gamma_mean + Kbar*gamma_R - 2*Kbar*gamma_mean + Kbar*gamma_n + gamma_I*gamma_mean + gamma_I*gamma_n + gamma_R*gamma_mean*gamma_n - gamma_R + gamma_mean - gamma_n**3)/(Kbar*(gamma_mean**2 + 1)*(Kbar**2 - 2*Kbar + gamma_n**2 + 1))
+
+
+def consistent_w1_Omega(Kbar, k, gamma_mean):
+    """w_1^Omega = Kbar <R sin(Theta - theta_1) theta_1'>, power from the Omega-set to oscillator 1;
+    regime 1b, consistent first-order form (Theta as derived; deviations with the common-mode force
+    C that keeps sum_n eps_n = 0, so sum_n w_n^Omega = 0 exactly).
+
+    Parameters
+    ----------
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    gamma_mean : <gamma>, mean damping over the Omega-set
+    """
+    return -1/2*Kbar*gamma_mean*k/(gamma_mean**2 + 1)
+
+
+def consistent_w1_Gamma(Kbar, F, gamma1):
+    """w_1^Gamma = -gamma_1 <theta_1'^2>, power dissipated by friction in oscillator 1; regime 1b,
+    consistent first-order form (Theta as derived; deviations with the common-mode force C that
+    keeps sum_n eps_n = 0, so sum_n w_n^Omega = 0 exactly).
+
+    Parameters
+    ----------
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    F : amplitude of the periodic force on oscillator 1
+    gamma1 : damping of oscillator 1
+    """
+    return -1/2*gamma1*(2*F**2 - 4*F + Kbar**2 + 2*gamma1**2 + 2)/(F**2 - 2*F + gamma1**2 + 1)
+
+
+def consistent_w1_F(Kbar, k, gamma1, gamma_mean):
+    """w_1^F = F <sin(tau - theta_1) theta_1'>, power of the external force on oscillator 1; regime 1b,
+    consistent first-order form (Theta as derived; deviations with the common-mode force C that
+    keeps sum_n eps_n = 0, so sum_n w_n^Omega = 0 exactly).
+
+    Parameters
+    ----------
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    gamma1 : damping of oscillator 1
+    gamma_mean : <gamma>, mean damping over the Omega-set
+    """
+    return (1/2)*(Kbar*gamma_mean*k + 2*gamma1*gamma_mean**2 + 2*gamma1)/(gamma_mean**2 + 1)
+
+
+def consistent_wn_Omega(Kbar, k, gamma_mean, gamma_n):
+    """w_n^Omega = Kbar <R sin(Theta - theta_n) theta_n'>, power from the Omega-set to oscillator n >=
+    2; regime 1b, consistent first-order form (Theta as derived; deviations with the common-mode
+    force C that keeps sum_n eps_n = 0, so sum_n w_n^Omega = 0 exactly).
+
+    Parameters
+    ----------
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    gamma_mean : <gamma>, mean damping over the Omega-set
+    gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
+    """
+    M_0 = numpy.mean((gamma_n**2 + (Kbar - 1)**2)**(-1.0))
+    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar - 1)**2))
+    gamma_R = M_1/(M_0**2*(Kbar - 1)**2 + M_1**2)
+    gamma_I = (Kbar - 1)*(-M_0/(M_0**2*(Kbar - 1)**2 + M_1**2) + 1)
+    return -1/2*Kbar*k**2*(Kbar*gamma_R - Kbar*gamma_n + gamma_I*gamma_n - gamma_R + gamma_n)/((gamma_mean**2 + 1)*(Kbar**2 - 2*Kbar + gamma_n**2 + 1))
+
+
+def consistent_wn_Gamma(Kbar, k, gamma_mean, gamma_n):
+    """w_n^Gamma = -gamma_n <theta_n'^2>, power dissipated by friction in oscillator n >= 2; regime 1b,
+    consistent first-order form (Theta as derived; deviations with the common-mode force C that
+    keeps sum_n eps_n = 0, so sum_n w_n^Omega = 0 exactly).
+
+    Parameters
+    ----------
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    gamma_mean : <gamma>, mean damping over the Omega-set
+    gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
+    """
+    M_0 = numpy.mean((gamma_n**2 + (Kbar - 1)**2)**(-1.0))
+    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar - 1)**2))
+    gamma_R = M_1/(M_0**2*(Kbar - 1)**2 + M_1**2)
+    gamma_I = (Kbar - 1)*(-M_0/(M_0**2*(Kbar - 1)**2 + M_1**2) + 1)
+    return -1/2*gamma_n*k**2*(Kbar**2 - 2*Kbar*gamma_I - 2*Kbar + gamma_I**2 + 2*gamma_I + gamma_R**2 + 1)/((gamma_mean**2 + 1)*(Kbar**2 - 2*Kbar + gamma_n**2 + 1))
+
+
+def consistent_wn_F(Kbar, k, gamma_mean, gamma_n):
+    """w_n^F = k <sin(theta_1 - theta_n) theta_n'>, power from oscillator 1 to oscillator n >= 2;
+    regime 1b, consistent first-order form (Theta as derived; deviations with the common-mode force
+    C that keeps sum_n eps_n = 0, so sum_n w_n^Omega = 0 exactly).
+
+    Parameters
+    ----------
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    gamma_mean : <gamma>, mean damping over the Omega-set
+    gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
+    """
+    M_0 = numpy.mean((gamma_n**2 + (Kbar - 1)**2)**(-1.0))
+    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar - 1)**2))
+    gamma_R = M_1/(M_0**2*(Kbar - 1)**2 + M_1**2)
+    gamma_I = (Kbar - 1)*(-M_0/(M_0**2*(Kbar - 1)**2 + M_1**2) + 1)
+    return (1/2)*k**2*(Kbar**2*gamma_R - Kbar*gamma_I*gamma_n - Kbar*gamma_R - Kbar*gamma_n + gamma_I**2*gamma_n + 2*gamma_I*gamma_n + gamma_R**2*gamma_n + gamma_n)/((gamma_mean**2 + 1)*(Kbar**2 - 2*Kbar + gamma_n**2 + 1))
+
+
+def second_order_A(Kbar, k, gamma_n):
+    """A, second-order form (C in the equation of Theta: effective damping gamma_R + i gamma_I = <chi
+    gamma>/<chi>; consistent deviations; w_1^Omega = (N-1) <w_n^Gamma>).
+
+    Parameters
+    ----------
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
+    """
+    M_0 = numpy.mean((gamma_n**2 + (Kbar - 1)**2)**(-1.0))
+    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar - 1)**2))
+    gamma_R = M_1/(M_0**2*(Kbar - 1)**2 + M_1**2)
+    gamma_I = (Kbar - 1)*(-M_0/(M_0**2*(Kbar - 1)**2 + M_1**2) + 1)
+    return k*numpy.sqrt((gamma_I**2 + 2*gamma_I + gamma_R**2 + 1)**(-1.0))
+
+
+def second_order_nu(Kbar, k, gamma_mean, gamma_n):
+    """nu, second-order form (C in the equation of Theta: effective damping gamma_R + i gamma_I = <chi
+    gamma>/<chi>; consistent deviations; w_1^Omega = (N-1) <w_n^Gamma>).
+
+    Parameters
+    ----------
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    gamma_mean : <gamma>, mean damping over the Omega-set
+    gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
+    """
+    M_0 = numpy.mean((gamma_n**2 + (Kbar - 1)**2)**(-1.0))
+    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar - 1)**2))
+    gamma_R = M_1/(M_0**2*(Kbar - 1)**2 + M_1**2)
+    gamma_I = (Kbar - 1)*(-M_0/(M_0**2*(Kbar - 1)**2 + M_1**2) + 1)
+    return (1/2)*gamma_R*k**2/(gamma_mean*(gamma_I**2 + 2*gamma_I + gamma_R**2 + 1))
+
+
+def second_order_eta_mean(Kbar, k, F, gamma1, gamma_n):
+    """mean of eta, second-order form (C in the equation of Theta: effective damping gamma_R + i
+    gamma_I = <chi gamma>/<chi>; consistent deviations; w_1^Omega = (N-1) <w_n^Gamma>).
+
+    Parameters
+    ----------
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    F : amplitude of the periodic force on oscillator 1
+    gamma1 : damping of oscillator 1
+    gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
+    """
+    M_0 = numpy.mean((gamma_n**2 + (Kbar - 1)**2)**(-1.0))
+    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar - 1)**2))
+    gamma_R = M_1/(M_0**2*(Kbar - 1)**2 + M_1**2)
+    gamma_I = (Kbar - 1)*(-M_0/(M_0**2*(Kbar - 1)**2 + M_1**2) + 1)
+    return (1/2)*(Kbar*gamma_R*k + 2*gamma1*gamma_I**2 + 4*gamma1*gamma_I + 2*gamma1*gamma_R**2 + 2*gamma1)/(F*(gamma_I**2 + 2*gamma_I + gamma_R**2 + 1))
+
+
+def second_order_eps_amp(Kbar, k, gamma_n):
+    """|amplitude| of eps_n, second-order form (C in the equation of Theta: effective damping gamma_R +
+    i gamma_I = <chi gamma>/<chi>; consistent deviations; w_1^Omega = (N-1) <w_n^Gamma>).
+
+    Parameters
+    ----------
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
+    """
+    M_0 = numpy.mean((gamma_n**2 + (Kbar - 1)**2)**(-1.0))
+    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar - 1)**2))
+    gamma_R = M_1/(M_0**2*(Kbar - 1)**2 + M_1**2)
+    gamma_I = (Kbar - 1)*(-M_0/(M_0**2*(Kbar - 1)**2 + M_1**2) + 1)
+    return k*numpy.sqrt((gamma_I**2 + gamma_R**2 - 2*gamma_R*gamma_n + gamma_n**2)/((Kbar**2 - 2*Kbar + gamma_n**2 + 1)*(gamma_I**2 + 2*gamma_I + gamma_R**2 + 1)))
+
+
+def second_order_eps_mean(Kbar, k, gamma_mean, gamma_n):
+    """constant part of eps_n, second-order form (C in the equation of Theta: effective damping gamma_R
+    + i gamma_I = <chi gamma>/<chi>; consistent deviations; w_1^Omega = (N-1) <w_n^Gamma>).
+
+    Parameters
+    ----------
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    gamma_mean : <gamma>, mean damping over the Omega-set
+    gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
+    """
+    M_0 = numpy.mean((gamma_n**2 + (Kbar - 1)**2)**(-1.0))
+    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar - 1)**2))
+    gamma_R = M_1/(M_0**2*(Kbar - 1)**2 + M_1**2)
+    gamma_I = (Kbar - 1)*(-M_0/(M_0**2*(Kbar - 1)**2 + M_1**2) + 1)
+    return (1/2)*k**2*(Kbar**2*gamma_R*gamma_mean - Kbar**2*gamma_R*gamma_n - Kbar*gamma_I*gamma_mean*gamma_n - Kbar*gamma_R*gamma_mean + 2*Kbar*gamma_R*gamma_n - Kbar*gamma_mean*gamma_n + gamma_I**2*gamma_mean*gamma_n + 2*gamma_I*gamma_mean*gamma_n + gamma_R**2*gamma_mean*gamma_n - gamma_R*gamma_n**3 - gamma_R*gamma_n + gamma_mean*gamma_n)/(Kbar*gamma_mean*(Kbar**2 - 2*Kbar + gamma_n**2 + 1)*(gamma_I**2 + 2*gamma_I + gamma_R**2 + 1))
+
+
+def second_order_w1_Omega(N, Kbar, k, gamma_n):
+    """w_1^Omega = Kbar <R sin(Theta - theta_1) theta_1'>, power from the Omega-set to oscillator 1;
+    regime 1b, second-order form (C in the equation of Theta: effective damping gamma_R + i gamma_I
+    = <chi gamma>/<chi>; consistent deviations; w_1^Omega = (N-1) <w_n^Gamma>).
+
+    Parameters
+    ----------
+    N : number of oscillators (int)
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
+    """
+    M_0 = numpy.mean((gamma_n**2 + (Kbar - 1)**2)**(-1.0))
+    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar - 1)**2))
+    gamma_R = M_1/(M_0**2*(Kbar - 1)**2 + M_1**2)
+    gamma_I = (Kbar - 1)*(-M_0/(M_0**2*(Kbar - 1)**2 + M_1**2) + 1)
+    return (N - 1)*numpy.mean((-Kbar**2*gamma_n*k**2 + 2*Kbar*gamma_I*gamma_n*k**2 + 2*Kbar*gamma_n*k**2 - gamma_I**2*gamma_n*k**2 - 2*gamma_I*gamma_n*k**2 - gamma_R**2*gamma_n*k**2 - gamma_n*k**2)/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2))
+
+
+def second_order_w1_Gamma(Kbar, F, gamma1):
+    """w_1^Gamma = -gamma_1 <theta_1'^2>, power dissipated by friction in oscillator 1; regime 1b,
+    second-order form (C in the equation of Theta: effective damping gamma_R + i gamma_I = <chi
+    gamma>/<chi>; consistent deviations; w_1^Omega = (N-1) <w_n^Gamma>).
+
+    Parameters
+    ----------
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    F : amplitude of the periodic force on oscillator 1
+    gamma1 : damping of oscillator 1
+    """
+    return -1/2*gamma1*(2*F**2 - 4*F + Kbar**2 + 2*gamma1**2 + 2)/(F**2 - 2*F + gamma1**2 + 1)
+
+
+def second_order_w1_F(N, Kbar, k, F, gamma1, gamma_n):
+    """w_1^F = F <sin(tau - theta_1) theta_1'>, power of the external force on oscillator 1; regime 1b,
+    second-order form (C in the equation of Theta: effective damping gamma_R + i gamma_I = <chi
+    gamma>/<chi>; consistent deviations; w_1^Omega = (N-1) <w_n^Gamma>).
+
+    Parameters
+    ----------
+    N : number of oscillators (int)
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    F : amplitude of the periodic force on oscillator 1
+    gamma1 : damping of oscillator 1
+    gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
+    """
+    M_0 = numpy.mean((gamma_n**2 + (Kbar - 1)**2)**(-1.0))
+    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar - 1)**2))
+    gamma_R = M_1/(M_0**2*(Kbar - 1)**2 + M_1**2)
+    gamma_I = (Kbar - 1)*(-M_0/(M_0**2*(Kbar - 1)**2 + M_1**2) + 1)
+    return (-2*F**2*N*numpy.mean(-Kbar**2*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) + 2*Kbar*gamma_I*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) + 2*Kbar*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) - gamma_I**2*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) - 2*gamma_I*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) - gamma_R**2*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) - gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2)) + 2*F**2*gamma1 + 2*F**2*numpy.mean(-Kbar**2*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) + 2*Kbar*gamma_I*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) + 2*Kbar*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) - gamma_I**2*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) - 2*gamma_I*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) - gamma_R**2*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) - gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2)) + 4*F*N*numpy.mean(-Kbar**2*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) + 2*Kbar*gamma_I*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) + 2*Kbar*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) - gamma_I**2*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) - 2*gamma_I*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) - gamma_R**2*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) - gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2)) - 4*F*gamma1 - 4*F*numpy.mean(-Kbar**2*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) + 2*Kbar*gamma_I*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) + 2*Kbar*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) - gamma_I**2*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) - 2*gamma_I*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) - gamma_R**2*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) - gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2)) + Kbar**2*gamma1 - 2*N*gamma1**2*numpy.mean(-Kbar**2*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) + 2*Kbar*gamma_I*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) + 2*Kbar*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) - gamma_I**2*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) - 2*gamma_I*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) - gamma_R**2*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) - gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2)) - 2*N*numpy.mean(-Kbar**2*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) + 2*Kbar*gamma_I*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) + 2*Kbar*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) - gamma_I**2*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) - 2*gamma_I*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) - gamma_R**2*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) - gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2)) + 2*gamma1**3 + 2*gamma1**2*numpy.mean(-Kbar**2*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) + 2*Kbar*gamma_I*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) + 2*Kbar*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) - gamma_I**2*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) - 2*gamma_I*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) - gamma_R**2*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) - gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2)) + 2*gamma1 + 2*numpy.mean(-Kbar**2*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) + 2*Kbar*gamma_I*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) + 2*Kbar*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) - gamma_I**2*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) - 2*gamma_I*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) - gamma_R**2*gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2) - gamma_n*k**2/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2)))/(2*F**2 - 4*F + 2*gamma1**2 + 2)
+
+
+def second_order_wn_Omega(Kbar, k, gamma_n):
+    """w_n^Omega = Kbar <R sin(Theta - theta_n) theta_n'>, power from the Omega-set to oscillator n >=
+    2; regime 1b, second-order form (C in the equation of Theta: effective damping gamma_R + i
+    gamma_I = <chi gamma>/<chi>; consistent deviations; w_1^Omega = (N-1) <w_n^Gamma>).
+
+    Parameters
+    ----------
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
+    """
+    M_0 = numpy.mean((gamma_n**2 + (Kbar - 1)**2)**(-1.0))
+    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar - 1)**2))
+    gamma_R = M_1/(M_0**2*(Kbar - 1)**2 + M_1**2)
+    gamma_I = (Kbar - 1)*(-M_0/(M_0**2*(Kbar - 1)**2 + M_1**2) + 1)
+    return -1/2*Kbar*k**2*(Kbar*gamma_R - Kbar*gamma_n + gamma_I*gamma_n - gamma_R + gamma_n)/((Kbar**2 - 2*Kbar + gamma_n**2 + 1)*(gamma_I**2 + 2*gamma_I + gamma_R**2 + 1))
+
+
+def second_order_wn_Gamma(Kbar, k, gamma_n):
+    """w_n^Gamma = -gamma_n <theta_n'^2>, power dissipated by friction in oscillator n >= 2; regime 1b,
+    second-order form (C in the equation of Theta: effective damping gamma_R + i gamma_I = <chi
+    gamma>/<chi>; consistent deviations; w_1^Omega = (N-1) <w_n^Gamma>).
+
+    Parameters
+    ----------
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
+    """
+    M_0 = numpy.mean((gamma_n**2 + (Kbar - 1)**2)**(-1.0))
+    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar - 1)**2))
+    gamma_R = M_1/(M_0**2*(Kbar - 1)**2 + M_1**2)
+    gamma_I = (Kbar - 1)*(-M_0/(M_0**2*(Kbar - 1)**2 + M_1**2) + 1)
+    return -1/2*gamma_n*k**2*(Kbar**2 - 2*Kbar*gamma_I - 2*Kbar + gamma_I**2 + 2*gamma_I + gamma_R**2 + 1)/((Kbar**2 - 2*Kbar + gamma_n**2 + 1)*(gamma_I**2 + 2*gamma_I + gamma_R**2 + 1))
+
+
+def second_order_wn_F(Kbar, k, gamma_n):
+    """w_n^F = k <sin(theta_1 - theta_n) theta_n'>, power from oscillator 1 to oscillator n >= 2;
+    regime 1b, second-order form (C in the equation of Theta: effective damping gamma_R + i gamma_I
+    = <chi gamma>/<chi>; consistent deviations; w_1^Omega = (N-1) <w_n^Gamma>).
+
+    Parameters
+    ----------
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
+    """
+    M_0 = numpy.mean((gamma_n**2 + (Kbar - 1)**2)**(-1.0))
+    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar - 1)**2))
+    gamma_R = M_1/(M_0**2*(Kbar - 1)**2 + M_1**2)
+    gamma_I = (Kbar - 1)*(-M_0/(M_0**2*(Kbar - 1)**2 + M_1**2) + 1)
+    return (1/2)*k**2*(Kbar**2*gamma_R - Kbar*gamma_I*gamma_n - Kbar*gamma_R - Kbar*gamma_n + gamma_I**2*gamma_n + 2*gamma_I*gamma_n + gamma_R**2*gamma_n + gamma_n)/((Kbar**2 - 2*Kbar + gamma_n**2 + 1)*(gamma_I**2 + 2*gamma_I + gamma_R**2 + 1))

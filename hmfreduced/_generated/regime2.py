@@ -35,6 +35,27 @@ __all__ = [
     "derived_wn_Gamma",
     "paper_wn_F",
     "derived_wn_F",
+    "consistent_eps_amp",
+    "consistent_eps_mean",
+    "consistent_w1_Omega",
+    "consistent_w1_Gamma",
+    "consistent_w1_F",
+    "consistent_wn_Omega",
+    "consistent_wn_Gamma",
+    "consistent_wn_F",
+    "second_order_A",
+    "second_order_nu",
+    "second_order_a1",
+    "second_order_r",
+    "second_order_Theta0",
+    "second_order_eps_amp",
+    "second_order_eps_mean",
+    "second_order_w1_Omega",
+    "second_order_w1_Gamma",
+    "second_order_w1_F",
+    "second_order_wn_Omega",
+    "second_order_wn_Gamma",
+    "second_order_wn_F",
     "STATUS",
 ]
 
@@ -517,3 +538,444 @@ def derived_wn_F(Kbar, k, F, gamma1, gamma_mean, gamma_n):
     A = F*k*numpy.sqrt((Kbar**2*gamma_mean**2 + Kbar**2 + 2*Kbar*gamma1*gamma_mean*k - 2*Kbar*gamma_mean**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_mean**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_mean**2 + k**2 - 2*k + 1)**(-1.0))
     nu = (1/2)*F**2*k*(Kbar*gamma_mean*k + gamma1*gamma_mean**2 + gamma1*k**2 - 2*gamma1*k + gamma1)/((Kbar*gamma_mean + gamma1*k)*(Kbar**2*gamma_mean**2 + Kbar**2 + 2*Kbar*gamma1*gamma_mean*k - 2*Kbar*gamma_mean**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_mean**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_mean**2 + k**2 - 2*k + 1))
     return (1/2)*(A**2*Kbar**3*gamma_mean + 2*A**2*Kbar**2*gamma_mean*k - A**2*Kbar**2*gamma_mean + A**2*Kbar**2*gamma_n*k - A**2*Kbar**2*gamma_n + A**2*Kbar*gamma_mean**2*gamma_n + A**2*Kbar*gamma_mean*k**2 - A**2*Kbar*gamma_mean*k + 2*A**2*Kbar*gamma_n*k**2 - 3*A**2*Kbar*gamma_n*k + A**2*Kbar*gamma_n + A**2*gamma_mean**2*gamma_n*k + A**2*gamma_n*k**3 - 2*A**2*gamma_n*k**2 + A**2*gamma_n*k + 2*Kbar**3*gamma_mean*nu**2 + 4*Kbar**2*gamma_mean*k*nu**2 - 4*Kbar**2*gamma_mean*nu**2 + 2*Kbar**2*gamma_n*k*nu**2 + 2*Kbar*gamma_mean*gamma_n**2*nu**2 + 2*Kbar*gamma_mean*k**2*nu**2 - 4*Kbar*gamma_mean*k*nu**2 + 2*Kbar*gamma_mean*nu**2 + 4*Kbar*gamma_n*k**2*nu**2 - 4*Kbar*gamma_n*k*nu**2 + 2*gamma_n**3*k*nu**2 + 2*gamma_n*k**3*nu**2 - 4*gamma_n*k**2*nu**2 + 2*gamma_n*k*nu**2)/((Kbar + k)*(Kbar**2 + 2*Kbar*k - 2*Kbar + gamma_n**2 + k**2 - 2*k + 1))
+
+
+def consistent_eps_amp(Kbar, k, F, gamma1, gamma_mean, gamma_n):
+    """|amplitude| of eps_n, consistent first-order form (Theta as derived; deviations with the common-
+    mode force C that keeps sum_n eps_n = 0, so sum_n w_n^Omega = 0 exactly).
+
+    Parameters
+    ----------
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    F : amplitude of the periodic force on oscillator 1
+    gamma1 : damping of oscillator 1
+    gamma_mean : <gamma>, mean damping over the Omega-set
+    gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
+    """
+    M_0 = numpy.mean((gamma_n**2 + (Kbar + k - 1)**2)**(-1.0))
+    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar + k - 1)**2))
+    gamma_R = M_1/(M_0**2*(Kbar + k - 1)**2 + M_1**2)
+    gamma_I = (-M_0/(M_0**2*(Kbar + k - 1)**2 + M_1**2) + 1)*(Kbar + k - 1)
+    A = F*k*numpy.sqrt((Kbar**2*gamma_mean**2 + Kbar**2 + 2*Kbar*gamma1*gamma_mean*k - 2*Kbar*gamma_mean**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_mean**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_mean**2 + k**2 - 2*k + 1)**(-1.0))
+    return A*numpy.sqrt((gamma_I**2 + gamma_R**2 - 2*gamma_R*gamma_n + gamma_n**2)/(Kbar**2 + 2*Kbar*k - 2*Kbar + gamma_n**2 + k**2 - 2*k + 1))
+
+
+def consistent_eps_mean(Kbar, k, F, gamma1, gamma_mean, gamma_n):
+    """constant part of eps_n, consistent first-order form (Theta as derived; deviations with the
+    common-mode force C that keeps sum_n eps_n = 0, so sum_n w_n^Omega = 0 exactly).
+
+    Parameters
+    ----------
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    F : amplitude of the periodic force on oscillator 1
+    gamma1 : damping of oscillator 1
+    gamma_mean : <gamma>, mean damping over the Omega-set
+    gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
+    """
+    A = F*k*numpy.sqrt((Kbar**2*gamma_mean**2 + Kbar**2 + 2*Kbar*gamma1*gamma_mean*k - 2*Kbar*gamma_mean**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_mean**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_mean**2 + k**2 - 2*k + 1)**(-1.0))
+    nu = (1/2)*A**2*(Kbar*gamma_mean*k + gamma1*gamma_mean**2 + gamma1*k**2 - 2*gamma1*k + gamma1)/(k*(Kbar*gamma_mean + gamma1*k))
+    return nu*(gamma_mean - gamma_n)/(Kbar + k)
+
+
+def consistent_w1_Omega(Kbar, k, F, gamma1, gamma_mean):
+    """w_1^Omega = Kbar <R sin(Theta - theta_1) theta_1'>, power from the Omega-set to oscillator 1;
+    regime 2, consistent first-order form (Theta as derived; deviations with the common-mode force C
+    that keeps sum_n eps_n = 0, so sum_n w_n^Omega = 0 exactly).
+
+    Parameters
+    ----------
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    F : amplitude of the periodic force on oscillator 1
+    gamma1 : damping of oscillator 1
+    gamma_mean : <gamma>, mean damping over the Omega-set
+    """
+    A = F*k*numpy.sqrt((Kbar**2*gamma_mean**2 + Kbar**2 + 2*Kbar*gamma1*gamma_mean*k - 2*Kbar*gamma_mean**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_mean**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_mean**2 + k**2 - 2*k + 1)**(-1.0))
+    return -1/4*A**2*Kbar*gamma_mean*(A**2*Kbar**2*gamma_mean**2*k**2 + 2*A**2*Kbar*gamma1*gamma_mean**3*k + 2*A**2*Kbar*gamma1*gamma_mean*k**3 - 4*A**2*Kbar*gamma1*gamma_mean*k**2 + 2*A**2*Kbar*gamma1*gamma_mean*k + A**2*gamma1**2*gamma_mean**4 + 2*A**2*gamma1**2*gamma_mean**2*k**2 - 4*A**2*gamma1**2*gamma_mean**2*k + 2*A**2*gamma1**2*gamma_mean**2 + A**2*gamma1**2*k**4 - 4*A**2*gamma1**2*k**3 + 6*A**2*gamma1**2*k**2 - 4*A**2*gamma1**2*k + A**2*gamma1**2 + 2*Kbar**2*gamma_mean**2*k**2 + 4*Kbar*gamma1*gamma_mean*k**3 + 2*gamma1**2*k**4)/(k**3*(Kbar*gamma_mean + gamma1*k)**2)
+
+
+def consistent_w1_Gamma(Kbar, k, F, gamma1, gamma_mean):
+    """w_1^Gamma = -gamma_1 <theta_1'^2>, power dissipated by friction in oscillator 1; regime 2,
+    consistent first-order form (Theta as derived; deviations with the common-mode force C that
+    keeps sum_n eps_n = 0, so sum_n w_n^Omega = 0 exactly).
+
+    Parameters
+    ----------
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    F : amplitude of the periodic force on oscillator 1
+    gamma1 : damping of oscillator 1
+    gamma_mean : <gamma>, mean damping over the Omega-set
+    """
+    A = F*k*numpy.sqrt((Kbar**2*gamma_mean**2 + Kbar**2 + 2*Kbar*gamma1*gamma_mean*k - 2*Kbar*gamma_mean**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_mean**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_mean**2 + k**2 - 2*k + 1)**(-1.0))
+    return -1/4*A**2*gamma1*(A**2*Kbar**2*gamma_mean**2*k**2 + 2*A**2*Kbar*gamma1*gamma_mean**3*k + 2*A**2*Kbar*gamma1*gamma_mean*k**3 - 4*A**2*Kbar*gamma1*gamma_mean*k**2 + 2*A**2*Kbar*gamma1*gamma_mean*k + A**2*gamma1**2*gamma_mean**4 + 2*A**2*gamma1**2*gamma_mean**2*k**2 - 4*A**2*gamma1**2*gamma_mean**2*k + 2*A**2*gamma1**2*gamma_mean**2 + A**2*gamma1**2*k**4 - 4*A**2*gamma1**2*k**3 + 6*A**2*gamma1**2*k**2 - 4*A**2*gamma1**2*k + A**2*gamma1**2 + 2*Kbar**2*gamma_mean**4 + 2*Kbar**2*gamma_mean**2*k**2 - 4*Kbar**2*gamma_mean**2*k + 2*Kbar**2*gamma_mean**2 + 4*Kbar*gamma1*gamma_mean**3*k + 4*Kbar*gamma1*gamma_mean*k**3 - 8*Kbar*gamma1*gamma_mean*k**2 + 4*Kbar*gamma1*gamma_mean*k + 2*gamma1**2*gamma_mean**2*k**2 + 2*gamma1**2*k**4 - 4*gamma1**2*k**3 + 2*gamma1**2*k**2)/(k**2*(Kbar*gamma_mean + gamma1*k)**2)
+
+
+def consistent_w1_F(Kbar, k, F, gamma1, gamma_mean):
+    """w_1^F = F <sin(tau - theta_1) theta_1'>, power of the external force on oscillator 1; regime 2,
+    consistent first-order form (Theta as derived; deviations with the common-mode force C that
+    keeps sum_n eps_n = 0, so sum_n w_n^Omega = 0 exactly).
+
+    Parameters
+    ----------
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    F : amplitude of the periodic force on oscillator 1
+    gamma1 : damping of oscillator 1
+    gamma_mean : <gamma>, mean damping over the Omega-set
+    """
+    A = F*k*numpy.sqrt((Kbar**2*gamma_mean**2 + Kbar**2 + 2*Kbar*gamma1*gamma_mean*k - 2*Kbar*gamma_mean**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_mean**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_mean**2 + k**2 - 2*k + 1)**(-1.0))
+    return (1/4)*A**2*(Kbar*gamma_mean*k + gamma1*gamma_mean**2 + gamma1*k**2 - 2*gamma1*k + gamma1)*(A**2*Kbar*gamma_mean*k + A**2*gamma1*gamma_mean**2 + A**2*gamma1*k**2 - 2*A**2*gamma1*k + A**2*gamma1 + 2*Kbar*gamma_mean*k + 2*gamma1*k**2)/(k**3*(Kbar*gamma_mean + gamma1*k))
+
+
+def consistent_wn_Omega(Kbar, k, F, gamma1, gamma_mean, gamma_n):
+    """w_n^Omega = Kbar <R sin(Theta - theta_n) theta_n'>, power from the Omega-set to oscillator n >=
+    2; regime 2, consistent first-order form (Theta as derived; deviations with the common-mode
+    force C that keeps sum_n eps_n = 0, so sum_n w_n^Omega = 0 exactly).
+
+    Parameters
+    ----------
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    F : amplitude of the periodic force on oscillator 1
+    gamma1 : damping of oscillator 1
+    gamma_mean : <gamma>, mean damping over the Omega-set
+    gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
+    """
+    M_0 = numpy.mean((gamma_n**2 + (Kbar + k - 1)**2)**(-1.0))
+    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar + k - 1)**2))
+    gamma_R = M_1/(M_0**2*(Kbar + k - 1)**2 + M_1**2)
+    gamma_I = (-M_0/(M_0**2*(Kbar + k - 1)**2 + M_1**2) + 1)*(Kbar + k - 1)
+    A = F*k*numpy.sqrt((Kbar**2*gamma_mean**2 + Kbar**2 + 2*Kbar*gamma1*gamma_mean*k - 2*Kbar*gamma_mean**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_mean**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_mean**2 + k**2 - 2*k + 1)**(-1.0))
+    nu = (1/2)*A**2*(Kbar*gamma_mean*k + gamma1*gamma_mean**2 + gamma1*k**2 - 2*gamma1*k + gamma1)/(k*(Kbar*gamma_mean + gamma1*k))
+    return -1/2*Kbar*(A**2*Kbar**2*gamma_R - A**2*Kbar**2*gamma_n + A**2*Kbar*gamma_I*gamma_n + 2*A**2*Kbar*gamma_R*k - A**2*Kbar*gamma_R - 2*A**2*Kbar*gamma_n*k + A**2*Kbar*gamma_n + A**2*gamma_I*gamma_n*k + A**2*gamma_R*k**2 - A**2*gamma_R*k - A**2*gamma_n*k**2 + A**2*gamma_n*k + 2*Kbar**2*gamma_mean*nu**2 - 2*Kbar**2*gamma_n*nu**2 + 4*Kbar*gamma_mean*k*nu**2 - 4*Kbar*gamma_mean*nu**2 - 4*Kbar*gamma_n*k*nu**2 + 4*Kbar*gamma_n*nu**2 + 2*gamma_mean*gamma_n**2*nu**2 + 2*gamma_mean*k**2*nu**2 - 4*gamma_mean*k*nu**2 + 2*gamma_mean*nu**2 - 2*gamma_n**3*nu**2 - 2*gamma_n*k**2*nu**2 + 4*gamma_n*k*nu**2 - 2*gamma_n*nu**2)/((Kbar + k)*(Kbar**2 + 2*Kbar*k - 2*Kbar + gamma_n**2 + k**2 - 2*k + 1))
+
+
+def consistent_wn_Gamma(Kbar, k, F, gamma1, gamma_mean, gamma_n):
+    """w_n^Gamma = -gamma_n <theta_n'^2>, power dissipated by friction in oscillator n >= 2; regime 2,
+    consistent first-order form (Theta as derived; deviations with the common-mode force C that
+    keeps sum_n eps_n = 0, so sum_n w_n^Omega = 0 exactly).
+
+    Parameters
+    ----------
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    F : amplitude of the periodic force on oscillator 1
+    gamma1 : damping of oscillator 1
+    gamma_mean : <gamma>, mean damping over the Omega-set
+    gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
+    """
+    M_0 = numpy.mean((gamma_n**2 + (Kbar + k - 1)**2)**(-1.0))
+    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar + k - 1)**2))
+    gamma_R = M_1/(M_0**2*(Kbar + k - 1)**2 + M_1**2)
+    gamma_I = (-M_0/(M_0**2*(Kbar + k - 1)**2 + M_1**2) + 1)*(Kbar + k - 1)
+    A = F*k*numpy.sqrt((Kbar**2*gamma_mean**2 + Kbar**2 + 2*Kbar*gamma1*gamma_mean*k - 2*Kbar*gamma_mean**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_mean**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_mean**2 + k**2 - 2*k + 1)**(-1.0))
+    nu = (1/2)*A**2*(Kbar*gamma_mean*k + gamma1*gamma_mean**2 + gamma1*k**2 - 2*gamma1*k + gamma1)/(k*(Kbar*gamma_mean + gamma1*k))
+    return -1/2*gamma_n*(A**2*Kbar**2 - 2*A**2*Kbar*gamma_I + 2*A**2*Kbar*k - 2*A**2*Kbar + A**2*gamma_I**2 - 2*A**2*gamma_I*k + 2*A**2*gamma_I + A**2*gamma_R**2 + A**2*k**2 - 2*A**2*k + A**2 + 2*Kbar**2*nu**2 + 4*Kbar*k*nu**2 - 4*Kbar*nu**2 + 2*gamma_n**2*nu**2 + 2*k**2*nu**2 - 4*k*nu**2 + 2*nu**2)/(Kbar**2 + 2*Kbar*k - 2*Kbar + gamma_n**2 + k**2 - 2*k + 1)
+
+
+def consistent_wn_F(Kbar, k, F, gamma1, gamma_mean, gamma_n):
+    """w_n^F = k <sin(theta_1 - theta_n) theta_n'>, power from oscillator 1 to oscillator n >= 2;
+    regime 2, consistent first-order form (Theta as derived; deviations with the common-mode force C
+    that keeps sum_n eps_n = 0, so sum_n w_n^Omega = 0 exactly).
+
+    Parameters
+    ----------
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    F : amplitude of the periodic force on oscillator 1
+    gamma1 : damping of oscillator 1
+    gamma_mean : <gamma>, mean damping over the Omega-set
+    gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
+    """
+    M_0 = numpy.mean((gamma_n**2 + (Kbar + k - 1)**2)**(-1.0))
+    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar + k - 1)**2))
+    gamma_R = M_1/(M_0**2*(Kbar + k - 1)**2 + M_1**2)
+    gamma_I = (-M_0/(M_0**2*(Kbar + k - 1)**2 + M_1**2) + 1)*(Kbar + k - 1)
+    A = F*k*numpy.sqrt((Kbar**2*gamma_mean**2 + Kbar**2 + 2*Kbar*gamma1*gamma_mean*k - 2*Kbar*gamma_mean**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_mean**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_mean**2 + k**2 - 2*k + 1)**(-1.0))
+    nu = (1/2)*A**2*(Kbar*gamma_mean*k + gamma1*gamma_mean**2 + gamma1*k**2 - 2*gamma1*k + gamma1)/(k*(Kbar*gamma_mean + gamma1*k))
+    return (1/2)*(A**2*Kbar**3*gamma_R - A**2*Kbar**2*gamma_I*gamma_n + 2*A**2*Kbar**2*gamma_R*k - A**2*Kbar**2*gamma_R + A**2*Kbar**2*gamma_n*k - A**2*Kbar**2*gamma_n + A**2*Kbar*gamma_I**2*gamma_n - 3*A**2*Kbar*gamma_I*gamma_n*k + 2*A**2*Kbar*gamma_I*gamma_n + A**2*Kbar*gamma_R**2*gamma_n + A**2*Kbar*gamma_R*k**2 - A**2*Kbar*gamma_R*k + 2*A**2*Kbar*gamma_n*k**2 - 3*A**2*Kbar*gamma_n*k + A**2*Kbar*gamma_n + A**2*gamma_I**2*gamma_n*k - 2*A**2*gamma_I*gamma_n*k**2 + 2*A**2*gamma_I*gamma_n*k + A**2*gamma_R**2*gamma_n*k + A**2*gamma_n*k**3 - 2*A**2*gamma_n*k**2 + A**2*gamma_n*k + 2*Kbar**3*gamma_mean*nu**2 + 4*Kbar**2*gamma_mean*k*nu**2 - 4*Kbar**2*gamma_mean*nu**2 + 2*Kbar**2*gamma_n*k*nu**2 + 2*Kbar*gamma_mean*gamma_n**2*nu**2 + 2*Kbar*gamma_mean*k**2*nu**2 - 4*Kbar*gamma_mean*k*nu**2 + 2*Kbar*gamma_mean*nu**2 + 4*Kbar*gamma_n*k**2*nu**2 - 4*Kbar*gamma_n*k*nu**2 + 2*gamma_n**3*k*nu**2 + 2*gamma_n*k**3*nu**2 - 4*gamma_n*k**2*nu**2 + 2*gamma_n*k*nu**2)/((Kbar + k)*(Kbar**2 + 2*Kbar*k - 2*Kbar + gamma_n**2 + k**2 - 2*k + 1))
+
+
+def second_order_A(Kbar, k, F, gamma1, gamma_n):
+    """A, second-order form (C in the equation of Theta: effective damping gamma_R + i gamma_I = <chi
+    gamma>/<chi>; consistent deviations; w_1^Omega = (N-1) <w_n^Gamma>).
+
+    Parameters
+    ----------
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    F : amplitude of the periodic force on oscillator 1
+    gamma1 : damping of oscillator 1
+    gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
+    """
+    M_0 = numpy.mean((gamma_n**2 + (Kbar + k - 1)**2)**(-1.0))
+    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar + k - 1)**2))
+    gamma_R = M_1/(M_0**2*(Kbar + k - 1)**2 + M_1**2)
+    gamma_I = (-M_0/(M_0**2*(Kbar + k - 1)**2 + M_1**2) + 1)*(Kbar + k - 1)
+    A = F*k*numpy.sqrt((Kbar**2*gamma_I**2 + 2*Kbar**2*gamma_I + Kbar**2*gamma_R**2 + Kbar**2 + 2*Kbar*gamma1*gamma_R*k - 2*Kbar*gamma_I**2 + 2*Kbar*gamma_I*k - 4*Kbar*gamma_I - 2*Kbar*gamma_R**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_I**2 - 2*gamma1**2*gamma_I*k + 2*gamma1**2*gamma_I + gamma1**2*gamma_R**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_I**2 - 2*gamma_I*k + 2*gamma_I + gamma_R**2 + k**2 - 2*k + 1)**(-1.0))
+    return A
+
+
+def second_order_nu(Kbar, k, F, gamma1, gamma_mean, gamma_n):
+    """nu, second-order form (C in the equation of Theta: effective damping gamma_R + i gamma_I = <chi
+    gamma>/<chi>; consistent deviations; w_1^Omega = (N-1) <w_n^Gamma>).
+
+    Parameters
+    ----------
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    F : amplitude of the periodic force on oscillator 1
+    gamma1 : damping of oscillator 1
+    gamma_mean : <gamma>, mean damping over the Omega-set
+    gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
+    """
+    M_0 = numpy.mean((gamma_n**2 + (Kbar + k - 1)**2)**(-1.0))
+    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar + k - 1)**2))
+    gamma_R = M_1/(M_0**2*(Kbar + k - 1)**2 + M_1**2)
+    gamma_I = (-M_0/(M_0**2*(Kbar + k - 1)**2 + M_1**2) + 1)*(Kbar + k - 1)
+    A = F*k*numpy.sqrt((Kbar**2*gamma_I**2 + 2*Kbar**2*gamma_I + Kbar**2*gamma_R**2 + Kbar**2 + 2*Kbar*gamma1*gamma_R*k - 2*Kbar*gamma_I**2 + 2*Kbar*gamma_I*k - 4*Kbar*gamma_I - 2*Kbar*gamma_R**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_I**2 - 2*gamma1**2*gamma_I*k + 2*gamma1**2*gamma_I + gamma1**2*gamma_R**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_I**2 - 2*gamma_I*k + 2*gamma_I + gamma_R**2 + k**2 - 2*k + 1)**(-1.0))
+    nu = (1/2)*A**2*(Kbar*gamma_R*k + gamma1*gamma_I**2 - 2*gamma1*gamma_I*k + 2*gamma1*gamma_I + gamma1*gamma_R**2 + gamma1*k**2 - 2*gamma1*k + gamma1)/(k*(Kbar*gamma_mean + gamma1*k))
+    return nu
+
+
+def second_order_a1(Kbar, k, F, gamma1, gamma_n):
+    """a_1, second-order form (C in the equation of Theta: effective damping gamma_R + i gamma_I = <chi
+    gamma>/<chi>; consistent deviations; w_1^Omega = (N-1) <w_n^Gamma>).
+
+    Parameters
+    ----------
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    F : amplitude of the periodic force on oscillator 1
+    gamma1 : damping of oscillator 1
+    gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
+    """
+    M_0 = numpy.mean((gamma_n**2 + (Kbar + k - 1)**2)**(-1.0))
+    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar + k - 1)**2))
+    gamma_R = M_1/(M_0**2*(Kbar + k - 1)**2 + M_1**2)
+    gamma_I = (-M_0/(M_0**2*(Kbar + k - 1)**2 + M_1**2) + 1)*(Kbar + k - 1)
+    A = F*k*numpy.sqrt((Kbar**2*gamma_I**2 + 2*Kbar**2*gamma_I + Kbar**2*gamma_R**2 + Kbar**2 + 2*Kbar*gamma1*gamma_R*k - 2*Kbar*gamma_I**2 + 2*Kbar*gamma_I*k - 4*Kbar*gamma_I - 2*Kbar*gamma_R**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_I**2 - 2*gamma1**2*gamma_I*k + 2*gamma1**2*gamma_I + gamma1**2*gamma_R**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_I**2 - 2*gamma_I*k + 2*gamma_I + gamma_R**2 + k**2 - 2*k + 1)**(-1.0))
+    return A*numpy.sqrt(gamma_I**2 - 2*gamma_I*k + 2*gamma_I + gamma_R**2 + k**2 - 2*k + 1)/k
+
+
+def second_order_r(Kbar, k, gamma_n):
+    """r = A^2/a_1^2, second-order form (C in the equation of Theta: effective damping gamma_R + i
+    gamma_I = <chi gamma>/<chi>; consistent deviations; w_1^Omega = (N-1) <w_n^Gamma>).
+
+    Parameters
+    ----------
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
+    """
+    M_0 = numpy.mean((gamma_n**2 + (Kbar + k - 1)**2)**(-1.0))
+    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar + k - 1)**2))
+    gamma_R = M_1/(M_0**2*(Kbar + k - 1)**2 + M_1**2)
+    gamma_I = (-M_0/(M_0**2*(Kbar + k - 1)**2 + M_1**2) + 1)*(Kbar + k - 1)
+    return k**2/(gamma_I**2 - 2*gamma_I*k + 2*gamma_I + gamma_R**2 + k**2 - 2*k + 1)
+
+
+def second_order_Theta0(Kbar, k, F, gamma1, gamma_mean, gamma_n):
+    """Theta_0 = -<gamma> nu/k, second-order form (C in the equation of Theta: effective damping
+    gamma_R + i gamma_I = <chi gamma>/<chi>; consistent deviations; w_1^Omega = (N-1) <w_n^Gamma>).
+
+    Parameters
+    ----------
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    F : amplitude of the periodic force on oscillator 1
+    gamma1 : damping of oscillator 1
+    gamma_mean : <gamma>, mean damping over the Omega-set
+    gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
+    """
+    M_0 = numpy.mean((gamma_n**2 + (Kbar + k - 1)**2)**(-1.0))
+    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar + k - 1)**2))
+    gamma_R = M_1/(M_0**2*(Kbar + k - 1)**2 + M_1**2)
+    gamma_I = (-M_0/(M_0**2*(Kbar + k - 1)**2 + M_1**2) + 1)*(Kbar + k - 1)
+    A = F*k*numpy.sqrt((Kbar**2*gamma_I**2 + 2*Kbar**2*gamma_I + Kbar**2*gamma_R**2 + Kbar**2 + 2*Kbar*gamma1*gamma_R*k - 2*Kbar*gamma_I**2 + 2*Kbar*gamma_I*k - 4*Kbar*gamma_I - 2*Kbar*gamma_R**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_I**2 - 2*gamma1**2*gamma_I*k + 2*gamma1**2*gamma_I + gamma1**2*gamma_R**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_I**2 - 2*gamma_I*k + 2*gamma_I + gamma_R**2 + k**2 - 2*k + 1)**(-1.0))
+    nu = (1/2)*A**2*(Kbar*gamma_R*k + gamma1*gamma_I**2 - 2*gamma1*gamma_I*k + 2*gamma1*gamma_I + gamma1*gamma_R**2 + gamma1*k**2 - 2*gamma1*k + gamma1)/(k*(Kbar*gamma_mean + gamma1*k))
+    return -gamma_mean*nu/k
+
+
+def second_order_eps_amp(Kbar, k, F, gamma1, gamma_n):
+    """|amplitude| of eps_n, second-order form (C in the equation of Theta: effective damping gamma_R +
+    i gamma_I = <chi gamma>/<chi>; consistent deviations; w_1^Omega = (N-1) <w_n^Gamma>).
+
+    Parameters
+    ----------
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    F : amplitude of the periodic force on oscillator 1
+    gamma1 : damping of oscillator 1
+    gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
+    """
+    M_0 = numpy.mean((gamma_n**2 + (Kbar + k - 1)**2)**(-1.0))
+    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar + k - 1)**2))
+    gamma_R = M_1/(M_0**2*(Kbar + k - 1)**2 + M_1**2)
+    gamma_I = (-M_0/(M_0**2*(Kbar + k - 1)**2 + M_1**2) + 1)*(Kbar + k - 1)
+    A = F*k*numpy.sqrt((Kbar**2*gamma_I**2 + 2*Kbar**2*gamma_I + Kbar**2*gamma_R**2 + Kbar**2 + 2*Kbar*gamma1*gamma_R*k - 2*Kbar*gamma_I**2 + 2*Kbar*gamma_I*k - 4*Kbar*gamma_I - 2*Kbar*gamma_R**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_I**2 - 2*gamma1**2*gamma_I*k + 2*gamma1**2*gamma_I + gamma1**2*gamma_R**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_I**2 - 2*gamma_I*k + 2*gamma_I + gamma_R**2 + k**2 - 2*k + 1)**(-1.0))
+    return A*numpy.sqrt((gamma_I**2 + gamma_R**2 - 2*gamma_R*gamma_n + gamma_n**2)/(Kbar**2 + 2*Kbar*k - 2*Kbar + gamma_n**2 + k**2 - 2*k + 1))
+
+
+def second_order_eps_mean(Kbar, k, F, gamma1, gamma_mean, gamma_n):
+    """constant part of eps_n, second-order form (C in the equation of Theta: effective damping gamma_R
+    + i gamma_I = <chi gamma>/<chi>; consistent deviations; w_1^Omega = (N-1) <w_n^Gamma>).
+
+    Parameters
+    ----------
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    F : amplitude of the periodic force on oscillator 1
+    gamma1 : damping of oscillator 1
+    gamma_mean : <gamma>, mean damping over the Omega-set
+    gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
+    """
+    M_0 = numpy.mean((gamma_n**2 + (Kbar + k - 1)**2)**(-1.0))
+    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar + k - 1)**2))
+    gamma_R = M_1/(M_0**2*(Kbar + k - 1)**2 + M_1**2)
+    gamma_I = (-M_0/(M_0**2*(Kbar + k - 1)**2 + M_1**2) + 1)*(Kbar + k - 1)
+    A = F*k*numpy.sqrt((Kbar**2*gamma_I**2 + 2*Kbar**2*gamma_I + Kbar**2*gamma_R**2 + Kbar**2 + 2*Kbar*gamma1*gamma_R*k - 2*Kbar*gamma_I**2 + 2*Kbar*gamma_I*k - 4*Kbar*gamma_I - 2*Kbar*gamma_R**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_I**2 - 2*gamma1**2*gamma_I*k + 2*gamma1**2*gamma_I + gamma1**2*gamma_R**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_I**2 - 2*gamma_I*k + 2*gamma_I + gamma_R**2 + k**2 - 2*k + 1)**(-1.0))
+    nu = (1/2)*A**2*(Kbar*gamma_R*k + gamma1*gamma_I**2 - 2*gamma1*gamma_I*k + 2*gamma1*gamma_I + gamma1*gamma_R**2 + gamma1*k**2 - 2*gamma1*k + gamma1)/(k*(Kbar*gamma_mean + gamma1*k))
+    return nu*(gamma_mean - gamma_n)/(Kbar + k)
+
+
+def second_order_w1_Omega(N, Kbar, k, F, gamma1, gamma_mean, gamma_n):
+    """w_1^Omega = Kbar <R sin(Theta - theta_1) theta_1'>, power from the Omega-set to oscillator 1;
+    regime 2, second-order form (C in the equation of Theta: effective damping gamma_R + i gamma_I =
+    <chi gamma>/<chi>; consistent deviations; w_1^Omega = (N-1) <w_n^Gamma>).
+
+    Parameters
+    ----------
+    N : number of oscillators (int)
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    F : amplitude of the periodic force on oscillator 1
+    gamma1 : damping of oscillator 1
+    gamma_mean : <gamma>, mean damping over the Omega-set
+    gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
+    """
+    M_0 = numpy.mean((gamma_n**2 + (Kbar + k - 1)**2)**(-1.0))
+    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar + k - 1)**2))
+    gamma_R = M_1/(M_0**2*(Kbar + k - 1)**2 + M_1**2)
+    gamma_I = (-M_0/(M_0**2*(Kbar + k - 1)**2 + M_1**2) + 1)*(Kbar + k - 1)
+    A = F*k*numpy.sqrt((Kbar**2*gamma_I**2 + 2*Kbar**2*gamma_I + Kbar**2*gamma_R**2 + Kbar**2 + 2*Kbar*gamma1*gamma_R*k - 2*Kbar*gamma_I**2 + 2*Kbar*gamma_I*k - 4*Kbar*gamma_I - 2*Kbar*gamma_R**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_I**2 - 2*gamma1**2*gamma_I*k + 2*gamma1**2*gamma_I + gamma1**2*gamma_R**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_I**2 - 2*gamma_I*k + 2*gamma_I + gamma_R**2 + k**2 - 2*k + 1)**(-1.0))
+    nu = (1/2)*A**2*(Kbar*gamma_R*k + gamma1*gamma_I**2 - 2*gamma1*gamma_I*k + 2*gamma1*gamma_I + gamma1*gamma_R**2 + gamma1*k**2 - 2*gamma1*k + gamma1)/(k*(Kbar*gamma_mean + gamma1*k))
+    return (N - 1)*numpy.mean((-A**2*Kbar**2*gamma_n + 2*A**2*Kbar*gamma_I*gamma_n - 2*A**2*Kbar*gamma_n*k + 2*A**2*Kbar*gamma_n - A**2*gamma_I**2*gamma_n + 2*A**2*gamma_I*gamma_n*k - 2*A**2*gamma_I*gamma_n - A**2*gamma_R**2*gamma_n - A**2*gamma_n*k**2 + 2*A**2*gamma_n*k - A**2*gamma_n - 2*Kbar**2*gamma_n*nu**2 - 4*Kbar*gamma_n*k*nu**2 + 4*Kbar*gamma_n*nu**2 - 2*gamma_n**3*nu**2 - 2*gamma_n*k**2*nu**2 + 4*gamma_n*k*nu**2 - 2*gamma_n*nu**2)/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2))
+
+
+def second_order_w1_Gamma(Kbar, k, F, gamma1, gamma_mean, gamma_n):
+    """w_1^Gamma = -gamma_1 <theta_1'^2>, power dissipated by friction in oscillator 1; regime 2,
+    second-order form (C in the equation of Theta: effective damping gamma_R + i gamma_I = <chi
+    gamma>/<chi>; consistent deviations; w_1^Omega = (N-1) <w_n^Gamma>).
+
+    Parameters
+    ----------
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    F : amplitude of the periodic force on oscillator 1
+    gamma1 : damping of oscillator 1
+    gamma_mean : <gamma>, mean damping over the Omega-set
+    gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
+    """
+    M_0 = numpy.mean((gamma_n**2 + (Kbar + k - 1)**2)**(-1.0))
+    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar + k - 1)**2))
+    gamma_R = M_1/(M_0**2*(Kbar + k - 1)**2 + M_1**2)
+    gamma_I = (-M_0/(M_0**2*(Kbar + k - 1)**2 + M_1**2) + 1)*(Kbar + k - 1)
+    A = F*k*numpy.sqrt((Kbar**2*gamma_I**2 + 2*Kbar**2*gamma_I + Kbar**2*gamma_R**2 + Kbar**2 + 2*Kbar*gamma1*gamma_R*k - 2*Kbar*gamma_I**2 + 2*Kbar*gamma_I*k - 4*Kbar*gamma_I - 2*Kbar*gamma_R**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_I**2 - 2*gamma1**2*gamma_I*k + 2*gamma1**2*gamma_I + gamma1**2*gamma_R**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_I**2 - 2*gamma_I*k + 2*gamma_I + gamma_R**2 + k**2 - 2*k + 1)**(-1.0))
+    return -1/4*A**2*gamma1*(A**2*Kbar**2*gamma_R**2*k**2 + 2*A**2*Kbar*gamma1*gamma_I**2*gamma_R*k - 4*A**2*Kbar*gamma1*gamma_I*gamma_R*k**2 + 4*A**2*Kbar*gamma1*gamma_I*gamma_R*k + 2*A**2*Kbar*gamma1*gamma_R**3*k + 2*A**2*Kbar*gamma1*gamma_R*k**3 - 4*A**2*Kbar*gamma1*gamma_R*k**2 + 2*A**2*Kbar*gamma1*gamma_R*k + A**2*gamma1**2*gamma_I**4 - 4*A**2*gamma1**2*gamma_I**3*k + 4*A**2*gamma1**2*gamma_I**3 + 2*A**2*gamma1**2*gamma_I**2*gamma_R**2 + 6*A**2*gamma1**2*gamma_I**2*k**2 - 12*A**2*gamma1**2*gamma_I**2*k + 6*A**2*gamma1**2*gamma_I**2 - 4*A**2*gamma1**2*gamma_I*gamma_R**2*k + 4*A**2*gamma1**2*gamma_I*gamma_R**2 - 4*A**2*gamma1**2*gamma_I*k**3 + 12*A**2*gamma1**2*gamma_I*k**2 - 12*A**2*gamma1**2*gamma_I*k + 4*A**2*gamma1**2*gamma_I + A**2*gamma1**2*gamma_R**4 + 2*A**2*gamma1**2*gamma_R**2*k**2 - 4*A**2*gamma1**2*gamma_R**2*k + 2*A**2*gamma1**2*gamma_R**2 + A**2*gamma1**2*k**4 - 4*A**2*gamma1**2*k**3 + 6*A**2*gamma1**2*k**2 - 4*A**2*gamma1**2*k + A**2*gamma1**2 + 2*Kbar**2*gamma_I**2*gamma_mean**2 - 4*Kbar**2*gamma_I*gamma_mean**2*k + 4*Kbar**2*gamma_I*gamma_mean**2 + 2*Kbar**2*gamma_R**2*gamma_mean**2 + 2*Kbar**2*gamma_mean**2*k**2 - 4*Kbar**2*gamma_mean**2*k + 2*Kbar**2*gamma_mean**2 + 4*Kbar*gamma1*gamma_I**2*gamma_mean*k - 8*Kbar*gamma1*gamma_I*gamma_mean*k**2 + 8*Kbar*gamma1*gamma_I*gamma_mean*k + 4*Kbar*gamma1*gamma_R**2*gamma_mean*k + 4*Kbar*gamma1*gamma_mean*k**3 - 8*Kbar*gamma1*gamma_mean*k**2 + 4*Kbar*gamma1*gamma_mean*k + 2*gamma1**2*gamma_I**2*k**2 - 4*gamma1**2*gamma_I*k**3 + 4*gamma1**2*gamma_I*k**2 + 2*gamma1**2*gamma_R**2*k**2 + 2*gamma1**2*k**4 - 4*gamma1**2*k**3 + 2*gamma1**2*k**2)/(k**2*(Kbar*gamma_mean + gamma1*k)**2)
+
+
+def second_order_w1_F(N, Kbar, k, F, gamma1, gamma_mean, gamma_n):
+    """w_1^F = F <sin(tau - theta_1) theta_1'>, power of the external force on oscillator 1; regime 2,
+    second-order form (C in the equation of Theta: effective damping gamma_R + i gamma_I = <chi
+    gamma>/<chi>; consistent deviations; w_1^Omega = (N-1) <w_n^Gamma>).
+
+    Parameters
+    ----------
+    N : number of oscillators (int)
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    F : amplitude of the periodic force on oscillator 1
+    gamma1 : damping of oscillator 1
+    gamma_mean : <gamma>, mean damping over the Omega-set
+    gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
+    """
+    M_0 = numpy.mean((gamma_n**2 + (Kbar + k - 1)**2)**(-1.0))
+    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar + k - 1)**2))
+    gamma_R = M_1/(M_0**2*(Kbar + k - 1)**2 + M_1**2)
+    gamma_I = (-M_0/(M_0**2*(Kbar + k - 1)**2 + M_1**2) + 1)*(Kbar + k - 1)
+    A = F*k*numpy.sqrt((Kbar**2*gamma_I**2 + 2*Kbar**2*gamma_I + Kbar**2*gamma_R**2 + Kbar**2 + 2*Kbar*gamma1*gamma_R*k - 2*Kbar*gamma_I**2 + 2*Kbar*gamma_I*k - 4*Kbar*gamma_I - 2*Kbar*gamma_R**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_I**2 - 2*gamma1**2*gamma_I*k + 2*gamma1**2*gamma_I + gamma1**2*gamma_R**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_I**2 - 2*gamma_I*k + 2*gamma_I + gamma_R**2 + k**2 - 2*k + 1)**(-1.0))
+    nu = (1/2)*A**2*(Kbar*gamma_R*k + gamma1*gamma_I**2 - 2*gamma1*gamma_I*k + 2*gamma1*gamma_I + gamma1*gamma_R**2 + gamma1*k**2 - 2*gamma1*k + gamma1)/(k*(Kbar*gamma_mean + gamma1*k))
+    return (A**4*Kbar**2*gamma1*gamma_R**2*k**2 + 2*A**4*Kbar*gamma1**2*gamma_I**2*gamma_R*k - 4*A**4*Kbar*gamma1**2*gamma_I*gamma_R*k**2 + 4*A**4*Kbar*gamma1**2*gamma_I*gamma_R*k + 2*A**4*Kbar*gamma1**2*gamma_R**3*k + 2*A**4*Kbar*gamma1**2*gamma_R*k**3 - 4*A**4*Kbar*gamma1**2*gamma_R*k**2 + 2*A**4*Kbar*gamma1**2*gamma_R*k + A**4*gamma1**3*gamma_I**4 - 4*A**4*gamma1**3*gamma_I**3*k + 4*A**4*gamma1**3*gamma_I**3 + 2*A**4*gamma1**3*gamma_I**2*gamma_R**2 + 6*A**4*gamma1**3*gamma_I**2*k**2 - 12*A**4*gamma1**3*gamma_I**2*k + 6*A**4*gamma1**3*gamma_I**2 - 4*A**4*gamma1**3*gamma_I*gamma_R**2*k + 4*A**4*gamma1**3*gamma_I*gamma_R**2 - 4*A**4*gamma1**3*gamma_I*k**3 + 12*A**4*gamma1**3*gamma_I*k**2 - 12*A**4*gamma1**3*gamma_I*k + 4*A**4*gamma1**3*gamma_I + A**4*gamma1**3*gamma_R**4 + 2*A**4*gamma1**3*gamma_R**2*k**2 - 4*A**4*gamma1**3*gamma_R**2*k + 2*A**4*gamma1**3*gamma_R**2 + A**4*gamma1**3*k**4 - 4*A**4*gamma1**3*k**3 + 6*A**4*gamma1**3*k**2 - 4*A**4*gamma1**3*k + A**4*gamma1**3 + 2*A**2*Kbar**2*gamma1*gamma_I**2*gamma_mean**2 - 4*A**2*Kbar**2*gamma1*gamma_I*gamma_mean**2*k + 4*A**2*Kbar**2*gamma1*gamma_I*gamma_mean**2 + 2*A**2*Kbar**2*gamma1*gamma_R**2*gamma_mean**2 + 2*A**2*Kbar**2*gamma1*gamma_mean**2*k**2 - 4*A**2*Kbar**2*gamma1*gamma_mean**2*k + 2*A**2*Kbar**2*gamma1*gamma_mean**2 + 4*A**2*Kbar*gamma1**2*gamma_I**2*gamma_mean*k - 8*A**2*Kbar*gamma1**2*gamma_I*gamma_mean*k**2 + 8*A**2*Kbar*gamma1**2*gamma_I*gamma_mean*k + 4*A**2*Kbar*gamma1**2*gamma_R**2*gamma_mean*k + 4*A**2*Kbar*gamma1**2*gamma_mean*k**3 - 8*A**2*Kbar*gamma1**2*gamma_mean*k**2 + 4*A**2*Kbar*gamma1**2*gamma_mean*k + 2*A**2*gamma1**3*gamma_I**2*k**2 - 4*A**2*gamma1**3*gamma_I*k**3 + 4*A**2*gamma1**3*gamma_I*k**2 + 2*A**2*gamma1**3*gamma_R**2*k**2 + 2*A**2*gamma1**3*k**4 - 4*A**2*gamma1**3*k**3 + 2*A**2*gamma1**3*k**2 - 4*Kbar**2*N*gamma_mean**2*k**2*numpy.mean(-A**2*Kbar**2*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) + 2*A**2*Kbar*gamma_I*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 2*A**2*Kbar*gamma_n*k/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) + 2*A**2*Kbar*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - A**2*gamma_I**2*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) + 2*A**2*gamma_I*gamma_n*k/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 2*A**2*gamma_I*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - A**2*gamma_R**2*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - A**2*gamma_n*k**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) + 2*A**2*gamma_n*k/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - A**2*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 2*Kbar**2*gamma_n*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 4*Kbar*gamma_n*k*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) + 4*Kbar*gamma_n*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 2*gamma_n**3*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 2*gamma_n*k**2*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) + 4*gamma_n*k*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 2*gamma_n*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2)) + 4*Kbar**2*gamma_mean**2*k**2*numpy.mean(-A**2*Kbar**2*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) + 2*A**2*Kbar*gamma_I*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 2*A**2*Kbar*gamma_n*k/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) + 2*A**2*Kbar*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - A**2*gamma_I**2*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) + 2*A**2*gamma_I*gamma_n*k/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 2*A**2*gamma_I*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - A**2*gamma_R**2*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - A**2*gamma_n*k**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) + 2*A**2*gamma_n*k/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - A**2*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 2*Kbar**2*gamma_n*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 4*Kbar*gamma_n*k*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) + 4*Kbar*gamma_n*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 2*gamma_n**3*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 2*gamma_n*k**2*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) + 4*gamma_n*k*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 2*gamma_n*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2)) - 8*Kbar*N*gamma1*gamma_mean*k**3*numpy.mean(-A**2*Kbar**2*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) + 2*A**2*Kbar*gamma_I*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 2*A**2*Kbar*gamma_n*k/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) + 2*A**2*Kbar*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - A**2*gamma_I**2*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) + 2*A**2*gamma_I*gamma_n*k/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 2*A**2*gamma_I*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - A**2*gamma_R**2*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - A**2*gamma_n*k**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) + 2*A**2*gamma_n*k/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - A**2*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 2*Kbar**2*gamma_n*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 4*Kbar*gamma_n*k*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) + 4*Kbar*gamma_n*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 2*gamma_n**3*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 2*gamma_n*k**2*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) + 4*gamma_n*k*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 2*gamma_n*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2)) + 8*Kbar*gamma1*gamma_mean*k**3*numpy.mean(-A**2*Kbar**2*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) + 2*A**2*Kbar*gamma_I*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 2*A**2*Kbar*gamma_n*k/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) + 2*A**2*Kbar*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - A**2*gamma_I**2*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) + 2*A**2*gamma_I*gamma_n*k/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 2*A**2*gamma_I*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - A**2*gamma_R**2*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - A**2*gamma_n*k**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) + 2*A**2*gamma_n*k/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - A**2*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 2*Kbar**2*gamma_n*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 4*Kbar*gamma_n*k*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) + 4*Kbar*gamma_n*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 2*gamma_n**3*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 2*gamma_n*k**2*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) + 4*gamma_n*k*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 2*gamma_n*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2)) - 4*N*gamma1**2*k**4*numpy.mean(-A**2*Kbar**2*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) + 2*A**2*Kbar*gamma_I*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 2*A**2*Kbar*gamma_n*k/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) + 2*A**2*Kbar*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - A**2*gamma_I**2*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) + 2*A**2*gamma_I*gamma_n*k/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 2*A**2*gamma_I*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - A**2*gamma_R**2*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - A**2*gamma_n*k**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) + 2*A**2*gamma_n*k/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - A**2*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 2*Kbar**2*gamma_n*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 4*Kbar*gamma_n*k*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) + 4*Kbar*gamma_n*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 2*gamma_n**3*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 2*gamma_n*k**2*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) + 4*gamma_n*k*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 2*gamma_n*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2)) + 4*gamma1**2*k**4*numpy.mean(-A**2*Kbar**2*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) + 2*A**2*Kbar*gamma_I*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 2*A**2*Kbar*gamma_n*k/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) + 2*A**2*Kbar*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - A**2*gamma_I**2*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) + 2*A**2*gamma_I*gamma_n*k/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 2*A**2*gamma_I*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - A**2*gamma_R**2*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - A**2*gamma_n*k**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) + 2*A**2*gamma_n*k/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - A**2*gamma_n/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 2*Kbar**2*gamma_n*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 4*Kbar*gamma_n*k*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) + 4*Kbar*gamma_n*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 2*gamma_n**3*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 2*gamma_n*k**2*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) + 4*gamma_n*k*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2) - 2*gamma_n*nu**2/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2)))/(4*Kbar**2*gamma_mean**2*k**2 + 8*Kbar*gamma1*gamma_mean*k**3 + 4*gamma1**2*k**4)
+
+
+def second_order_wn_Omega(Kbar, k, F, gamma1, gamma_mean, gamma_n):
+    """w_n^Omega = Kbar <R sin(Theta - theta_n) theta_n'>, power from the Omega-set to oscillator n >=
+    2; regime 2, second-order form (C in the equation of Theta: effective damping gamma_R + i
+    gamma_I = <chi gamma>/<chi>; consistent deviations; w_1^Omega = (N-1) <w_n^Gamma>).
+
+    Parameters
+    ----------
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    F : amplitude of the periodic force on oscillator 1
+    gamma1 : damping of oscillator 1
+    gamma_mean : <gamma>, mean damping over the Omega-set
+    gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
+    """
+    M_0 = numpy.mean((gamma_n**2 + (Kbar + k - 1)**2)**(-1.0))
+    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar + k - 1)**2))
+    gamma_R = M_1/(M_0**2*(Kbar + k - 1)**2 + M_1**2)
+    gamma_I = (-M_0/(M_0**2*(Kbar + k - 1)**2 + M_1**2) + 1)*(Kbar + k - 1)
+    A = F*k*numpy.sqrt((Kbar**2*gamma_I**2 + 2*Kbar**2*gamma_I + Kbar**2*gamma_R**2 + Kbar**2 + 2*Kbar*gamma1*gamma_R*k - 2*Kbar*gamma_I**2 + 2*Kbar*gamma_I*k - 4*Kbar*gamma_I - 2*Kbar*gamma_R**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_I**2 - 2*gamma1**2*gamma_I*k + 2*gamma1**2*gamma_I + gamma1**2*gamma_R**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_I**2 - 2*gamma_I*k + 2*gamma_I + gamma_R**2 + k**2 - 2*k + 1)**(-1.0))
+    nu = (1/2)*A**2*(Kbar*gamma_R*k + gamma1*gamma_I**2 - 2*gamma1*gamma_I*k + 2*gamma1*gamma_I + gamma1*gamma_R**2 + gamma1*k**2 - 2*gamma1*k + gamma1)/(k*(Kbar*gamma_mean + gamma1*k))
+    return -1/2*Kbar*(A**2*Kbar**2*gamma_R - A**2*Kbar**2*gamma_n + A**2*Kbar*gamma_I*gamma_n + 2*A**2*Kbar*gamma_R*k - A**2*Kbar*gamma_R - 2*A**2*Kbar*gamma_n*k + A**2*Kbar*gamma_n + A**2*gamma_I*gamma_n*k + A**2*gamma_R*k**2 - A**2*gamma_R*k - A**2*gamma_n*k**2 + A**2*gamma_n*k + 2*Kbar**2*gamma_mean*nu**2 - 2*Kbar**2*gamma_n*nu**2 + 4*Kbar*gamma_mean*k*nu**2 - 4*Kbar*gamma_mean*nu**2 - 4*Kbar*gamma_n*k*nu**2 + 4*Kbar*gamma_n*nu**2 + 2*gamma_mean*gamma_n**2*nu**2 + 2*gamma_mean*k**2*nu**2 - 4*gamma_mean*k*nu**2 + 2*gamma_mean*nu**2 - 2*gamma_n**3*nu**2 - 2*gamma_n*k**2*nu**2 + 4*gamma_n*k*nu**2 - 2*gamma_n*nu**2)/((Kbar + k)*(Kbar**2 + 2*Kbar*k - 2*Kbar + gamma_n**2 + k**2 - 2*k + 1))
+
+
+def second_order_wn_Gamma(Kbar, k, F, gamma1, gamma_mean, gamma_n):
+    """w_n^Gamma = -gamma_n <theta_n'^2>, power dissipated by friction in oscillator n >= 2; regime 2,
+    second-order form (C in the equation of Theta: effective damping gamma_R + i gamma_I = <chi
+    gamma>/<chi>; consistent deviations; w_1^Omega = (N-1) <w_n^Gamma>).
+
+    Parameters
+    ----------
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    F : amplitude of the periodic force on oscillator 1
+    gamma1 : damping of oscillator 1
+    gamma_mean : <gamma>, mean damping over the Omega-set
+    gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
+    """
+    M_0 = numpy.mean((gamma_n**2 + (Kbar + k - 1)**2)**(-1.0))
+    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar + k - 1)**2))
+    gamma_R = M_1/(M_0**2*(Kbar + k - 1)**2 + M_1**2)
+    gamma_I = (-M_0/(M_0**2*(Kbar + k - 1)**2 + M_1**2) + 1)*(Kbar + k - 1)
+    A = F*k*numpy.sqrt((Kbar**2*gamma_I**2 + 2*Kbar**2*gamma_I + Kbar**2*gamma_R**2 + Kbar**2 + 2*Kbar*gamma1*gamma_R*k - 2*Kbar*gamma_I**2 + 2*Kbar*gamma_I*k - 4*Kbar*gamma_I - 2*Kbar*gamma_R**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_I**2 - 2*gamma1**2*gamma_I*k + 2*gamma1**2*gamma_I + gamma1**2*gamma_R**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_I**2 - 2*gamma_I*k + 2*gamma_I + gamma_R**2 + k**2 - 2*k + 1)**(-1.0))
+    nu = (1/2)*A**2*(Kbar*gamma_R*k + gamma1*gamma_I**2 - 2*gamma1*gamma_I*k + 2*gamma1*gamma_I + gamma1*gamma_R**2 + gamma1*k**2 - 2*gamma1*k + gamma1)/(k*(Kbar*gamma_mean + gamma1*k))
+    return -1/2*gamma_n*(A**2*Kbar**2 - 2*A**2*Kbar*gamma_I + 2*A**2*Kbar*k - 2*A**2*Kbar + A**2*gamma_I**2 - 2*A**2*gamma_I*k + 2*A**2*gamma_I + A**2*gamma_R**2 + A**2*k**2 - 2*A**2*k + A**2 + 2*Kbar**2*nu**2 + 4*Kbar*k*nu**2 - 4*Kbar*nu**2 + 2*gamma_n**2*nu**2 + 2*k**2*nu**2 - 4*k*nu**2 + 2*nu**2)/(Kbar**2 + 2*Kbar*k - 2*Kbar + gamma_n**2 + k**2 - 2*k + 1)
+
+
+def second_order_wn_F(Kbar, k, F, gamma1, gamma_mean, gamma_n):
+    """w_n^F = k <sin(theta_1 - theta_n) theta_n'>, power from oscillator 1 to oscillator n >= 2;
+    regime 2, second-order form (C in the equation of Theta: effective damping gamma_R + i gamma_I =
+    <chi gamma>/<chi>; consistent deviations; w_1^Omega = (N-1) <w_n^Gamma>).
+
+    Parameters
+    ----------
+    Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
+    k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    F : amplitude of the periodic force on oscillator 1
+    gamma1 : damping of oscillator 1
+    gamma_mean : <gamma>, mean damping over the Omega-set
+    gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
+    """
+    M_0 = numpy.mean((gamma_n**2 + (Kbar + k - 1)**2)**(-1.0))
+    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar + k - 1)**2))
+    gamma_R = M_1/(M_0**2*(Kbar + k - 1)**2 + M_1**2)
+    gamma_I = (-M_0/(M_0**2*(Kbar + k - 1)**2 + M_1**2) + 1)*(Kbar + k - 1)
+    A = F*k*numpy.sqrt((Kbar**2*gamma_I**2 + 2*Kbar**2*gamma_I + Kbar**2*gamma_R**2 + Kbar**2 + 2*Kbar*gamma1*gamma_R*k - 2*Kbar*gamma_I**2 + 2*Kbar*gamma_I*k - 4*Kbar*gamma_I - 2*Kbar*gamma_R**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_I**2 - 2*gamma1**2*gamma_I*k + 2*gamma1**2*gamma_I + gamma1**2*gamma_R**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_I**2 - 2*gamma_I*k + 2*gamma_I + gamma_R**2 + k**2 - 2*k + 1)**(-1.0))
+    nu = (1/2)*A**2*(Kbar*gamma_R*k + gamma1*gamma_I**2 - 2*gamma1*gamma_I*k + 2*gamma1*gamma_I + gamma1*gamma_R**2 + gamma1*k**2 - 2*gamma1*k + gamma1)/(k*(Kbar*gamma_mean + gamma1*k))
+    return (1/2)*(A**2*Kbar**3*gamma_R - A**2*Kbar**2*gamma_I*gamma_n + 2*A**2*Kbar**2*gamma_R*k - A**2*Kbar**2*gamma_R + A**2*Kbar**2*gamma_n*k - A**2*Kbar**2*gamma_n + A**2*Kbar*gamma_I**2*gamma_n - 3*A**2*Kbar*gamma_I*gamma_n*k + 2*A**2*Kbar*gamma_I*gamma_n + A**2*Kbar*gamma_R**2*gamma_n + A**2*Kbar*gamma_R*k**2 - A**2*Kbar*gamma_R*k + 2*A**2*Kbar*gamma_n*k**2 - 3*A**2*Kbar*gamma_n*k + A**2*Kbar*gamma_n + A**2*gamma_I**2*gamma_n*k - 2*A**2*gamma_I*gamma_n*k**2 + 2*A**2*gamma_I*gamma_n*k + A**2*gamma_R**2*gamma_n*k + A**2*gamma_n*k**3 - 2*A**2*gamma_n*k**2 + A**2*gamma_n*k + 2*Kbar**3*gamma_mean*nu**2 + 4*Kbar**2*gamma_mean*k*nu**2 - 4*Kbar**2*gamma_mean*nu**2 + 2*Kbar**2*gamma_n*k*nu**2 + 2*Kbar*gamma_mean*gamma_n**2*nu**2 + 2*Kbar*gamma_mean*k**2*nu**2 - 4*Kbar*gamma_mean*k*nu**2 + 2*Kbar*gamma_mean*nu**2 + 4*Kbar*gamma_n*k**2*nu**2 - 4*Kbar*gamma_n*k*nu**2 + 2*gamma_n**3*k*nu**2 + 2*gamma_n*k**3*nu**2 - 4*gamma_n*k**2*nu**2 + 2*gamma_n*k*nu**2)/((Kbar + k)*(Kbar**2 + 2*Kbar*k - 2*Kbar + gamma_n**2 + k**2 - 2*k + 1))
