@@ -40,6 +40,14 @@ TWO_PI = 2 * math.pi
 _FIT_PERIODS = 6
 _FIT_SAMPLES = 64
 
+# The sources beyond "paper" and "derived" (hmfreduced.harmonic.SOURCES), each with the reduced model its
+# harmonic balance solves: the reduction/truncation split of "second-order" is measured against the
+# second-order reduced model, that of "consistent" (first-order Theta) against (m1a)/(mna)/(mea).
+_EXTRA_SOURCES = {"consistent": "reduced two-body", "second-order": "reduced second-order"}
+_EXTRA_COLUMNS = ["reduced_second_order", "reduction_err_second_order"] + [
+    f"{c}_{s.replace('-', '_')}" for s in _EXTRA_SOURCES for c in ("analytic", "hb_err", "total_err")]
+
+
 
 @dataclass(frozen=True)
 class Case:
@@ -156,7 +164,7 @@ class Validation:
     runs: dict = field(default_factory=dict, repr=False)
 
     COLUMNS = ("quantity", "full", "full_err", "reduced", "analytic", "derived", "reduction_err", "hb_err",
-               "hb_err_derived", "total_err", "total_err_derived", "note")
+               "hb_err_derived", "total_err", "total_err_derived", "note") + tuple(_EXTRA_COLUMNS)
 
     def table(self) -> str:
         """Readable terminal table."""
@@ -166,17 +174,22 @@ class Validation:
             lines.append(f"  !!! {msg}")
         lines.append(f"  numerical regime: full {self.classification['full']['regime']}, "
                      f"reduced {self.classification['reduced']['regime']}")
-        fmt = "  {:<16s} {:>13s} {:>8s} {:>13s} {:>13s} {:>13s} {:>10s} {:>10s} {:>10s} {:>10s} {:>10s}"
+        fmt = "  {:<16s} {:>13s} {:>8s} {:>13s} {:>13s} {:>13s} {:>10s} {:>10s} {:>10s} {:>10s} {:>10s}" \
+              " {:>10s} {:>10s} {:>10s} {:>10s}"
         lines.append(fmt.format("quantity", "full", "+-", "reduced", "paper", "derived", "reduct.err",
-                                "HB paper", "HB derived", "tot paper", "tot deriv"))
+                                "HB paper", "HB derived", "tot paper", "tot deriv", "tot consis", "red. 2nd",
+                                "HB 2nd", "tot 2nd"))
         for r in self.rows:
             def f(v, spec=".5e"):
                 return "—" if v is None or (isinstance(v, float) and math.isnan(v)) else format(v, spec)
             lines.append(fmt.format(r["quantity"], f(r["full"]), f(r["full_err"], ".1e"), f(r["reduced"]),
                                     f(r["analytic"]), f(r["derived"]), f(r["reduction_err"], ".2e"),
                                     f(r["hb_err"], ".2e"), f(r["hb_err_derived"], ".2e"), f(r["total_err"], ".2e"),
-                                    f(r["total_err_derived"], ".2e")))
-        lines.append("  errors: reduction = reduced vs full, HB = closed form vs reduced, tot = closed form vs full; "
+                                    f(r["total_err_derived"], ".2e"), f(r.get("total_err_consistent"), ".2e"),
+                                    f(r.get("reduction_err_second_order"), ".2e"),
+                                    f(r.get("hb_err_second_order"), ".2e"), f(r.get("total_err_second_order"), ".2e")))
+        lines.append("  errors: reduction = reduced vs full, HB = closed form vs reduced, tot = closed form vs full "
+                     "('2nd': the second-order reduced model and closed forms); "
                      "relative, or for w_n/eps_n rows the per-n error over the RMS of the values (max or RMS over n)")
         return "\n".join(lines)
 
@@ -212,6 +225,31 @@ def _vector_errors(a, b):
     return float(np.max(np.abs(e))), float(np.sqrt(np.mean(e ** 2))), e
 
 
+def _extra_columns(rows, vals: dict) -> None:
+    """Add the columns of _EXTRA_COLUMNS to ``rows`` from ``vals[quantity][which]`` (a float or an
+    Omega-set array; which in full, the reduced models and the sources), errors as in the other columns."""
+    for r in rows:
+        v = vals.get(r["quantity"])
+        if v is None:
+            continue
+        kind = v["kind"]
+
+        def err(a, b):
+            if kind == "scalar":
+                return _rel(a, b)
+            if kind == "sum rule":
+                return _vector_errors(a - a.mean(), b)[0]
+            return _vector_errors(a, b)[0 if kind == "max" else 1]
+
+        r["reduced_second_order"] = v["value"](v["reduced second-order"])
+        r["reduction_err_second_order"] = None if kind == "sum rule" else err(v["reduced second-order"], v["full"])
+        for src, red_form in _EXTRA_SOURCES.items():
+            tag = src.replace("-", "_")
+            r[f"analytic_{tag}"] = v["value"](v[src])
+            r[f"hb_err_{tag}"] = err(v[src], v[red_form])
+            r[f"total_err_{tag}"] = err(v[src], v["full"])
+
+
 # measured quantity -> name of the closed-form quantity, per regime (hmfreduced.harmonic)
 _ANALYTIC_NAMES = {
     "1a": {"eta": "eta", "Phi": "Phi", "eps": "eps"},
@@ -242,7 +280,8 @@ def validate(params: Params, regime: str, *, name: str = "custom", transient=Non
                 t_eval=t_eval)
     full = simulate(params, **opts)
     red = simulate_reduced(params, **opts)
-    ana = {src: harmonic.solve(params, regime, source=src) for src in ("paper", "derived")}
+    ana = {src: harmonic.solve(params, regime, source=src) for src in harmonic.SOURCES}
+    red2 = simulate_reduced(params, form="second-order", **opts)
     cls = {"full": classify(full).to_dict(), "reduced": classify(red).to_dict()}
     flagged = []
     for which in ("full", "reduced"):
@@ -311,5 +350,32 @@ def validate(params: Params, regime: str, *, name: str = "custom", transient=Non
                  "total_err": _vector_errors(ea["paper"], ef)[0], "total_err_derived": _vector_errors(ea["derived"], ef)[0],
                  "note": "max_n |err_n| / RMS_n"})
     per_n.update({"eps_full": ef, "eps_reduced": er, "eps_analytic": ea["paper"], "eps_derived": ea["derived"]})
+
+    runs = {"full": full, "reduced two-body": red, "reduced second-order": red2}
+    meas = {"full": mf, "reduced two-body": mr, "reduced second-order": measure_amplitudes(red2, regime)}
+    vals = {}
+    for w in ("w_Omega", "w_Gamma", "w_F"):
+        sym = w.replace("w_", "")
+        got = {**{key: np.asarray(getattr(run, w), dtype=float) for key, run in runs.items()},
+               **{src: np.asarray(getattr(ana[src], w), dtype=float) for src in _EXTRA_SOURCES}}
+        vals[f"w_1^{sym}"] = {"kind": "scalar", "value": float, **{key: v[0] for key, v in got.items()}}
+        vals[f"w_n^{sym} max"] = {"kind": "max", "value": lambda a: float(np.max(np.abs(a))),
+                                  **{key: v[1:] for key, v in got.items()}}
+        vals[f"w_n^{sym} rms"] = {"kind": "rms", "value": lambda a: float(np.sqrt(np.mean(a ** 2))),
+                                  **{key: v[1:] for key, v in got.items()}}
+        if w == "w_Omega":
+            vals["w_n^Omega max, sum rule"] = {"kind": "sum rule", "value": lambda a: float(np.sum(a)),
+                                               **{key: v[1:] for key, v in got.items()}}
+        per_n.update({f"{w}_reduced_second_order": got["reduced second-order"],
+                      **{f"{w}_{src.replace('-', '_')}": got[src] for src in _EXTRA_SOURCES}})
+    for key, aname in names.items():
+        if key != "eps":
+            vals[key] = {"kind": "scalar", "value": float, **{m: meas[m][key] for m in meas},
+                         **{src: float(ana[src].quantities[aname]) for src in _EXTRA_SOURCES}}
+    vals["|eps_n| max"] = {"kind": "max", "value": lambda a: float(np.max(a)),
+                           **{m: np.abs(meas[m]["eps"]) for m in meas},
+                           **{src: np.abs(np.asarray(ana[src].quantities[names["eps"]], dtype=float))
+                              for src in _EXTRA_SOURCES}}
+    _extra_columns(rows, vals)
     return Validation(name=name, regime=regime, params=params, rows=rows, per_n=per_n, classification=cls,
-                      conditions=conditions, flagged=flagged, runs={"full": full, "reduced": red, **ana})
+                      conditions=conditions, flagged=flagged, runs={"full": full, "reduced": red, "reduced_second_order": red2, **ana})
