@@ -349,8 +349,10 @@ def energy_rates(rates: dict, sol: dict, dev: dict, variant: str, regime: str) -
     if variant == "second-order":
         out["w1_Omega_direct"] = rates["w1_Omega"]
         out["w1_Omega"] = (N - 1) * OmegaMean(rates["wn_Gamma"])
-        out["w1_F"] = simplify_rational(-(out["w1_Omega"] + rates["w1_Gamma"]))
-        note += "; w_1^Omega = (N-1) <w_n^Gamma> (exact identity), w_1^F from the balance of oscillator 1"
+        note += "; w_1^Omega = (N-1) <w_n^Gamma> (exact identity)"
+    out["w1_F"] = -(out["w1_Omega"] + rates["w1_Gamma"])
+    out["w1_F"] = out["w1_F"] if out["w1_F"].has(OmegaMean) else simplify_rational(out["w1_F"])
+    note += "; w_1^F from the exact balance of oscillator 1"
     return out, note
 
 
