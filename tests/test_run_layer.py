@@ -244,3 +244,59 @@ def test_to_dict_is_strict_json():
 def test_bad_options_are_refused(kw, word):
     with pytest.raises(ValueError, match=word):
         h.RunOptions.build(**kw)
+
+
+# --------------------------------------------------------------------------- interruption, checkpoints
+@pytest.mark.parametrize("method", ["dop853", "cvode", "rk4"])
+def test_ctrl_c_stops_promptly(method):
+    """SIGINT during a long run raises KeyboardInterrupt within a second (CVODE reports no solver failure)."""
+    import os
+    import signal
+    import threading
+    import time
+
+    N = 200
+    p = h.Params.from_Kbar(N, 0.8, 100.0, h.draw_gamma(N, 0.2, 0.05, seed=1))
+    h.simulate(p, transient=1.0, window=2 * 12 * TWO_PI, n_sub=2, method=method)      # compile outside the timing
+    timer = threading.Timer(1.0, lambda: os.kill(os.getpid(), signal.SIGINT))
+    t0 = time.perf_counter()
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        h.simulate(p, transient=1e6, window=2 * 12 * TWO_PI, n_sub=2, method=method)
+    elapsed = time.perf_counter() - t0
+    timer.cancel()
+    assert elapsed < 1.0 + 2.0, elapsed
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def _corrupt_variants(path):
+    raw = path.read_bytes()
+    yield "truncated", raw[: len(raw) // 2]
+    flipped = bytearray(raw)
+    flipped[len(raw) // 3] ^= 0xFF
+    yield "flipped byte", bytes(flipped)
+    yield "empty", b""
+
+
+def test_corrupt_checkpoints_are_recomputed(tmp_path):
+    N = 6
+    p = h.Params.from_Kbar(N, 0.8, 20.0, h.draw_gamma(N, 0.2, 0.05, seed=2))
+    opts = dict(transient=60.0, window=4 * 12 * TWO_PI, n_sub=4)
+    whole = h.simulate(p, **opts)
+    ck = tmp_path / "run.npz"
+    h.simulate(p, checkpoint=ck, **opts)
+    good = ck.read_bytes()
+    for name, data in _corrupt_variants(ck):
+        ck.write_bytes(data)
+        with pytest.warns(RuntimeWarning, match="unreadable|wrong shape"):
+            again = h.simulate(p, checkpoint=ck, **opts)
+        assert np.array_equal(again.w_Omega, whole.w_Omega), name
+    # a checkpoint with the right key but arrays of the wrong size: refused, never handed to the kernel
+    ck.write_bytes(good)
+    with np.load(ck) as z:
+        d = {k: z[k] for k in z.files}
+    d["y"] = d["y"][:3]
+    np.savez(ck, **d)
+    with pytest.warns(RuntimeWarning, match="wrong shape"):
+        again = h.simulate(p, checkpoint=ck, **opts)
+    assert np.array_equal(again.w_Omega, whole.w_Omega)
