@@ -26,7 +26,9 @@ Steps (one function each, recorded on the :class:`~derivations.core.Derivation`)
 4. :func:`sigma_expansion` -- the moments for a damping distribution of mean <gamma> and variance
    sigma^2: gamma_R + i gamma_I = <gamma> - i sigma^2 chi(<gamma>) + O(sigma^3).
 5. Regime 1b (:func:`regime_1b`) and regime 2 (:func:`regime_2`): the harmonic balance of the paper's
-   ansatz with C in the equation of Theta (the "second-order" source), and with the consistent
+   ansatz with C in the equation of Theta (the "second-order" source; in 1b its mean also keeps the
+   oscillation of eta that (mnr1) drops, -k eta cos(tau - Theta): its dissipative part gamma_1 Kbar/F^2
+   shifts nu by ~1% in Figs. 3), and with the consistent
    deviations only (the "consistent" source: Theta as in the first-order derivation, the deviations
    fixed by sum_n eps_n = 0). R - 1 = O(sigma^2 A^2) in 1b and 2 enters at relative O(A^2), beyond
    the harmonic balance's order: it is dropped there (kept in the numerical second-order model).
@@ -266,6 +268,9 @@ def _hb_theta_1b(D: Derivation, with_C: bool) -> dict:
     if with_C:
         osc = scale(Th.osc, W)
         res += (gamma_R - gamma_mean) * sp.diff(osc, x) - gamma_I * osc
+        # the oscillation of eta that (mnr1) drops: -k sin(tau - eta - Theta) = -k sin(x - Theta~) + k eta~ cos x;
+        # it feeds only the mean (nu), where its dissipative part gamma_1 Kbar/F^2 is comparable to A's
+        res += k * epsilon * (epsilon * regime1b.U * sp.cos(x) + epsilon * regime1b.V * sp.sin(x)) * sp.cos(x)
     res = truncate(res, {epsilon: 2})
     h = harmonics(res)
     sol = sp.solve([order_part(h[("cos", 1)], epsilon, 1), order_part(h[("sin", 1)], epsilon, 1)], [P, Q],
@@ -274,7 +279,8 @@ def _hb_theta_1b(D: Derivation, with_C: bool) -> dict:
     out = {P: simplify_rational(sol[P]), Q: simplify_rational(sol[Q]), nu: simplify_rational(nu_sol)}
     A2 = simplify_rational(out[P] ** 2 + out[Q] ** 2)
     D.step(f"regime 1b: harmonic balance of (mnr1){' + C' if with_C else ''}",
-           "as regime1b, with C = (gamma_R - <gamma>) Theta' - gamma_I Theta in the equation of Theta" if with_C
+           "as regime1b, with C = (gamma_R - <gamma>) Theta' - gamma_I Theta in the equation of Theta, and the "
+           "oscillation U cos x + V sin x of eta in its mean (the -k eta cos(tau - Theta) that (mnr1) drops)" if with_C
            else "(mnr1) as in regime1b (first-order Theta)", P=out[P], Q=out[Q], A2=A2, nu=out[nu],
            nu_over_A2=simplify_rational(out[nu] / A2))
     out["A2"] = A2
@@ -305,6 +311,7 @@ def regime_1b(D: Derivation, d1b: Derivation) -> None:
     w1G_mu2 = d1b.results["w1_Gamma_mu2"].subs(uv)
     first = _hb_theta_1b(D, with_C=False)
     second = _hb_theta_1b(D, with_C=True)
+    second[nu] = simplify_rational(second[nu].subs(uv))
     eff = effective_damping(Kbar)
     for variant, sol in (("consistent", first), ("second-order", second)):
         s_th = {P: sol[P], Q: sol[Q], nu: sol[nu]}

@@ -75,7 +75,7 @@ def test_closed_forms_keep_the_sum_rules(regime):
 
 
 def test_effective_damping_reduces_to_the_mean_without_dispersion():
-    """sigma_gamma = 0: every source's closed forms coincide with "derived" (gamma_R = <gamma>, gamma_I = 0)."""
+    """sigma_gamma = 0: the new sources' rates and A coincide with "derived" (gamma_R = <gamma>, gamma_I = 0)."""
     N = 30
     g = np.full(N, 0.2)
     g[0] = 0.22
@@ -85,7 +85,10 @@ def test_effective_damping_reduces_to_the_mean_without_dispersion():
         s = H.solve(p, "1b", source=src)
         for w in ("w_Omega", "w_Gamma", "w_F"):
             np.testing.assert_allclose(getattr(s, w), getattr(d, w), rtol=1e-9, atol=1e-15)
-        assert s.A == pytest.approx(d.A, rel=1e-12) and s.nu == pytest.approx(d.nu, rel=1e-12)
+        assert s.A == pytest.approx(d.A, rel=1e-12)
+    # second-order nu also keeps the oscillation of eta in the mean of (mna): -k <eta cos(tau - Theta)>/<gamma>
+    U = d.eta_amp * np.cos(d.psi1)
+    assert H.solve(p, "1b", source="second-order").nu == pytest.approx(d.nu - p.k * U / (2 * p.gamma_mean), rel=1e-9)
 
 
 def test_second_order_amplitude_follows_sigma_squared():

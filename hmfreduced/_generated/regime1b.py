@@ -592,7 +592,7 @@ def second_order_A(Kbar, k, gamma_n):
     return k*numpy.sqrt((gamma_I**2 + 2*gamma_I + gamma_R**2 + 1)**(-1.0))
 
 
-def second_order_nu(Kbar, k, gamma_mean, gamma_n):
+def second_order_nu(Kbar, k, F, gamma1, gamma_mean, gamma_n):
     """nu, second-order form (C in the equation of Theta: effective damping gamma_R + i gamma_I = <chi
     gamma>/<chi>; consistent deviations; w_1^Omega = (N-1) <w_n^Gamma>).
 
@@ -600,6 +600,8 @@ def second_order_nu(Kbar, k, gamma_mean, gamma_n):
     ----------
     Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
     k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    F : amplitude of the periodic force on oscillator 1
+    gamma1 : damping of oscillator 1
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
@@ -607,7 +609,7 @@ def second_order_nu(Kbar, k, gamma_mean, gamma_n):
     M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar - 1)**2))
     gamma_R = M_1/(M_0**2*(Kbar - 1)**2 + M_1**2)
     gamma_I = (Kbar - 1)*(-M_0/(M_0**2*(Kbar - 1)**2 + M_1**2) + 1)
-    return (1/2)*gamma_R*k**2/(gamma_mean*(gamma_I**2 + 2*gamma_I + gamma_R**2 + 1))
+    return (1/2)*k*(F**2*gamma_R*k - 2*F*gamma_R*k + Kbar*gamma1*gamma_I**2 + 2*Kbar*gamma1*gamma_I + Kbar*gamma1*gamma_R**2 + Kbar*gamma1 + gamma1**2*gamma_R*k + gamma_R*k)/(gamma_mean*(F**2 - 2*F + gamma1**2 + 1)*(gamma_I**2 + 2*gamma_I + gamma_R**2 + 1))
 
 
 def second_order_eta_mean(Kbar, k, F, gamma1, gamma_n):
@@ -646,7 +648,7 @@ def second_order_eps_amp(Kbar, k, gamma_n):
     return k*numpy.sqrt((gamma_I**2 + gamma_R**2 - 2*gamma_R*gamma_n + gamma_n**2)/((Kbar**2 - 2*Kbar + gamma_n**2 + 1)*(gamma_I**2 + 2*gamma_I + gamma_R**2 + 1)))
 
 
-def second_order_eps_mean(Kbar, k, gamma_mean, gamma_n):
+def second_order_eps_mean(Kbar, k, F, gamma1, gamma_mean, gamma_n):
     """constant part of eps_n, second-order form (C in the equation of Theta: effective damping gamma_R
     + i gamma_I = <chi gamma>/<chi>; consistent deviations; w_1^Omega = (N-1) <w_n^Gamma>).
 
@@ -654,6 +656,8 @@ def second_order_eps_mean(Kbar, k, gamma_mean, gamma_n):
     ----------
     Kbar : Kbar = (N-1) K / N, coupling to the Omega-set mean field
     k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
+    F : amplitude of the periodic force on oscillator 1
+    gamma1 : damping of oscillator 1
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
@@ -661,7 +665,7 @@ def second_order_eps_mean(Kbar, k, gamma_mean, gamma_n):
     M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar - 1)**2))
     gamma_R = M_1/(M_0**2*(Kbar - 1)**2 + M_1**2)
     gamma_I = (Kbar - 1)*(-M_0/(M_0**2*(Kbar - 1)**2 + M_1**2) + 1)
-    return (1/2)*k**2*(Kbar**2*gamma_R*gamma_mean - Kbar**2*gamma_R*gamma_n - Kbar*gamma_I*gamma_mean*gamma_n - Kbar*gamma_R*gamma_mean + 2*Kbar*gamma_R*gamma_n - Kbar*gamma_mean*gamma_n + gamma_I**2*gamma_mean*gamma_n + 2*gamma_I*gamma_mean*gamma_n + gamma_R**2*gamma_mean*gamma_n - gamma_R*gamma_n**3 - gamma_R*gamma_n + gamma_mean*gamma_n)/(Kbar*gamma_mean*(Kbar**2 - 2*Kbar + gamma_n**2 + 1)*(gamma_I**2 + 2*gamma_I + gamma_R**2 + 1))
+    return (1/2)*k*(F**2*Kbar**2*gamma_R*gamma_mean*k - F**2*Kbar**2*gamma_R*gamma_n*k - F**2*Kbar*gamma_I*gamma_mean*gamma_n*k - F**2*Kbar*gamma_R*gamma_mean*k + 2*F**2*Kbar*gamma_R*gamma_n*k - F**2*Kbar*gamma_mean*gamma_n*k + F**2*gamma_I**2*gamma_mean*gamma_n*k + 2*F**2*gamma_I*gamma_mean*gamma_n*k + F**2*gamma_R**2*gamma_mean*gamma_n*k - F**2*gamma_R*gamma_n**3*k - F**2*gamma_R*gamma_n*k + F**2*gamma_mean*gamma_n*k - 2*F*Kbar**2*gamma_R*gamma_mean*k + 2*F*Kbar**2*gamma_R*gamma_n*k + 2*F*Kbar*gamma_I*gamma_mean*gamma_n*k + 2*F*Kbar*gamma_R*gamma_mean*k - 4*F*Kbar*gamma_R*gamma_n*k + 2*F*Kbar*gamma_mean*gamma_n*k - 2*F*gamma_I**2*gamma_mean*gamma_n*k - 4*F*gamma_I*gamma_mean*gamma_n*k - 2*F*gamma_R**2*gamma_mean*gamma_n*k + 2*F*gamma_R*gamma_n**3*k + 2*F*gamma_R*gamma_n*k - 2*F*gamma_mean*gamma_n*k + Kbar**3*gamma1*gamma_I**2*gamma_mean - Kbar**3*gamma1*gamma_I**2*gamma_n + 2*Kbar**3*gamma1*gamma_I*gamma_mean - 2*Kbar**3*gamma1*gamma_I*gamma_n + Kbar**3*gamma1*gamma_R**2*gamma_mean - Kbar**3*gamma1*gamma_R**2*gamma_n + Kbar**3*gamma1*gamma_mean - Kbar**3*gamma1*gamma_n + Kbar**2*gamma1**2*gamma_R*gamma_mean*k - Kbar**2*gamma1**2*gamma_R*gamma_n*k - 2*Kbar**2*gamma1*gamma_I**2*gamma_mean + 2*Kbar**2*gamma1*gamma_I**2*gamma_n - 4*Kbar**2*gamma1*gamma_I*gamma_mean + 4*Kbar**2*gamma1*gamma_I*gamma_n - 2*Kbar**2*gamma1*gamma_R**2*gamma_mean + 2*Kbar**2*gamma1*gamma_R**2*gamma_n - 2*Kbar**2*gamma1*gamma_mean + 2*Kbar**2*gamma1*gamma_n + Kbar**2*gamma_R*gamma_mean*k - Kbar**2*gamma_R*gamma_n*k - Kbar*gamma1**2*gamma_I*gamma_mean*gamma_n*k - Kbar*gamma1**2*gamma_R*gamma_mean*k + 2*Kbar*gamma1**2*gamma_R*gamma_n*k - Kbar*gamma1**2*gamma_mean*gamma_n*k + Kbar*gamma1*gamma_I**2*gamma_mean*gamma_n**2 + Kbar*gamma1*gamma_I**2*gamma_mean - Kbar*gamma1*gamma_I**2*gamma_n**3 - Kbar*gamma1*gamma_I**2*gamma_n + 2*Kbar*gamma1*gamma_I*gamma_mean*gamma_n**2 + 2*Kbar*gamma1*gamma_I*gamma_mean - 2*Kbar*gamma1*gamma_I*gamma_n**3 - 2*Kbar*gamma1*gamma_I*gamma_n + Kbar*gamma1*gamma_R**2*gamma_mean*gamma_n**2 + Kbar*gamma1*gamma_R**2*gamma_mean - Kbar*gamma1*gamma_R**2*gamma_n**3 - Kbar*gamma1*gamma_R**2*gamma_n + Kbar*gamma1*gamma_mean*gamma_n**2 + Kbar*gamma1*gamma_mean - Kbar*gamma1*gamma_n**3 - Kbar*gamma1*gamma_n - Kbar*gamma_I*gamma_mean*gamma_n*k - Kbar*gamma_R*gamma_mean*k + 2*Kbar*gamma_R*gamma_n*k - Kbar*gamma_mean*gamma_n*k + gamma1**2*gamma_I**2*gamma_mean*gamma_n*k + 2*gamma1**2*gamma_I*gamma_mean*gamma_n*k + gamma1**2*gamma_R**2*gamma_mean*gamma_n*k - gamma1**2*gamma_R*gamma_n**3*k - gamma1**2*gamma_R*gamma_n*k + gamma1**2*gamma_mean*gamma_n*k + gamma_I**2*gamma_mean*gamma_n*k + 2*gamma_I*gamma_mean*gamma_n*k + gamma_R**2*gamma_mean*gamma_n*k - gamma_R*gamma_n**3*k - gamma_R*gamma_n*k + gamma_mean*gamma_n*k)/(Kbar*gamma_mean*(F**2 - 2*F + gamma1**2 + 1)*(Kbar**2 - 2*Kbar + gamma_n**2 + 1)*(gamma_I**2 + 2*gamma_I + gamma_R**2 + 1))
 
 
 def second_order_w1_Omega(N, Kbar, k, gamma_n):
