@@ -45,10 +45,38 @@ from __future__ import annotations
 import sympy as sp
 
 from . import regime1b, regime2
-from .core import Derivation, Phase, compare, cos_series, harmonics, order_part, scale, simplify_rational, sin_series
-from .core import truncate
-from .reduction import C, e0 as r_e0, e1 as r_e1, e2 as r_e2, g as r_g, m2
-from .symbols import (A, F, Kbar, Kd, N, Theta0, epsilon, gamma1, gamma_mean, gamma_n, k, nu, sigma, x)
+from .core import (
+    Derivation,
+    Phase,
+    compare,
+    cos_series,
+    harmonics,
+    order_part,
+    scale,
+    simplify_rational,
+    sin_series,
+    truncate,
+)
+from .reduction import C, m2
+from .reduction import e0 as r_e0
+from .reduction import e1 as r_e1
+from .reduction import g as r_g
+from .symbols import (
+    A,
+    F,
+    Kbar,
+    Kd,
+    N,
+    Theta0,
+    epsilon,
+    gamma1,
+    gamma_mean,
+    gamma_n,
+    k,
+    nu,
+    sigma,
+    x,
+)
 
 P, Q, Ec, Es, e0 = regime1b.P, regime1b.Q, regime1b.Ec, regime1b.Es, regime1b.e0
 p1, q1, Fc, Fs, chi_ph = regime2.p1, regime2.q1, regime2.Fc, regime2.Fs, regime2.chi
@@ -148,8 +176,6 @@ def _omega_mean_rational(expr, Kd_):
     gamma_n^2/D_n = 1 - (Kd - 1)^2/D_n reduces every power; plain powers of gamma_n need <gamma> only
     up to the first (an error is raised otherwise).
     """
-    a = Kd_ - 1
-    Dsym = sp.Dummy("D")
     e = sp.cancel(sp.together(expr))
     num, den = sp.fraction(e)
     den_poly = sp.Poly(den, gamma_n)
@@ -173,12 +199,11 @@ def _omega_mean_rational(expr, Kd_):
         if j > 1:
             raise ValueError("second moment of gamma_n needed")
         mean += coef * gamma_mean**j
-    del Dsym, a
     return sp.expand(mean)
 
 
 def consistent_deviation(Kd_, theta_osc, weights: dict) -> dict:
-    """eps_n = E_c cos x + E_s sin x answering -(gamma_n - gamma_R) Theta' + gamma_I... at frequency 1."""
+    """eps_n = E_c cos x + E_s sin x answering -(gamma_n - gamma_R) Theta' - gamma_I Theta at frequency 1."""
     dev = Ec * sp.cos(x) + Es * sp.sin(x)
     Th_d = sp.diff(theta_osc, x)
     forcing = -(gamma_n - gamma_R) * Th_d - gamma_I * theta_osc

@@ -234,7 +234,7 @@ def _extra_columns(rows, vals: dict) -> None:
             continue
         kind = v["kind"]
 
-        def err(a, b):
+        def err(a, b, kind=kind):
             if kind == "scalar":
                 return _rel(a, b)
             if kind == "sum rule":
