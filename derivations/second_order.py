@@ -26,7 +26,9 @@ Steps (one function each, recorded on the :class:`~derivations.core.Derivation`)
 4. :func:`sigma_expansion` -- the moments for a damping distribution of mean <gamma> and variance
    sigma^2: gamma_R + i gamma_I = <gamma> - i sigma^2 chi(<gamma>) + O(sigma^3).
 5. Regime 1b (:func:`regime_1b`) and regime 2 (:func:`regime_2`): the harmonic balance of the paper's
-   ansatz with C in the equation of Theta (the "second-order" source), and with the consistent
+   ansatz with C in the equation of Theta (the "second-order" source; in 1b its mean also keeps the
+   oscillation of eta that (mnr1) drops, -k eta cos(tau - Theta): its dissipative part gamma_1 Kbar/F^2
+   shifts nu by ~1% in Figs. 3), and with the consistent
    deviations only (the "consistent" source: Theta as in the first-order derivation, the deviations
    fixed by sum_n eps_n = 0). R - 1 = O(sigma^2 A^2) in 1b and 2 enters at relative O(A^2), beyond
    the harmonic balance's order: it is dropped there (kept in the numerical second-order model).
@@ -43,10 +45,38 @@ from __future__ import annotations
 import sympy as sp
 
 from . import regime1b, regime2
-from .core import Derivation, Phase, compare, cos_series, harmonics, order_part, scale, simplify_rational, sin_series
-from .core import truncate
-from .reduction import C, e0 as r_e0, e1 as r_e1, e2 as r_e2, g as r_g, m2
-from .symbols import (A, F, Kbar, Kd, N, Theta0, epsilon, gamma1, gamma_mean, gamma_n, k, nu, sigma, x)
+from .core import (
+    Derivation,
+    Phase,
+    compare,
+    cos_series,
+    harmonics,
+    order_part,
+    scale,
+    simplify_rational,
+    sin_series,
+    truncate,
+)
+from .reduction import C, m2
+from .reduction import e0 as r_e0
+from .reduction import e1 as r_e1
+from .reduction import g as r_g
+from .symbols import (
+    A,
+    F,
+    Kbar,
+    Kd,
+    N,
+    Theta0,
+    epsilon,
+    gamma1,
+    gamma_mean,
+    gamma_n,
+    k,
+    nu,
+    sigma,
+    x,
+)
 
 P, Q, Ec, Es, e0 = regime1b.P, regime1b.Q, regime1b.Ec, regime1b.Es, regime1b.e0
 p1, q1, Fc, Fs, chi_ph = regime2.p1, regime2.q1, regime2.Fc, regime2.Fs, regime2.chi
@@ -146,8 +176,6 @@ def _omega_mean_rational(expr, Kd_):
     gamma_n^2/D_n = 1 - (Kd - 1)^2/D_n reduces every power; plain powers of gamma_n need <gamma> only
     up to the first (an error is raised otherwise).
     """
-    a = Kd_ - 1
-    Dsym = sp.Dummy("D")
     e = sp.cancel(sp.together(expr))
     num, den = sp.fraction(e)
     den_poly = sp.Poly(den, gamma_n)
@@ -171,12 +199,11 @@ def _omega_mean_rational(expr, Kd_):
         if j > 1:
             raise ValueError("second moment of gamma_n needed")
         mean += coef * gamma_mean**j
-    del Dsym, a
     return sp.expand(mean)
 
 
 def consistent_deviation(Kd_, theta_osc, weights: dict) -> dict:
-    """eps_n = E_c cos x + E_s sin x answering -(gamma_n - gamma_R) Theta' + gamma_I... at frequency 1."""
+    """eps_n = E_c cos x + E_s sin x answering -(gamma_n - gamma_R) Theta' - gamma_I Theta at frequency 1."""
     dev = Ec * sp.cos(x) + Es * sp.sin(x)
     Th_d = sp.diff(theta_osc, x)
     forcing = -(gamma_n - gamma_R) * Th_d - gamma_I * theta_osc
@@ -266,6 +293,9 @@ def _hb_theta_1b(D: Derivation, with_C: bool) -> dict:
     if with_C:
         osc = scale(Th.osc, W)
         res += (gamma_R - gamma_mean) * sp.diff(osc, x) - gamma_I * osc
+        # the oscillation of eta that (mnr1) drops: -k sin(tau - eta - Theta) = -k sin(x - Theta~) + k eta~ cos x;
+        # it feeds only the mean (nu), where its dissipative part gamma_1 Kbar/F^2 is comparable to A's
+        res += k * epsilon * (epsilon * regime1b.U * sp.cos(x) + epsilon * regime1b.V * sp.sin(x)) * sp.cos(x)
     res = truncate(res, {epsilon: 2})
     h = harmonics(res)
     sol = sp.solve([order_part(h[("cos", 1)], epsilon, 1), order_part(h[("sin", 1)], epsilon, 1)], [P, Q],
@@ -274,7 +304,8 @@ def _hb_theta_1b(D: Derivation, with_C: bool) -> dict:
     out = {P: simplify_rational(sol[P]), Q: simplify_rational(sol[Q]), nu: simplify_rational(nu_sol)}
     A2 = simplify_rational(out[P] ** 2 + out[Q] ** 2)
     D.step(f"regime 1b: harmonic balance of (mnr1){' + C' if with_C else ''}",
-           "as regime1b, with C = (gamma_R - <gamma>) Theta' - gamma_I Theta in the equation of Theta" if with_C
+           "as regime1b, with C = (gamma_R - <gamma>) Theta' - gamma_I Theta in the equation of Theta, and the "
+           "oscillation U cos x + V sin x of eta in its mean (the -k eta cos(tau - Theta) that (mnr1) drops)" if with_C
            else "(mnr1) as in regime1b (first-order Theta)", P=out[P], Q=out[Q], A2=A2, nu=out[nu],
            nu_over_A2=simplify_rational(out[nu] / A2))
     out["A2"] = A2
@@ -305,6 +336,7 @@ def regime_1b(D: Derivation, d1b: Derivation) -> None:
     w1G_mu2 = d1b.results["w1_Gamma_mu2"].subs(uv)
     first = _hb_theta_1b(D, with_C=False)
     second = _hb_theta_1b(D, with_C=True)
+    second[nu] = simplify_rational(second[nu].subs(uv))
     eff = effective_damping(Kbar)
     for variant, sol in (("consistent", first), ("second-order", second)):
         s_th = {P: sol[P], Q: sol[Q], nu: sol[nu]}
