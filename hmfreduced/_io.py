@@ -9,7 +9,7 @@ from typing import Callable, IO
 
 import numpy as np
 
-__all__ = ["atomic_write", "atomic_write_text", "json_default"]
+__all__ = ["atomic_write", "atomic_write_text", "json_default", "finite_tree"]
 
 
 def atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) -> None:
@@ -46,3 +46,16 @@ def json_default(o):
     if isinstance(o, np.generic):
         return o.item()
     raise TypeError(f"{type(o).__name__} is not JSON serializable")
+
+
+def finite_tree(v):
+    """A JSON-ready copy of nested dicts/lists/arrays with every non-finite float as None (JSON has no NaN)."""
+    if isinstance(v, dict):
+        return {str(k): finite_tree(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return [finite_tree(x) for x in (v.tolist() if isinstance(v, np.ndarray) else v)]
+    if isinstance(v, (float, np.floating)):
+        return float(v) if np.isfinite(v) else None
+    if isinstance(v, np.generic):
+        return v.item()
+    return v

@@ -6,15 +6,30 @@ or an editable install, and explains what to do otherwise.
 
 The same can be done without the package: ``python3 -m derivations.generate [--check]`` from the
 repository root.
+
+A fresh regeneration takes about half a minute, so a successful check or regeneration leaves a
+*stamp* beside the generated files (``hmfreduced/_generated/stamp.json``): hashes of
+``derivations/*.py``, of the generated files, and the SymPy version. :func:`is_current` answers from
+the stamp alone; the main job uses it to skip the check when nothing it depends on changed. The test
+suite always runs the full regenerate-and-diff check.
 """
 
 from __future__ import annotations
 
+import hashlib
 import importlib
+import importlib.metadata
+import json
 import sys
 from pathlib import Path
 
-__all__ = ["run", "find_derivations", "DerivationsNotFound"]
+from ._io import atomic_write_text
+
+__all__ = ["run", "find_derivations", "DerivationsNotFound", "stamp", "is_current", "STAMP"]
+
+# relative to the repository root
+STAMP = Path("hmfreduced") / "_generated" / "stamp.json"
+_GENERATED = (Path("hmfreduced") / "_generated", Path("derivations") / "REPORT.md")
 
 
 class DerivationsNotFound(RuntimeError):
@@ -42,6 +57,39 @@ def _generate_module(root: Path):
     return mod
 
 
+def _digest(files, root: Path) -> str:
+    h = hashlib.sha256()
+    for f in sorted(files):
+        h.update(f.relative_to(root).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def stamp(root: Path | None = None) -> dict:
+    """What the generated files depend on and what they are: hashes of ``derivations/*.py`` and of the
+    generated files (``hmfreduced/_generated/*.py``, ``derivations/REPORT.md``), and the SymPy version."""
+    root = find_derivations() if root is None else Path(root)
+    gen = []
+    for rel in _GENERATED:
+        p = root / rel
+        gen += sorted(p.glob("*.py")) if p.is_dir() else ([p] if p.exists() else [])
+    return {"derivations": _digest((root / "derivations").rglob("*.py"), root), "generated": _digest(gen, root),
+            "sympy": importlib.metadata.version("sympy")}
+
+
+def is_current(root: Path | None = None) -> bool:
+    """True if the stamp left by the last successful check or regeneration matches :func:`stamp` now."""
+    root = find_derivations() if root is None else Path(root)
+    try:
+        saved = json.loads((root / STAMP).read_text())
+    except (OSError, ValueError):
+        return False
+    return saved == stamp(root)
+
+
+def _write_stamp(root: Path) -> None:
+    atomic_write_text(root / STAMP, json.dumps(stamp(root), indent=1, sort_keys=True) + "\n")
+
+
 def run(outdir: str | Path | None = None, check: bool = False) -> int:
     """Regenerate ``hmfreduced/_generated/`` and ``derivations/REPORT.md``; return an exit code.
 
@@ -64,4 +112,7 @@ def run(outdir: str | Path | None = None, check: bool = False) -> int:
     argv = ["--check"] if check else []
     if outdir is not None:
         argv += ["--outdir", str(outdir)]
-    return int(gen.main(argv))
+    rc = int(gen.main(argv))
+    if rc == 0 and (outdir is None or Path(outdir).resolve() == root):
+        _write_stamp(root)
+    return rc

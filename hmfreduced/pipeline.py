@@ -1,38 +1,57 @@
 """The figure pipeline behind ``hmfreduced figures``: panels, their cache, the validation summary.
 
 A *panel* is the data one figure panel shows, computed through the public API: for Figs. 2-4 a
-:func:`hmfreduced.validate.validate` of the caption's parameters (full, reduced and analytic rates
-per oscillator); for Fig. 1 phase trajectories of the three regimes. Each panel's regime is decided
-by the classifier: when a caption's parameters do not reach the regime the figure is said to show,
-the panel is drawn at documented substitute parameters that do (``SUBSTITUTES``), and the evidence
-about the caption's parameters is kept in the panel and in the validation summary.
+:func:`hmfreduced.validate.validate` of the caption's parameters (full, reduced and closed-form rates
+per oscillator), with the last forcing periods of the full model's trajectory (Fig. 1 draws those of
+the panels fig2, fig3A and fig4A). Each panel's regime is decided by the classifier: when a
+caption's parameters do not reach the regime the figure is said to show, the panel is drawn at
+documented substitute parameters that do (``SUBSTITUTES``), and the evidence about the caption's
+parameters is kept in the panel and in the validation summary.
 
-Panels are cached as JSON under ``.cache/panels/``, keyed by the panel's parameters and settings and
-by a hash of the package's source (the code version); a cache entry is written atomically, so an
-interrupted run never leaves a corrupt one and a rerun recomputes only what is missing.
+Panels are computed in parallel worker processes (``workers``, default 2) and cached as JSON in
+``$HMFREDUCED_CACHE`` (default ``.cache/panels/`` under the current folder), keyed by the panel's
+parameters and settings and by a hash of the package's source. Each entry carries the SHA-256 of its
+data: an entry that does not parse or whose checksum does not match (a truncated file, ``{}``, a
+changed digit) is recomputed, with a :class:`CacheWarning` naming the file. Entries are written
+atomically, so an interrupted run leaves only whole entries and a rerun computes only what is missing.
+
+Output: full runs write ``figures/`` and ``docs/validation.md`` under the current folder (or
+``outdir``); quick runs (small N, short windows: for tests) write ``figures/quick/`` and mark every
+file as quick, and refuse to replace the files of a full run.
 """
 
 from __future__ import annotations
 
+import argparse
+import concurrent.futures as cf
 import hashlib
 import json
 import math
+import multiprocessing
 import os
+import signal
 import sys
 import time
-from dataclasses import replace
+import warnings
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
 
-from ._io import atomic_write_text, json_default
-from .validate import CASES, Case, validate
+from ._io import atomic_write_text, finite_tree, json_default
+from .validate import CASES, COLUMNS_DOC, Case, render, validate
 
-__all__ = ["PANELS", "SUBSTITUTES", "panel", "fig1_data", "code_version", "repo_root", "cache_dir",
-           "write_validation_summary", "run_all"]
+__all__ = ["PANELS", "SUBSTITUTES", "CacheWarning", "panel", "panels", "code_version", "cache_dir",
+           "output_paths", "write_validation_summary", "run_all", "script_main"]
 
 TWO_PI = 2 * math.pi
 PANELS = ("fig2", "fig3A", "fig3B", "fig3C", "fig4A", "fig4B", "fig4C")
+DEFAULT_WORKERS = 2
+# trajectory kept per panel for Fig. 1: the last periods of the validation's samples, five Omega-set
+# oscillators spread over the damping range
+_TRAJECTORY_PERIODS = 3
+_TRAJECTORY_OMEGA = 5
+_CACHE_FORMAT = 1
 
 # Fig. 2's caption (Kbar = 10, N = 100, <gamma> = 0.2) cannot give regime 1a: locking the Omega-set
 # needs <gamma> < k = Kbar/(N-1) = 0.101 (Eq. reg1a; the Omega-set's friction at unit speed must be
@@ -50,12 +69,12 @@ SUBSTITUTES = {
 _QUICK = dict(N=60, transient_factor=20.0, window=8 * 12 * TWO_PI)
 
 
-def repo_root() -> Path:
-    return Path(__file__).resolve().parents[1]
+class CacheWarning(UserWarning):
+    """A panel cache entry was unreadable or failed its checksum and is recomputed."""
 
 
 def cache_dir() -> Path:
-    return Path(os.environ.get("HMFREDUCED_CACHE", repo_root() / ".cache" / "panels"))
+    return Path(os.environ.get("HMFREDUCED_CACHE", Path.cwd() / ".cache" / "panels"))
 
 
 def code_version() -> str:
@@ -68,25 +87,48 @@ def code_version() -> str:
     return h.hexdigest()[:16]
 
 
-def _cached(kind: str, spec: dict, compute, *, progress) -> dict:
-    key = hashlib.sha256(json.dumps({"kind": kind, "spec": spec, "code": code_version()}, sort_keys=True,
-                                    default=float).encode()).hexdigest()[:24]
-    path = cache_dir() / f"{kind}-{key}.json"
-    if path.exists():
+# --------------------------------------------------------------------------- cache
+def _checksum(data) -> str:
+    return hashlib.sha256(json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=False).encode()).hexdigest()
+
+
+def _entry_path(kind: str, spec: dict, version: str) -> Path:
+    key = hashlib.sha256(json.dumps({"kind": kind, "spec": spec, "code": version}, sort_keys=True,
+                                    default=json_default).encode()).hexdigest()[:24]
+    return cache_dir() / f"{kind}-{key}.json"
+
+
+def _load(path: Path):
+    """The data of a cache entry, or None if absent; a corrupt entry warns (naming the file) and gives None."""
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        return None
+    except OSError as exc:
+        reason = f"unreadable ({exc.strerror})"
+    else:
         try:
-            data = json.loads(path.read_text())
-            progress(f"  {kind}: cached ({path.name})")
-            return data
-        except json.JSONDecodeError:
-            progress(f"  {kind}: unreadable cache entry {path.name}; recomputing")
-    t0 = time.perf_counter()
-    data = compute()
-    # no timings in the data: a regenerated figure's data must be identical when the physics is
-    atomic_write_text(path, json.dumps(data, default=json_default))
-    progress(f"  {kind}: computed in {time.perf_counter() - t0:.1f} s")
-    return data
+            entry = json.loads(text)
+        except ValueError:
+            reason = "not valid JSON (truncated?)"
+        else:
+            if not isinstance(entry, dict) or entry.get("format") != _CACHE_FORMAT or not isinstance(
+                    entry.get("data"), dict) or not isinstance(entry.get("sha256"), str):
+                reason = "not a panel cache entry"
+            elif _checksum(entry["data"]) != entry["sha256"]:
+                reason = "checksum mismatch (the data were changed)"
+            else:
+                return entry["data"]
+    warnings.warn(f"corrupt panel cache entry {path}: {reason}; recomputing it", CacheWarning, stacklevel=3)
+    return None
 
 
+def _store(path: Path, data: dict) -> None:
+    atomic_write_text(path, json.dumps({"format": _CACHE_FORMAT, "sha256": _checksum(data), "data": data},
+                                       allow_nan=False))
+
+
+# --------------------------------------------------------------------------- computing one panel
 def _case_for(case: Case, quick: bool) -> Case:
     return replace(case, N=_QUICK["N"]) if quick else case
 
@@ -98,160 +140,269 @@ def _run_options(params, quick: bool) -> dict:
             "window": _QUICK["window"]}
 
 
-def _validation_data(case: Case, quick: bool) -> dict:
+def _trajectory(run, params) -> dict:
+    """The last periods of the full model's samples: oscillator 1, five Omega-set oscillators, Theta."""
+    from .full import order_parameter
+
+    t, th = np.asarray(run.t), np.asarray(run.theta)
+    keep = t >= t[-1] - _TRAJECTORY_PERIODS * TWO_PI - 1e-9
+    order = np.argsort(params.gamma[1:], kind="stable") + 1
+    pick = [0] + [int(i) for i in order[np.linspace(0, len(order) - 1, _TRAJECTORY_OMEGA).round().astype(int)]]
+    _, Theta = order_parameter(th[keep])
+    Theta = np.unwrap(Theta)
+    # Theta on the branch of the Omega-set's mean phase
+    Theta += TWO_PI * np.round((th[keep][:, 1:].mean(axis=1) - Theta).mean() / TWO_PI)
+    return {"t": t[keep], "theta": th[keep][:, pick], "Theta": Theta, "indices": pick, "gamma": params.gamma[pick]}
+
+
+def _compute(case: Case, quick: bool) -> dict:
+    """One validation as JSON-ready data (a pure function of its arguments: run in worker processes)."""
     c = _case_for(case, quick)
     params = c.params()
     v = validate(params, c.regime, name=c.name, **_run_options(params, quick))
     d = v.to_dict()
     d["caption"] = c.caption
-    return d
+    d["trajectory"] = finite_tree(_trajectory(v.runs["full"], params))
+    # through JSON once, so fresh and cached data are the same objects (lists, floats, None)
+    return json.loads(json.dumps(d, default=json_default, allow_nan=False))
 
 
-def panel(name: str, *, quick: bool = False, progress=print) -> dict:
-    """Data of one panel of Figs. 2-4 (``name`` in :data:`PANELS`), computed or read from the cache.
+def _jobs(names, quick: bool) -> dict:
+    """kind -> (case, cache path) of every validation the panels ``names`` need (substitutes included:
+    they are computed alongside, since the caption's regime is known only after its run)."""
+    version = code_version()
+    jobs = {}
+    for name in names:
+        if name not in CASES:
+            raise ValueError(f"unknown panel {name!r}; known: {', '.join(PANELS)}")
+        todo = [(name, CASES[name])]
+        if name in SUBSTITUTES:
+            todo.append((f"{name}-substitute", SUBSTITUTES[name][0]))
+        for kind, case in todo:
+            spec = {"case": asdict(case), "quick": quick}
+            jobs[kind] = (case, _entry_path(kind, spec, version))
+    return jobs
 
-    Returns a dict with 'shown' (the validation drawn: per-oscillator rates full / reduced /
-    analytic and the error-budget rows), 'caption' (the validation at the caption's parameters)
-    and 'substituted' (None, or the reason the caption's parameters were replaced).
-    """
-    if name not in CASES:
-        raise ValueError(f"unknown panel {name!r}; known: {', '.join(PANELS)}")
+
+def _assemble(name: str, results: dict, quick: bool) -> dict:
     case = CASES[name]
-    spec = {"case": case.__dict__, "quick": quick}
-    caption = _cached(f"{name}", spec, lambda: _validation_data(case, quick), progress=progress)
+    caption = results[name]
     reached = caption["classification"]["full"]["regime"]
-    out = {"name": name, "regime": case.regime, "caption": caption, "shown": caption, "substituted": None}
+    out = {"name": name, "regime": case.regime, "quick": quick, "case": asdict(case), "shown_case": asdict(case),
+           "caption": caption, "shown": caption, "substituted": None}
     if reached != case.regime:
         if name not in SUBSTITUTES:
             out["substituted"] = (f"the caption's parameters reach regime {reached}, not {case.regime}, and no "
                                   f"substitute is documented: the panel shows the caption's parameters, flagged")
             return out
         sub, reason = SUBSTITUTES[name]
-        spec_s = {"case": sub.__dict__, "quick": quick}
-        out["shown"] = _cached(f"{name}-substitute", spec_s, lambda: _validation_data(sub, quick), progress=progress)
-        out["substituted"] = reason
+        out.update(shown=results[f"{name}-substitute"], shown_case=asdict(sub), substituted=reason)
     return out
 
 
-def fig1_data(*, quick: bool = False, progress=print, periods: float = 3.0) -> dict:
-    """Phase trajectories for Fig. 1: one simulation per regime, the last ``periods`` forcing periods.
+# --------------------------------------------------------------------------- worker processes
+def _worker_init(parent: int) -> None:
+    # Ctrl-C is the parent's to handle (it ends the workers); a worker must not outlive its parent
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        import ctypes
 
-    Regimes are drawn from the shown panels of Figs. 2, 3A and 4A; returns, per regime, 't' and
-    'theta' (oscillator 1 and five Omega-set oscillators spread over the damping range), the
-    classifier's verdict and the oscillator indices.
-    """
-    from .full import simulate
-    from .regimes import classify
+        PR_SET_PDEATHSIG = 1
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    if os.getppid() != parent:             # the parent died before the death signal was armed
+        os._exit(1)
 
-    sources = {"1a": SUBSTITUTES["fig2"][0], "1b": CASES["fig3A"], "2": CASES["fig4A"]}
+
+def _end_workers(pool: cf.ProcessPoolExecutor) -> None:
+    """Stop a pool at once: cancel what has not started and terminate the workers."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())    # no public API before Python 3.14
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    for p in procs:
+        p.join(timeout=5)
+
+
+def _compute_all(todo: dict, quick: bool, workers: int, say) -> dict:
+    """Compute the jobs ``todo`` (kind -> (case, path)), storing each in the cache as it completes."""
     out = {}
-    for regime, case in sources.items():
-        c = _case_for(case, quick)
-
-        def compute(c=c):
-            params = c.params()
-            opts = _run_options(params, quick)
-            from .integrate import default_transient, default_window
-            T0 = opts.get("transient", default_transient(params))
-            W = opts.get("window", default_window())
-            t = np.linspace(T0 + W - periods * TWO_PI, T0 + W, int(periods * 100) + 1)
-            run = simulate(params, t_eval=t, **opts)
-            order = np.argsort(params.gamma[1:]) + 1
-            pick = [0] + list(order[np.linspace(0, len(order) - 1, 5).round().astype(int)])
-            return {"t": run.t, "theta": run.theta[:, pick], "indices": pick, "gamma": params.gamma[pick],
-                    "regime_reached": classify(run).to_dict(), "case": c.name, "caption": c.caption}
-
-        out[regime] = _cached(f"fig1-{regime}", {"case": c.__dict__, "quick": quick, "periods": periods}, compute,
-                              progress=progress)
+    if not todo:
+        return out
+    items = list(todo.items())
+    t0 = time.perf_counter()
+    if workers <= 1 or len(items) == 1:
+        for i, (kind, (case, path)) in enumerate(items, 1):
+            out[kind] = _compute(case, quick)
+            _store(path, out[kind])
+            say(f"  [{i}/{len(items)}] {kind}: computed ({time.perf_counter() - t0:.1f} s)")
+        return out
+    pool = cf.ProcessPoolExecutor(max_workers=min(workers, len(items)),
+                                  mp_context=multiprocessing.get_context("spawn"),
+                                  initializer=_worker_init, initargs=(os.getpid(),))
+    try:
+        futures = {pool.submit(_compute, case, quick): (kind, path) for kind, (case, path) in items}
+        for i, fut in enumerate(cf.as_completed(futures), 1):
+            kind, path = futures[fut]
+            out[kind] = fut.result()
+            _store(path, out[kind])
+            say(f"  [{i}/{len(items)}] {kind}: computed ({time.perf_counter() - t0:.1f} s)")
+    except BaseException:
+        _end_workers(pool)
+        raise
+    pool.shutdown(wait=True)
     return out
+
+
+def panels(names=PANELS, *, quick: bool = False, workers: int = DEFAULT_WORKERS, progress=print) -> dict:
+    """Data of the panels ``names`` (in :data:`PANELS`), read from the cache or computed in parallel.
+
+    Each value is a dict with 'shown' (the validation drawn: per-oscillator rates full / reduced /
+    each closed form, the error-budget rows, the trajectory), 'caption' (the validation at the
+    caption's parameters), 'case' and 'shown_case' (their parameters), 'substituted' (None, or the
+    reason the caption's parameters were replaced) and 'quick'.
+    """
+    jobs = _jobs(names, quick)
+    results, todo = {}, {}
+    for kind, (case, path) in jobs.items():
+        data = _load(path)
+        if data is None:
+            todo[kind] = (case, path)
+        else:
+            results[kind] = data
+            progress(f"  {kind}: cached ({path.name})")
+    results.update(_compute_all(todo, quick, workers, progress))
+    return {name: _assemble(name, results, quick) for name in names}
+
+
+def panel(name: str, *, quick: bool = False, progress=print) -> dict:
+    """Data of one panel of Figs. 2-4 (see :func:`panels`), computed in this process if not cached."""
+    return panels((name,), quick=quick, workers=1, progress=progress)[name]
 
 
 # --------------------------------------------------------------------------- summary
-def _fmt(v, spec):
-    if v is None or (isinstance(v, float) and math.isnan(v)):
-        return "—"
-    return format(v, spec)
-
-
-def write_validation_summary(panels: dict, path: Path, *, quick: bool) -> None:
+def write_validation_summary(panel_data: dict, path: Path, *, quick: bool) -> None:
     """Markdown page with the error budget of every panel (and the caption evidence)."""
-    lines = ["# Validation: full vs reduced vs analytic, per paper panel", "",
-             "Generated by `hmfreduced figures`" + (" --quick (small N: not the paper's numbers)" if quick else "")
-             + ". Columns: full numerics (CVODE rtol 1e-10, with its averaging error), reduced numerics "
-               "(Eqs. m1a/mna/mea), the closed forms as printed in the paper and as derived consistently "
-               "(`derivations/REPORT.md`); *reduction error* = (reduced - full)/|full|, *HB error* = "
-               "(closed form - reduced)/|reduced|, *total error* = (closed form - full)/|full|. Omega-set rows: max and RMS over n of the per-oscillator error "
-               "relative to the RMS of the values. The *sum rule* row gives sum_n w_n^Omega (exactly 0 in the "
-               "dynamics) and the HB error left once the closed form's Omega-set mean is removed.", ""]
-    for name, p in panels.items():
-        shown = p["shown"]
-        lines.append(f"## {name} (regime {p['regime']})")
-        lines.append("")
-        lines.append(f"Caption: {p['caption']['caption']}. Full model at the caption's parameters reaches "
-                     f"**{p['caption']['classification']['full']['regime']}** "
-                     f"({p['caption']['classification']['full']['reason']}).")
+    lines = ["# Validation: full vs reduced vs closed forms, per paper panel", "",
+             "Generated by `hmfreduced figures`" + (" --quick (QUICK MODE, small N: not the paper's numbers)"
+                                                     if quick else "") + ". " + COLUMNS_DOC, ""]
+    for name, p in panel_data.items():
+        shown, cap = p["shown"], p["caption"]
+        lines += [f"## {name} (regime {p['regime']})", "",
+                  f"Caption: {cap['caption']}. Full model at the caption's parameters reaches "
+                  f"**{cap['classification']['full']['regime']}** ({cap['classification']['full']['reason']})."]
         if p["substituted"]:
-            lines.append("")
-            lines.append(f"**Substituted:** {p['substituted']}. Shown: {shown['caption']}; reaches "
-                         f"**{shown['classification']['full']['regime']}**.")
-        for msg in shown.get("flagged", []):
-            lines.append(f"\n> warning: {msg}")
-        lines += ["", "| quantity | full | ± | reduced | paper | derived | reduction err | HB err paper | "
-                  "HB err derived | total err paper | total err derived |",
-                  "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
-        for r in shown["rows"]:
-            lines.append(f"| {r['quantity']} | {_fmt(r['full'], '.5e')} | {_fmt(r['full_err'], '.1e')} | "
-                         f"{_fmt(r['reduced'], '.5e')} | {_fmt(r['analytic'], '.5e')} | {_fmt(r['derived'], '.5e')} | "
-                         f"{_fmt(r['reduction_err'], '.2e')} | {_fmt(r['hb_err'], '.2e')} | "
-                         f"{_fmt(r['hb_err_derived'], '.2e')} | {_fmt(r['total_err'], '.2e')} | "
-                         f"{_fmt(r['total_err_derived'], '.2e')} |")
+            lines += ["", f"**Substituted:** {p['substituted']}. Shown: {shown['caption']}; reaches "
+                          f"**{shown['classification']['full']['regime']}**."]
+        lines += [f"\n> warning: {msg}" for msg in shown.get("flagged", [])]
+        lines += ["", render(shown["rows"], "markdown")]
         conds = shown.get("conditions", {})
         if conds:
             lines += ["", "A-priori conditions: " + "; ".join(
-                f"{k}: {_fmt(v.get('ratio'), '.3g')} ({'holds' if v.get('holds') else 'fails'})"
-                for k, v in conds.items())]
+                f"{k}: {'—' if v.get('ratio') is None else format(v['ratio'], '.3g')} "
+                f"({'holds' if v.get('holds') else 'fails'})" for k, v in conds.items())]
         lines.append("")
-    atomic_write_text(path, "\n".join(lines) + "\n")
+    atomic_write_text(path, "\n".join(lines))
 
 
-def _load_figure_script(path: Path):
-    import importlib.util
+# --------------------------------------------------------------------------- the main job
+def output_paths(*, quick: bool, outdir=None, root=None) -> tuple[Path, Path]:
+    """(folder of the figures, path of the validation summary) of a run.
 
-    spec = importlib.util.spec_from_file_location(path.stem, path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    Full runs: ``root/figures`` and ``root/docs/validation.md`` (``root``: the current folder), or
+    ``outdir`` and ``outdir/validation.md``. Quick runs: ``root/figures/quick`` (or ``outdir``) and
+    ``validation-quick.md`` there.
+    """
+    root = Path.cwd() if root is None else Path(root)
+    if outdir is not None:
+        figdir = Path(outdir)
+        return figdir, figdir / ("validation-quick.md" if quick else "validation.md")
+    if quick:
+        figdir = root / "figures" / "quick"
+        return figdir, figdir / "validation-quick.md"
+    return root / "figures", root / "docs" / "validation.md"
 
 
-def run_all(*, quick: bool = False, outdir: Path | None = None, check_derivations: bool = True,
-            progress=None) -> dict:
-    """The main job: check derivations, compute (or load) every panel, draw every figure, summarise."""
+def _refuse_to_replace_full(figdir: Path) -> None:
+    """Quick output never replaces the figures of a full run."""
+    for stem in ("fig1", "fig2", "fig3", "fig4"):
+        p = figdir / f"{stem}.json"
+        if not p.exists():
+            continue
+        try:
+            quick = json.loads(p.read_text()).get("quick")
+        except (ValueError, AttributeError, OSError):
+            quick = None
+        if quick is not True:
+            raise ValueError(f"{figdir} holds the figures of a full run ({p.name}); quick output would replace "
+                             "them: choose another --outdir")
+
+
+def _check_derivations(say) -> None:
+    from . import derive
+
+    try:
+        root = derive.find_derivations()
+    except derive.DerivationsNotFound:
+        say("derivations/ not found (installed package): the generated closed forms are used as shipped")
+        return
+    if derive.is_current(root):
+        say("derivations: unchanged since the last check (stamp matches); not re-derived")
+        return
+    say("checking that the derivations are current (regenerating with SymPy) ...")
+    if derive.run(check=True) != 0:
+        raise ValueError("hmfreduced/_generated differs from a fresh derivation: run `hmfreduced derive` first")
+
+
+def run_all(*, quick: bool = False, outdir=None, check_derivations: bool = True, progress=None,
+            workers: int = DEFAULT_WORKERS, figures=None) -> dict:
+    """The main job: check derivations, compute (or load) every panel, draw every figure, summarise.
+
+    Returns {"files": [paths written], "wall_time": seconds}.
+    """
+    from . import plotting
+
     say = progress or (lambda line: print(line, file=sys.stderr, flush=True))
     t0 = time.perf_counter()
-    root = repo_root()
-    figdir = root / "figures"
-    if not figdir.is_dir():
-        raise ValueError(f"figure scripts not found in {figdir} (run from a clone of the repository)")
-    outdir = Path(outdir) if outdir is not None else figdir
+    figdir, summary = output_paths(quick=quick, outdir=outdir)
+    if quick:
+        _refuse_to_replace_full(figdir)
+    stems = tuple(plotting.FIGURES) if figures is None else tuple(figures)
+    names = PANELS if figures is None else tuple(dict.fromkeys(n for s in stems for n in plotting.NEEDS[s]))
     if check_derivations:
-        from .derive import run as derive_run
-        say("checking that the derivations are current ...")
-        if derive_run(check=True) != 0:
-            raise ValueError("hmfreduced/_generated differs from a fresh derivation: run `hmfreduced derive` first")
-    panels = {}
-    for i, name in enumerate(PANELS, 1):
-        say(f"[panel {i}/{len(PANELS)}] {name}")
-        panels[name] = panel(name, quick=quick, progress=say)
-    say("[fig1] trajectories")
-    f1 = fig1_data(quick=quick, progress=say)
+        _check_derivations(say)
+    with warnings.catch_warnings():
+        warnings.simplefilter("always", CacheWarning)
+        shown = warnings.showwarning
+        warnings.showwarning = lambda msg, cat, *a, **k: (say(f"warning: {msg}") if issubclass(cat, CacheWarning)
+                                                          else shown(msg, cat, *a, **k))
+        try:
+            say(f"panels ({len(names)}; {workers} worker processes for those not cached):")
+            data = panels(names, quick=quick, workers=workers, progress=say)
+        finally:
+            warnings.showwarning = shown
     written = []
-    for script in sorted(figdir.glob("fig*.py")):
-        say(f"drawing {script.name}")
-        mod = _load_figure_script(script)
-        written += mod.draw(panels=panels, fig1=f1, outdir=outdir)
-    summary = (outdir if quick else root / "docs") / ("validation-quick.md" if quick else "validation.md")
-    write_validation_summary(panels, summary, quick=quick)
-    written.append(summary)
+    for stem in stems:
+        say(f"drawing {stem}")
+        written += plotting.draw(stem, data, figdir)
+    if figures is None:
+        write_validation_summary(data, summary, quick=quick)
+        written.append(summary)
     wall = time.perf_counter() - t0
     say(f"done: {len(written)} files in {wall:.1f} s")
     return {"files": [str(p) for p in written], "wall_time": wall}
+
+
+def script_main(stem: str, argv=None) -> int:
+    """Entry of the scripts ``figures/figN.py``: draw one figure (``--quick``, ``--outdir DIR``)."""
+    ap = argparse.ArgumentParser(prog=f"{stem}.py", description=f"Draw {stem} (data computed or read from the cache).")
+    ap.add_argument("--quick", action="store_true", help="low-cost version (small N, short windows)")
+    ap.add_argument("--outdir", type=Path, help="where to write (default: figures/, or figures/quick/ with --quick)")
+    args = ap.parse_args(argv)
+    try:
+        out = run_all(quick=args.quick, outdir=args.outdir, check_derivations=False, figures=(stem,))
+    except ValueError as exc:
+        print(f"{stem}: error: {exc}", file=sys.stderr)
+        return 2
+    print("\n".join(out["files"]))
+    return 0

@@ -5,10 +5,12 @@ frequencies are computed three ways:
 
 1. full: Eqs. (mot1)/(motn) under CVODE at rtol 1e-10 (:func:`hmfreduced.simulate`), with error bars;
 2. reduced: Eqs. (m1a)/(mna)/(mea) under the same integrator (:func:`hmfreduced.reduced.simulate_reduced`);
-3. analytic: the harmonic-balance closed forms (:mod:`hmfreduced.harmonic`).
+3. closed forms: the harmonic-balance formulas of :mod:`hmfreduced.harmonic`, one value per source
+   in ``harmonic.SOURCES`` (the paper's printed formulas, the consistent derivation, ...).
 
 The *reduction error* (reduced - full) measures the hypotheses R = 1, decorrelated friction and
-Kbar >> k; the *harmonic-balance error* (analytic - reduced) measures the truncation of the ansatz.
+Kbar >> k; the *truncation error* (closed form - reduced) measures the truncation of the
+harmonic-balance ansatz; the *total error* (closed form - full) is what a user of the formula sees.
 For the Omega-set the errors are reported per oscillator relative to the RMS of the full values
 over the Omega-set (individual rates cross zero at gamma_n = <gamma>, where a pointwise relative
 error is meaningless), as their maximum and RMS.
@@ -28,12 +30,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._io import finite_tree, json_default
 from .full import order_parameter, simulate
 from .params import Params, draw_gamma
 from .reduced import simulate_reduced
 from .regimes import classify
 
-__all__ = ["CASES", "Case", "Validation", "case_params", "validate", "measure_amplitudes"]
+__all__ = ["CASES", "Case", "Row", "Validation", "case_params", "validate", "measure_amplitudes", "render",
+           "COLUMNS_DOC"]
 
 TWO_PI = 2 * math.pi
 # periods at the end of the window sampled for amplitude fits, and samples per period
@@ -140,10 +144,131 @@ def measure_amplitudes(run, regime: str) -> dict:
     return out
 
 
+# --------------------------------------------------------------------------- rows and rendering
+def _num(v) -> float | None:
+    """A finite float, or None (missing or not finite)."""
+    if v is None:
+        return None
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+@dataclass(frozen=True)
+class Row:
+    """One quantity of the error budget: full and reduced numerics, each closed form, the errors.
+
+    ``closed``, ``truncation_err`` and ``total_err`` map each source of :data:`harmonic.SOURCES`
+    to a value. Errors are relative ((x - ref) / |ref|), or, for per-oscillator rows (``w_n^...``,
+    ``|eps_n|``), the max or RMS over n of the per-n error relative to the RMS of the reference
+    values (``note`` says which). None marks a value that does not exist (e.g. no error bar).
+    """
+
+    quantity: str
+    full: float | None
+    full_err: float | None
+    reduced: float | None
+    closed: dict
+    reduction_err: float | None
+    truncation_err: dict
+    total_err: dict
+    note: str = ""
+
+    def to_dict(self) -> dict:
+        """JSON-ready (None for non-finite numbers)."""
+        return {"quantity": self.quantity, "full": _num(self.full), "full_err": _num(self.full_err),
+                "reduced": _num(self.reduced), "closed": {s: _num(v) for s, v in self.closed.items()},
+                "reduction_err": _num(self.reduction_err),
+                "truncation_err": {s: _num(v) for s, v in self.truncation_err.items()},
+                "total_err": {s: _num(v) for s, v in self.total_err.items()}, "note": self.note}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Row:
+        return cls(**{k: d[k] for k in ("quantity", "full", "full_err", "reduced", "closed", "reduction_err",
+                                        "truncation_err", "total_err")}, note=d.get("note", ""))
+
+
+COLUMNS_DOC = (
+    "Columns: *full* numerics (CVODE rtol 1e-10) with *±* its averaging error; *reduced* numerics "
+    "(Eqs. m1a/mna/mea); one column per closed-form source (*paper*: the formulas as printed; "
+    "*derived*: the consistent derivation of `derivations/REPORT.md`; further sources as they exist). "
+    "Errors: *reduction* = (reduced - full)/|full| (the hypotheses R = 1, decorrelated friction, "
+    "Kbar >> k); *truncation* = (closed form - reduced)/|reduced| (the harmonic-balance ansatz); "
+    "*total* = (closed form - full)/|full|. Rows `w_n^... max/rms` and `|eps_n| max`: max or RMS over "
+    "the Omega-set of the per-oscillator error relative to the RMS of the reference values. The "
+    "*sum rule* row gives sum_n w_n^Omega (exactly 0 in the dynamics) and the error left once the "
+    "closed form's Omega-set mean is removed.")
+
+
+def _sources_of(rows) -> tuple:
+    out = []
+    for r in rows:
+        for s in r.closed:
+            if s not in out:
+                out.append(s)
+    return tuple(out)
+
+
+def _columns(sources) -> list:
+    """(CSV name, display header, getter, number format) of every column, in order."""
+    cols = [("quantity", "quantity", lambda r: r.quantity, None),
+            ("full", "full", lambda r: r.full, ".5e"),
+            ("full_err", "±", lambda r: r.full_err, ".1e"),
+            ("reduced", "reduced", lambda r: r.reduced, ".5e")]
+    cols += [(s, s, (lambda r, s=s: r.closed.get(s)), ".5e") for s in sources]
+    cols.append(("reduction_err", "reduction err", lambda r: r.reduction_err, ".2e"))
+    cols += [(f"truncation_err_{s}", f"truncation err {s}", (lambda r, s=s: r.truncation_err.get(s)), ".2e")
+             for s in sources]
+    cols += [(f"total_err_{s}", f"total err {s}", (lambda r, s=s: r.total_err.get(s)), ".2e") for s in sources]
+    return cols
+
+
+def _cell(v, spec, missing="—") -> str:
+    if spec is None:
+        return str(v)
+    v = _num(v)
+    return missing if v is None else format(v, spec)
+
+
+def render(rows, fmt: str) -> str:
+    """The error-budget rows as ``fmt``: "markdown", "csv", "json" or "text" (a terminal table).
+
+    One column per closed-form source present in the rows. CSV and JSON leave missing values empty
+    or null (never NaN); markdown and text print them as "—".
+    """
+    rows = [r if isinstance(r, Row) else Row.from_dict(r) for r in rows]
+    cols = _columns(_sources_of(rows))
+    if fmt == "json":
+        return json.dumps([r.to_dict() for r in rows], allow_nan=False)
+    if fmt == "csv":
+        buf = io.StringIO()
+        wr = csv.writer(buf, lineterminator="\n")
+        wr.writerow([c[0] for c in cols] + ["note"])
+        for r in rows:
+            wr.writerow([_cell(get(r), spec, missing="") if spec else get(r) for _, _, get, spec in cols] + [r.note])
+        return buf.getvalue()
+    if fmt == "markdown":
+        lines = ["| " + " | ".join(c[1] for c in cols) + " |",
+                 "|" + "|".join("---" if c[3] is None else "---:" for c in cols) + "|"]
+        lines += ["| " + " | ".join(_cell(get(r), spec) for _, _, get, spec in cols) + " |" for r in rows]
+        return "\n".join(lines)
+    if fmt == "text":
+        table = [[c[1] for c in cols]] + [[_cell(get(r), spec) for _, _, get, spec in cols] for r in rows]
+        widths = [max(len(line[i]) for line in table) for i in range(len(cols))]
+        return "\n".join("  " + "  ".join(cell.ljust(w) if i == 0 else cell.rjust(w)
+                                          for i, (cell, w) in enumerate(zip(line, widths))) for line in table)
+    raise ValueError(f"unknown format {fmt!r}; expected 'markdown', 'csv', 'json' or 'text'")
+
+
 # --------------------------------------------------------------------------- validation
 @dataclass
 class Validation:
-    """Result of :func:`validate`: rows of the error budget, per-oscillator data, the evidence."""
+    """Result of :func:`validate`: rows of the error budget, per-oscillator data, the evidence.
+
+    ``per_n`` holds arrays over the oscillators (shape (N,), index 0 = oscillator 1; ``eps_*`` shape
+    (N-1,)): ``{rate}_full``, ``{rate}_full_err``, ``{rate}_reduced`` and ``{rate}_{source}`` for each
+    rate in ("w_Omega", "w_Gamma", "w_F") and each closed-form source, ``eps_full``, ``eps_reduced``,
+    ``eps_{source}``, ``gamma``. ``runs`` keeps the full and reduced :class:`~hmfreduced.Run`.
+    """
 
     name: str
     regime: str
@@ -155,46 +280,40 @@ class Validation:
     flagged: list = field(default_factory=list)
     runs: dict = field(default_factory=dict, repr=False)
 
-    COLUMNS = ("quantity", "full", "full_err", "reduced", "analytic", "derived", "reduction_err", "hb_err",
-               "hb_err_derived", "total_err", "total_err_derived", "note")
+    @property
+    def sources(self) -> tuple:
+        return _sources_of(self.rows)
+
+    def row(self, quantity: str) -> Row:
+        for r in self.rows:
+            if r.quantity == quantity:
+                return r
+        raise KeyError(f"no row {quantity!r}; rows: {', '.join(r.quantity for r in self.rows)}")
 
     def table(self) -> str:
         """Readable terminal table."""
-        head = f"{self.name}: regime {self.regime} — {self.params!r}"
-        lines = [head]
-        for msg in self.flagged:
-            lines.append(f"  !!! {msg}")
+        lines = [f"{self.name}: regime {self.regime} — {self.params!r}"]
+        lines += [f"  !!! {msg}" for msg in self.flagged]
         lines.append(f"  numerical regime: full {self.classification['full']['regime']}, "
                      f"reduced {self.classification['reduced']['regime']}")
-        fmt = "  {:<16s} {:>13s} {:>8s} {:>13s} {:>13s} {:>13s} {:>10s} {:>10s} {:>10s} {:>10s} {:>10s}"
-        lines.append(fmt.format("quantity", "full", "+-", "reduced", "paper", "derived", "reduct.err",
-                                "HB paper", "HB derived", "tot paper", "tot deriv"))
-        for r in self.rows:
-            def f(v, spec=".5e"):
-                return "—" if v is None or (isinstance(v, float) and math.isnan(v)) else format(v, spec)
-            lines.append(fmt.format(r["quantity"], f(r["full"]), f(r["full_err"], ".1e"), f(r["reduced"]),
-                                    f(r["analytic"]), f(r["derived"]), f(r["reduction_err"], ".2e"),
-                                    f(r["hb_err"], ".2e"), f(r["hb_err_derived"], ".2e"), f(r["total_err"], ".2e"),
-                                    f(r["total_err_derived"], ".2e")))
-        lines.append("  errors: reduction = reduced vs full, HB = closed form vs reduced, tot = closed form vs full; "
-                     "relative, or for w_n/eps_n rows the per-n error over the RMS of the values (max or RMS over n)")
+        lines.append(render(self.rows, "text"))
+        lines.append("  errors: reduction = reduced vs full, truncation = closed form vs reduced, total = closed form "
+                     "vs full; relative, or for w_n/eps_n rows the per-n error over the RMS of the values "
+                     "(max or RMS over n)")
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "regime": self.regime, "params": self.params.to_dict(), "rows": self.rows,
-                "per_n": {k: np.asarray(v).tolist() for k, v in self.per_n.items()},
-                "classification": self.classification, "conditions": self.conditions, "flagged": self.flagged}
+        """JSON-ready (non-finite numbers as None)."""
+        return finite_tree({"name": self.name, "regime": self.regime, "params": self.params.to_dict(),
+                             "sources": list(self.sources), "rows": [r.to_dict() for r in self.rows],
+                             "per_n": self.per_n, "classification": self.classification,
+                             "conditions": self.conditions, "flagged": self.flagged})
 
     def to_json(self) -> str:
-        return json.dumps(self.to_dict(), default=float)
+        return json.dumps(self.to_dict(), default=json_default, allow_nan=False)
 
     def to_csv(self) -> str:
-        buf = io.StringIO()
-        wr = csv.DictWriter(buf, fieldnames=self.COLUMNS, extrasaction="ignore")
-        wr.writeheader()
-        for r in self.rows:
-            wr.writerow(r)
-        return buf.getvalue()
+        return render(self.rows, "csv")
 
 
 def _rel(a, b):
@@ -207,33 +326,57 @@ def _vector_errors(a, b):
     """Per-n error of a vs b over the Omega-set, relative to the RMS of b: (max |.|, RMS)."""
     scale = float(np.sqrt(np.mean(b ** 2)))
     if scale == 0:
-        return float("nan"), float("nan"), np.full(b.shape, np.nan)
+        return float("nan"), float("nan")
     e = (a - b) / scale
-    return float(np.max(np.abs(e))), float(np.sqrt(np.mean(e ** 2))), e
+    return float(np.max(np.abs(e))), float(np.sqrt(np.mean(e ** 2)))
+
+
+def _rms(a) -> float:
+    return float(np.sqrt(np.mean(np.asarray(a) ** 2)))
 
 
 # measured quantity -> name of the closed-form quantity, per regime (hmfreduced.harmonic)
-_ANALYTIC_NAMES = {
+_CLOSED_NAMES = {
     "1a": {"eta": "eta", "Phi": "Phi", "eps": "eps"},
     "1b": {"eta": "eta_mean", "eta_amp": "eta_amp", "A": "A", "nu": "nu", "eps": "eps_amp"},
     "2": {"A": "A", "nu": "nu", "a1": "a1", "r": "r", "eps": "eps_amp"},
 }
 
 
+def _scalar_row(quantity, full, full_err, reduced, closed: dict, note="relative") -> Row:
+    return Row(quantity, full, full_err, reduced, dict(closed), _rel(reduced, full),
+               {s: _rel(v, reduced) for s, v in closed.items()}, {s: _rel(v, full) for s, v in closed.items()}, note)
+
+
+def _vector_rows(label, fv, fe, rv, closed: dict) -> list:
+    """The max and RMS rows of one per-oscillator quantity over the Omega-set."""
+    red = _vector_errors(rv, fv)
+    trunc = {s: _vector_errors(a, rv) for s, a in closed.items()}
+    tot = {s: _vector_errors(a, fv) for s, a in closed.items()}
+    out = [Row(f"{label} max", float(np.max(np.abs(fv))), None if fe is None else float(np.max(fe)),
+               float(np.max(np.abs(rv))), {s: float(np.max(np.abs(a))) for s, a in closed.items()}, red[0],
+               {s: e[0] for s, e in trunc.items()}, {s: e[0] for s, e in tot.items()}, "max_n |err_n| / RMS_n")]
+    if label.startswith("w_"):
+        out.append(Row(f"{label} rms", _rms(fv), None, _rms(rv), {s: _rms(a) for s, a in closed.items()}, red[1],
+                       {s: e[1] for s, e in trunc.items()}, {s: e[1] for s, e in tot.items()}, "RMS_n err_n / RMS_n"))
+    return out
+
+
 def validate(params: Params, regime: str, *, name: str = "custom", transient=None, window=None,
              rtol: float = 1e-10, atol: float = 1e-12, method: str = "cvode", initial="rest",
              progress=False) -> Validation:
-    """Full vs reduced vs closed forms (the paper's printed and the consistent derived ones) for ``regime``.
+    """Full vs reduced vs every closed-form source of ``harmonic.SOURCES`` for ``regime``.
 
     The full and reduced models run with the same integrator settings; the amplitudes are fitted on
     trajectory samples of the last periods of the window (:func:`measure_amplitudes`). A run whose
-    numerical regime differs from ``regime`` is listed in ``flagged``.
+    numerical regime differs from ``regime`` is listed in ``flagged``. Rates: Eqs. (w1a1)/(w1a),
+    (w1b1)/(w1b), (w21)/(w2); amplitudes (A1b), (nu1b), (etar1b), (eps1b), (A2), (nu2), (r).
     """
     from . import harmonic
     from .integrate import default_transient, default_window
 
-    if regime not in ("1a", "1b", "2"):
-        raise ValueError(f"regime must be '1a', '1b' or '2', got {regime!r}")
+    if regime not in harmonic.REGIMES:
+        raise ValueError(f"regime must be one of {', '.join(map(repr, harmonic.REGIMES))}, got {regime!r}")
     T0 = default_transient(params) if transient is None else transient
     W = default_window() if window is None else window
     t_end = T0 + W
@@ -242,7 +385,7 @@ def validate(params: Params, regime: str, *, name: str = "custom", transient=Non
                 t_eval=t_eval)
     full = simulate(params, **opts)
     red = simulate_reduced(params, **opts)
-    ana = {src: harmonic.solve(params, regime, source=src) for src in ("paper", "derived")}
+    closed = {src: harmonic.solve(params, regime, source=src) for src in harmonic.SOURCES}
     cls = {"full": classify(full).to_dict(), "reduced": classify(red).to_dict()}
     flagged = []
     for which in ("full", "reduced"):
@@ -255,61 +398,34 @@ def validate(params: Params, regime: str, *, name: str = "custom", transient=Non
     rows, per_n = [], {}
     for w in ("w_Omega", "w_Gamma", "w_F"):
         fv, fe, rv = getattr(full, w), getattr(full, w + "_err"), getattr(red, w)
-        av = {src: np.asarray(getattr(a, w), dtype=float) for src, a in ana.items()}
-        sym = w.replace("w_", "")
-        rows.append({"quantity": f"w_1^{sym}", "full": float(fv[0]), "full_err": float(fe[0]),
-                     "reduced": float(rv[0]), "analytic": float(av["paper"][0]), "derived": float(av["derived"][0]),
-                     "reduction_err": _rel(rv[0], fv[0]), "hb_err": _rel(av["paper"][0], rv[0]),
-                     "hb_err_derived": _rel(av["derived"][0], rv[0]), "total_err": _rel(av["paper"][0], fv[0]),
-                     "total_err_derived": _rel(av["derived"][0], fv[0]), "note": "relative"})
-        rmax, rrms, _ = _vector_errors(rv[1:], fv[1:])
-        h = {src: _vector_errors(a[1:], rv[1:]) for src, a in av.items()}
-        tot = {src: _vector_errors(a[1:], fv[1:]) for src, a in av.items()}
-        rows.append({"quantity": f"w_n^{sym} max", "full": float(np.max(np.abs(fv[1:]))),
-                     "full_err": float(np.max(fe[1:])), "reduced": float(np.max(np.abs(rv[1:]))),
-                     "analytic": float(np.max(np.abs(av["paper"][1:]))),
-                     "derived": float(np.max(np.abs(av["derived"][1:]))), "reduction_err": rmax,
-                     "hb_err": h["paper"][0], "hb_err_derived": h["derived"][0], "total_err": tot["paper"][0],
-                     "total_err_derived": tot["derived"][0], "note": "max_n |err_n| / RMS_n"})
-        rows.append({"quantity": f"w_n^{sym} rms", "full": float(np.sqrt(np.mean(fv[1:] ** 2))), "full_err": None,
-                     "reduced": float(np.sqrt(np.mean(rv[1:] ** 2))),
-                     "analytic": float(np.sqrt(np.mean(av["paper"][1:] ** 2))),
-                     "derived": float(np.sqrt(np.mean(av["derived"][1:] ** 2))), "reduction_err": rrms,
-                     "hb_err": h["paper"][1], "hb_err_derived": h["derived"][1], "total_err": tot["paper"][1],
-                     "total_err_derived": tot["derived"][1], "note": "RMS_n err_n / RMS_n"})
+        cv = {src: np.asarray(getattr(sol, w), dtype=float) for src, sol in closed.items()}
+        sym = w[2:]
+        rows.append(_scalar_row(f"w_1^{sym}", float(fv[0]), float(fe[0]), float(rv[0]),
+                                {s: float(a[0]) for s, a in cv.items()}))
+        rows += _vector_rows(f"w_n^{sym}", fv[1:], fe[1:], rv[1:], {s: a[1:] for s, a in cv.items()})
         if w == "w_Omega":
             # The exact sum rule sum_{n>=2} w_n^Omega = 0 (an average of a total derivative) which the
             # closed forms break at O(sigma^2): the error left once their Omega-set mean is removed.
-            h0 = {src: _vector_errors(a[1:] - a[1:].mean(), rv[1:]) for src, a in av.items()}
-            rows.append({"quantity": "w_n^Omega max, sum rule", "full": float(np.sum(fv[1:])), "full_err": None,
-                         "reduced": float(np.sum(rv[1:])), "analytic": float(np.sum(av["paper"][1:])),
-                         "derived": float(np.sum(av["derived"][1:])), "reduction_err": None,
-                         "hb_err": h0["paper"][0], "hb_err_derived": h0["derived"][0],
-                         "total_err": _vector_errors(av["paper"][1:] - av["paper"][1:].mean(), fv[1:])[0],
-                         "total_err_derived": _vector_errors(av["derived"][1:] - av["derived"][1:].mean(), fv[1:])[0],
-                         "note": "values: sum_n w_n^Omega; errors: max_n |err_n| / RMS_n with the mean removed"})
-        per_n.update({f"{w}_full": fv, f"{w}_full_err": fe, f"{w}_reduced": rv, f"{w}_analytic": av["paper"],
-                      f"{w}_derived": av["derived"]})
+            centred = {s: a[1:] - a[1:].mean() for s, a in cv.items()}
+            rows.append(Row("w_n^Omega max, sum rule", float(np.sum(fv[1:])), None, float(np.sum(rv[1:])),
+                            {s: float(np.sum(a[1:])) for s, a in cv.items()}, None,
+                            {s: _vector_errors(c, rv[1:])[0] for s, c in centred.items()},
+                            {s: _vector_errors(c, fv[1:])[0] for s, c in centred.items()},
+                            "values: sum_n w_n^Omega; errors: max_n |err_n| / RMS_n with the mean removed"))
+        per_n.update({f"{w}_full": fv, f"{w}_full_err": fe, f"{w}_reduced": rv})
+        per_n.update({f"{w}_{s}": a for s, a in cv.items()})
     per_n["gamma"] = params.gamma
 
     mf, mr = measure_amplitudes(full, regime), measure_amplitudes(red, regime)
-    names = _ANALYTIC_NAMES[regime]
-    for key, aname in names.items():
-        if key == "eps":
-            continue
-        a, d = float(ana["paper"].quantities[aname]), float(ana["derived"].quantities[aname])
-        rows.append({"quantity": key, "full": mf[key], "full_err": None, "reduced": mr[key], "analytic": a,
-                     "derived": d, "reduction_err": _rel(mr[key], mf[key]), "hb_err": _rel(a, mr[key]),
-                     "hb_err_derived": _rel(d, mr[key]), "total_err": _rel(a, mf[key]),
-                     "total_err_derived": _rel(d, mf[key]), "note": "relative"})
-    ea = {src: np.abs(np.asarray(a.quantities[names["eps"]], dtype=float)) for src, a in ana.items()}
+    names = _CLOSED_NAMES[regime]
+    for key, cname in names.items():
+        if key != "eps":
+            rows.append(_scalar_row(key, mf[key], None, mr[key],
+                                    {s: float(sol.quantities.get(cname, math.nan)) for s, sol in closed.items()}))
+    ce = {s: np.abs(np.asarray(sol.quantities[names["eps"]], dtype=float)) for s, sol in closed.items()}
     ef, er = np.abs(mf["eps"]), np.abs(mr["eps"])
-    rmax, _, _ = _vector_errors(er, ef)
-    rows.append({"quantity": "|eps_n| max", "full": float(ef.max()), "full_err": None, "reduced": float(er.max()),
-                 "analytic": float(ea["paper"].max()), "derived": float(ea["derived"].max()), "reduction_err": rmax,
-                 "hb_err": _vector_errors(ea["paper"], er)[0], "hb_err_derived": _vector_errors(ea["derived"], er)[0],
-                 "total_err": _vector_errors(ea["paper"], ef)[0], "total_err_derived": _vector_errors(ea["derived"], ef)[0],
-                 "note": "max_n |err_n| / RMS_n"})
-    per_n.update({"eps_full": ef, "eps_reduced": er, "eps_analytic": ea["paper"], "eps_derived": ea["derived"]})
+    rows += _vector_rows("|eps_n|", ef, None, er, ce)
+    per_n.update({"eps_full": ef, "eps_reduced": er})
+    per_n.update({f"eps_{s}": a for s, a in ce.items()})
     return Validation(name=name, regime=regime, params=params, rows=rows, per_n=per_n, classification=cls,
-                      conditions=conditions, flagged=flagged, runs={"full": full, "reduced": red, **ana})
+                      conditions=conditions, flagged=flagged, runs={"full": full, "reduced": red, **closed})

@@ -8,7 +8,7 @@ pytestmark = pytest.mark.slow
 
 
 def row(v, q):
-    return next(r for r in v.rows if r["quantity"] == q)
+    return v.row(q)
 
 
 @pytest.fixture(scope="module")
@@ -31,24 +31,24 @@ def test_captions_reach_their_regime_and_oscillator_1_holds(panels, name):
     v = panels[name]
     assert not v.flagged, v.flagged
     w1 = row(v, "w_1^Omega")
-    assert abs(w1["total_err"]) < 0.05                             # a few per cent ...
-    assert abs(w1["hb_err"]) < 3e-3                                # ... nearly all of it the reduction's
+    assert abs(w1.total_err["paper"]) < 0.05                             # a few per cent ...
+    assert abs(w1.truncation_err["paper"]) < 3e-3                                # ... nearly all of it the reduction's
     for q in ("w_1^Gamma", "w_1^F"):
-        assert abs(row(v, q)["total_err"]) < 1e-3
+        assert abs(row(v, q).total_err["paper"]) < 1e-3
 
 
 @pytest.mark.parametrize("name", ["fig3A", "fig3B", "fig3C", "fig4A", "fig4B", "fig4C"])
 def test_omega_set_offset_breaks_the_sum_rule(panels, name):
     """(w1b)/(w2) err on w_n^Omega mostly by a common offset: removing it shrinks the HB error >= 3x."""
     v = panels[name]
-    raw = row(v, "w_n^Omega max")["hb_err"]
-    fixed = row(v, "w_n^Omega max, sum rule")["hb_err"]
-    assert abs(row(v, "w_n^Omega max, sum rule")["full"]) < 1e-9 * row(v, "w_n^Omega max")["full"] * 100
+    raw = row(v, "w_n^Omega max").truncation_err["paper"]
+    fixed = row(v, "w_n^Omega max, sum rule").truncation_err["paper"]
+    assert abs(row(v, "w_n^Omega max, sum rule").full) < 1e-9 * row(v, "w_n^Omega max").full * 100
     assert fixed < raw / 3
 
 
 def test_regime_1a_exact_rates(panels):
     v = panels["fig2*"]
     for q in ("w_1^Omega", "w_1^Gamma", "w_1^F", "w_n^Gamma max"):
-        assert abs(row(v, q)["total_err"]) < 1e-9
-    assert abs(row(v, "Phi")["total_err_derived"]) < 1e-6 < abs(row(v, "Phi")["total_err"])
+        assert abs(row(v, q).total_err["paper"]) < 1e-9
+    assert abs(row(v, "Phi").total_err["derived"]) < 1e-6 < abs(row(v, "Phi").total_err["paper"])
