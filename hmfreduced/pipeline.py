@@ -224,38 +224,55 @@ def _end_workers(pool: cf.ProcessPoolExecutor) -> None:
         p.join(timeout=5)
 
 
-def _compute_all(todo: dict, quick: bool, workers: int, say) -> dict:
+class _Workers:
+    """``workers`` spawned processes, started on first use; on any exception (Ctrl-C included) they are
+    terminated at once. With ``workers <= 1`` tasks run in this process, when submitted."""
+
+    def __init__(self, workers: int):
+        self.workers = int(workers)
+        self.pool = None
+
+    def submit(self, fn, *args) -> cf.Future:
+        if self.workers <= 1:
+            fut = cf.Future()
+            try:
+                fut.set_result(fn(*args))
+            except Exception as exc:
+                fut.set_exception(exc)
+            return fut
+        if self.pool is None:
+            self.pool = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
+                                               initializer=_worker_init, initargs=(os.getpid(),))
+        return self.pool.submit(fn, *args)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if self.pool is not None:
+            if exc_type is None:
+                self.pool.shutdown(wait=True)
+            else:
+                _end_workers(self.pool)
+        return False
+
+
+def _compute_all(todo: dict, quick: bool, workers: _Workers, say) -> dict:
     """Compute the jobs ``todo`` (kind -> (case, path)), storing each in the cache as it completes."""
     out = {}
-    if not todo:
-        return out
-    items = list(todo.items())
     t0 = time.perf_counter()
-    if workers <= 1 or len(items) == 1:
-        for i, (kind, (case, path)) in enumerate(items, 1):
-            out[kind] = _compute(case, quick)
-            _store(path, out[kind])
-            say(f"  [{i}/{len(items)}] {kind}: computed ({time.perf_counter() - t0:.1f} s)")
-        return out
-    pool = cf.ProcessPoolExecutor(max_workers=min(workers, len(items)),
-                                  mp_context=multiprocessing.get_context("spawn"),
-                                  initializer=_worker_init, initargs=(os.getpid(),))
-    try:
-        futures = {pool.submit(_compute, case, quick): (kind, path) for kind, (case, path) in items}
-        for i, fut in enumerate(cf.as_completed(futures), 1):
-            kind, path = futures[fut]
-            out[kind] = fut.result()
-            _store(path, out[kind])
-            say(f"  [{i}/{len(items)}] {kind}: computed ({time.perf_counter() - t0:.1f} s)")
-    except BaseException:
-        _end_workers(pool)
-        raise
-    pool.shutdown(wait=True)
+    futures = {workers.submit(_compute, case, quick): (kind, path) for kind, (case, path) in todo.items()}
+    for i, fut in enumerate(cf.as_completed(futures), 1):
+        kind, path = futures[fut]
+        out[kind] = fut.result()
+        _store(path, out[kind])
+        say(f"  [{i}/{len(futures)}] {kind}: computed ({time.perf_counter() - t0:.1f} s)")
     return out
 
 
-def panels(names=PANELS, *, quick: bool = False, workers: int = DEFAULT_WORKERS, progress=print) -> dict:
-    """Data of the panels ``names`` (in :data:`PANELS`), read from the cache or computed in parallel.
+def panels(names=PANELS, *, quick: bool = False, workers=DEFAULT_WORKERS, progress=print) -> dict:
+    """Data of the panels ``names`` (in :data:`PANELS`), read from the cache or computed in parallel
+    in ``workers`` processes.
 
     Each value is a dict with 'shown' (the validation drawn: per-oscillator rates full / reduced /
     each closed form, the error-budget rows, the trajectory), 'caption' (the validation at the
@@ -271,7 +288,12 @@ def panels(names=PANELS, *, quick: bool = False, workers: int = DEFAULT_WORKERS,
         else:
             results[kind] = data
             progress(f"  {kind}: cached ({path.name})")
-    results.update(_compute_all(todo, quick, workers, progress))
+    if todo:
+        if isinstance(workers, _Workers):
+            results.update(_compute_all(todo, quick, workers, progress))
+        else:
+            with _Workers(min(workers, len(todo))) as pool:
+                results.update(_compute_all(todo, quick, pool, progress))
     return {name: _assemble(name, results, quick) for name in names}
 
 
@@ -323,6 +345,31 @@ def output_paths(*, quick: bool, outdir=None, root=None) -> tuple[Path, Path]:
     return root / "figures", root / "docs" / "validation.md"
 
 
+def _inputs_digest(stem: str, data: dict) -> str:
+    """What figure ``stem`` is drawn from: its panels' data and the package's code."""
+    from .plotting import NEEDS
+
+    return _checksum({"panels": [data[n] for n in NEEDS[stem]], "code": code_version()})
+
+
+def _figure_current(stem: str, figdir: Path, digest: str) -> bool:
+    """True if every file of ``stem`` exists and its JSON records the same inputs (no redraw needed)."""
+    from .plotting import outputs
+
+    try:
+        recorded = json.loads((figdir / f"{stem}.json").read_text()).get("inputs")
+    except (OSError, ValueError, AttributeError):
+        return False
+    return recorded == digest and all((figdir / name).is_file() for name in outputs(stem))
+
+
+def _draw(stem: str, data: dict, figdir: Path, digest: str) -> list:
+    """Draw one figure (a task for the worker processes)."""
+    from . import plotting
+
+    return plotting.draw(stem, data, figdir, inputs=digest)
+
+
 def _refuse_to_replace_full(figdir: Path) -> None:
     """Quick output never replaces the figures of a full run."""
     for stem in ("fig1", "fig2", "fig3", "fig4"):
@@ -371,20 +418,29 @@ def run_all(*, quick: bool = False, outdir=None, check_derivations: bool = True,
     names = PANELS if figures is None else tuple(dict.fromkeys(n for s in stems for n in plotting.NEEDS[s]))
     if check_derivations:
         _check_derivations(say)
-    with warnings.catch_warnings():
+    with _Workers(workers) as pool, warnings.catch_warnings():
         warnings.simplefilter("always", CacheWarning)
         shown = warnings.showwarning
         warnings.showwarning = lambda msg, cat, *a, **k: (say(f"warning: {msg}") if issubclass(cat, CacheWarning)
                                                           else shown(msg, cat, *a, **k))
         try:
             say(f"panels ({len(names)}; {workers} worker processes for those not cached):")
-            data = panels(names, quick=quick, workers=workers, progress=say)
+            data = panels(names, quick=quick, workers=pool, progress=say)
         finally:
             warnings.showwarning = shown
-    written = []
-    for stem in stems:
-        say(f"drawing {stem}")
-        written += plotting.draw(stem, data, figdir)
+        files, draws = {}, {}
+        for stem in stems:
+            digest = _inputs_digest(stem, data)
+            if _figure_current(stem, figdir, digest):
+                say(f"  {stem}: current (drawn from the same data and code)")
+                files[stem] = [figdir / name for name in plotting.outputs(stem)]
+            else:
+                needed = {n: data[n] for n in plotting.NEEDS[stem]}
+                draws[pool.submit(_draw, stem, needed, figdir, digest)] = stem
+        for fut in cf.as_completed(draws):
+            files[draws[fut]] = fut.result()
+            say(f"  {draws[fut]}: drawn")
+        written = [f for stem in stems for f in files[stem]]
     if figures is None:
         write_validation_summary(data, summary, quick=quick)
         written.append(summary)

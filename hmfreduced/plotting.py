@@ -33,7 +33,7 @@ from matplotlib.ticker import PercentFormatter  # noqa: E402
 
 from ._io import atomic_write, finite_tree, json_default  # noqa: E402
 
-__all__ = ["STYLE", "FIGURES", "NEEDS", "draw", "figure_1", "figure_rates", "figure_normalised", "save"]
+__all__ = ["STYLE", "FIGURES", "NEEDS", "draw", "outputs", "figure_1", "figure_rates", "figure_normalised", "save"]
 
 STYLE = Path(__file__).with_name("figures.mplstyle")
 TWO_PI = 2 * math.pi
@@ -264,9 +264,11 @@ def _csv_text(columns: dict) -> str:
     return buf.getvalue()
 
 
-def save(fig, outdir, stem: str, data: dict, tables: dict | None = None, *, quick: bool = False) -> list[Path]:
+def save(fig, outdir, stem: str, data: dict, tables: dict | None = None, *, quick: bool = False,
+         inputs: str | None = None) -> list[Path]:
     """Write ``stem``.png/.pdf, the data as ``stem``.json (with "quick": whether it is quick-mode
-    output) and each table as ``name``.csv, every file atomically."""
+    output, and "inputs": a digest of what it was drawn from) and each table as ``name``.csv, every
+    file atomically."""
     outdir = Path(outdir)
     paths = []
     for ext in ("png", "pdf"):
@@ -276,7 +278,7 @@ def save(fig, outdir, stem: str, data: dict, tables: dict | None = None, *, quic
         atomic_write(p, lambda fh, ext=ext, meta=meta: fig.savefig(fh, format=ext, metadata=meta))
         paths.append(p)
     plt.close(fig)
-    text = json.dumps(finite_tree({"quick": quick, **data}), default=json_default, indent=1, allow_nan=False)
+    text = json.dumps(finite_tree({"quick": quick, "inputs": inputs, **data}), default=json_default, indent=1, allow_nan=False)
     p = outdir / f"{stem}.json"
     atomic_write(p, lambda fh: fh.write(text.encode()))
     paths.append(p)
@@ -288,31 +290,38 @@ def save(fig, outdir, stem: str, data: dict, tables: dict | None = None, *, quic
     return paths
 
 
-def _draw_fig1(panels, outdir, quick):
+def _draw_fig1(panels, outdir, **kw):
     fig, series = figure_1(panels)
-    return save(fig, outdir, "fig1", series, quick=quick)
+    return save(fig, outdir, "fig1", series, **kw)
 
 
-def _draw_fig2(panels, outdir, quick):
+def _draw_fig2(panels, outdir, **kw):
     fig, data = figure_rates(panels["fig2"])
-    return save(fig, outdir, "fig2", data, {"fig2": data["series"]}, quick=quick)
+    return save(fig, outdir, "fig2", data, {"fig2": data["series"]}, **kw)
 
 
 def _draw_normalised(stem):
-    def draw_it(panels, outdir, quick):
+    def draw_it(panels, outdir, **kw):
         fig, data = figure_normalised(panels, NEEDS[stem])
-        return save(fig, outdir, stem, data, {f"{stem}_{n[-1]}": d["series"] for n, d in data.items()}, quick=quick)
+        return save(fig, outdir, stem, data, {f"{stem}_{n[-1]}": d["series"] for n, d in data.items()}, **kw)
     return draw_it
 
 
 FIGURES = {"fig1": _draw_fig1, "fig2": _draw_fig2, "fig3": _draw_normalised("fig3"), "fig4": _draw_normalised("fig4")}
 
 
-def draw(stem: str, panels: dict, outdir) -> list[Path]:
-    """Draw figure ``stem`` ("fig1" .. "fig4") from ``panels`` (:func:`hmfreduced.pipeline.panel` data)
-    into ``outdir``; returns the files written (PNG, PDF, JSON and CSV tables)."""
+def outputs(stem: str) -> list[str]:
+    """Names of the files :func:`draw` writes for ``stem``."""
+    tables = {"fig2": ["fig2"], "fig3": [f"fig3_{c}" for c in "ABC"], "fig4": [f"fig4_{c}" for c in "ABC"]}
+    return [f"{stem}.{ext}" for ext in ("png", "pdf", "json")] + [f"{t}.csv" for t in tables.get(stem, [])]
+
+
+def draw(stem: str, panels: dict, outdir, *, inputs: str | None = None) -> list[Path]:
+    """Draw figure ``stem`` ("fig1" .. "fig4") from ``panels`` (:func:`hmfreduced.pipeline.panels` data)
+    into ``outdir``; returns the files written (PNG, PDF, JSON and CSV tables). ``inputs`` is recorded
+    in the JSON (the pipeline's digest of the data and code, to skip redrawing a current figure)."""
     if stem not in FIGURES:
         raise ValueError(f"unknown figure {stem!r}; known: {', '.join(FIGURES)}")
     quick = any(panels[n].get("quick") for n in NEEDS[stem])
     with plt.style.context(STYLE):
-        return FIGURES[stem](panels, outdir, quick)
+        return FIGURES[stem](panels, outdir, quick=quick, inputs=inputs)

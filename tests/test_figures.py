@@ -68,9 +68,9 @@ def test_csv_columns_name_what_they_hold(quick_run):
 def test_series_content(quick_run):
     root, _, _ = quick_run
     d1 = json.loads((root / "out" / "fig1.json").read_text())
-    assert set(d1) == {"quick", "1a", "1b", "2"}
+    assert set(d1) == {"quick", "inputs", "1a", "1b", "2"}
     for regime, s in d1.items():
-        if regime == "quick":
+        if regime in ("quick", "inputs"):
             continue
         assert np.asarray(s["theta_minus_tau0"]).shape == (len(s["tau"]), 6)   # oscillator 1 + five of the set
         assert np.asarray(s["eps"]).shape == (len(s["tau"]), 5)
@@ -85,7 +85,7 @@ def test_series_content(quick_run):
         assert len(d2["series"][key]) == pipeline._QUICK["N"] - 1
     assert np.all(np.diff(d2["series"]["gamma_n"]) >= 0)
     d3 = json.loads((root / "out" / "fig3.json").read_text())
-    assert set(d3) == {"quick", "fig3A", "fig3B", "fig3C"}
+    assert set(d3) == {"quick", "inputs", "fig3A", "fig3B", "fig3C"}
     for name in ("fig3A", "fig3B", "fig3C"):
         # normalised rates u = 2 w / A^2 balance per oscillator like the rates themselves
         s = d3[name]["series"]
@@ -124,6 +124,12 @@ def test_redrawn_figures_are_byte_identical(quick_run, tmp_path, monkeypatch):
     assert not any("computed" in line for line in lines)
     for f in map(Path, out["files"]):
         assert f.read_bytes() == (root / "out" / f.name).read_bytes(), f.name
+    # a rerun finds every figure current: nothing is redrawn, every file stays as it is
+    stamps = {f: os.stat(f).st_mtime_ns for f in out["files"] if not f.endswith(".md")}
+    lines.clear()
+    again = pipeline.run_all(quick=True, outdir=tmp_path, check_derivations=False, progress=lines.append)
+    assert sum("current" in line for line in lines) == len(STEMS) and not any(line.endswith(": drawn") for line in lines)
+    assert again["files"] == out["files"] and all(os.stat(f).st_mtime_ns == t for f, t in stamps.items())
 
 
 # --------------------------------------------------------------------------- cache entries
