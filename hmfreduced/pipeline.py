@@ -241,7 +241,8 @@ class _Workers:
                 fut.set_exception(exc)
             return fut
         if self.pool is None:
-            self.pool = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
+            self.pool = cf.ProcessPoolExecutor(max_workers=self.workers,
+                                               mp_context=multiprocessing.get_context("spawn"),
                                                initializer=_worker_init, initargs=(os.getpid(),))
         return self.pool.submit(fn, *args)
 

@@ -278,7 +278,8 @@ def save(fig, outdir, stem: str, data: dict, tables: dict | None = None, *, quic
         atomic_write(p, lambda fh, ext=ext, meta=meta: fig.savefig(fh, format=ext, metadata=meta))
         paths.append(p)
     plt.close(fig)
-    text = json.dumps(finite_tree({"quick": quick, "inputs": inputs, **data}), default=json_default, indent=1, allow_nan=False)
+    text = json.dumps(finite_tree({"quick": quick, "inputs": inputs, **data}), default=json_default, indent=1,
+                      allow_nan=False)
     p = outdir / f"{stem}.json"
     atomic_write(p, lambda fh: fh.write(text.encode()))
     paths.append(p)

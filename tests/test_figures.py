@@ -128,7 +128,8 @@ def test_redrawn_figures_are_byte_identical(quick_run, tmp_path, monkeypatch):
     stamps = {f: os.stat(f).st_mtime_ns for f in out["files"] if not f.endswith(".md")}
     lines.clear()
     again = pipeline.run_all(quick=True, outdir=tmp_path, check_derivations=False, progress=lines.append)
-    assert sum("current" in line for line in lines) == len(STEMS) and not any(line.endswith(": drawn") for line in lines)
+    assert sum("current" in line for line in lines) == len(STEMS)
+    assert not any(line.endswith(": drawn") for line in lines)
     assert again["files"] == out["files"] and all(os.stat(f).st_mtime_ns == t for f, t in stamps.items())
 
 
