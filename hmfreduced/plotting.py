@@ -47,6 +47,11 @@ NEEDS = {"fig1": ("fig2", "fig3A", "fig4A"), "fig2": ("fig2",), "fig3": ("fig3A"
 _LETTERS = "abcdefghi"
 
 
+def _tag(name: str) -> str:
+    """A source name as part of a key ("second-order" -> "second_order"), as in the validation's per_n."""
+    return name.replace("-", "_")
+
+
 def _quick_mark(fig, panels) -> None:
     quick = [p for p in panels if p.get("quick")]
     if quick:
@@ -165,7 +170,7 @@ def _rates_axes(fig, cell, shown: dict, *, scale: float, ylabel: str, symbol: st
         name = key.replace("w_", f"{symbol}_")
         full = np.asarray(per[f"{key}_full"], dtype=float)[1:][order]
         err = np.asarray(per[f"{key}_full_err"], dtype=float)[1:][order]
-        red = np.asarray(per[f"{key}_reduced"], dtype=float)[1:][order]
+        red = np.asarray(per[f"{key}_reduced_two_body"], dtype=float)[1:][order]
         line = np.asarray(per[f"{key}_{LINE_SOURCE}"], dtype=float)[1:][order]
         ax.plot(g[order], line / scale, "-", color=color, lw=1.1)
         ax.plot(g[order], full / scale, marker, color=color, ms=3.2, ls="none")
@@ -176,7 +181,7 @@ def _rates_axes(fig, cell, shown: dict, *, scale: float, ylabel: str, symbol: st
         series[f"{name}_full"] = full / scale
         series[f"{name}_full_err"] = err / scale
         series[f"{name}_reduced"] = red / scale
-        for src in shown["sources"]:
+        for src in map(_tag, shown["sources"]):
             series[f"{name}_{src}"] = np.asarray(per[f"{key}_{src}"], dtype=float)[1:][order] / scale
         series[f"resid_{key[2:]}_{LINE_SOURCE}"] = resid
     ax.axhline(0, color="0.75", lw=0.6, zorder=0)
@@ -201,7 +206,7 @@ def _rate_legend(fig, symbol: str, y: float) -> None:
     handles += [Line2D([], [], color="0.3", lw=1.1, label="closed form (paper)"),
                 Line2D([], [], color="0.3", marker="o", ls="none", ms=3.2, label="full model"),
                 Line2D([], [], color="0.3", marker="o", ls="none", ms=5.5, mfc="none", mew=0.6,
-                       label="reduced model")]
+                       label="reduced model (first order)")]
     fig.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, y), ncol=3, handlelength=1.6,
                columnspacing=1.2)
 

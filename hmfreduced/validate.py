@@ -44,6 +44,23 @@ TWO_PI = 2 * math.pi
 _FIT_PERIODS = 6
 _FIT_SAMPLES = 64
 
+# The reduced models the validation runs (hmfreduced.reduced FORMS): the first-order reduction
+# (m1a)/(mna)/(mea) and the second-order one that keeps what it drops at O(sigma_gamma^2).
+REDUCED_FORMS = ("two-body", "second-order")
+# The reduced model whose harmonic balance each closed-form source solves; its truncation error is
+# measured against that model. Sources not listed solve the first-order reduction.
+_REDUCED_OF_SOURCE = {"second-order": "second-order"}
+
+
+def reduced_form_of(source: str) -> str:
+    """The reduced model (in :data:`REDUCED_FORMS`) whose harmonic balance ``source`` solves."""
+    return _REDUCED_OF_SOURCE.get(source, REDUCED_FORMS[0])
+
+
+def _tag(name: str) -> str:
+    """A source or form name as part of a column or key name ("second-order" -> "second_order")."""
+    return name.replace("-", "_")
+
 
 @dataclass(frozen=True)
 class Case:
@@ -157,8 +174,9 @@ def _num(v) -> float | None:
 class Row:
     """One quantity of the error budget: full and reduced numerics, each closed form, the errors.
 
-    ``closed``, ``truncation_err`` and ``total_err`` map each source of :data:`harmonic.SOURCES`
-    to a value. Errors are relative ((x - ref) / |ref|), or, for per-oscillator rows (``w_n^...``,
+    ``reduced`` and ``reduction_err`` map each reduced model of :data:`REDUCED_FORMS` to a value;
+    ``closed``, ``truncation_err`` (against the source's reduced model, :func:`reduced_form_of`) and
+    ``total_err`` map each source of :data:`harmonic.SOURCES` to a value. Errors are relative ((x - ref) / |ref|), or, for per-oscillator rows (``w_n^...``,
     ``|eps_n|``), the max or RMS over n of the per-n error relative to the RMS of the reference
     values (``note`` says which). None marks a value that does not exist (e.g. no error bar).
     """
@@ -166,9 +184,9 @@ class Row:
     quantity: str
     full: float | None
     full_err: float | None
-    reduced: float | None
+    reduced: dict
     closed: dict
-    reduction_err: float | None
+    reduction_err: dict
     truncation_err: dict
     total_err: dict
     note: str = ""
@@ -176,8 +194,9 @@ class Row:
     def to_dict(self) -> dict:
         """JSON-ready (None for non-finite numbers)."""
         return {"quantity": self.quantity, "full": _num(self.full), "full_err": _num(self.full_err),
-                "reduced": _num(self.reduced), "closed": {s: _num(v) for s, v in self.closed.items()},
-                "reduction_err": _num(self.reduction_err),
+                "reduced": {m: _num(v) for m, v in self.reduced.items()},
+                "closed": {s: _num(v) for s, v in self.closed.items()},
+                "reduction_err": {m: _num(v) for m, v in self.reduction_err.items()},
                 "truncation_err": {s: _num(v) for s, v in self.truncation_err.items()},
                 "total_err": {s: _num(v) for s, v in self.total_err.items()}, "note": self.note}
 
@@ -188,37 +207,41 @@ class Row:
 
 
 COLUMNS_DOC = (
-    "Columns: *full* numerics (CVODE rtol 1e-10) with *±* its averaging error; *reduced* numerics "
-    "(Eqs. m1a/mna/mea); one column per closed-form source (*paper*: the formulas as printed; "
+    "Columns: *full* numerics (CVODE rtol 1e-10) with *±* its averaging error; *reduced* numerics of "
+    "the first-order reduction (*two-body*: Eqs. m1a/mna/mea) and of the *second-order* one; one column "
+    "per closed-form source (*paper*: the formulas as printed; "
     "*derived*: the consistent derivation of `derivations/REPORT.md`; further sources as they exist). "
     "Errors: *reduction* = (reduced - full)/|full| (the hypotheses R = 1, decorrelated friction, "
-    "Kbar >> k); *truncation* = (closed form - reduced)/|reduced| (the harmonic-balance ansatz); "
+    "Kbar >> k); *truncation* = (closed form - reduced)/|reduced| (the harmonic-balance ansatz; against "
+    "the second-order reduced model for the second-order source, the first-order one otherwise); "
     "*total* = (closed form - full)/|full|. Rows `w_n^... max/rms` and `|eps_n| max`: max or RMS over "
     "the Omega-set of the per-oscillator error relative to the RMS of the reference values. The "
     "*sum rule* row gives sum_n w_n^Omega (exactly 0 in the dynamics) and the error left once the "
     "closed form's Omega-set mean is removed.")
 
 
-def _sources_of(rows) -> tuple:
+def _keys_of(rows, attr: str) -> tuple:
     out = []
     for r in rows:
-        for s in r.closed:
+        for s in getattr(r, attr):
             if s not in out:
                 out.append(s)
     return tuple(out)
 
 
-def _columns(sources) -> list:
+def _columns(forms, sources) -> list:
     """(CSV name, display header, getter, number format) of every column, in order."""
     cols = [("quantity", "quantity", lambda r: r.quantity, None),
             ("full", "full", lambda r: r.full, ".5e"),
-            ("full_err", "±", lambda r: r.full_err, ".1e"),
-            ("reduced", "reduced", lambda r: r.reduced, ".5e")]
-    cols += [(s, s, (lambda r, s=s: r.closed.get(s)), ".5e") for s in sources]
-    cols.append(("reduction_err", "reduction err", lambda r: r.reduction_err, ".2e"))
-    cols += [(f"truncation_err_{s}", f"truncation err {s}", (lambda r, s=s: r.truncation_err.get(s)), ".2e")
+            ("full_err", "±", lambda r: r.full_err, ".1e")]
+    cols += [(f"reduced_{_tag(m)}", f"reduced {m}", (lambda r, m=m: r.reduced.get(m)), ".5e") for m in forms]
+    cols += [(_tag(s), s, (lambda r, s=s: r.closed.get(s)), ".5e") for s in sources]
+    cols += [(f"reduction_err_{_tag(m)}", f"reduction err {m}", (lambda r, m=m: r.reduction_err.get(m)), ".2e")
+             for m in forms]
+    cols += [(f"truncation_err_{_tag(s)}", f"truncation err {s}", (lambda r, s=s: r.truncation_err.get(s)), ".2e")
              for s in sources]
-    cols += [(f"total_err_{s}", f"total err {s}", (lambda r, s=s: r.total_err.get(s)), ".2e") for s in sources]
+    cols += [(f"total_err_{_tag(s)}", f"total err {s}", (lambda r, s=s: r.total_err.get(s)), ".2e")
+             for s in sources]
     return cols
 
 
@@ -236,7 +259,7 @@ def render(rows, fmt: str) -> str:
     or null (never NaN); markdown and text print them as "—".
     """
     rows = [r if isinstance(r, Row) else Row.from_dict(r) for r in rows]
-    cols = _columns(_sources_of(rows))
+    cols = _columns(_keys_of(rows, "reduced"), _keys_of(rows, "closed"))
     if fmt == "json":
         return json.dumps([r.to_dict() for r in rows], allow_nan=False)
     if fmt == "csv":
@@ -265,9 +288,10 @@ class Validation:
     """Result of :func:`validate`: rows of the error budget, per-oscillator data, the evidence.
 
     ``per_n`` holds arrays over the oscillators (shape (N,), index 0 = oscillator 1; ``eps_*`` shape
-    (N-1,)): ``{rate}_full``, ``{rate}_full_err``, ``{rate}_reduced`` and ``{rate}_{source}`` for each
-    rate in ("w_Omega", "w_Gamma", "w_F") and each closed-form source, ``eps_full``, ``eps_reduced``,
-    ``eps_{source}``, ``gamma``. ``runs`` keeps the full and reduced :class:`~hmfreduced.Run`.
+    (N-1,)): ``{rate}_full``, ``{rate}_full_err``, ``{rate}_reduced_{form}`` and ``{rate}_{source}`` for
+    each rate in ("w_Omega", "w_Gamma", "w_F"), reduced model and closed-form source ("-" written "_"),
+    ``eps_full``, ``eps_reduced_{form}``, ``eps_{source}``, ``gamma``. ``runs`` keeps the full and
+    reduced :class:`~hmfreduced.Run` (keys "full" and the forms) and the closed-form solutions.
     """
 
     name: str
@@ -282,7 +306,7 @@ class Validation:
 
     @property
     def sources(self) -> tuple:
-        return _sources_of(self.rows)
+        return _keys_of(self.rows, "closed")
 
     def row(self, quantity: str) -> Row:
         for r in self.rows:
@@ -343,21 +367,24 @@ _CLOSED_NAMES = {
 }
 
 
-def _scalar_row(quantity, full, full_err, reduced, closed: dict, note="relative") -> Row:
-    return Row(quantity, full, full_err, reduced, dict(closed), _rel(reduced, full),
-               {s: _rel(v, reduced) for s, v in closed.items()}, {s: _rel(v, full) for s, v in closed.items()}, note)
+def _scalar_row(quantity, full, full_err, reduced: dict, closed: dict, note="relative") -> Row:
+    return Row(quantity, full, full_err, dict(reduced), dict(closed), {m: _rel(v, full) for m, v in reduced.items()},
+               {s: _rel(v, reduced[reduced_form_of(s)]) for s, v in closed.items()},
+               {s: _rel(v, full) for s, v in closed.items()}, note)
 
 
-def _vector_rows(label, fv, fe, rv, closed: dict) -> list:
+def _vector_rows(label, fv, fe, rv: dict, closed: dict) -> list:
     """The max and RMS rows of one per-oscillator quantity over the Omega-set."""
-    red = _vector_errors(rv, fv)
-    trunc = {s: _vector_errors(a, rv) for s, a in closed.items()}
+    red = {m: _vector_errors(a, fv) for m, a in rv.items()}
+    trunc = {s: _vector_errors(a, rv[reduced_form_of(s)]) for s, a in closed.items()}
     tot = {s: _vector_errors(a, fv) for s, a in closed.items()}
     out = [Row(f"{label} max", float(np.max(np.abs(fv))), None if fe is None else float(np.max(fe)),
-               float(np.max(np.abs(rv))), {s: float(np.max(np.abs(a))) for s, a in closed.items()}, red[0],
+               {m: float(np.max(np.abs(a))) for m, a in rv.items()},
+               {s: float(np.max(np.abs(a))) for s, a in closed.items()}, {m: e[0] for m, e in red.items()},
                {s: e[0] for s, e in trunc.items()}, {s: e[0] for s, e in tot.items()}, "max_n |err_n| / RMS_n")]
     if label.startswith("w_"):
-        out.append(Row(f"{label} rms", _rms(fv), None, _rms(rv), {s: _rms(a) for s, a in closed.items()}, red[1],
+        out.append(Row(f"{label} rms", _rms(fv), None, {m: _rms(a) for m, a in rv.items()},
+                       {s: _rms(a) for s, a in closed.items()}, {m: e[1] for m, e in red.items()},
                        {s: e[1] for s, e in trunc.items()}, {s: e[1] for s, e in tot.items()}, "RMS_n err_n / RMS_n"))
     return out
 
@@ -384,7 +411,8 @@ def validate(params: Params, regime: str, *, name: str = "custom", transient=Non
     opts = dict(transient=T0, window=W, rtol=rtol, atol=atol, method=method, initial=initial, progress=progress,
                 t_eval=t_eval)
     full = simulate(params, **opts)
-    red = simulate_reduced(params, **opts)
+    reds = {m: simulate_reduced(params, form=m, **opts) for m in REDUCED_FORMS}
+    red = reds[REDUCED_FORMS[0]]
     closed = {src: harmonic.solve(params, regime, source=src) for src in harmonic.SOURCES}
     cls = {"full": classify(full).to_dict(), "reduced": classify(red).to_dict()}
     flagged = []
@@ -397,35 +425,41 @@ def validate(params: Params, regime: str, *, name: str = "custom", transient=Non
 
     rows, per_n = [], {}
     for w in ("w_Omega", "w_Gamma", "w_F"):
-        fv, fe, rv = getattr(full, w), getattr(full, w + "_err"), getattr(red, w)
+        fv, fe = getattr(full, w), getattr(full, w + "_err")
+        rv = {m: np.asarray(getattr(run, w), dtype=float) for m, run in reds.items()}
         cv = {src: np.asarray(getattr(sol, w), dtype=float) for src, sol in closed.items()}
         sym = w[2:]
-        rows.append(_scalar_row(f"w_1^{sym}", float(fv[0]), float(fe[0]), float(rv[0]),
+        rows.append(_scalar_row(f"w_1^{sym}", float(fv[0]), float(fe[0]), {m: float(a[0]) for m, a in rv.items()},
                                 {s: float(a[0]) for s, a in cv.items()}))
-        rows += _vector_rows(f"w_n^{sym}", fv[1:], fe[1:], rv[1:], {s: a[1:] for s, a in cv.items()})
+        rows += _vector_rows(f"w_n^{sym}", fv[1:], fe[1:], {m: a[1:] for m, a in rv.items()},
+                             {s: a[1:] for s, a in cv.items()})
         if w == "w_Omega":
             # The exact sum rule sum_{n>=2} w_n^Omega = 0 (an average of a total derivative) which the
             # closed forms break at O(sigma^2): the error left once their Omega-set mean is removed.
             centred = {s: a[1:] - a[1:].mean() for s, a in cv.items()}
-            rows.append(Row("w_n^Omega max, sum rule", float(np.sum(fv[1:])), None, float(np.sum(rv[1:])),
-                            {s: float(np.sum(a[1:])) for s, a in cv.items()}, None,
-                            {s: _vector_errors(c, rv[1:])[0] for s, c in centred.items()},
+            rows.append(Row("w_n^Omega max, sum rule", float(np.sum(fv[1:])), None,
+                            {m: float(np.sum(a[1:])) for m, a in rv.items()},
+                            {s: float(np.sum(a[1:])) for s, a in cv.items()}, {m: None for m in rv},
+                            {s: _vector_errors(c, rv[reduced_form_of(s)][1:])[0] for s, c in centred.items()},
                             {s: _vector_errors(c, fv[1:])[0] for s, c in centred.items()},
                             "values: sum_n w_n^Omega; errors: max_n |err_n| / RMS_n with the mean removed"))
-        per_n.update({f"{w}_full": fv, f"{w}_full_err": fe, f"{w}_reduced": rv})
-        per_n.update({f"{w}_{s}": a for s, a in cv.items()})
+        per_n.update({f"{w}_full": fv, f"{w}_full_err": fe})
+        per_n.update({f"{w}_reduced_{_tag(m)}": a for m, a in rv.items()})
+        per_n.update({f"{w}_{_tag(s)}": a for s, a in cv.items()})
     per_n["gamma"] = params.gamma
 
-    mf, mr = measure_amplitudes(full, regime), measure_amplitudes(red, regime)
+    mf = measure_amplitudes(full, regime)
+    mr = {m: measure_amplitudes(run, regime) for m, run in reds.items()}
     names = _CLOSED_NAMES[regime]
     for key, cname in names.items():
         if key != "eps":
-            rows.append(_scalar_row(key, mf[key], None, mr[key],
+            rows.append(_scalar_row(key, mf[key], None, {m: v[key] for m, v in mr.items()},
                                     {s: float(sol.quantities.get(cname, math.nan)) for s, sol in closed.items()}))
     ce = {s: np.abs(np.asarray(sol.quantities[names["eps"]], dtype=float)) for s, sol in closed.items()}
-    ef, er = np.abs(mf["eps"]), np.abs(mr["eps"])
+    ef, er = np.abs(mf["eps"]), {m: np.abs(v["eps"]) for m, v in mr.items()}
     rows += _vector_rows("|eps_n|", ef, None, er, ce)
-    per_n.update({"eps_full": ef, "eps_reduced": er})
-    per_n.update({f"eps_{s}": a for s, a in ce.items()})
+    per_n["eps_full"] = ef
+    per_n.update({f"eps_reduced_{_tag(m)}": a for m, a in er.items()})
+    per_n.update({f"eps_{_tag(s)}": a for s, a in ce.items()})
     return Validation(name=name, regime=regime, params=params, rows=rows, per_n=per_n, classification=cls,
-                      conditions=conditions, flagged=flagged, runs={"full": full, "reduced": red, **closed})
+                      conditions=conditions, flagged=flagged, runs={"full": full, **reds, **closed})

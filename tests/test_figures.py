@@ -50,7 +50,7 @@ def test_csv_columns_name_what_they_hold(quick_run):
     root, _, _ = quick_run
     head2 = next(csv.reader((root / "out" / "fig2.csv").read_text().splitlines()))
     head3 = next(csv.reader((root / "out" / "fig3_A.csv").read_text().splitlines()))
-    assert head2[0] == "gamma_n" and "w_Omega_full" in head2 and "w_F_paper" in head2 and "w_F_derived" in head2
+    assert head2[0] == "gamma_n" and "w_Omega_full" in head2 and "w_F_paper" in head2 and "w_F_second_order" in head2
     assert not any(h.startswith("w_Omega_") for h in head3)                 # u_n = 2 w_n / A^2, named u_*
     assert {"u_Omega_full", "u_Gamma_reduced", "u_F_paper", "u_F_full_err", "resid_Omega_paper"} <= set(head3)
     d3 = json.loads((root / "out" / "fig3.json").read_text())

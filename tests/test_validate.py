@@ -68,13 +68,18 @@ def test_table_json_csv_and_flags():
     assert {r["quantity"] for r in rows} >= {"w_1^Omega", "w_n^Gamma max", "A", "nu", "|eps_n| max"}
     # one value and two errors per closed-form source, whatever harmonic.SOURCES holds
     assert v.sources == harmonic.SOURCES
-    for s in harmonic.SOURCES:
+    for s in (s.replace("-", "_") for s in harmonic.SOURCES):
         assert {s, f"truncation_err_{s}", f"total_err_{s}"} <= set(rows[0])
         assert len(d["per_n"][f"w_Omega_{s}"]) == N
+    assert {"reduced_two_body", "reduced_second_order", "reduction_err_second_order"} <= set(rows[0])
     r = next(r for r in rows if r["quantity"] == "w_1^Omega")
     assert float(r["full"]) == pytest.approx(v.row("w_1^Omega").full, rel=1e-5)
     assert float(r["truncation_err_paper"]) == pytest.approx(
-        (float(r["paper"]) - float(r["reduced"])) / abs(float(r["reduced"])), rel=1e-3)
+        (float(r["paper"]) - float(r["reduced_two_body"])) / abs(float(r["reduced_two_body"])), rel=1e-3)
+    # the second-order closed form is measured against the second-order reduced model
+    assert float(r["truncation_err_second_order"]) == pytest.approx(
+        (float(r["second_order"]) - float(r["reduced_second_order"])) / abs(float(r["reduced_second_order"])),
+        rel=1e-3)
     with pytest.raises(ValueError, match="regime"):
         validate(p, "3")
 
@@ -99,12 +104,13 @@ def test_cases_are_the_captions():
 def _rows():
     """Rows with a missing value (no error bar) and a non-finite one, over three sources."""
     nan = float("nan")
-    return [Row("w_1^Omega", -1.5e-3, 2e-11, -1.6e-3, {"paper": -1.61e-3, "derived": -1.6e-3, "third": nan},
-                0.0667, {"paper": 0.00625, "derived": 0.0, "third": nan}, {"paper": 0.0733, "derived": 0.0667,
-                                                                            "third": nan}, "relative"),
-            Row("A", 7.9e-3, None, 7.93e-3, {"paper": 7.93e-3, "derived": 7.93e-3, "third": 8e-3}, 0.0038,
-                {"paper": 0.0, "derived": 0.0, "third": 0.0088}, {"paper": 0.0038, "derived": 0.0038,
-                                                                  "third": 0.0127}, "relative")]
+    return [Row("w_1^Omega", -1.5e-3, 2e-11, {"two-body": -1.6e-3}, {"paper": -1.61e-3, "derived": -1.6e-3,
+                                                                      "third": nan},
+                {"two-body": 0.0667}, {"paper": 0.00625, "derived": 0.0, "third": nan},
+                {"paper": 0.0733, "derived": 0.0667, "third": nan}, "relative"),
+            Row("A", 7.9e-3, None, {"two-body": 7.93e-3}, {"paper": 7.93e-3, "derived": 7.93e-3, "third": 8e-3},
+                {"two-body": 0.0038}, {"paper": 0.0, "derived": 0.0, "third": 0.0088},
+                {"paper": 0.0038, "derived": 0.0038, "third": 0.0127}, "relative")]
 
 
 def test_one_renderer_for_every_format():
@@ -115,7 +121,8 @@ def test_one_renderer_for_every_format():
     assert d[0]["closed"]["third"] is None and d[1]["full_err"] is None and d[1]["closed"]["third"] == 8e-3
     assert [Row.from_dict(x).quantity for x in d] == ["w_1^Omega", "A"]
     c = list(csv.reader(io.StringIO(render(rows, "csv"))))
-    assert c[0] == ["quantity", "full", "full_err", "reduced", "paper", "derived", "third", "reduction_err",
+    assert c[0] == ["quantity", "full", "full_err", "reduced_two_body", "paper", "derived", "third",
+                    "reduction_err_two_body",
                     "truncation_err_paper", "truncation_err_derived", "truncation_err_third", "total_err_paper",
                     "total_err_derived", "total_err_third", "note"]
     assert c[1][6] == "" and c[2][2] == "" and float(c[2][6]) == 8e-3
