@@ -155,10 +155,28 @@ def _trajectory(run, params) -> dict:
     return {"t": t[keep], "theta": th[keep][:, pick], "Theta": Theta, "indices": pick, "gamma": params.gamma[pick]}
 
 
-def _compute(case: Case, quick: bool) -> dict:
-    """One validation as JSON-ready data (a pure function of its arguments: run in worker processes)."""
+def _classify_only(c: Case, params, quick: bool) -> dict:
+    """The evidence about a caption whose panel is drawn at substitute parameters: the full model's regime."""
+    from .full import simulate
+    from .regimes import classify
+
+    run = simulate(params, **_run_options(params, quick))
+    cls = classify(run).to_dict()
+    flagged = [] if cls["regime"] == c.regime else [
+        f"the full model reached regime {cls['regime']!r}, not the requested {c.regime!r} ({cls['reason']})"]
+    return {"name": c.name, "regime": c.regime, "params": params.to_dict(), "classification": {"full": cls},
+            "flagged": flagged}
+
+
+def _compute(case: Case, quick: bool, mode: str = "validate") -> dict:
+    """One validation (or, ``mode="classify"``, the full model's regime only) as JSON-ready data: a pure
+    function of its arguments, run in worker processes."""
     c = _case_for(case, quick)
     params = c.params()
+    if mode == "classify":
+        d = _classify_only(c, params, quick)
+        d["caption"] = c.caption
+        return json.loads(json.dumps(finite_tree(d), default=json_default, allow_nan=False))
     v = validate(params, c.regime, name=c.name, **_run_options(params, quick))
     d = v.to_dict()
     d["caption"] = c.caption
@@ -167,20 +185,25 @@ def _compute(case: Case, quick: bool) -> dict:
     return json.loads(json.dumps(d, default=json_default, allow_nan=False))
 
 
+def _job(kind: str, case: Case, quick: bool, mode: str, version: str) -> tuple:
+    spec = {"case": asdict(case), "quick": quick, "mode": mode}
+    return case, mode, _entry_path(kind if mode == "validate" else f"{kind}-{mode}", spec, version)
+
+
 def _jobs(names, quick: bool) -> dict:
-    """kind -> (case, cache path) of every validation the panels ``names`` need (substitutes included:
-    they are computed alongside, since the caption's regime is known only after its run)."""
+    """kind -> (case, mode, cache path) of every computation the panels ``names`` need. A caption with a
+    documented substitute is first only classified (its panel is drawn at the substitute, computed
+    alongside); it is validated in full only if it reaches its regime after all."""
     version = code_version()
     jobs = {}
     for name in names:
         if name not in CASES:
             raise ValueError(f"unknown panel {name!r}; known: {', '.join(PANELS)}")
-        todo = [(name, CASES[name])]
         if name in SUBSTITUTES:
-            todo.append((f"{name}-substitute", SUBSTITUTES[name][0]))
-        for kind, case in todo:
-            spec = {"case": asdict(case), "quick": quick}
-            jobs[kind] = (case, _entry_path(kind, spec, version))
+            jobs[name] = _job(name, CASES[name], quick, "classify", version)
+            jobs[f"{name}-substitute"] = _job(f"{name}-substitute", SUBSTITUTES[name][0], quick, "validate", version)
+        else:
+            jobs[name] = _job(name, CASES[name], quick, "validate", version)
     return jobs
 
 
@@ -259,10 +282,10 @@ class _Workers:
 
 
 def _compute_all(todo: dict, quick: bool, workers: _Workers, say) -> dict:
-    """Compute the jobs ``todo`` (kind -> (case, path)), storing each in the cache as it completes."""
+    """Compute the jobs ``todo`` (kind -> (case, mode, path)), storing each in the cache as it completes."""
     out = {}
     t0 = time.perf_counter()
-    futures = {workers.submit(_compute, case, quick): (kind, path) for kind, (case, path) in todo.items()}
+    futures = {workers.submit(_compute, case, quick, mode): (kind, path) for kind, (case, mode, path) in todo.items()}
     for i, fut in enumerate(cf.as_completed(futures), 1):
         kind, path = futures[fut]
         out[kind] = fut.result()
@@ -281,11 +304,21 @@ def panels(names=PANELS, *, quick: bool = False, workers=DEFAULT_WORKERS, progre
     reason the caption's parameters were replaced) and 'quick'.
     """
     jobs = _jobs(names, quick)
+    results = _fetch(jobs, quick, workers, progress)
+    # a caption that was only classified but reaches its regime after all is validated in full
+    version = code_version()
+    again = {name: _job(name, CASES[name], quick, "validate", version) for name in names
+             if jobs[name][1] == "classify" and results[name]["classification"]["full"]["regime"] == CASES[name].regime}
+    results.update(_fetch(again, quick, workers, progress))
+    return {name: _assemble(name, results, quick) for name in names}
+
+
+def _fetch(jobs: dict, quick: bool, workers, progress) -> dict:
     results, todo = {}, {}
-    for kind, (case, path) in jobs.items():
+    for kind, (case, mode, path) in jobs.items():
         data = _load(path)
         if data is None:
-            todo[kind] = (case, path)
+            todo[kind] = (case, mode, path)
         else:
             results[kind] = data
             progress(f"  {kind}: cached ({path.name})")
@@ -295,7 +328,7 @@ def panels(names=PANELS, *, quick: bool = False, workers=DEFAULT_WORKERS, progre
         else:
             with _Workers(min(workers, len(todo))) as pool:
                 results.update(_compute_all(todo, quick, pool, progress))
-    return {name: _assemble(name, results, quick) for name in names}
+    return results
 
 
 def panel(name: str, *, quick: bool = False, progress=print) -> dict:

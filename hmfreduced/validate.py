@@ -176,9 +176,9 @@ class Row:
 
     ``reduced`` and ``reduction_err`` map each reduced model of :data:`REDUCED_FORMS` to a value;
     ``closed``, ``truncation_err`` (against the source's reduced model, :func:`reduced_form_of`) and
-    ``total_err`` map each source of :data:`harmonic.SOURCES` to a value. Errors are relative ((x - ref) / |ref|), or, for per-oscillator rows (``w_n^...``,
-    ``|eps_n|``), the max or RMS over n of the per-n error relative to the RMS of the reference
-    values (``note`` says which). None marks a value that does not exist (e.g. no error bar).
+    ``total_err`` map each source of :data:`harmonic.SOURCES` to a value. Errors are relative
+    ((x - ref) / |ref|), or, for per-oscillator rows (``w_n^...``, ``|eps_n|``), the max or RMS over n
+    of the per-n error relative to the RMS of the reference values (``note`` says which). None marks a value that does not exist (e.g. no error bar).
     """
 
     quantity: str
@@ -389,12 +389,20 @@ def _vector_rows(label, fv, fe, rv: dict, closed: dict) -> list:
     return out
 
 
+# The reduced models are integrated with DOP853 at the same tolerances: 2-5x cheaper than CVODE in
+# regimes 1a/1b, and its error (~rtol) stays orders of magnitude below the reduction errors measured
+# (>= 1e-7 relative); CVODE remains the full model's reference.
+REDUCED_METHOD = "dop853"
+
+
 def validate(params: Params, regime: str, *, name: str = "custom", transient=None, window=None,
-             rtol: float = 1e-10, atol: float = 1e-12, method: str = "cvode", initial="rest",
-             progress=False) -> Validation:
+             rtol: float = 1e-10, atol: float = 1e-12, method: str = "cvode", reduced_method: str = REDUCED_METHOD,
+             initial="rest", progress=False) -> Validation:
     """Full vs reduced vs every closed-form source of ``harmonic.SOURCES`` for ``regime``.
 
-    The full and reduced models run with the same integrator settings; the amplitudes are fitted on
+    The full model runs with ``method`` (default CVODE, the reference), the reduced models with
+    ``reduced_method`` (default :data:`REDUCED_METHOD`), both at ``rtol``/``atol`` over the same
+    transient and window; the amplitudes are fitted on
     trajectory samples of the last periods of the window (:func:`measure_amplitudes`). A run whose
     numerical regime differs from ``regime`` is listed in ``flagged``. Rates: Eqs. (w1a1)/(w1a),
     (w1b1)/(w1b), (w21)/(w2); amplitudes (A1b), (nu1b), (etar1b), (eps1b), (A2), (nu2), (r).
@@ -411,7 +419,7 @@ def validate(params: Params, regime: str, *, name: str = "custom", transient=Non
     opts = dict(transient=T0, window=W, rtol=rtol, atol=atol, method=method, initial=initial, progress=progress,
                 t_eval=t_eval)
     full = simulate(params, **opts)
-    reds = {m: simulate_reduced(params, form=m, **opts) for m in REDUCED_FORMS}
+    reds = {m: simulate_reduced(params, form=m, **{**opts, "method": reduced_method}) for m in REDUCED_FORMS}
     red = reds[REDUCED_FORMS[0]]
     closed = {src: harmonic.solve(params, regime, source=src) for src in harmonic.SOURCES}
     cls = {"full": classify(full).to_dict(), "reduced": classify(red).to_dict()}

@@ -43,6 +43,7 @@ def test_every_figure_written_and_marked_quick(quick_run):
     md = (root / "out" / "validation-quick.md").read_text()
     assert "QUICK MODE" in md
     assert any("[8/8]" in line for line in lines) and "done:" in lines[-1]
+    assert any("fig2: computed" in line for line in lines)
     assert not list((root / "out").glob("*.tmp")) and not list((root / "cache").glob("*.tmp"))
 
 
