@@ -260,3 +260,23 @@ def test_ringdown_from_the_paper_panels(regime):
         assert abs(amp["total_err"]) < gp / math.sqrt(Kr)
     if regime == "1a":
         assert abs(rows["rigid decay rate"]["total_err"]) < 1e-3
+
+
+@pytest.mark.slow
+def test_figure_script_quick(tmp_path):
+    """figures/ringdown.py in its quick mode (N = 20) writes the figure and JSON-safe data, and redraws."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "figures" / "ringdown.py"
+    spec = importlib.util.spec_from_file_location("ringdown_figure", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.main(["--quick", "--outdir", str(tmp_path)]) == 0
+    for ext in ("png", "pdf", "json"):
+        assert (tmp_path / f"ringdown.{ext}").stat().st_size > 0
+    data = json.loads((tmp_path / "ringdown.json").read_text())
+    assert [d["name"] for d in data] == ["fig2*", "fig3A", "fig4A", "capture"]
+    cap = data[-1]
+    assert cap["closed"]["rotating"] is True and cap["full"]["capture_time"] > 0
+    assert mod.main(["--redraw", "--outdir", str(tmp_path)]) == 0
