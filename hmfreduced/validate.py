@@ -32,6 +32,7 @@ import numpy as np
 
 from ._io import finite_tree, json_default
 from .full import order_parameter, simulate
+from .options import RunOptions
 from .params import Params, draw_gamma
 from .reduced import simulate_reduced
 from .regimes import classify
@@ -395,31 +396,37 @@ def _vector_rows(label, fv, fe, rv: dict, closed: dict) -> list:
 REDUCED_METHOD = "dop853"
 
 
-def validate(params: Params, regime: str, *, name: str = "custom", transient=None, window=None,
-             rtol: float = 1e-10, atol: float = 1e-12, method: str = "cvode", reduced_method: str = REDUCED_METHOD,
-             initial="rest", progress=False) -> Validation:
+#: The validation's reference settings: CVODE (the independent integrator) at rtol 1e-10.
+VALIDATION_OPTIONS = RunOptions(method="cvode", rtol=1e-10, atol=1e-12)
+
+
+def validate(params: Params, regime: str, options: RunOptions | None = None, *, name: str = "custom",
+             reduced_method: str | None = None, **overrides) -> Validation:
     """Full vs reduced vs every closed-form source of ``harmonic.SOURCES`` for ``regime``.
 
-    The full model runs with ``method`` (default CVODE, the reference), the reduced models with
-    ``reduced_method`` (default :data:`REDUCED_METHOD`), both at ``rtol``/``atol`` over the same
-    transient and window; the amplitudes are fitted on
+    ``options`` (default :data:`VALIDATION_OPTIONS`: CVODE, the reference, at rtol 1e-10) with
+    keyword ``overrides`` (any :class:`~hmfreduced.options.RunOptions` field) set the full model's
+    run; the reduced models run over the same transient and window with ``reduced_method``
+    (default :data:`REDUCED_METHOD` when the full model runs under CVODE, else the same method);
+    the amplitudes are fitted on
     trajectory samples of the last periods of the window (:func:`measure_amplitudes`). A run whose
     numerical regime differs from ``regime`` is listed in ``flagged``. Rates: Eqs. (w1a1)/(w1a),
     (w1b1)/(w1b), (w21)/(w2); amplitudes (A1b), (nu1b), (etar1b), (eps1b), (A2), (nu2), (r).
     """
     from . import harmonic
-    from .integrate import default_transient, default_window
 
     if regime not in harmonic.REGIMES:
         raise ValueError(f"regime must be one of {', '.join(map(repr, harmonic.REGIMES))}, got {regime!r}")
-    T0 = default_transient(params) if transient is None else transient
-    W = default_window() if window is None else window
+    opts = RunOptions.build(VALIDATION_OPTIONS if options is None else options, **overrides)
+    T0, W = opts.resolve(params)
+    opts = opts.replace(transient=T0, window=W)
+    if reduced_method is None:
+        reduced_method = REDUCED_METHOD if opts.method == "cvode" else opts.method
+    red_opts = opts if reduced_method == opts.method else opts.replace(method=reduced_method, dt=None)
     t_end = T0 + W
     t_eval = np.linspace(t_end - _FIT_PERIODS * TWO_PI, t_end, _FIT_PERIODS * _FIT_SAMPLES + 1)
-    opts = dict(transient=T0, window=W, rtol=rtol, atol=atol, method=method, initial=initial, progress=progress,
-                t_eval=t_eval)
-    full = simulate(params, **opts)
-    reds = {m: simulate_reduced(params, form=m, **{**opts, "method": reduced_method}) for m in REDUCED_FORMS}
+    full = simulate(params, opts, t_eval=t_eval)
+    reds = {m: simulate_reduced(params, m, red_opts, t_eval=t_eval) for m in REDUCED_FORMS}
     red = reds[REDUCED_FORMS[0]]
     closed = {src: harmonic.solve(params, regime, source=src) for src in harmonic.SOURCES}
     cls = {"full": classify(full).to_dict(), "reduced": classify(red).to_dict()}
