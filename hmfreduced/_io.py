@@ -1,7 +1,13 @@
-"""Atomic file writes and JSON conversion shared by the runner, the pipeline, sweeps and the CLI."""
+"""Atomic file writes and JSON conversion shared by the runner, the pipeline, sweeps and the CLI.
+
+Also the guards a command runs *before* its work, so that bad input never costs a computation:
+:func:`check_output_path` (the target can be written), :func:`check_memory` (an allocation fits), and
+:func:`write_or_keep`, which keeps a result that could not be written where asked in a fallback file.
+"""
 
 from __future__ import annotations
 
+import errno
 import os
 import tempfile
 from pathlib import Path
@@ -9,7 +15,8 @@ from typing import Callable, IO
 
 import numpy as np
 
-__all__ = ["atomic_write", "atomic_write_text", "json_default"]
+__all__ = ["atomic_write", "atomic_write_text", "json_default", "OutputError", "check_output_path", "write_or_keep",
+           "available_memory", "check_memory", "format_bytes", "finite_tree"]
 
 
 def atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) -> None:
@@ -39,6 +46,102 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> None:
     atomic_write(path, lambda fh: fh.write(text.encode()))
 
 
+class OutputError(Exception):
+    """A computed result could not be written where asked; the message says where it was kept instead."""
+
+
+def check_output_path(path: str | os.PathLike, what: str) -> Path:
+    """``path`` as a Path if a file can be written there (checked by creating a probe file); else ValueError.
+
+    Refused: a directory, an existing non-regular file (a device such as /dev/full: an atomic write would
+    replace it), a parent that is a file, or a folder where no file can be created (read-only, no permission).
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{what} {path} is a directory; give a file name")
+    if path.exists() and not path.is_file():
+        raise ValueError(f"{what} {path} exists and is not a regular file")
+    parent = path.parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise ValueError(f"{what} {path}: {parent} is not a directory")
+    try:
+        fd, probe = tempfile.mkstemp(dir=parent, prefix=".hmfreduced-probe-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise ValueError(f"{what} {path} cannot be written ({exc.strerror or exc})") from None
+    return path
+
+
+def _fallback_paths(path: Path):
+    name = f"{path.stem}-{os.getpid()}{path.suffix}"
+    yield Path(tempfile.gettempdir()) / f"hmfreduced-unsaved-{name}"
+    yield Path.cwd() / f"hmfreduced-unsaved-{name}"
+
+
+def write_or_keep(path: str | os.PathLike, write: Callable[[Path], None], what: str) -> Path:
+    """``write(path)``; if that fails with OSError (disk full, removed folder), ``write`` to a fallback file.
+
+    Returns ``path``. When only a fallback could be written, raises :class:`OutputError` naming it (the
+    result is kept); when none could, :class:`OutputError` says the result is lost and why.
+    """
+    path = Path(path)
+    try:
+        write(path)
+        return path
+    except OSError as exc:
+        first = exc
+    for alt in _fallback_paths(path):
+        if alt.resolve() == path.resolve():
+            continue
+        try:
+            write(alt)
+        except OSError:
+            continue
+        raise OutputError(f"could not write {what} {path} ({_reason(first)}); it was kept in {alt}")
+    raise OutputError(f"could not write {what} {path} ({_reason(first)}), nor a copy in "
+                      f"{tempfile.gettempdir()} or the current folder: the {what} is lost")
+
+
+def _reason(exc: OSError) -> str:
+    if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+        return "no space left on the device"
+    return exc.strerror or str(exc)
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available to a new allocation (MemAvailable of /proc/meminfo), or None if unknown."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def format_bytes(n: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if abs(n) < 1024 or unit == "PiB":
+            return f"{n:.3g} {unit}" if unit != "B" else f"{int(n)} B"
+        n /= 1024
+    return f"{n:.3g} PiB"  # pragma: no cover
+
+
+def check_memory(nbytes: float, what: str) -> None:
+    """ValueError (one line, with the estimate) if ``nbytes`` exceed the memory available now."""
+    avail = available_memory()
+    if avail is not None and nbytes > avail:
+        raise ValueError(f"{what} needs about {format_bytes(nbytes)} of memory, more than the "
+                         f"{format_bytes(avail)} available")
+
+
 def json_default(o):
     """``json.dumps(default=...)`` for numpy arrays and scalars."""
     if isinstance(o, np.ndarray):
@@ -46,3 +149,16 @@ def json_default(o):
     if isinstance(o, np.generic):
         return o.item()
     raise TypeError(f"{type(o).__name__} is not JSON serializable")
+
+
+def finite_tree(v):
+    """A JSON-ready copy of nested dicts/lists/arrays with every non-finite float as None (JSON has no NaN)."""
+    if isinstance(v, dict):
+        return {str(k): finite_tree(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return [finite_tree(x) for x in (v.tolist() if isinstance(v, np.ndarray) else v)]
+    if isinstance(v, (float, np.floating)):
+        return float(v) if np.isfinite(v) else None
+    if isinstance(v, np.generic):
+        return v.item()
+    return v

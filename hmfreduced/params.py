@@ -20,15 +20,23 @@ from typing import Any
 
 import numpy as np
 
+from ._io import check_memory
+
 __all__ = ["Params", "draw_gamma", "nondimensionalize"]
 
 # A non-positive draw from the normal damping distribution is redrawn (the distribution is
 # truncated to gamma > 0). Redrawing too often means the requested distribution is not one with
 # positive support; we refuse rather than silently produce a very different distribution.
 _MAX_REDRAW_FRACTION = 0.05
+# Memory per oscillator below which N damping coefficients are of no use: the cheapest thing done with
+# them, the closed forms of hmfreduced.harmonic, holds some 40 float64 vectors of length N (a run needs
+# ~260). Checked before drawing, so that draw_gamma(10**9) is refused at once with the estimate.
+_MIN_USE_BYTES_PER_OSCILLATOR = 40 * 8
 
 
 def _check_finite(name: str, value: float, *, positive: bool = False, nonnegative: bool = False) -> float:
+    if isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name} must be a real number, got {value!r}")
     try:
         v = float(value)
     except (TypeError, ValueError):
@@ -80,7 +88,13 @@ class Params:
         K = _check_finite("K", self.K, nonnegative=True)
         F = _check_finite("F", self.F, nonnegative=True)
         try:
-            g = np.array(self.gamma, dtype=float)
+            raw = np.asarray(self.gamma)
+        except (TypeError, ValueError):
+            raise ValueError("gamma must be an array of N real numbers") from None
+        if raw.dtype.kind not in "iuf" and raw.dtype != object:
+            raise ValueError(f"gamma must be an array of N real numbers, got dtype {raw.dtype}")
+        try:
+            g = np.array(raw, dtype=float)
         except (TypeError, ValueError):
             raise ValueError("gamma must be an array of N real numbers") from None
         if g.ndim != 1:
@@ -109,16 +123,27 @@ class Params:
 
     @classmethod
     def from_dict(cls, d: dict) -> "Params":
-        """Inverse of :meth:`to_dict`."""
-        return cls(N=d["N"], K=d["K"], F=d["F"], gamma=np.asarray(d["gamma"], dtype=float))
+        """Inverse of :meth:`to_dict`: needs N, F, gamma and K (or Kbar); derived entries are ignored."""
+        if not isinstance(d, dict):
+            raise ValueError(f"Params.from_dict needs a dict, got {type(d).__name__}")
+        missing = [k for k in ("N", "F", "gamma") if k not in d] + ([] if "K" in d or "Kbar" in d else ["K"])
+        if missing:
+            raise ValueError(f"Params.from_dict: missing {', '.join(missing)} (needs N, K or Kbar, F, gamma)")
+        if "K" in d:
+            return cls(N=d["N"], K=d["K"], F=d["F"], gamma=d["gamma"])
+        return cls.from_Kbar(d["N"], d["Kbar"], d["F"], d["gamma"])
 
     def replace(self, **changes) -> "Params":
         """A copy with some fields changed (``Kbar=`` is accepted in place of ``K``)."""
+        unknown = sorted(set(changes) - {"N", "K", "Kbar", "F", "gamma"})
+        if unknown:
+            raise ValueError(f"unknown parameter{'s' if len(unknown) > 1 else ''} {', '.join(unknown)}; "
+                             f"known: N, K, Kbar, F, gamma")
         d = {"N": self.N, "K": self.K, "F": self.F, "gamma": self.gamma}
         if "Kbar" in changes:
             if "K" in changes:
                 raise ValueError("give K or Kbar, not both")
-            N = changes.get("N", self.N)
+            N = _check_N(changes.get("N", self.N))
             changes["K"] = _check_finite("Kbar", changes.pop("Kbar"), nonnegative=True) * N / (N - 1)
         d.update(changes)
         return Params(**d)
@@ -209,6 +234,10 @@ def draw_gamma(N: int, mean: float, std: float, *, seed: int | None = 0,
     N = _check_N(N)
     mean = _check_finite("gamma mean", mean, positive=True)
     std = _check_finite("gamma std", std, nonnegative=True)
+    check_memory(_MIN_USE_BYTES_PER_OSCILLATOR * N, f"N={N} damping coefficients (the draw and the closed forms "
+                 f"that are the cheapest use of them)")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
+        raise ValueError(f"seed must be a non-negative integer or None, got {seed!r}")
     rng = np.random.default_rng(seed)
     g = rng.normal(mean, std, size=N)
     bad = g <= 0

@@ -48,13 +48,13 @@ def test_gamma_file_and_initial_file(tmp_path, capsys):
     (["--N", "1", "--K", "1", "--F", "1"], "N must be >= 2"),
     (["--N", "5", "--K", "nan", "--F", "1"], "K must be finite"),
     (["--N", "5", "--K", "1", "--F", "-2"], "F must be >= 0"),
-    (["--N", "5", "--K", "1", "--F", "1", "--gamma-mean", "-0.2"], "gamma mean"),
+    (["--N", "5", "--K", "1", "--F", "1", "--gamma-mean", "-0.2"], "--gamma-mean must be > 0"),
     (["--N", "5", "--K", "1", "--F", "1", "--gamma-file", "/nonexistent/g.txt"], "does not exist"),
     (["--N", "5", "--K", "1", "--F", "1", "--rtol", "0"], "rtol"),
-    (["--N", "5", "--K", "1", "--F", "1", "--initial", "sideways"], "does not exist"),
+    (["--N", "5", "--K", "1", "--F", "1", "--initial", "sideways"], "neither rest, corotating"),
     (["--N", "5", "--K", "1", "--Kbar", "1", "--F", "1"], "not allowed with"),
     (["--N", "five", "--K", "1", "--F", "1"], "invalid int"),
-    (["--N", "5", "--F", "1"], "required"),
+    (["--N", "5", "--F", "1"], "missing --K or --Kbar"),
 ])
 def test_bad_input_exit_2_one_line(args, word):
     r = run_cli("simulate", *args)
@@ -72,7 +72,8 @@ def test_wrong_gamma_file_length(tmp_path):
 def test_solver_failure_exit_3():
     r = run_cli("simulate", *SMALL, "--max-steps", "2")
     assert r.returncode == 3
-    assert "max_steps" in r.stderr and "Traceback" not in r.stderr
+    assert "raise --max-steps (now 2)" in r.stderr and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
 
 
 def test_analytic_json_and_text(capsys):
