@@ -90,3 +90,69 @@ def test_analytic_json_and_text(capsys):
 def test_analytic_bad_regime():
     r = run_cli("analytic", "--N", "10", "--K", "1", "--F", "1", "--regime", "3")
     assert r.returncode == 2 and "invalid choice" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+TINY = ["--N", "3", "--Kbar", "0.5", "--F", "2", "--seed", "1", "--transient", str(40 * 2 * np.pi),
+        "--window", str(24 * 2 * np.pi), "--n-sub", "2"]
+
+
+def test_save_state_then_initial_continues_like_the_api(tmp_path, capsys):
+    """simulate --save-state, then --initial STATE: the second run starts at the first's end time and
+    equals the Python continuation simulate(p, initial=run) exactly."""
+    import hmfreduced as h
+    from hmfreduced.cli import build_parser, params_from_args
+
+    state = tmp_path / "s.npz"
+    assert main(["simulate", *TINY, "--json", "--save-state", str(state)]) == 0
+    first = json.loads(capsys.readouterr().out)
+    assert main(["simulate", *TINY, "--json", "--initial", str(state)]) == 0
+    second = json.loads(capsys.readouterr().out)
+    assert second["t_start"] == first["t_end"] and second["settings"]["initial"].startswith("continued from State")
+    p = params_from_args(build_parser().parse_args(["simulate", *TINY]))
+    opts = dict(transient=40 * 2 * np.pi, window=24 * 2 * np.pi, n_sub=2)
+    api = h.simulate(p, initial=h.simulate(p, **opts), **opts)
+    assert second["w_Omega"] == api.w_Omega.tolist() and second["t_end"] == api.t_end
+    # --t0 overrides the state's time
+    assert main(["simulate", *TINY, "--json", "--initial", str(state), "--t0", "0"]) == 0
+    assert json.loads(capsys.readouterr().out)["t_start"] == 0.0
+
+
+def test_trajectory_netcdf(tmp_path, capsys):
+    import xarray as xr
+
+    out = tmp_path / "traj.nc"
+    assert main(["simulate", *TINY, "--json", "--trajectory", str(out), "--every", "0.5"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    with xr.open_dataset(out, engine="h5netcdf") as ds:
+        tau = ds["tau"].values
+        assert tau[0] == 0.0 and np.allclose(np.diff(tau), 0.5) and tau[-1] <= d["t_end"]
+        assert ds["theta"].shape == (tau.size, 3) and ds.attrs["N"] == 3
+        assert np.allclose(ds["R"].values, np.abs(np.exp(1j * ds["theta"].values[:, 1:]).mean(axis=1)))
+        assert ds["w_Omega"].values.tolist() == d["w_Omega"]
+
+
+def test_progress_lines_when_not_a_terminal(capsys):
+    assert main(["simulate", *TINY, "--progress"]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) >= 2 and all(ln.startswith("hmfreduced simulate: full: tau ") for ln in err)
+    assert main(["simulate", *TINY, "--quiet"]) == 0
+    assert capsys.readouterr().err == ""
+
+
+def test_method_options_are_honoured(capsys):
+    assert main(["simulate", *TINY, "--json", "--method", "rk4", "--dt", "0.02"]) == 0
+    s = json.loads(capsys.readouterr().out)["settings"]
+    assert s["method"] == "rk4" and s["dt"] == 0.02 and "rtol" not in s
+    assert main(["simulate", *TINY, "--json", "--method", "cvode", "--cvode-max-order", "3", "--rtol", "1e-9",
+                 "--max-steps", "123456"]) == 0
+    s = json.loads(capsys.readouterr().out)["settings"]
+    assert (s["method"], s["cvode_max_order"], s["rtol"], s["max_steps"]) == ("cvode", 3, 1e-9, 123456)
+
+
+def test_simulate_case_uses_the_case_parameters(capsys):
+    from hmfreduced.validate import case_params
+
+    assert main(["simulate", "--case", "fig4A", "--transient", "0", "--window", str(24 * 2 * np.pi),
+                 "--n-sub", "2", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["params"]["gamma"] == case_params("fig4A").gamma.tolist()
