@@ -16,7 +16,22 @@ and the deviations epsilon_n = theta_n - Theta of the Omega-set (n = 2..N):
     eta''   = Kbar sin(tau - Theta) - gamma_1 (eta' - 1) - F eta                          (m1r1)
     Theta'' = -<gamma> Theta' + k sin(tau - Theta)                                        (mnr1)
 
-integrated here in terms of theta_1 = tau - eta. The rates are computed exactly as for the full
+integrated here in terms of theta_1 = tau - eta.
+
+``form="second-order"`` keeps what the reduction drops at O(sigma_gamma^2) (derivations/second_order.py):
+the order parameter's deficit R = 1 - m2/2 with m2 = <eps^2>, the friction-velocity correlation
+C = <(gamma_n - <gamma>) eps_n'>, and the coupling of the deviations to oscillator 1 to second order in eps:
+
+    theta_1'' = Kbar R sin(Theta - theta_1) - gamma_1 theta_1' + F sin(tau - theta_1)
+    Theta''   = -<gamma> Theta' - C + k R sin(theta_1 - Theta)
+    eps_n''   = -Kbar eps_n - gamma_n eps_n' - (gamma_n - <gamma>) Theta' + C
+                - k cos(theta_1 - Theta) eps_n - (k/2) sin(theta_1 - Theta) (eps_n^2 - m2)
+
+Averaged over the Omega-set the last equation is homogeneous in <eps>, so sum_n eps_n = 0 holds
+exactly (C is the force that keeps the mean of the deviations at zero); dropped: O(sigma^3) (the
+third moment <eps^3>, the cubic terms of Kbar R sin(Theta_Z - theta_n)).
+
+The rates are computed exactly as for the full
 model (:func:`hmfreduced.kernels.force_terms` and the same accumulators) on the reconstructed phases
 theta_n = Theta + epsilon_n - <epsilon>, so reduced and full numerics differ only by their dynamics.
 The mean deviation is removed because Theta is the mean phase <theta> by definition, while (mea)
@@ -38,13 +53,14 @@ from .kernels import accumulate, force_terms
 from .options import RunOptions
 from .params import Params
 
-__all__ = ["FORMS", "model", "simulate_reduced", "rhs", "to_reduced_state"]
+__all__ = ["FORMS", "model", "simulate_reduced", "rhs", "to_reduced_state", "two_body_rhs", "two_body_jac",
+           "linearised_rhs", "linearised_jac", "deviation_rhs", "two_body_args"]
 
-FORMS = ("two-body", "linearised")
+FORMS = ("two-body", "linearised", "second-order")
 
 
 @numba.njit(cache=True)
-def _rhs(tau, y, ydot, gamma, Kbar, k, F, gmean, linear, work, acc, tau0, sub_len, n_sub):
+def _rhs(tau, y, ydot, gamma, Kbar, k, F, gmean, form, work, acc, tau0, sub_len, n_sub):
     N = gamma.shape[0]
     M = N + 1
     th1 = y[0]
@@ -53,15 +69,35 @@ def _rhs(tau, y, ydot, gamma, Kbar, k, F, gmean, linear, work, acc, tau0, sub_le
     V = y[M + 1]
     for i in range(M):
         ydot[i] = y[M + i]
-    if linear:
-        # (m1r1) with eta = tau - theta_1, eta'' = -theta_1'', eta' - 1 = -theta_1'
-        ydot[M] = -Kbar * np.sin(tau - Th) - gamma[0] * v1 + F * (tau - th1)
-        ydot[M + 1] = -gmean * V + k * np.sin(tau - Th)                             # (mnr1)
+    if form == _SECOND:
+        # O(sigma_gamma^2): the Omega-set moments m2 = <eps^2> (R = 1 - m2/2, <cos eps> = R) and the
+        # friction-velocity correlation C = <(gamma_n - <gamma>) eps_n'>
+        m2 = 0.0
+        C = 0.0
+        for n in range(1, N):
+            m2 += y[1 + n] * y[1 + n]
+            C += (gamma[n] - gmean) * y[M + 1 + n]
+        m2 /= N - 1
+        C /= N - 1
+        R = 1.0 - 0.5 * m2
+        s1 = np.sin(th1 - Th)
+        c1 = np.cos(th1 - Th)
+        ydot[M] = -Kbar * R * s1 - gamma[0] * v1 + F * np.sin(tau - th1)
+        ydot[M + 1] = -gmean * V - C + k * R * s1
+        for n in range(1, N):
+            e = y[1 + n]
+            ydot[M + 1 + n] = (-Kbar * e - gamma[n] * y[M + 1 + n] - (gamma[n] - gmean) * V + C
+                               - k * c1 * e - 0.5 * k * s1 * (e * e - m2))
     else:
-        ydot[M] = Kbar * np.sin(Th - th1) - gamma[0] * v1 + F * np.sin(tau - th1)     # (m1a)
-        ydot[M + 1] = -gmean * V + k * np.sin(th1 - Th)                             # (mna)
-    for n in range(1, N):
-        ydot[M + 1 + n] = -Kbar * y[1 + n] - gamma[n] * y[M + 1 + n] - (gamma[n] - gmean) * V   # (mea)
+        if form == _LINEAR:
+            # (m1r1) with eta = tau - theta_1, eta'' = -theta_1'', eta' - 1 = -theta_1'
+            ydot[M] = -Kbar * np.sin(tau - Th) - gamma[0] * v1 + F * (tau - th1)
+            ydot[M + 1] = -gmean * V + k * np.sin(tau - Th)                             # (mnr1)
+        else:
+            ydot[M] = Kbar * np.sin(Th - th1) - gamma[0] * v1 + F * np.sin(tau - th1)     # (m1a)
+            ydot[M + 1] = -gmean * V + k * np.sin(th1 - Th)                             # (mna)
+        for n in range(1, N):
+            ydot[M + 1 + n] = -Kbar * y[1 + n] - gamma[n] * y[M + 1 + n] - (gamma[n] - gmean) * V   # (mea)
     if acc:
         theta = work[5]
         p = work[6]
@@ -85,27 +121,31 @@ def _rhs(tau, y, ydot, gamma, Kbar, k, F, gmean, linear, work, acc, tau0, sub_le
 
 @numba.njit(cache=True)
 def kernel(tau, y, ydot, args):
-    """:func:`_rhs` with packed args = (gamma, Kbar, k, F, gmean, linear, work, acc, tau0, sub_len, n_sub)."""
-    gamma, Kbar, k, F, gmean, linear, work, acc, tau0, sub_len, n_sub = args
-    _rhs(tau, y, ydot, gamma, Kbar, k, F, gmean, linear, work, acc, tau0, sub_len, n_sub)
+    """:func:`_rhs` with packed args = (gamma, Kbar, k, F, gmean, form, work, acc, tau0, sub_len, n_sub)."""
+    gamma, Kbar, k, F, gmean, form, work, acc, tau0, sub_len, n_sub = args
+    _rhs(tau, y, ydot, gamma, Kbar, k, F, gmean, form, work, acc, tau0, sub_len, n_sub)
 
 
-def _check_form(form: str) -> bool:
+_TWO_BODY, _LINEAR, _SECOND = 0, 1, 2  # form codes of the kernel: FORMS.index(form)
+
+
+def _check_form(form: str) -> int:
     if form not in FORMS:
         raise ValueError(f"form must be one of {FORMS}, got {form!r}")
-    return form == "linearised"
+    return FORMS.index(form)
 
 
 def rhs(tau: float, y: np.ndarray, params: Params, form: str = "two-body") -> np.ndarray:
-    """d/dtau of the reduced state y (shape (2N+2,)), Eqs. (m1a)/(mna)/(mea) or (m1r1)/(mnr1)/(mea)."""
-    linear = _check_form(form)
+    """d/dtau of the reduced state y (shape (2N+2,)): Eqs. (m1a)/(mna)/(mea), (m1r1)/(mnr1)/(mea), or the
+    second-order reduction (``form="second-order"``, see the module docstring)."""
+    code = _check_form(form)
     N = params.N
     y = np.ascontiguousarray(y, dtype=float)
     if y.shape != (2 * N + 2,):
         raise ValueError(f"reduced state must have shape (2N+2,) = ({2 * N + 2},), got {y.shape}")
     ydot = np.empty(2 * N + 2)
     _rhs(float(tau), y, ydot, params.gamma, float(params.Kbar), float(params.k), float(params.F),
-         float(params.gamma_mean), linear, np.empty((7, N)), False, 0.0, 1.0, 1)
+         float(params.gamma_mean), code, np.empty((7, N)), False, 0.0, 1.0, 1)
     return ydot
 
 
@@ -141,14 +181,14 @@ def _initial(params: Params, spec) -> np.ndarray:
 
 def model(params: Params, form: str = "two-body") -> Model:
     """The reduced model as a :class:`~hmfreduced.integrate.Model`."""
-    linear = _check_form(form)
+    code = _check_form(form)
     N = params.N
     M = N + 1
     gamma, Kbar, k, F = params.gamma, float(params.Kbar), float(params.k), float(params.F)
     gmean = float(params.gamma_mean)
 
     def make_args(acc: bool, tau0: float = 0.0, sub_len: float = 1.0, n_sub: int = 1):
-        return (gamma, Kbar, k, F, gmean, bool(linear), np.empty((7, N)), bool(acc), float(tau0), float(sub_len),
+        return (gamma, Kbar, k, F, gmean, int(code), np.empty((7, N)), bool(acc), float(tau0), float(sub_len),
                 int(n_sub))
 
     def phases(y):
@@ -176,3 +216,74 @@ def simulate_reduced(params: Params, form: str = "two-body", options: RunOptions
     if not isinstance(params, Params):
         raise TypeError(f"params must be a hmfreduced.Params, got {type(params).__name__}")
     return run_model(model(params, form), options, t_eval=t_eval, **overrides)
+
+
+# --------------------------------------------------------------------------- parameter-level API
+# Plain functions of scalar parameters, arrays in and out, for use with scipy.integrate.solve_ivp:
+#     solve_ivp(two_body_rhs, (0, T), y0, args=(Kbar, k, F, gamma1, gamma_mean), jac=two_body_jac)
+# State of the two-body problem: y = [theta_1, Theta, theta_1', Theta'].
+
+def two_body_rhs(tau, y, Kbar, k, F, gamma1, gamma_mean):
+    """Eqs. (m1a)/(mna): d/dtau of y = [theta_1, Theta, theta_1', Theta'] (4 states).
+
+    theta_1'' = Kbar sin(Theta - theta_1) - gamma_1 theta_1' + F sin(tau - theta_1)      (m1a)
+    Theta''   = -<gamma> Theta' + k sin(theta_1 - Theta)                                (mna)
+
+    ``y`` may carry extra trailing axes (vectorised: shape (4, m)).
+    """
+    th1, Th, v1, V = y[0], y[1], y[2], y[3]
+    return np.array([v1, V,
+                     Kbar * np.sin(Th - th1) - gamma1 * v1 + F * np.sin(tau - th1),
+                     -gamma_mean * V + k * np.sin(th1 - Th)])
+
+
+def two_body_jac(tau, y, Kbar, k, F, gamma1, gamma_mean):
+    """Jacobian d(two_body_rhs)/dy, shape (4, 4)."""
+    th1, Th = y[0], y[1]
+    c = np.cos(Th - th1)
+    cf = np.cos(tau - th1)
+    return np.array([[0.0, 0.0, 1.0, 0.0],
+                     [0.0, 0.0, 0.0, 1.0],
+                     [-Kbar * c - F * cf, Kbar * c, -gamma1, 0.0],
+                     [k * c, -k * c, 0.0, -gamma_mean]])
+
+
+def linearised_rhs(tau, y, Kbar, k, F, gamma1, gamma_mean):
+    """Eqs. (m1r1)/(mnr1) in terms of theta_1 = tau - eta: d/dtau of [theta_1, Theta, theta_1', Theta'].
+
+    eta''   = Kbar sin(tau - Theta) - gamma_1 (eta' - 1) - F eta                         (m1r1)
+    Theta'' = -<gamma> Theta' + k sin(tau - Theta)                                       (mnr1)
+    """
+    th1, Th, v1, V = y[0], y[1], y[2], y[3]
+    return np.array([v1, V,
+                     -Kbar * np.sin(tau - Th) - gamma1 * v1 + F * (tau - th1),
+                     -gamma_mean * V + k * np.sin(tau - Th)])
+
+
+def linearised_jac(tau, y, Kbar, k, F, gamma1, gamma_mean):
+    """Jacobian d(linearised_rhs)/dy, shape (4, 4)."""
+    c = np.cos(tau - y[1])
+    return np.array([[0.0, 0.0, 1.0, 0.0],
+                     [0.0, 0.0, 0.0, 1.0],
+                     [-F, Kbar * c, -gamma1, 0.0],
+                     [0.0, -k * c, 0.0, -gamma_mean]])
+
+
+def deviation_rhs(tau, y, Theta_dot, Kbar, gamma_n, gamma_mean):
+    """Eq. (mea) for the deviations: d/dtau of y = [eps_2..eps_N, eps_2'..eps_N'] (2(N-1) states).
+
+    eps_n'' = -Kbar eps_n - gamma_n eps_n' - (gamma_n - <gamma>) Theta'                   (mea)
+
+    ``Theta_dot`` is Theta'(tau): a number or a callable of tau (e.g. a dense solution of
+    :func:`two_body_rhs`); ``gamma_n`` the Omega-set's damping, shape (N-1,).
+    """
+    g = np.asarray(gamma_n, dtype=float)
+    m = g.shape[0]
+    V = Theta_dot(tau) if callable(Theta_dot) else Theta_dot
+    eps, deps = y[:m], y[m:]
+    return np.concatenate([deps, -Kbar * eps - g * deps - (g - gamma_mean) * V])
+
+
+def two_body_args(params: Params) -> tuple:
+    """(Kbar, k, F, gamma_1, <gamma>) of a Params, in the order the functions above take them."""
+    return (float(params.Kbar), float(params.k), float(params.F), float(params.gamma1), float(params.gamma_mean))
