@@ -34,8 +34,16 @@ from pathlib import Path
 
 import numpy as np
 
-from ._io import (OutputError, atomic_write, atomic_write_text, check_memory, check_output_path, finite_tree,
-                  format_bytes, write_or_keep)
+from ._io import (
+    OutputError,
+    atomic_write,
+    atomic_write_text,
+    check_memory,
+    check_output_path,
+    finite_tree,
+    format_bytes,
+    write_or_keep,
+)
 
 __all__ = ["main", "build_parser", "add_param_options", "params_from_args", "run_options_from_args",
            "EXIT_USAGE", "EXIT_SOLVER", "EXIT_OUTPUT", "EXIT_INTERRUPT"]
@@ -325,7 +333,7 @@ def _outputs(*pairs) -> None:
     for flag, path in pairs:
         if path is None:
             continue
-        check_output_path(path, flag.lstrip("-").replace("-", " ") + " file")
+        check_output_path(path, flag)
         key = os.path.abspath(path)
         if key in seen:
             raise UsageError(f"{seen[key]} and {flag} name the same file {path}")

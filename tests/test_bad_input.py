@@ -120,7 +120,8 @@ BAD_RUN = [
     ["--max-steps", "10000000000000"], ["--method", "rk45"], ["--method", ""],
     ["--dt", "0.01"], ["--method", "dop853", "--dt", "0.01"], ["--method", "rk4", "--dt", "0"],
     ["--method", "rk4", "--dt", "-0.1"], ["--method", "rk4", "--dt", "nan"], ["--method", "rk4", "--rtol", "1e-8"],
-    ["--method", "rk4", "--max-steps", "10"], ["--cvode-max-order", "3"], ["--method", "cvode", "--cvode-max-order", "0"],
+    ["--method", "rk4", "--max-steps", "10"], ["--cvode-max-order", "3"],
+    ["--method", "cvode", "--cvode-max-order", "0"],
     ["--method", "cvode", "--cvode-max-order", "13"], ["--method", "cvode", "--cvode-max-order", "x"],
     ["--t0", "nan"], ["--t0", "inf"], ["--t0", "x"], ["--initial", "sideways"], ["--initial", ""],
     ["--progress", "--quiet"], ["--progress", "1"],
@@ -244,7 +245,8 @@ NAMED = [
     ([], 2, "required"),
     (["simulate", *P, *R, "--max-steps", "1"], 3, "--max-steps"),
     (["simulate", *P, *R, "--method", "cvode", "--max-steps", "1"], 3, "--max-steps"),
-    (["simulate", "--N", "3", "--K", "1", "--F", "2", "--gamma1", "100", *R, "--method", "rk4", "--dt", "3"], 3, "--dt"),
+    (["simulate", "--N", "3", "--K", "1", "--F", "2", "--gamma1", "100", *R, "--method", "rk4", "--dt", "3"], 3,
+     "--dt"),
 ]
 
 

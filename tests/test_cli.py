@@ -156,3 +156,13 @@ def test_simulate_case_uses_the_case_parameters(capsys):
                  "--n-sub", "2", "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["params"]["gamma"] == case_params("fig4A").gamma.tolist()
+
+
+def test_case_is_short_for_the_readme_options(capsys):
+    """The README's examples describe one system: --case fig3A and its spelled-out options agree."""
+    assert main(["analytic", "--case", "fig3A", "--json"]) == 0
+    a = json.loads(capsys.readouterr().out)
+    assert main(["analytic", "--N", "100", "--Kbar", "0.8", "--F", "100", "--gamma-mean", "0.2", "--gamma-std",
+                 "0.05", "--seed", "1", "--gamma1", "0.22", "--regime", "1b", "--json"]) == 0
+    b = json.loads(capsys.readouterr().out)
+    assert a == b

@@ -246,6 +246,7 @@ def test_stdout_on_a_full_device_is_kept_in_a_file(tmp_path):
 
 def test_pipe_closed_early_is_quiet():
     """`hmfreduced analytic | true`: the reader is gone before the first write; no traceback, status 141."""
-    cmd = f"cd {ROOT} && {sys.executable} -m hmfreduced analytic --case fig3A | true; echo status=${{PIPESTATUS[0]}} >&2"
+    cmd = (f"cd {ROOT} && {sys.executable} -m hmfreduced analytic --case fig3A | true; "
+           f"echo status=${{PIPESTATUS[0]}} >&2")
     r = subprocess.run(["bash", "-c", cmd], capture_output=True, text=True, timeout=120)
     assert r.stderr.strip().splitlines() == ["status=141"]
