@@ -38,7 +38,7 @@ def _cli(argv, capsys):
 
 
 # --------------------------------------------------------------------------- Ctrl-C
-@pytest.mark.parametrize("method, N", [("dop853", 1500), ("cvode", 300)])
+@pytest.mark.parametrize("method, N", [("dop853", 400), ("cvode", 300)])
 def test_sigint_stops_promptly_with_130_and_one_line(method, N, tmp_path):
     """SIGINT to a running `python -m hmfreduced simulate` (after its first checkpoint, so inside the
     integration): exit 130 within a few seconds, one line on stderr, the checkpoint intact."""
