@@ -17,6 +17,14 @@ that follow them (tapered integrals of the power terms, :mod:`hmfreduced.averagi
 integrated with the same stages, so they are as accurate as the trajectory they integrate, but they
 must not dilute oscillator 1's error in the norm (as CVODES excludes quadratures with errconQ off).
 
+Caching: numba keys a compiled function by its argument types, and the type of a dispatcher
+argument is the dispatcher's identity, different in every process, so a loop called with the kernel
+as an argument is compiled anew in every process (~10 s). Each model module therefore defines its
+own thin wrappers, ``dop853_<model>(args, ...) = dop853_chunk(kernel, args, ...)``, whose types are
+plain and which numba caches on disk (``full.py``, ``reduced.py``). As for every numba cache, a
+change to this file does not invalidate those wrappers' cache entries: clear ``__pycache__`` (or touch
+the model module) after editing the loops.
+
 Status codes: 0 reached ``t_stop``; 1 chunk done, call again; -1 more than ``max_steps`` steps;
 -2 step size underflow; -3 non-finite state or derivative.
 """
@@ -59,7 +67,7 @@ def _rms(v, n):
     return math.sqrt(s / n)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def dop853_initial_step(fun, args, t, y, f0, rtol, atol, n_err, work):
     """Hairer's starting step (scipy's ``select_initial_step``), from the first n_err components."""
     n = y.shape[0]
@@ -89,7 +97,7 @@ def dop853_initial_step(fun, args, t, y, f0, rtol, atol, n_err, work):
     return min(100.0 * h0, h1)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def dop853_chunk(fun, args, t, y, state, t_stop, samples, i_sample, sample_out, n_out, rtol, atol, n_err,
                  max_steps, max_chunk, K, ystage, ynew, F, stats):
     """Advance y (in place) from t towards t_stop with DOP853; see the module docstring.
@@ -236,7 +244,7 @@ def dop853_chunk(fun, args, t, y, state, t_stop, samples, i_sample, sample_out, 
             steps += 1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def rk4_chunk(fun, args, t, y, dt, t_stop, samples, i_sample, sample_out, n_out, max_chunk, k1, k2, k3, k4,
               ystage, stats):
     """Classical RK4 with step dt from t towards t_stop; steps are shortened to land on sample times

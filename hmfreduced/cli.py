@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import inspect
 import json
 import math
 import os
@@ -499,21 +498,9 @@ def _cmd_validate(args) -> int:
             raise UsageError("give --case NAME, or the parameters (--K/--Kbar, --F, ...) and --regime")
         params, regime, name = params_from_args(args), args.regime, "custom"
     _check_run_memory(params)
-    accepted = set(inspect.signature(validate).parameters)
     _, given = run_options_from_args(args, params)
-    refused = [k for k in given if k not in accepted]
-    if refused:
-        raise UsageError(f"validate does not take {', '.join(_FLAGS[k] for k in refused)} (its runs start at "
-                         f"tau = 0 with its own step limits)")
-    from .integrate import State
-    if isinstance(given.get("initial"), State):
-        raise UsageError("validate fits amplitudes on the last periods of runs that start at tau = 0: give "
-                         "--initial as rest, corotating or a file of 2N values, not a state file")
     _outputs(("--csv", args.csv))
-    kw = dict(given)
-    if "progress" in accepted:
-        kw["progress"] = _progress_spec(args)
-    v = validate(params, regime, name=name, **kw)
+    v = validate(params, regime, name=name, progress=_progress_spec(args), **given)
     if args.json:
         _print_json(v.to_dict())
     else:

@@ -29,6 +29,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from ._steppers import dop853_chunk, rk4_chunk
 from .integrate import Model, Run, run_model
 from .kernels import accumulate, force_terms
 from .options import RunOptions
@@ -67,6 +68,24 @@ def kernel(tau, y, ydot, args):
     """:func:`_rhs` with its arguments packed, args = (gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub)."""
     gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub = args
     _rhs(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub)
+
+# The compiled loops specialised to this module's kernel (cached on disk; see hmfreduced._steppers).
+@numba.njit(cache=True)
+def _dop853_chunk(args, t, y, state, t_stop, samples, i_sample, sample_out, n_out, rtol, atol, n_err, max_steps,
+                  max_chunk, K, ystage, ynew, F, stats):
+    return dop853_chunk(kernel, args, t, y, state, t_stop, samples, i_sample, sample_out, n_out, rtol, atol, n_err,
+                        max_steps, max_chunk, K, ystage, ynew, F, stats)
+
+
+@numba.njit(cache=True)
+def _rk4_chunk(args, t, y, dt, t_stop, samples, i_sample, sample_out, n_out, max_chunk, k1, k2, k3, k4, ystage,
+               stats):
+    return rk4_chunk(kernel, args, t, y, dt, t_stop, samples, i_sample, sample_out, n_out, max_chunk, k1, k2, k3, k4,
+                     ystage, stats)
+
+
+STEPPERS = {"dop853": _dop853_chunk, "rk4": _rk4_chunk}
+
 
 
 def forces(tau: float, y: np.ndarray, params: Params) -> ForceTerms:
@@ -143,6 +162,7 @@ def model(params: Params) -> Model:
         phases=lambda y: y[..., :N],
         velocities=lambda y: y[..., N:2 * N],
         initial=lambda initial: initial_state(params, initial),
+        steppers=STEPPERS,
     )
 
 

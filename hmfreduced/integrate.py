@@ -91,6 +91,11 @@ class Model:
     initial : callable
         ``initial(spec) -> y0`` of shape (n_state,), for 'rest', 'corotating', a full state
         [theta, theta'] of shape (2N,) or the model's own state.
+    steppers : dict, optional
+        The compiled loops of :mod:`hmfreduced._steppers` specialised to ``kernel`` ('dop853', 'rk4';
+        see :func:`hmfreduced._steppers` and ``full.py``): module-level functions, so numba's on-disk
+        cache serves them across processes. Without them the generic loops are called with the kernel
+        as an argument, which numba compiles anew in every process (~10 s).
     """
 
     name: str
@@ -101,6 +106,7 @@ class Model:
     phases: Callable
     velocities: Callable
     initial: Callable
+    steppers: dict | None = None
 
     def rhs(self, acc: bool = False, tau0: float = 0.0, sub_len: float = 1.0, n_sub: int = 1):
         """A Python callable f(tau, y, ydot) (for solvers that call back into Python)."""
@@ -489,10 +495,11 @@ class _Dop853(_Compiled):
 
     def _chunk(self, t_stop, samples, i_s, s_out, base):
         o = self.options
-        status, t, i_s, _ = _steppers.dop853_chunk(
-            self.model.kernel, self.args, self.t, self.y, self.hstate, t_stop, samples, i_s, s_out, self.n_out,
-            o.rtol, o.atol, self.model.n_state, base + o.max_steps, self.max_chunk, self.K, self.ystage,
-            self.ynew, self.F, self.stats)
+        rest = (self.args, self.t, self.y, self.hstate, t_stop, samples, i_s, s_out, self.n_out, o.rtol, o.atol,
+                self.model.n_state, base + o.max_steps, self.max_chunk, self.K, self.ystage, self.ynew, self.F,
+                self.stats)
+        own = (self.model.steppers or {}).get("dop853")
+        status, t, i_s, _ = own(*rest) if own is not None else _steppers.dop853_chunk(self.model.kernel, *rest)
         return status, t, i_s
 
     def advice(self, status):
@@ -511,9 +518,10 @@ class _Rk4(_Compiled):
 
     def _chunk(self, t_stop, samples, i_s, s_out, base):
         k1, k2, k3, k4, ys = self.k
-        status, t, i_s, _ = _steppers.rk4_chunk(self.model.kernel, self.args, self.t, self.y, self.options.dt, t_stop,
-                                                samples, i_s, s_out, self.n_out, self.max_chunk, k1, k2, k3, k4, ys,
-                                                self.stats)
+        rest = (self.args, self.t, self.y, self.options.dt, t_stop, samples, i_s, s_out, self.n_out, self.max_chunk,
+                k1, k2, k3, k4, ys, self.stats)
+        own = (self.model.steppers or {}).get("rk4")
+        status, t, i_s, _ = own(*rest) if own is not None else _steppers.rk4_chunk(self.model.kernel, *rest)
         return status, t, i_s
 
     def advice(self, status):

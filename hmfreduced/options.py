@@ -6,16 +6,16 @@ line, the validation, the figure pipeline and the sweeps all pass one checked ob
 checks of scipy's ``OdeSolver.__init__``). Options that depend on the parameters (the default
 transient, which follows min(gamma)) stay ``None`` here and are resolved by :meth:`RunOptions.resolve`.
 
-    RunOptions(transient=None, window=None, n_sub=8, method="dop853", rtol=1e-10, atol=1e-12,
-               dt=None, initial="rest", t0=None, max_steps=500_000, cvode_max_order=5,
-               progress=False, checkpoint=None)
+    RunOptions(transient=None, window=None, n_sub=8, method="dop853", rtol=None (1e-10), atol=None (1e-12),
+               dt=None (rk4: 2 pi/100), initial="rest", t0=None, max_steps=None (500_000),
+               cvode_max_order=None (5), progress=False, checkpoint=None)
 """
 
 from __future__ import annotations
 
 import math
 import os
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any, Callable
 
@@ -58,6 +58,10 @@ MIN_TRANSIENT = 50 * TWO_PI
 # (tests/test_averaging.py: 1.3e-1 relative error on w_1^Omega of Fig. 3A at 10 periods, 4.6e-3 at
 # 16, 6e-6 at 32); below it we warn. The reported error bars include the leakage either way.
 MIN_PERIODS_PER_SUB = 12
+
+
+_DEFAULTED = {"rtol": DEFAULT_RTOL, "atol": DEFAULT_ATOL, "max_steps": DEFAULT_MAX_STEPS,
+              "cvode_max_order": DEFAULT_CVODE_MAX_ORDER}
 
 
 def check_number(name: str, value: Any, *, positive: bool = False, nonnegative: bool = False,
@@ -123,8 +127,9 @@ class RunOptions:
         Number of sub-windows of the window (>= 2), for the error estimate.
     method : {'dop853', 'cvode', 'rk4'}
         Integrator (:data:`hmfreduced.integrate.METHOD_TABLE`).
-    rtol, atol : float
-        Tolerances of the adaptive methods (ignored by rk4). 1e-15 <= rtol < 1; atol >= 1e-30.
+    rtol, atol : float or None
+        Tolerances of the adaptive methods; None: 1e-10, 1e-12. 1e-15 <= rtol < 1; atol >= 1e-30.
+        Refused with rk4 (a fixed-step method has none).
     dt : float or None
         rk4's fixed step (default 2 pi / 100, the paper's); refused for the adaptive methods.
     initial : 'rest', 'corotating', array, Run or State
@@ -133,10 +138,10 @@ class RunOptions:
     t0 : float or None
         Start time; None: the end time of a Run/State given as ``initial``, else 0. The force
         F sin(tau - theta_1) is evaluated at absolute tau, so its phase is continuous.
-    max_steps : int
-        Step limit of the adaptive methods per output interval.
-    cvode_max_order : int
-        Maximum Adams order of CVODE (1..12).
+    max_steps : int or None
+        Step limit of the adaptive methods per output interval (None: 500000; refused with rk4).
+    cvode_max_order : int or None
+        Maximum Adams order of CVODE (1..12; None: 5; refused with the other methods).
     progress : bool or callable
         True: a progress bar on stderr (tqdm, only when stderr is a terminal); a callable receives one
         line per segment.
@@ -148,15 +153,17 @@ class RunOptions:
     window: float | None = None
     n_sub: int = DEFAULT_N_SUB
     method: str = DEFAULT_METHOD
-    rtol: float = DEFAULT_RTOL
-    atol: float = DEFAULT_ATOL
+    rtol: float | None = None
+    atol: float | None = None
     dt: float | None = None
     initial: Any = "rest"
     t0: float | None = None
-    max_steps: int = DEFAULT_MAX_STEPS
-    cvode_max_order: int = DEFAULT_CVODE_MAX_ORDER
+    max_steps: int | None = None
+    cvode_max_order: int | None = None
     progress: bool | Callable[[str], None] = False
     checkpoint: str | os.PathLike | None = None
+    #: which of the method-specific options (rtol, atol, max_steps, cvode_max_order) were given
+    given: frozenset = field(default=frozenset(), init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 - frozen dataclass
@@ -165,8 +172,21 @@ class RunOptions:
         set_("n_sub", check_int("n_sub", self.n_sub, minimum=2, maximum=100_000))
         if self.window is not None:
             set_("window", check_number("window", self.window, positive=True))
+            if self.window / self.n_sub < TWO_PI:
+                raise ValueError(f"sub-windows of {self.window / self.n_sub:.3g} tau (window {self.window:.6g} / n_sub "
+                                 f"{self.n_sub}) are shorter than one forcing period (2 pi): nothing can be averaged")
         if self.method not in METHODS:
             raise ValueError(f"method must be one of {', '.join(METHODS)}, got {self.method!r}")
+        given = frozenset(k for k in _DEFAULTED if getattr(self, k) is not None)
+        set_("given", given)
+        if self.method == "rk4" and given & {"rtol", "atol", "max_steps"}:
+            raise ValueError(f"method 'rk4' takes a fixed step dt and has no "
+                             f"{', '.join(sorted(given & {'rtol', 'atol', 'max_steps'}))}")
+        if "cvode_max_order" in given and self.method != "cvode":
+            raise ValueError(f"cvode_max_order applies to method 'cvode' only, not {self.method!r}")
+        for k, v in _DEFAULTED.items():
+            if k not in given:
+                set_(k, v)
         set_("rtol", check_number("rtol", self.rtol, at_least=MIN_RTOL, below=1.0))
         set_("atol", check_number("atol", self.atol, at_least=MIN_ATOL))
         if self.dt is not None:
@@ -201,7 +221,14 @@ class RunOptions:
             return cls(**overrides)
         if not isinstance(options, cls):
             raise ValueError(f"options must be a RunOptions, got {type(options).__name__}")
-        return replace(options, **overrides) if overrides else options
+        if not overrides:
+            return options
+        kw = {f.name: getattr(options, f.name) for f in fields(cls) if f.init}
+        for k in _DEFAULTED:             # defaults stay defaults: only given values count as given
+            if k not in options.given:
+                kw[k] = None
+        kw.update(overrides)
+        return cls(**kw)
 
     def replace(self, **changes) -> "RunOptions":
         return RunOptions.build(self, **changes)
@@ -228,6 +255,7 @@ class RunOptions:
     def to_dict(self) -> dict:
         """JSON-safe dictionary of the options (initial described, callables dropped)."""
         d = asdict(self)
+        d.pop("given")
         d["initial"] = describe_initial(self.initial)
         d["progress"] = bool(self.progress)
         d["checkpoint"] = None if self.checkpoint is None else str(self.checkpoint)

@@ -48,6 +48,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from ._steppers import dop853_chunk, rk4_chunk
 from .integrate import Model, Run, run_model
 from .kernels import accumulate, force_terms
 from .options import RunOptions
@@ -124,6 +125,24 @@ def kernel(tau, y, ydot, args):
     """:func:`_rhs` with packed args = (gamma, Kbar, k, F, gmean, form, work, acc, tau0, sub_len, n_sub)."""
     gamma, Kbar, k, F, gmean, form, work, acc, tau0, sub_len, n_sub = args
     _rhs(tau, y, ydot, gamma, Kbar, k, F, gmean, form, work, acc, tau0, sub_len, n_sub)
+
+# The compiled loops specialised to this module's kernel (cached on disk; see hmfreduced._steppers).
+@numba.njit(cache=True)
+def _dop853_chunk(args, t, y, state, t_stop, samples, i_sample, sample_out, n_out, rtol, atol, n_err, max_steps,
+                  max_chunk, K, ystage, ynew, F, stats):
+    return dop853_chunk(kernel, args, t, y, state, t_stop, samples, i_sample, sample_out, n_out, rtol, atol, n_err,
+                        max_steps, max_chunk, K, ystage, ynew, F, stats)
+
+
+@numba.njit(cache=True)
+def _rk4_chunk(args, t, y, dt, t_stop, samples, i_sample, sample_out, n_out, max_chunk, k1, k2, k3, k4, ystage,
+               stats):
+    return rk4_chunk(kernel, args, t, y, dt, t_stop, samples, i_sample, sample_out, n_out, max_chunk, k1, k2, k3, k4,
+                     ystage, stats)
+
+
+STEPPERS = {"dop853": _dop853_chunk, "rk4": _rk4_chunk}
+
 
 
 _TWO_BODY, _LINEAR, _SECOND = 0, 1, 2  # form codes of the kernel: FORMS.index(form)
@@ -202,7 +221,8 @@ def model(params: Params, form: str = "two-body") -> Model:
         return np.concatenate([y[..., M:M + 1], y[..., M + 1:M + 2] + deps], axis=-1)
 
     return Model(name=f"reduced ({form})", params=params, n_state=2 * M, kernel=kernel, make_args=make_args,
-                 phases=phases, velocities=velocities, initial=lambda spec: _initial(params, spec))
+                 phases=phases, velocities=velocities, initial=lambda spec: _initial(params, spec),
+                 steppers=STEPPERS)
 
 
 def simulate_reduced(params: Params, form: str = "two-body", options: RunOptions | None = None, *, t_eval=None,

@@ -397,7 +397,7 @@ REDUCED_METHOD = "dop853"
 
 
 #: The validation's reference settings: CVODE (the independent integrator) at rtol 1e-10.
-VALIDATION_OPTIONS = RunOptions(method="cvode", rtol=1e-10, atol=1e-12)
+VALIDATION_OPTIONS = RunOptions(method="cvode")
 
 
 def validate(params: Params, regime: str, options: RunOptions | None = None, *, name: str = "custom",
@@ -422,8 +422,11 @@ def validate(params: Params, regime: str, options: RunOptions | None = None, *, 
     opts = opts.replace(transient=T0, window=W)
     if reduced_method is None:
         reduced_method = REDUCED_METHOD if opts.method == "cvode" else opts.method
-    red_opts = opts if reduced_method == opts.method else opts.replace(method=reduced_method, dt=None)
-    t_end = T0 + W
+    red_opts = opts if reduced_method == opts.method else opts.replace(method=reduced_method, dt=None,
+                                                                       cvode_max_order=None)
+    # a run continued from a Run/State (or given t0) starts at that time, not at 0
+    t_start = opts.t0 if opts.t0 is not None else float(getattr(opts.initial, "t_end", 0.0))
+    t_end = t_start + T0 + W
     t_eval = np.linspace(t_end - _FIT_PERIODS * TWO_PI, t_end, _FIT_PERIODS * _FIT_SAMPLES + 1)
     full = simulate(params, opts, t_eval=t_eval)
     reds = {m: simulate_reduced(params, m, red_opts, t_eval=t_eval) for m in REDUCED_FORMS}

@@ -210,8 +210,8 @@ NAMED = [
     (["analytic", "--N", "4", "--K", "1", "--F", "1", "--regime", "3"], 2, "invalid choice"),
     (["analytic", "--case", "fig3A", "--Kbar", "5"], 2, "--case fig3A sets the parameters"),
     (["validate", "--case", "fig3A", "--N", "20", "--Kbar", "5"], 2, "drop --N, --Kbar"),
-    (["validate", *P, *RV, "--regime", "1b", "--n-sub", "4"], 2, "validate does not take --n-sub"),
-    (["validate", *P, *RV, "--regime", "1b", "--max-steps", "1000"], 2, "--max-steps"),
+    (["validate", *P, *RV, "--regime", "1b", "--n-sub", "1"], 2, "--n-sub"),
+    (["validate", *P, *RV, "--regime", "1b", "--max-steps", "1000"], 3, "raise --max-steps"),   # honoured
     (["validate", *P, *RV], 2, "--regime"),
     (["validate"], 2, "--case"),
     (["simulate", *P, *R, "--every", "1"], 2, "--trajectory"),
@@ -393,16 +393,11 @@ def test_api_harmonic_outside_domain_says_so():
         harmonic.solve(h.Params(N=4, K=1.0, F=0.0, gamma=[0.2] * 4), "1b")
 
 
-@pytest.mark.xfail(strict=True, reason="run_model returns w = 0 +- 0 for a window of 1e-300 (only a warning): an "
-                   "error bar of zero claims an exact result")
-def test_api_degenerate_window_is_not_exact():
+def test_api_degenerate_window_is_refused():
+    """A window whose sub-windows hold less than one forcing period cannot be averaged: refused."""
     p = h.Params(N=3, K=1.0, F=2.0, gamma=[0.2] * 3)
-    with pytest.warns(RuntimeWarning):
-        try:
-            run = h.simulate(p, transient=0, window=1e-300, n_sub=2)
-        except ValueError:
-            return
-    assert np.all(run.w_Omega_err > 0)
+    with pytest.raises(ValueError, match="forcing period"):
+        h.simulate(p, transient=0, window=1e-300, n_sub=2)
 
 
 def test_files_fixture_is_complete(files):

@@ -45,7 +45,7 @@ def test_free_relaxation_exact_solution():
     t = np.linspace(1, 30, 40)
     rtol, atol = 1e-8, 1e-10
     with pytest.warns(RuntimeWarning, match="forcing periods"):    # no averages wanted here
-        run = h.simulate(p, initial=y0, transient=20.0, window=12.0, n_sub=2, t_eval=t, rtol=rtol, atol=atol)
+        run = h.simulate(p, initial=y0, transient=20.0, window=13.0, n_sub=2, t_eval=t, rtol=rtol, atol=atol)
     exact = y0[:N] + y0[N:] * (1 - np.exp(-p.gamma * t[:, None])) / p.gamma
     scaled = (run.theta - exact) / (atol + rtol * np.abs(exact))
     assert np.max(np.abs(scaled)) < 100          # O(1)-O(10) in units of the tolerance
@@ -59,7 +59,7 @@ def test_free_relaxation_with_coupling_momentum_decays_exponentially():
     y0 = np.concatenate([rng.uniform(-1, 1, N), rng.uniform(-1, 1, N)])
     t = np.linspace(0.0, 20, 30)
     with pytest.warns(RuntimeWarning, match="forcing periods"):
-        run = h.simulate(p, initial=y0, transient=10.0, window=12.0, n_sub=2, t_eval=t)
+        run = h.simulate(p, initial=y0, transient=10.0, window=13.0, n_sub=2, t_eval=t)
     assert np.array_equal(run.t, t) and np.array_equal(run.theta[0], y0[:N])
     assert np.allclose(run.dtheta.sum(axis=1), y0[N:].sum() * np.exp(-0.4 * t), rtol=1e-6, atol=1e-8)
 

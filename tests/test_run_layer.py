@@ -236,10 +236,12 @@ def test_to_dict_is_strict_json():
 
 # --------------------------------------------------------------------------- options
 @pytest.mark.parametrize("kw, word", [
-    (dict(method="rk4", rtol=1e-300), "rtol"), (dict(dt=0.01), "dt"), (dict(method="rk4", dt=-1.0), "dt"),
+    (dict(rtol=1e-300), "rtol"), (dict(dt=0.01), "dt"), (dict(method="rk4", dt=-1.0), "dt"),
     (dict(cvode_max_order=13), "cvode_max_order"), (dict(t0=float("nan")), "t0"), (dict(n_sub=2.5), "n_sub"),
     (dict(initial=np.zeros((2, 2))), "one-dimensional"), (dict(initial=np.array(["a", "b"])), "real numbers"),
     (dict(bogus=1), "unknown run option"), (dict(progress="yes"), "progress"),
+    (dict(method="rk4", rtol=1e-8), "rk4"), (dict(method="rk4", max_steps=10), "rk4"),
+    (dict(method="dop853", cvode_max_order=3), "cvode_max_order"), (dict(window=1.0, n_sub=2), "forcing period"),
 ])
 def test_bad_options_are_refused(kw, word):
     with pytest.raises(ValueError, match=word):
@@ -300,3 +302,15 @@ def test_corrupt_checkpoints_are_recomputed(tmp_path):
     with pytest.warns(RuntimeWarning, match="wrong shape"):
         again = h.simulate(p, checkpoint=ck, **opts)
     assert np.array_equal(again.w_Omega, whole.w_Omega)
+
+
+def test_defaults_stay_defaults_across_replace():
+    """Method-specific defaults are not 'given': switching method keeps working; given values are kept."""
+    o = h.RunOptions(method="cvode")
+    assert o.rtol == 1e-10 and o.cvode_max_order == 5 and o.given == frozenset()
+    r = o.replace(method="rk4")
+    assert r.dt == pytest.approx(TWO_PI / 100)
+    g = h.RunOptions(rtol=1e-8).replace(method="cvode")
+    assert g.rtol == 1e-8 and g.given == {"rtol"}
+    with pytest.raises(ValueError, match="rk4"):
+        g.replace(method="rk4")
