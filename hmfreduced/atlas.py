@@ -126,7 +126,7 @@ def _connect(client, scheduler, workers):
     if n < 1:
         raise ValueError(f"workers must be >= 1, got {n}")
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                           dashboard_address=None, silence_logs=logging.ERROR)
+                           dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
     c = Client(cluster)
     return c, [c, cluster]
 
@@ -592,7 +592,7 @@ BOUNDARY_LINES = (
     ("1b", "Kbar/F", ":", "(reg1) F = 10 Kbar"),
     ("1b", "gamma1/F", "-.", "(reg1) F = 10 gamma_1"),
     ("1b", "k/<gamma>", (0, (5, 1, 1, 1)), "(reg1b) k = <gamma>/10"),
-    ("2", "F/Kbar", (0, (1, 3)), "regime 2: F = Kbar/10"),
+    ("2", "F/Kbar", (0, (3, 1, 1, 1, 1, 1)), "regime 2: F = Kbar/10"),
     ("2", "F/gamma1", (0, (3, 3)), "regime 2: F = gamma_1/10"),
 )
 

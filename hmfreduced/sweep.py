@@ -223,6 +223,11 @@ def _rel(a: float, b: float) -> float:
     return (a - b) / abs(b)
 
 
+def _wrap(phase: float) -> float:
+    """A phase lag reduced to [-pi, pi)."""
+    return (phase + math.pi) % TWO_PI - math.pi
+
+
 def _rms_rel(a: np.ndarray, b: np.ndarray) -> float:
     scale = float(np.sqrt(np.mean(b ** 2)))
     if scale == 0 or not np.all(np.isfinite(a)):
@@ -272,7 +277,9 @@ def point_record(run) -> dict:
         measured = measure_amplitudes(run, c.regime) if run.t.size >= 8 else {}
         for q in names:
             if q in measured:
-                rec[q] = float(measured[q])
+                v = float(measured[q])
+                # eta and Phi are phase lags: the unwrapped phases carry the 2 pi m of the slips of the transient
+                rec[q] = _wrap(v) if q in ("eta", "Phi") else v
         for s, src in enumerate(harmonic.SOURCES):
             sol = harmonic.solve(p, c.regime, source=src)
             for kind in ("Omega", "Gamma", "F"):
@@ -461,8 +468,10 @@ def save_dataset(ds, path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     out = ds.copy()
     for k in list(out.variables):
-        if out[k].dtype == object:
-            out[k] = out[k].astype(str)
+        if out[k].dtype.kind in "OT":       # object or numpy 2 StringDType (what open_zarr returns)
+            v = out[k]
+            fixed = np.array([str(x) for x in np.asarray(v.values).ravel()], dtype=str).reshape(v.shape)
+            out[k] = v.copy(data=fixed) if k not in out.dims else (v.dims, fixed, v.attrs)
     tmp = Path(tempfile.mkdtemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp"))
     try:
         target = tmp / path.name
@@ -470,9 +479,11 @@ def save_dataset(ds, path) -> None:
             for k in list(out.variables):
                 if out[k].dtype.kind == "U":
                     out[k] = out[k].astype(object)
-            out.to_zarr(target, mode="w-", consolidated=True)
+            out.to_zarr(target, mode="w-", consolidated=True, zarr_format=2)
         else:
-            out.to_netcdf(target, engine="h5netcdf")
+            enc = {k: {"compression": "gzip", "compression_opts": 4} for k, v in out.data_vars.items()
+                   if v.dtype.kind in "fiu" and v.ndim}
+            out.to_netcdf(target, engine="h5netcdf", encoding=enc)
         if path.exists():
             if path.is_dir():
                 shutil.rmtree(path)
@@ -593,7 +604,7 @@ def regime_map(base: Params, x, y, *, out, run_options: dict | None = None, proc
     out = Path(out)
     store = out.with_suffix(".zarr")
     say = (lambda s: None) if not callable(progress) else progress
-    ds = atlas(base, x, y, starts=(start,), initial=None if isinstance(initial, str) else initial, options=opts,
+    ds = atlas(base, x, y, starts=(start,), initial="rest" if isinstance(initial, str) else initial, options=opts,
                out=store, workers=processes, client=client, on_event=say)
     m = RegimeMap(ds, x[0], y[0], start)
     atomic_write(out, lambda fh: np.savez(fh, x_name=np.array(m.x_name), x=m.x, y_name=np.array(m.y_name), y=m.y,

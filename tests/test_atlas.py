@@ -1,0 +1,208 @@
+"""The atlas: store, resumption, dask.distributed engine (a real LocalCluster), bad input.
+
+The runs use CVODE on N = 4 with short windows: CVODE needs no per-process compilation (the compiled
+DOP853 loop is compiled once in every new worker process), so two fresh worker processes are ready
+in seconds; the engine does not depend on the method.
+"""
+
+import os
+import signal
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import xarray as xr
+
+import hmfreduced as h
+from hmfreduced.atlas import STATUS_DONE, atlas, boundary_table, map_table, open_atlas
+from hmfreduced.cli import main
+
+TWO_PI = 2 * np.pi
+OPTS = h.RunOptions(method="cvode", transient=50.0, window=4 * 12 * TWO_PI, n_sub=4)
+X = ("F", [0.4, 30.0])
+Y = ("Kbar", [0.1, 1.0])
+STARTS = ("rest", "corotating", "up", "down")
+# the only variable that differs between identical computations
+NONDETERMINISTIC = {"wall_time"}
+
+
+def base():
+    return h.Params.from_Kbar(4, 0.1, 1.0, h.draw_gamma(4, 0.2, 0.05, seed=1, gamma1=0.22))
+
+
+def assert_bitwise_equal(a: xr.Dataset, b: xr.Dataset, skip=()):
+    assert set(a.variables) == set(b.variables)
+    for k in a.variables:
+        if k in NONDETERMINISTIC or k in skip:
+            continue
+        va, vb = np.asarray(a[k].values), np.asarray(b[k].values)
+        assert va.shape == vb.shape, k
+        if va.dtype.kind == "f":
+            assert va.tobytes() == vb.tobytes(), k
+        else:
+            assert [str(v) for v in va.ravel()] == [str(v) for v in vb.ravel()], k
+    assert a.attrs == b.attrs
+
+
+@pytest.fixture(scope="module")
+def serial(tmp_path_factory):
+    out = tmp_path_factory.mktemp("serial") / "atlas.zarr"
+    ds = atlas(base(), X, Y, out=out, starts=STARTS, options=OPTS, client="serial")
+    return out, ds
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    import logging
+
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                      silence_logs=logging.CRITICAL) as lc, Client(lc) as client:
+        yield lc, client
+
+
+def test_store_holds_everything(serial):
+    out, ds = serial
+    o = xr.open_zarr(out)
+    assert o["w1_Omega"].dims == ("Kbar", "F", "start") and o["w_Omega"].dims == ("Kbar", "F", "start", "oscillator")
+    assert o["err_w1_Omega"].dims == ("Kbar", "F", "start", "source")
+    assert o.attrs["hmfreduced_version"] == h.__version__ and "transient" in o.attrs["run_options"]
+    assert np.all(o["status"].values == STATUS_DONE)
+    assert [str(s) for s in o["start"].values] == list(STARTS)
+    # a strong force at weak coupling entrains oscillator 1 only, from every start; stationary rates balance
+    assert [str(r) for r in ds["regime"].sel(F=30.0, Kbar=0.1).values] == ["1b"] * 4
+    st = ds["stationary"].values == 1
+    assert st.sum() >= 4 and np.all(ds["balance_max"].values[st] < 1e-6)
+    # the sweep starts are the two branches of one history along F: down continues from the end of up
+    up, down = ds.sel(start="up"), ds.sel(start="down")
+    assert np.array_equal(down["t_start"].isel(F=-1).values, up["t_end"].isel(F=-1).values)
+
+
+def test_coexistence_and_necessary_condition_of_1a(serial):
+    """At Kbar = 1 (k = 0.33 > <gamma>) and F = 30 the corotating start locks everything (1a); from rest the
+    ensemble does not reach 1a: coexisting states. <gamma> < k is necessary for 1a in the full model (a locked Omega-set
+    needs <gamma> = k <sin(theta_1 - theta_n)> <= k), so it must hold wherever 1a is found."""
+    _, ds = serial
+    cell = ds.sel(Kbar=1.0, F=30.0)
+    regimes = [str(r) for r in cell["regime"].values]
+    assert regimes[1] == "1a" and regimes[0] != "1a" and int(cell["coexist"]) == 1
+    assert str(cell["regimes_reached"].values) == "/".join(regimes)
+    row = next(r for r in boundary_table(ds) if r["regime"] == "1a" and r["condition"] == "<gamma>/k")
+    assert row["recall"] == 1.0
+    assert "*" in map_table(ds)
+
+
+def test_distributed_equals_serial_bit_for_bit(serial, cluster, tmp_path):
+    _, client = cluster
+    ds = atlas(base(), X, Y, out=tmp_path / "d.zarr", starts=STARTS, options=OPTS, client=client)
+    assert_bitwise_equal(ds, serial[1])
+
+
+def test_resume_after_interruption_loses_nothing(serial, tmp_path):
+    out = tmp_path / "r.zarr"
+    starts = ("rest", "corotating")
+    seen = []
+
+    def stop_after_three(line):
+        seen.append(line)
+        if sum(s.startswith("stored") for s in seen) == 3:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        atlas(base(), X, Y, out=out, starts=starts, options=OPTS, client="serial", on_event=stop_after_three)
+    done = int((open_atlas(out)["status"].values == STATUS_DONE).sum())
+    assert done >= 3
+    lines = []
+    ds = atlas(base(), X, Y, out=out, starts=starts, options=OPTS, client="serial", on_event=lines.append)
+    assert lines[0].startswith(f"atlas Kbar x F x start: {8 - done} of 8 points")
+    # the summaries over the starts (coexist, regimes_reached) differ: fewer starts here
+    assert_bitwise_equal(ds.drop_attrs(), serial[1].sel(start=list(starts)).drop_attrs(),
+                         skip={"coexist", "regimes_reached"})
+    # a third invocation has nothing to do
+    lines.clear()
+    atlas(base(), X, Y, out=out, starts=starts, options=OPTS, client="serial", on_event=lines.append)
+    assert lines == ["atlas Kbar x F x start: 0 of 8 points to run in 0 tasks"]
+
+
+def test_worker_killed_mid_task_loses_no_point(serial, cluster, tmp_path):
+    lc, client = cluster
+    killed = {}
+
+    def kill_a_busy_worker(line):
+        if killed or not line.startswith("stored"):
+            return
+        processing = client.processing()
+        pids = client.run(os.getpid)
+        busy = [w for w, keys in processing.items() if keys]
+        if busy:
+            killed["worker"], killed["keys"] = busy[0], list(processing[busy[0]])
+            os.kill(pids[busy[0]], signal.SIGKILL)
+
+    starts = ("rest", "up", "down")
+    ds = atlas(base(), X, Y, out=tmp_path / "k.zarr", starts=starts, options=OPTS, client=client,
+               on_event=kill_a_busy_worker)
+    assert killed and killed["keys"], "no worker was busy when the first point was stored"
+    assert np.all(ds["status"].values == STATUS_DONE)
+    assert_bitwise_equal(ds.drop_attrs(), serial[1].sel(start=list(starts)).drop_attrs(),
+                         skip={"coexist", "regimes_reached"})
+
+
+def test_failed_points_are_stored_with_reason_and_retried(tmp_path):
+    out = tmp_path / "f.zarr"
+    tight = OPTS.replace(max_steps=5)
+    ds = atlas(base(), X, Y, out=out, starts=("rest",), options=tight, client="serial")
+    assert set(np.asarray(ds["regime"].values).ravel()) == {"failed"}
+    assert all("SolverError" in str(r) and "max_steps" in str(r) for r in np.asarray(ds["reason"].values).ravel())
+    lines = []
+    atlas(base(), X, Y, out=out, starts=("rest",), options=tight, client="serial", on_event=lines.append)
+    assert lines[0].startswith("atlas Kbar x F x start: 4 of 4 points")
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, "-m", "hmfreduced", "atlas", *args], capture_output=True, text=True,
+                          timeout=120)
+
+
+SMALL = ["--N", "4", "--Kbar", "0.1", "--F", "1", "--method", "cvode", "--transient", "50", "--window",
+         str(4 * 12 * TWO_PI), "--n-sub", "4"]
+
+
+@pytest.mark.parametrize("args, match", [
+    (["--x", "G=1:2:2", "--y", "Kbar=1:2:2"], "unknown axis"),
+    (["--x", "F=1:2:2", "--y", "F=1:2:2"], "same axis twice"),
+    (["--x", "F=2:1:2", "--y", "Kbar=1:2:2"], "empty range"),
+    (["--x", "F=0:1:2:log", "--y", "Kbar=1:2:2"], "positive bounds"),
+    (["--x", "F=1:2:0", "--y", "Kbar=1:2:2"], "n >= 1"),
+    (["--x", "F=1:2:2", "--y", "Kbar=1:2:2", "--starts", "rest,sideways"], "starts"),
+    (["--x", "F=1:2:2", "--y", "Kbar=1:2:2", "--scheduler", "tcp://127.0.0.1:9"], "cannot reach the dask scheduler"),
+])
+def test_cli_bad_input(tmp_path, capsys, args, match):
+    assert main(["atlas", *SMALL, *args, "--out", str(tmp_path / "a.zarr")]) == 2
+    err = capsys.readouterr().err
+    assert match in err and err.count("\n") == 1, err
+    assert not (tmp_path / "a.zarr").exists()
+
+
+def test_cli_refuses_an_existing_store_of_other_arguments(serial, tmp_path, capsys):
+    out, _ = serial
+    assert main(["atlas", *SMALL, "--x", "F=0.4:30:3", "--y", "Kbar=0.1:1:2", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "exists and holds another atlas" in err and err.count("\n") == 1
+    (tmp_path / "plain").mkdir()
+    assert main(["atlas", *SMALL, "--x", "F=0.4:30:2", "--y", "Kbar=0.1:1:2", "--out", str(tmp_path / "plain")]) == 2
+    assert "exists" in capsys.readouterr().err
+
+
+def test_cli_on_a_given_scheduler(serial, cluster, tmp_path):
+    lc, _ = cluster
+    out = tmp_path / "s.zarr"
+    r = run_cli("--N", "4", "--Kbar", "0.1", "--F", "1", "--seed", "1", "--gamma1", "0.22", "--method", "cvode",
+                "--transient", "50", "--window", str(4 * 12 * TWO_PI), "--n-sub", "4", "--x", "F=0.4:30:2",
+                "--y", "Kbar=0.1:1:2", "--out", str(out), "--scheduler", lc.scheduler_address)
+    assert r.returncode == 0, r.stderr
+    assert "counts:" in r.stdout and "| regime | condition |" in r.stdout
+    ds = xr.open_zarr(out).load()
+    ref = serial[1].sel(start=["rest", "corotating", "up", "down"])
+    assert_bitwise_equal(ds.drop_attrs(), ref.drop_attrs())
