@@ -4,6 +4,8 @@
     hmfreduced analytic  [parameter options] --regime {1a,1b,2} [--json]   closed forms
     hmfreduced validate  --case NAME | [parameter options] --regime R  full vs reduced vs analytic
     hmfreduced map       [parameter options] --x F=lo:hi:n[:log] --y Kbar=... --out FILE   regime map
+    hmfreduced sweep     [parameter options] --param F=lo:hi:n[:log] [--directions up,down]   hysteresis
+    hmfreduced atlas     [parameter options] --x ... --y ... --out atlas.zarr [--scheduler ADDRESS]   the atlas
     hmfreduced figures   [--quick]                                    regenerate the paper's figures (main job)
     hmfreduced derive    [--check]                                    regenerate the SymPy derivations
 
@@ -213,6 +215,109 @@ def _cmd_derive(args) -> int:
     return run(check=args.check)
 
 
+# --------------------------------------------------------------------------- sweep and atlas
+def _sweep_atlas_options(args, params):
+    """RunOptions and the initial condition of the sweep/atlas commands."""
+    from .options import RunOptions
+
+    opts = {k: v for k, v in dict(transient=args.transient, window=args.window, n_sub=args.n_sub,
+                                  max_steps=args.max_steps).items() if v is not None}
+    opts.update(_solver_args(args))
+    initial = _initial_from_args(args)
+    if not isinstance(initial, str) and initial.shape != (2 * params.N,):
+        raise ValueError(f"the initial-state file holds {initial.size} values, need 2N = {2 * params.N}")
+    return RunOptions(**opts), initial
+
+
+def _cmd_sweep(args) -> int:
+    from .sweep import check_axes, hysteresis, parse_axis, report, save_dataset, sweep
+
+    params = params_from_args(args)
+    axis, values = parse_axis(args.param)
+    check_axes(params, [(axis, values)])
+    dirs = tuple(d.strip() for d in args.directions.split(","))
+    if not dirs or any(d not in ("up", "down") for d in dirs) or len(set(dirs)) != len(dirs):
+        raise ValueError(f"--directions must be up, down, up,down or down,up; got {args.directions!r}")
+    opts, initial = _sweep_atlas_options(args, params)
+
+    def say(d, v, rec):
+        if args.progress:
+            print(f"  {d} {axis}={v:.6g}: {rec['regime']}", file=sys.stderr, flush=True)
+
+    ds = sweep(params, axis, values, directions=dirs, options=opts.replace(initial=initial), progress=say)
+    if args.out is not None:
+        save_dataset(ds, args.out)
+    if args.figure is not None:
+        from .atlas import plot_hysteresis
+        plot_hysteresis(ds, args.figure)
+    if args.json:
+        _print_json(hysteresis(ds))
+    else:
+        print(report(ds))
+        if args.out is not None:
+            print(f"data in {args.out}")
+    return 0
+
+
+def _cmd_atlas(args) -> int:
+    from .atlas import atlas, boundary_markdown, map_table, plot_regime_map, plot_validity_map
+    from .sweep import check_axes, parse_axis, save_dataset
+
+    params = params_from_args(args)
+    x, y = parse_axis(args.x), parse_axis(args.y)
+    check_axes(params, [x, y])
+    starts = tuple(s.strip() for s in args.starts.split(","))
+    opts, initial = _sweep_atlas_options(args, params)
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    say = (lambda line: print(line, file=sys.stderr, flush=True)) if args.progress else None
+    ds = atlas(params, x, y, out=args.out, starts=starts, sweep_axis=args.sweep_axis, initial=initial, options=opts,
+               scheduler=args.scheduler, workers=args.workers, progress=True, on_event=say)
+    print(map_table(ds))
+    print()
+    print(boundary_markdown(ds))
+    if args.netcdf is not None:
+        save_dataset(ds, args.netcdf)
+    if args.figures is not None:
+        plot_regime_map(ds, args.figures / "regime_map.png")
+        plot_validity_map(ds, args.figures / "validity_map.png", start=starts[0])
+    print(f"data in {args.out}" + (f" and {args.netcdf}" if args.netcdf is not None else ""))
+    return 0
+
+
+def _add_sweep_atlas_parsers(sub) -> None:
+    s = sub.add_parser("sweep", help="adiabatic sweep along one parameter, up and down (hysteresis)")
+    add_param_options(s)
+    add_run_options(s)
+    s.add_argument("--param", required=True,
+                   help="swept parameter NAME=lo:hi:n[:log], NAME in F, K, Kbar, gamma1, gamma_mean, sigma_gamma")
+    s.add_argument("--directions", default="up,down",
+                   help="up, down or both in order (default up,down: up from --initial, then down from where up ended)")
+    s.add_argument("--out", type=Path, help="write the sweep Dataset (.nc netCDF-4 or .zarr)")
+    s.add_argument("--figure", type=Path, help="draw the hysteresis figure to this file (.png, .pdf)")
+    s.add_argument("--json", action="store_true", help="print the branches, switching points and loops as JSON")
+    s.set_defaults(func=_cmd_sweep)
+
+    a = sub.add_parser("atlas", help="regimes and closed-form validity on a grid of two parameters x starts "
+                       "(zarr store, resumable, dask.distributed)")
+    add_param_options(a)
+    add_run_options(a)
+    a.add_argument("--x", required=True,
+                   help="x axis NAME=lo:hi:n[:log], NAME in F, K, Kbar, gamma1, gamma_mean, sigma_gamma, N")
+    a.add_argument("--y", required=True, help="y axis, same form")
+    a.add_argument("--out", type=Path, required=True,
+                   help="zarr store (rerun with the same arguments to resume; other arguments are refused)")
+    a.add_argument("--starts", default="rest,corotating,up,down",
+                   help="starts: rest, corotating, given (the --initial file), up, down (sweeps along --sweep-axis "
+                   "from --initial); default rest,corotating,up,down")
+    a.add_argument("--sweep-axis", choices=("x", "y"), default="x", help="axis of the up/down sweeps (default x)")
+    a.add_argument("--scheduler", help="address of a running dask scheduler (default: start a LocalCluster)")
+    a.add_argument("--workers", type=int, help="worker processes of the LocalCluster (default: one per core)")
+    a.add_argument("--netcdf", type=Path, help="also write the Dataset as one netCDF-4 file")
+    a.add_argument("--figures", type=Path, help="draw regime_map.png and validity_map.png into this folder")
+    a.set_defaults(func=_cmd_atlas)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="hmfreduced", description="Energy exchange in globally coupled mechanical phase oscillators "
                 "(Sosa & Zanette, PRE 102, 2020): full model, reduced models, closed forms.")
@@ -259,6 +364,8 @@ def build_parser() -> argparse.ArgumentParser:
     d = sub.add_parser("derive", help="regenerate the SymPy derivations (hmfreduced/_generated, derivations/REPORT.md)")
     d.add_argument("--check", action="store_true", help="only check that the checked-in files are current")
     d.set_defaults(func=_cmd_derive)
+
+    _add_sweep_atlas_parsers(sub)
     return p
 
 
