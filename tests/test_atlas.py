@@ -9,6 +9,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -127,23 +128,32 @@ def test_resume_after_interruption_loses_nothing(serial, tmp_path):
 
 
 def test_worker_killed_mid_task_loses_no_point(serial, cluster, tmp_path):
-    lc, client = cluster
-    killed = {}
+    """A worker process is killed (SIGKILL) while it runs a task; the scheduler reschedules the task on
+    the other worker (the nanny restarts the killed one) and every point is stored as a serial run stores it."""
+    import threading
 
-    def kill_a_busy_worker(line):
-        if killed or not line.startswith("stored"):
-            return
-        processing = client.processing()
-        pids = client.run(os.getpid)
-        busy = [w for w, keys in processing.items() if keys]
-        if busy:
-            killed["worker"], killed["keys"] = busy[0], list(processing[busy[0]])
-            os.kill(pids[busy[0]], signal.SIGKILL)
+    lc, client = cluster
+    killed, done = {}, threading.Event()
+    pids = client.run(os.getpid)
+
+    def kill_a_busy_worker():
+        while not done.is_set() and not killed:
+            for addr, ws in list(lc.scheduler.workers.items()):
+                if ws.processing and addr in pids:
+                    killed["keys"] = [ts.key for ts in ws.processing]
+                    os.kill(pids[addr], signal.SIGKILL)
+                    return
+            time.sleep(0.02)
 
     starts = ("rest", "up", "down")
-    ds = atlas(base(), X, Y, out=tmp_path / "k.zarr", starts=starts, options=OPTS, client=client,
-               on_event=kill_a_busy_worker)
-    assert killed and killed["keys"], "no worker was busy when the first point was stored"
+    t = threading.Thread(target=kill_a_busy_worker, daemon=True)
+    t.start()
+    try:
+        ds = atlas(base(), X, Y, out=tmp_path / "k.zarr", starts=starts, options=OPTS, client=client)
+    finally:
+        done.set()
+        t.join()
+    assert killed and killed["keys"], "no worker was busy while the atlas ran"
     assert np.all(ds["status"].values == STATUS_DONE)
     assert_bitwise_equal(ds.drop_attrs(), serial[1].sel(start=list(starts)).drop_attrs(),
                          skip={"coexist", "regimes_reached"})
