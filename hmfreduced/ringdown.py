@@ -58,6 +58,7 @@ import numba
 import numpy as np
 
 from ._generated import ringdown as g
+from ._steppers import dop853_chunk, rk4_chunk
 from .averaging import BUMP_NORM
 from .full import kernel as _full_kernel
 from .integrate import METHOD_TABLE, Model, Run, State
@@ -174,6 +175,39 @@ def _reduced_ledger(tau, y, ydot, args):
         ydot[o + 2 * N + n] = pF
 
 
+# The compiled loops specialised to the ledger kernels (module-level, so numba caches them on disk; as
+# full.py and reduced.py do for their kernels, see hmfreduced._steppers).
+@numba.njit(cache=True)
+def _full_dop853(args, t, y, state, t_stop, samples, i_sample, sample_out, n_out, rtol, atol, n_err, max_steps,
+                 max_chunk, K, ystage, ynew, F, stats):
+    return dop853_chunk(_full_ledger, args, t, y, state, t_stop, samples, i_sample, sample_out, n_out, rtol, atol,
+                        n_err, max_steps, max_chunk, K, ystage, ynew, F, stats)
+
+
+@numba.njit(cache=True)
+def _full_rk4(args, t, y, dt, t_stop, samples, i_sample, sample_out, n_out, max_chunk, k1, k2, k3, k4, ystage, stats):
+    return rk4_chunk(_full_ledger, args, t, y, dt, t_stop, samples, i_sample, sample_out, n_out, max_chunk, k1, k2,
+                     k3, k4, ystage, stats)
+
+
+@numba.njit(cache=True)
+def _reduced_dop853(args, t, y, state, t_stop, samples, i_sample, sample_out, n_out, rtol, atol, n_err, max_steps,
+                    max_chunk, K, ystage, ynew, F, stats):
+    return dop853_chunk(_reduced_ledger, args, t, y, state, t_stop, samples, i_sample, sample_out, n_out, rtol, atol,
+                        n_err, max_steps, max_chunk, K, ystage, ynew, F, stats)
+
+
+@numba.njit(cache=True)
+def _reduced_rk4(args, t, y, dt, t_stop, samples, i_sample, sample_out, n_out, max_chunk, k1, k2, k3, k4, ystage,
+                 stats):
+    return rk4_chunk(_reduced_ledger, args, t, y, dt, t_stop, samples, i_sample, sample_out, n_out, max_chunk, k1, k2,
+                     k3, k4, ystage, stats)
+
+
+_STEPPERS = {"full": {"dop853": _full_dop853, "rk4": _full_rk4},
+             "reduced": {"dop853": _reduced_dop853, "rk4": _reduced_rk4}}
+
+
 def _ledger_model(params: Params, which: str, tau_off: float, ramp: float) -> Model:
     """The model plus 3N work accumulators, as a Model the method adapters integrate."""
     from . import full, reduced
@@ -191,7 +225,7 @@ def _ledger_model(params: Params, which: str, tau_off: float, ramp: float) -> Mo
         kern = _reduced_ledger
     return Model(name=base.name, params=params, n_state=base.n_state, kernel=kern,
                  make_args=lambda acc, *a: args, phases=base.phases, velocities=base.velocities,
-                 initial=base.initial)
+                 initial=base.initial, steppers=_STEPPERS[which])
 
 
 # ------------------------------------------------------------------------------------- results
