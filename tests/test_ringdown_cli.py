@@ -11,7 +11,7 @@ from hmfreduced import cli
     (["--duration", "5", "--delay", "10"], "outside the run"),
     (["--ramp", "-1"], "ramp must be finite and >= 0"),
     (["--duration", "20", "--ramp", "30"], "after the run's end"),
-    (["--Kbar", "0.8"], "give both --K/--Kbar and --F"),
+    (["--Kbar", "0.8"], "missing --F"),
     (["--duration", "-4"], "duration must be"),
 ])
 def test_bad_input_exits_2_with_one_line(argv, msg, capsys):
@@ -22,9 +22,8 @@ def test_bad_input_exits_2_with_one_line(argv, msg, capsys):
 
 
 def test_unknown_regime_is_a_usage_error(capsys):
-    with pytest.raises(SystemExit) as e:
-        cli.main(["ringdown", "--from-regime", "3"])
-    assert e.value.code == 2
+    assert cli.main(["ringdown", "--from-regime", "3"]) == 2
+    assert "--from-regime" in capsys.readouterr().err
 
 
 def test_json_output(capsys):
