@@ -253,9 +253,16 @@ class RunOptions:
         return d
 
     def to_dict(self) -> dict:
-        """JSON-safe dictionary of the options (initial described, callables dropped)."""
+        """JSON-safe dictionary of the options (initial described, callables dropped).
+
+        Method-specific options left at their defaults are None, so that ``RunOptions(**d)`` (with
+        ``initial`` supplied) rebuilds the same options; :meth:`settings` records the values used.
+        """
         d = asdict(self)
         d.pop("given")
+        for k in _DEFAULTED:
+            if k not in self.given:
+                d[k] = None
         d["initial"] = describe_initial(self.initial)
         d["progress"] = bool(self.progress)
         d["checkpoint"] = None if self.checkpoint is None else str(self.checkpoint)
