@@ -478,6 +478,11 @@ def run_all(*, quick: bool = False, outdir=None, check_derivations: bool = True,
     if figures is None:
         write_validation_summary(data, summary, quick=quick)
         written.append(summary)
+        if not quick:
+            # the studies beyond the paper's panels: drawn from their committed data (recomputed only
+            # when it is missing: the ring-down takes ~10 min, the atlas ~30 min on 2 cores)
+            written += ringdown_figure(figdir, recompute=False, say=say)
+            written += atlas_figures(summary.parent / "atlas", say=say)
     wall = time.perf_counter() - t0
     say(f"done: {len(written)} files in {wall:.1f} s")
     return {"files": [str(p) for p in written], "wall_time": wall}
@@ -496,3 +501,77 @@ def script_main(stem: str, argv=None) -> int:
         return 2
     print("\n".join(out["files"]))
     return 0
+
+
+# --------------------------------------------------------------------------- studies beyond the panels
+def ringdown_figure(outdir, *, quick: bool = False, recompute: bool = True, verbose: bool = False,
+                    say=None) -> list:
+    """The ring-down figure (issue: the force switched off): figures/ringdown.{png,pdf,json}.
+
+    ``recompute=False`` redraws from ``ringdown.json`` when it exists and is intact (the main job);
+    otherwise the data are computed (:func:`hmfreduced.ringdown.figure_data`, ~10 min at N = 100).
+    """
+    from . import plotting
+    from . import ringdown as rdm
+
+    say = say or (lambda line: print(line, file=sys.stderr, flush=True))
+    outdir = Path(outdir)
+    base = outdir / "ringdown"
+    data_file = base.with_suffix(".json")
+    data = None
+    if not recompute and data_file.exists():
+        try:
+            data = [plotting.ringdown_arrays(d) for d in json.loads(data_file.read_text())]
+            say(f"  ringdown: drawn from {data_file}")
+        except (json.JSONDecodeError, TypeError, KeyError, ValueError) as exc:
+            warnings.warn(f"ring-down figure data {data_file} is unreadable ({exc}); recomputing", CacheWarning)
+            data = None
+    if data is None:
+        say("  ringdown: computing the ring-down runs (full, reduced, closed forms) ...")
+        data = [rdm.figure_data(reg, case) for reg, case in rdm.figure_cases(quick)]
+        atomic_write_text(data_file, json.dumps(rdm._json_safe(data), allow_nan=False) + "\n")
+        if verbose:
+            for d in data:
+                print(d["table"])
+        data = [plotting.ringdown_arrays(json.loads(json.dumps(rdm._json_safe(d)))) for d in data]
+    with plotting.plt.style.context(plotting.STYLE):
+        paths = plotting.draw_ringdown(data, base)
+    return [*paths, data_file]
+
+
+ATLAS_DATA = "atlas_N100.nc"
+SWEEP_DATA = "sweep_F_Kbar0.1_N100.nc"
+
+
+def atlas_figures(atlas_dir, *, say=None) -> list:
+    """The regime map, the validity map and the hysteresis figure, from docs/atlas's committed data.
+
+    The data are recomputed by the commands in docs/findings.md (``hmfreduced atlas``/``sweep``);
+    when they are missing, this says so and draws nothing (the atlas takes ~30 min on 2 cores).
+    """
+    import xarray as xr
+
+    from . import atlas
+
+    say = say or (lambda line: print(line, file=sys.stderr, flush=True))
+    atlas_dir = Path(atlas_dir)
+    out = []
+    a, sw = atlas_dir / ATLAS_DATA, atlas_dir / SWEEP_DATA
+    if a.exists():
+        with xr.open_dataset(a) as ds:
+            ds = ds.load()
+        for fn, name in ((atlas.plot_regime_map, "regime_map.png"), (atlas.plot_validity_map, "validity_map.png")):
+            fn(ds, atlas_dir / name)
+            out.append(atlas_dir / name)
+        say(f"  atlas: regime and validity maps drawn from {a}")
+    else:
+        say(f"  atlas: {a} is missing; compute it with the `hmfreduced atlas` command of docs/findings.md")
+    if sw.exists():
+        with xr.open_dataset(sw) as ds:
+            ds = ds.load()
+        atlas.plot_hysteresis(ds, atlas_dir / "hysteresis_F_Kbar0.1_N100.png")
+        out.append(atlas_dir / "hysteresis_F_Kbar0.1_N100.png")
+        say(f"  atlas: hysteresis figure drawn from {sw}")
+    else:
+        say(f"  atlas: {sw} is missing; compute it with the `hmfreduced sweep` command of docs/findings.md")
+    return out

@@ -923,3 +923,113 @@ def ringdown(params: Params | None = None, regime: str = "1b", *, name: str | No
                for m, c in closed.items()}
     return RingdownComparison(name=name, regime=regime, params=params, tau_off=tau_off, ramp=ramp, rows=rows,
                               classification=cls, closed=summary, flagged=flagged, runs=runs)
+
+
+# --------------------------------------------------------------------------- the figure's data
+from dataclasses import replace as _replace  # noqa: E402
+
+from ._generated import ringdown as _gen  # noqa: E402
+
+# The capture case: Fig. 3A's force with Kbar = 0.1, so that oscillator 1, turning at the forcing speed ~1,
+# starts above the separatrix speed 2 sqrt(K) = 0.64 of the relative motion; dampings 20x weaker than
+# Fig. 3A's (<gamma> = 0.01, sigma = 0.0025, gamma_1 = 0.011), so that gamma_phi/sqrt(K) = 0.03 is small
+# (the slow flow's hypothesis) while (reg1b) <gamma> >> k = 0.001 still holds.
+CAPTURE_KBAR = 0.1
+CAPTURE_GAMMA = dict(gamma_mean=0.01, gamma_std=0.0025, gamma1=0.011)
+MAX_POINTS = 800  # samples per curve written to the figure data (decimated)
+
+
+def figure_cases(quick: bool = False) -> list:
+    """The ring-down figure's cases: (regime, Case) from each regime's stationary state, and a capture case."""
+    out = []
+    for reg in ("1a", "1b", "2"):
+        c = regime_case(reg)
+        out.append((reg, _replace(c, N=20) if quick else c))
+    c = _replace(regime_case("1b"), name="capture", Kbar=CAPTURE_KBAR, **CAPTURE_GAMMA,
+                caption=f"Fig. 3A's force, Kbar={CAPTURE_KBAR}, <gamma>=0.01, sigma=0.0025, gamma_1=0.011: "
+                        "a rotating start under weak damping")
+    out.append(("1b", _replace(c, N=20) if quick else c))
+    return out
+
+
+def _decimate(*arrays):
+    n = len(arrays[0])
+    step = max(1, n // MAX_POINTS)
+    return [np.asarray(a)[::step] for a in arrays]
+
+
+def _linear_energy(params: Params, cf: dict, t: np.ndarray) -> np.ndarray:
+    """Energy of the linearised two-body problem from the switch-off state (matrix exponential)."""
+    from scipy.linalg import expm
+
+    N, Kb, k, g1, gm = int(params.N), float(params.Kbar), float(params.k), float(params.gamma[0]), \
+        float(params.gamma_mean)
+    Kr = _gen.K_rel(Kb, k)
+    mu = _gen.reduced_mass(N)
+    A = np.array([[-_gen.gamma_bar(N, g1, gm), 0, -_gen.c_X(N, g1, gm)], [0, 0, 1],
+                  [-_gen.d_X(g1, gm), -Kr, -_gen.gamma_phi(N, g1, gm)]])
+    z0 = np.array([cf["Xd0"], cf["phi0"], cf["phid0"]])
+    dt = t[1] - t[0]
+    step = expm(A * dt)
+    z = np.empty((t.size, 3))
+    z[0] = expm(A * t[0]) @ z0
+    for i in range(1, t.size):
+        z[i] = step @ z[i - 1]
+    return N * z[:, 0] ** 2 / 2 + mu * (z[:, 2] ** 2 / 2 + Kr * z[:, 1] ** 2 / 2) + _dev_energy(params, cf, t)
+
+
+def _dev_energy(params: Params, cf: dict, t: np.ndarray) -> np.ndarray:
+    """The deviations' energy at the switch-off, each decaying at its own gamma_n ((mea) at F = 0)."""
+    gn = np.asarray(params.gamma[1:])
+    return (np.asarray(cf["E_dev_n"])[None, :] * np.exp(-gn[None, :] * t[:, None])).sum(axis=1)
+
+
+def figure_data(regime: str, case) -> dict:
+    """Every number the ring-down figure draws for one case (full, reduced, closed forms), JSON-ready."""
+    params = case.params()
+    c = ringdown(params, regime, name=case.name)
+    out = {"name": case.name, "regime": regime, "caption": case.caption, "table": c.table(), "comparison": c.to_dict()}
+    for m, rd in c.runs.items():
+        i0 = int(np.searchsorted(rd.t, rd.tau_off + rd.ramp))
+        t = rd.t[i0:] - rd.t[i0]
+        t_d, E, E1, EO = _decimate(t, rd.E[i0:], rd.E1[i0:], rd.E_Omega[i0:])
+        lib = libration(rd, after=rd.t[i0])
+        out[m] = {"tau": t_d, "E": E, "E1": E1, "E_Omega": EO, "lib_tau": lib["tau"] - rd.t[i0], "lib_a": lib["a"],
+                  "lib_omega": lib["omega"], "capture_time": capture_time(rd) - rd.t[i0]}
+    # closed forms from the full model's switch-off state
+    rd = c.runs["full"]
+    i0 = int(np.searchsorted(rd.t, rd.tau_off + rd.ramp))
+    Xd0, phi0, phid0, E_dev = _state_at(rd, i0)
+    cf = closed_forms(params, Xd0, phi0, phid0, E_dev)
+    cf.update(Xd0=Xd0, phi0=float(np.angle(np.exp(1j * phi0))), phid0=phid0)
+    t = np.linspace(0, rd.t[-1] - rd.t[i0], 600)
+    N, Kb, k, g1, gm = int(params.N), float(params.Kbar), float(params.k), float(params.gamma[0]), \
+        float(params.gamma_mean)
+    Kr = _gen.K_rel(Kb, k)
+    a_c = amplitude_closed(params, cf, t)
+    under = Kr > _gen.gamma_phi(N, g1, gm) ** 2 / 4
+    if cf["rotating"]:
+        # before capture: the rigid decay plus the rotation (slow flow, fast-rotation energy J^2/(8 pi^2));
+        # after: the libration of amplitude a(tau) in the full eye
+        J = _gen.rotation_action_tau(N, g1, gm, t, cf["J0"], Xd0)
+        E_rot = _gen.reduced_mass(N) * (J / (2 * np.pi)) ** 2 / 2 + _gen.reduced_mass(N) * Kr
+        E_lib = _gen.reduced_mass(N) * 2 * Kr * np.sin(np.nan_to_num(a_c) / 2) ** 2
+        E_c = (N * Xd0**2 / 2 * np.exp(-2 * cf["rigid_rate"] * t) + np.where(t < cf["tau_c"], E_rot, E_lib)
+               + _dev_energy(params, cf, t))
+        E_c_kind = "slow flow (rotation, then libration)"
+    elif not (Kr > _gen.gamma_phi(N, g1, gm) ** 2 / 4) or cf["a0"] < 0.7:
+        E_c = _linear_energy(params, cf, t)
+        E_c_kind = "linearised two-body problem"
+    else:
+        E_c = (N * Xd0**2 / 2 * np.exp(-2 * cf["rigid_rate"] * t)
+               + _gen.reduced_mass(N) * 2 * Kr * np.sin(np.nan_to_num(a_c) / 2) ** 2 + _dev_energy(params, cf, t))
+        E_c_kind = "rigid decay + slow-flow libration"
+    a_grid = np.linspace(1e-3, math.pi * (1 - 1e-6), 400)
+    if not under:
+        a_c = np.full(t.shape, np.nan)      # overdamped relative mode: no libration to follow
+    out["closed"] = {"tau": t, "E": E_c, "E_kind": E_c_kind, "a": a_c, "a_grid": a_grid,
+                     "backbone": _gen.backbone_frequency(Kb, k, a_grid),
+                     "backbone_damped": _gen.backbone_frequency_damped(N, Kb, k, g1, gm, a_grid) if under
+                     else np.full(a_grid.shape, np.nan),
+                     "tau_c": cf["tau_c"], "share1": cf["share1"], "rotating": cf["rotating"]}
+    return out
