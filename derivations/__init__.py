@@ -5,5 +5,6 @@ Run ``python3 -m derivations.generate`` (from the repository root) to regenerate
 
 Modules: :mod:`.symbols`, :mod:`.core` (steps, expansion, projection, comparison), :mod:`.paper`
 (transcribed formulas), :mod:`.reduction` (a), :mod:`.regime1`, :mod:`.regime1a`, :mod:`.regime1b`,
-:mod:`.regime2` (b), :mod:`.rates` (c), :mod:`.codegen`, :mod:`.report`, :mod:`.generate`.
+:mod:`.regime2` (b), :mod:`.harmonic_balance` (the helpers 1b and 2 share), :mod:`.rates` (c),
+:mod:`.second_order` (d), :mod:`.identities`, :mod:`.codegen`, :mod:`.report`, :mod:`.generate` (writes only).
 """

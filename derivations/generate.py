@@ -19,12 +19,27 @@ from pathlib import Path
 
 import sympy as sp
 
+from . import harmonic_balance as hb
 from . import paper, reduction, regime1, regime1a, regime1b, regime2, second_order
 from .codegen import Quantity, module_source
 from .core import STATUS_IDENTICAL, Comparison
 from .identities import all_identities
+from .rates import RATE_NAMES
 from .report import report_source
-from .symbols import A, Gamma, K, Kbar, N, a1, cosPhi, gamma1, gamma_mean, gamma_n, k, nu, r, rbar
+from .symbols import (
+    A,
+    Gamma,
+    K,
+    N,
+    a1,
+    cosPhi,
+    gamma1,
+    gamma_mean,
+    k,
+    nu,
+    r,
+    rbar,
+)
 
 ROOT = Path(__file__).resolve().parent.parent
 GENERATED = Path("hmfreduced") / "_generated"
@@ -68,15 +83,6 @@ def _status(comparisons: list[Comparison], quantity: str, variant: str, label: s
     raise KeyError((quantity, variant, label))
 
 
-_G = sp.Symbol("Gamma", positive=True)
-_c = sp.Symbol("c", positive=True)
-_A = sp.Symbol("A", positive=True)
-_nu = sp.Symbol("nu", positive=True)
-_a1 = sp.Symbol("a1", positive=True)
-_r = sp.Symbol("r", positive=True)
-_rbar = sp.Symbol("rbar", positive=True)
-_K = sp.Symbol("K", positive=True)
-
 RATE_DOC = {
     "w1_Omega": "w_1^Omega = Kbar <R sin(Theta - theta_1) theta_1'>, power from the Omega-set to oscillator 1",
     "w1_Gamma": "w_1^Gamma = -gamma_1 <theta_1'^2>, power dissipated by friction in oscillator 1",
@@ -90,7 +96,7 @@ RATE_DOC = {
 def _rate_quantities(label1, label_n, paper_rates, derived_rates, comps, chain_p, chain_d, derived_variant,
                      regime):
     out = []
-    for name in ("w1_Omega", "w1_Gamma", "w1_F", "wn_Omega", "wn_Gamma", "wn_F"):
+    for name in RATE_NAMES:
         lab = label1 if name.startswith("w1") else label_n
         out.append(Quantity(f"paper_{name}", paper_rates[name], f"{RATE_DOC[name]}; regime {regime}, Eq. ({lab}) "
                             "as printed.", chain=chain_p))
@@ -99,41 +105,36 @@ def _rate_quantities(label1, label_n, paper_rates, derived_rates, comps, chain_p
     return out
 
 
-def quantities_1a(D) -> tuple[list[Quantity], dict]:
-    comps = D.comparisons
-    chain = [(_G, gamma1 + (N - 1) * gamma_mean), (_c, sp.sqrt(1 - gamma_mean**2 / k**2)), (_K, N * k)]
-    sub = {Gamma: _G, cosPhi: _c, K: _K}
+def quantities_1a(D_all: dict) -> tuple[list[Quantity], dict]:
+    D = D_all["regime1a"]
+    comps, res = D.comparisons, D.results
+    # Gamma, c = cos(theta_1 - Theta) and K are computed once at the top of each function that uses them
+    chain = [(Gamma, gamma1 + (N - 1) * gamma_mean), (cosPhi, res["c"]), (K, N * k)]
     q = [
         Quantity("paper_Phi", sp.asin(paper.sin_Phi_1a), "Phi, lag of Theta behind the force: sin Phi = <gamma>/k "
                  "(Sect. III-A, after Eq. reg1a); nan when <gamma> > k (no locked state).", chain=chain),
-        Quantity("derived_Phi", D.results["Phi_exact"].subs(sub), "Phi = arcsin(<gamma>/k) + eta, exact locked state "
+        Quantity("derived_Phi", res["Phi_exact"], "Phi = arcsin(<gamma>/k) + eta, exact locked state "
                  "of (m1a)/(mna): sin(theta_1 - Theta) = <gamma>/k, sin(eta) = Gamma/F.",
                  status=_status(comps, "Phi", "exact"), chain=chain),
-        Quantity("paper_eta", paper.eta1a_Gamma.subs(sub), "eta = Gamma/F, Eq. (eta1a).", chain=chain),
-        Quantity("derived_eta", D.results["eta_exact"].subs(sub), "eta = arcsin(Gamma/F): the sum of all N equations "
+        Quantity("paper_eta", paper.eta1a_Gamma, "eta = Gamma/F, Eq. (eta1a).", chain=chain),
+        Quantity("derived_eta", res["eta_exact"], "eta = arcsin(Gamma/F): the sum of all N equations "
                  "of the full model in the locked state.", status=_status(comps, "eta", "exact"), chain=chain),
-        Quantity("paper_eps", paper.epsr1a.subs(sub), "eps_n = -(gamma_n - <gamma>)/K, Eq. (epsr1a).", chain=chain),
-        Quantity("derived_eps", D.results["eps"].subs({sp.Symbol("Kd", positive=True): Kbar + k * cosPhi}).subs(sub),
+        Quantity("paper_eps", paper.epsr1a, "eps_n = -(gamma_n - <gamma>)/K, Eq. (epsr1a).", chain=chain),
+        Quantity("derived_eps", res["eps_derived"],
                  "eps_n = -(gamma_n - <gamma>)/(Kbar + k c), c = cos(theta_1 - Theta): (mea) with the k-coupling "
                  "kept.", status=_status(comps, "eps_n", "derived (k-coupling kept)"), chain=chain),
     ]
-    pr = {n: v.subs(sub) for n, v in {**paper.w1a1, **paper.w1a}.items()}
-    dr = {n: v.subs(sub) for n, v in D.results["rates_derived"].items()}
-    q += _rate_quantities("w1a1", "w1a", pr, dr, comps, chain, chain, "derived (k-coupling kept)", "1a")
+    pr = {**paper.w1a1, **paper.w1a}
+    q += _rate_quantities("w1a1", "w1a", pr, res["rates_derived"], comps, chain, chain, "derived (k-coupling kept)",
+                          "1a")
     status = {x.name.replace("derived_", ""): x.status for x in q if x.name.startswith("derived_")}
     return q, status
 
 
-def quantities_1b(D) -> tuple[list[Quantity], dict]:
-    comps = D.comparisons
-    chain_p = [(_A, paper.A1b), (_nu, paper.nu1b_A.subs(A, _A))]
-    subA = {A: _A, nu: _nu}
-    res = D.results
-    P, Q, Ec, Es, e0 = regime1b.P, regime1b.Q, regime1b.Ec, regime1b.Es, regime1b.e0
-    Kd = sp.Symbol("Kd", positive=True)
-    sol = {P: res["P"], Q: res["Q"], nu: res["nu"]}
-    eps_amp = sp.sqrt(sp.factor(sp.cancel(((res["Ec"] ** 2 + res["Es"] ** 2).subs(Kd, Kbar)).subs(sol))))
-    eps_mean = sp.factor(sp.cancel(res["e0_k"].subs(Kd, Kbar).subs(sol)))
+def quantities_1b(D_all: dict) -> tuple[list[Quantity], dict]:
+    D, S = D_all["regime1b"], D_all["second_order"]
+    comps, res = D.comparisons, D.results
+    chain_p = [(A, paper.A1b), (nu, paper.nu1b_A)]
     q = [
         Quantity("paper_A", paper.A1b, "A, amplitude of the Omega-set oscillation, Eq. (A1b)."),
         Quantity("derived_A", res["A"], "A from the harmonic balance of (mnr1) with (anz1).",
@@ -150,61 +151,56 @@ def quantities_1b(D) -> tuple[list[Quantity], dict]:
         Quantity("derived_eta_amp", sp.sqrt(res["eta_amp2"]), "amplitude of eta's oscillation from (m1r1).",
                  status=_status(comps, "eta amplitude^2", "paper hypotheses")),
         Quantity("derived_psi1", res["psi1"], "phase psi_1 of eta's oscillation cos(tau - psi_1) (not printed)."),
-        Quantity("paper_eps_amp", sp.Abs(paper.eps1b_amp.subs(A, _A)), "|amplitude| of eps_n(tau), Eq. (eps1b).",
+        Quantity("paper_eps_amp", sp.Abs(paper.eps1b_amp), "|amplitude| of eps_n(tau), Eq. (eps1b).",
                  chain=chain_p),
-        Quantity("derived_eps_amp", eps_amp, "|amplitude| of eps_n from (mea).",
+        Quantity("derived_eps_amp", res["eps_amp"], "|amplitude| of eps_n from (mea).",
                  status=_status(comps, "eps_n amplitude^2", "paper hypotheses")),
         Quantity("paper_eps_mean", paper.eps1b_mean, "constant part of eps_n: none in Eq. (eps1b)."),
-        Quantity("derived_eps_mean", eps_mean, "constant part of eps_n: -(gamma_n - <gamma>) nu/Kbar - k E_c/(2 Kbar) "
-                 "((mea) with the k-coupling kept, at O(A^2)).",
+        Quantity("derived_eps_mean", res["eps_mean"], "constant part of eps_n: -(gamma_n - <gamma>) nu/Kbar - k E_c/(2 "
+                 "Kbar) ((mea) with the k-coupling kept, at O(A^2)).",
                  status=_status(comps, "eps_n mean", "derived (k-coupling kept)")),
     ]
-    pr = {n: v.subs(subA) for n, v in {**paper.w1b1, **paper.w1b}.items()}
-    dr = {n: sp.factor(v) for n, v in res["rates_derived"].items() if not n.endswith("_nu2")}
+    pr = {**paper.w1b1, **paper.w1b}
+    dr = {n: sp.factor(res["rates_derived"][n]) for n in RATE_NAMES}
     q += _rate_quantities("w1b1", "w1b", pr, dr, comps, chain_p, [], "derived", "1b")
     status = {x.name.replace("derived_", ""): x.status for x in q if x.name.startswith("derived_") and x.status}
-    return q + second_order_quantities("1b"), status
+    return q + second_order_quantities(S, "1b"), status
 
 
-def quantities_2(D) -> tuple[list[Quantity], dict]:
-    comps = D.comparisons
-    res = D.results
-    chain_p = [(_G, gamma1 + (N - 1) * gamma_mean), (_r, paper.r_def), (_rbar, 1 - _r),
-               (_a1, paper.a1_2.subs({r: _r, rbar: _rbar, Gamma: _G})),
-               (_A, paper.A2.subs({r: _r, rbar: _rbar, Gamma: _G})),
-               (_nu, paper.nu2.subs({A: _A, a1: _a1, rbar: _rbar, Gamma: _G}))]
-    sub_p = {A: _A, a1: _a1, nu: _nu, Gamma: _G, r: _r, rbar: _rbar}
-    chain_d = [(_A, sp.sqrt(sp.factor(res["A_sq"]))), (_nu, sp.factor(res["nu"]))]
+def quantities_2(D_all: dict) -> tuple[list[Quantity], dict]:
+    D, S = D_all["regime2"], D_all["second_order"]
+    comps, res = D.comparisons, D.results
+    chain_p = [(Gamma, gamma1 + (N - 1) * gamma_mean), (r, paper.r_def), (rbar, 1 - r), (a1, paper.a1_2),
+               (A, paper.A2), (nu, paper.nu2)]
+    chain_d = [(A, sp.sqrt(sp.factor(res["A_sq"]))), (nu, sp.factor(res["nu"]))]
     q = [
         Quantity("paper_r", paper.r_def, "r, Eq. (r)."),
         Quantity("derived_r", res["r"], "r = A^2/a_1^2 from (mna) at O(F).", status=_status(comps, "r", "paper hypotheses")),
-        Quantity("paper_a1", _a1, "a_1, amplitude of oscillator 1 (line above Eq. A2).", chain=chain_p),
+        Quantity("paper_a1", a1, "a_1, amplitude of oscillator 1 (line above Eq. A2).", chain=chain_p),
         Quantity("derived_a1", sp.sqrt(sp.factor(res["a1_sq"])), "a_1 from the harmonic balance of (m1a)/(mna).",
                  status=_status(comps, "a_1^2", "paper hypotheses")),
-        Quantity("paper_A", _A, "A, amplitude of the Omega-set, Eq. (A2).", chain=chain_p),
-        Quantity("derived_A", _A, "A from the harmonic balance of (m1a)/(mna).",
+        Quantity("paper_A", A, "A, amplitude of the Omega-set, Eq. (A2).", chain=chain_p),
+        Quantity("derived_A", A, "A from the harmonic balance of (m1a)/(mna).",
                  status=_status(comps, "A^2", "paper hypotheses"), chain=chain_d),
-        Quantity("paper_nu", _nu, "nu, precession frequency, Eq. (nu2).", chain=chain_p),
-        Quantity("derived_nu", _nu, "nu from the means of (m1a)/(mna) at O(F^2).",
+        Quantity("paper_nu", nu, "nu, precession frequency, Eq. (nu2).", chain=chain_p),
+        Quantity("derived_nu", nu, "nu from the means of (m1a)/(mna) at O(F^2).",
                  status=_status(comps, "nu", "paper hypotheses"), chain=chain_d),
-        Quantity("derived_Theta0", -gamma_mean * _nu / k, "Theta_0 = -<gamma> nu/k, the phase offset of the "
+        Quantity("derived_Theta0", res["Theta0_of_nu"], "Theta_0 = -<gamma> nu/k, the phase offset of the "
                  "ansatz (not given in the paper), from the mean of (mna).", chain=chain_d),
-        Quantity("paper_eps_amp", sp.Abs(paper.eps2_amp.subs(A, _A)), "|amplitude| of eps_n: the form of Eq. (eps1b) "
+        Quantity("paper_eps_amp", sp.Abs(paper.eps2_amp), "|amplitude| of eps_n: the form of Eq. (eps1b) "
                  "with A from Eq. (A2).", chain=chain_p),
-        Quantity("derived_eps_amp", sp.Abs(paper.eps2_amp.subs(A, _A)).subs(Kbar, Kbar + k), "|amplitude| of eps_n "
+        Quantity("derived_eps_amp", res["eps_amp_k"], "|amplitude| of eps_n "
                  "with the k-coupling kept (stiffness K = Kbar + k).",
                  status=_status(comps, "eps_n amplitude^2", "derived"), chain=chain_d),
         Quantity("paper_eps_mean", paper.eps2_mean, "constant part of eps_n: none in the form of Eq. (eps1b)."),
-        Quantity("derived_eps_mean", -(gamma_n - gamma_mean) * _nu / (Kbar + k), "constant part of eps_n, "
+        Quantity("derived_eps_mean", res["eps_mean_k"], "constant part of eps_n, "
                  "-(gamma_n - <gamma>) nu/(Kbar + k) (k-coupling kept).", chain=chain_d),
     ]
-    pr = {n: v.subs(sub_p) for n, v in {**paper.w21, **paper.w2}.items()}
-    dr = {}
-    for n, v in res["rates_derived"].items():
-        dr[n] = sp.factor(v.subs({A: _A, nu: _nu}))
+    pr = {**paper.w21, **paper.w2}
+    dr = {n: sp.factor(res["rates_derived"][n]) for n in RATE_NAMES}
     q += _rate_quantities("w21", "w2", pr, dr, comps, chain_p, chain_d, "derived", "2")
     status = {x.name.replace("derived_", ""): x.status for x in q if x.name.startswith("derived_") and x.status}
-    return q + second_order_quantities("2"), status
+    return q + second_order_quantities(S, "2"), status
 
 
 SO_DOC = {
@@ -215,44 +211,35 @@ SO_DOC = {
 }
 
 
-def second_order_quantities(regime: str) -> list[Quantity]:
+def second_order_quantities(S, regime: str) -> list[Quantity]:
     """``consistent_*`` and ``second_order_*`` functions of a regime module (derivations/second_order.py)."""
-    S = derive_all()["second_order"]
-    Kd_ = Kbar if regime == "1b" else Kbar + k
-    eff = second_order.effective_damping(Kd_)
-    M0, M1, gR, gI = second_order.M0, second_order.M1, second_order.gamma_R, second_order.gamma_I
-    chain_eff = [(M0, eff[M0]), (M1, eff[M1]), (gR, eff[gR]), (gI, eff[gI])]
-    E0 = second_order.e0
+    eff = S.results[f"eff_{regime}"]
+    chain_eff = [(sym, eff[sym]) for sym in (second_order.M0, second_order.M1, second_order.gamma_R,
+                                             second_order.gamma_I)]
     out = []
     for variant, prefix in (("consistent", "consistent"), ("second-order", "second_order")):
         res = S.results[f"{regime}_{variant}"]
         sol, dev, rates = res["sol"], res["dev"], res["rates"]
         doc = SO_DOC[prefix]
         chain = list(chain_eff)
-        if regime == "1b":
-            eps_amp = sp.sqrt(sp.factor(sp.cancel(dev[regime1b.Ec] ** 2 + dev[regime1b.Es] ** 2)))
-            if variant == "second-order":
-                A2 = sol["A2"]
-                out += [Quantity(f"{prefix}_A", sp.sqrt(sp.factor(A2)), f"A, {doc}.", chain=chain),
-                        Quantity(f"{prefix}_nu", sp.factor(sol[nu]), f"nu, {doc}.", chain=chain),
-                        Quantity(f"{prefix}_eta_mean", sp.factor(res["eta_mean"]), f"mean of eta, {doc}.",
-                                 chain=chain)]
-        else:
-            A_of_F = sp.sqrt(sp.factor(sol["A_sq_of_F"]))
-            chain += [(_A, A_of_F), (_nu, sp.factor(sol[nu]))]
-            eps_amp = sp.sqrt(sp.factor(sp.cancel(dev[regime1b.Ec] ** 2 + dev[regime1b.Es] ** 2)))
-            if variant == "second-order":
-                a12 = sp.factor(sol["a1_sq"])
-                out += [Quantity(f"{prefix}_A", _A, f"A, {doc}.", chain=chain),
-                        Quantity(f"{prefix}_nu", _nu, f"nu, {doc}.", chain=chain),
-                        Quantity(f"{prefix}_a1", sp.sqrt(a12), f"a_1, {doc}.", chain=chain),
-                        Quantity(f"{prefix}_r", sp.factor(sp.cancel(_A**2 / a12)), f"r = A^2/a_1^2, {doc}.",
-                                 chain=chain),
-                        Quantity(f"{prefix}_Theta0", -gamma_mean * _nu / k, f"Theta_0 = -<gamma> nu/k, {doc}.",
-                                 chain=chain)]
-        out += [Quantity(f"{prefix}_eps_amp", eps_amp, f"|amplitude| of eps_n, {doc}.", chain=chain),
-                Quantity(f"{prefix}_eps_mean", sp.factor(dev[E0]), f"constant part of eps_n, {doc}.", chain=chain)]
-        for name in ("w1_Omega", "w1_Gamma", "w1_F", "wn_Omega", "wn_Gamma", "wn_F"):
+        if regime == "2":
+            chain += [(A, sp.sqrt(sp.factor(sol["A_sq_of_F"]))), (nu, sp.factor(sol[nu]))]
+        if variant == "second-order" and regime == "1b":
+            out += [Quantity(f"{prefix}_A", sp.sqrt(sp.factor(sol["A2"])), f"A, {doc}.", chain=chain),
+                    Quantity(f"{prefix}_nu", sp.factor(sol[nu]), f"nu, {doc}.", chain=chain),
+                    Quantity(f"{prefix}_eta_mean", sp.factor(res["eta_mean"]), f"mean of eta, {doc}.", chain=chain)]
+        elif variant == "second-order":
+            a12 = sp.factor(sol["a1_sq"])
+            out += [Quantity(f"{prefix}_A", A, f"A, {doc}.", chain=chain),
+                    Quantity(f"{prefix}_nu", nu, f"nu, {doc}.", chain=chain),
+                    Quantity(f"{prefix}_a1", sp.sqrt(a12), f"a_1, {doc}.", chain=chain),
+                    Quantity(f"{prefix}_r", sp.factor(sp.cancel(A**2 / a12)), f"r = A^2/a_1^2, {doc}.", chain=chain),
+                    Quantity(f"{prefix}_Theta0", res["Theta0_of_nu"], f"Theta_0 = -<gamma> nu/k, {doc}.",
+                             chain=chain)]
+        out += [Quantity(f"{prefix}_eps_amp", res["eps_amp"], f"|amplitude| of eps_n, {doc}.", chain=chain),
+                Quantity(f"{prefix}_eps_mean", sp.factor(dev[hb.e0]), f"constant part of eps_n, {doc}.",
+                         chain=chain)]
+        for name in RATE_NAMES:
             e = rates[name]
             e = e if e.has(second_order.OmegaMean) else sp.factor(e)
             out.append(Quantity(f"{prefix}_{name}", e, f"{RATE_DOC[name]}; regime {regime}, {doc}.", chain=chain))
@@ -286,7 +273,7 @@ def _generated_files() -> tuple:
             "from . import " + ", ".join(sorted(MODULES)), "", "__all__ = [" + ", ".join(f'"{m}"' for m in sorted(MODULES)) + "]", ""]
     files[GENERATED / "__init__.py"] = "\n".join(init)
     for mod, (title, fn, doc) in MODULES.items():
-        q, status = fn(D[mod])
+        q, status = fn(D)
         files[GENERATED / f"{mod}.py"] = module_source(title, mod, doc, q, status)
     files[REPORT] = report_source(D, list(identities()))
     return tuple(files.items())

@@ -18,7 +18,7 @@ oscillating product is kept at O(F^2). In regime 1b the same rule gives the O(A^
 which the paper drops; they are reported as such.
 
 Two identities of the reduced problem (m1a)/(mna) (exact, averages of total derivatives, checked
-in :mod:`derivations.generate`): w_1^Omega = -(N-1) <gamma> <Theta'^2> and the stationary balance
+in :mod:`derivations.identities`): w_1^Omega = -(N-1) <gamma> <Theta'^2> and the stationary balance
 w_1^Omega + w_1^Gamma + w_1^F = 0.
 """
 
@@ -26,24 +26,13 @@ from __future__ import annotations
 
 import sympy as sp
 
-from .core import Phase, harmonics, scale, sin_shift, time_average, truncate
-from .symbols import F, Kbar, delta, epsilon, gamma1, gamma_n, k, mu, x
+from .core import Phase, time_average, truncate
+from .harmonic_balance import sin_phase
+from .symbols import F, Kbar, gamma1, gamma_n, k
 
-BOOKKEEPING = (epsilon, mu, delta)
-
+# the six rates of one regime, oscillator 1 (w1_*) and oscillator n >= 2 (wn_*); the generated
+# functions are named <source>_<rate> after them (hmfreduced.harmonic joins them into w_Omega, w_Gamma, w_F)
 RATE_NAMES = ("w1_Omega", "w1_Gamma", "w1_F", "wn_Omega", "wn_Gamma", "wn_F")
-
-
-def sin_phase(p: Phase, degree: int) -> sp.Expr:
-    """sin of a phase difference, expanded in its small part to ``degree``.
-
-    Only the part of the phase that carries a bookkeeping factor is small; the rest (the fast phase x,
-    the locked phase difference of regime 1a, a drive phase offset) stays inside the sine.
-    """
-    m, s = p.angle()
-    s = sp.expand(s)
-    small = sp.Add(*[t for t in sp.Add.make_args(s) if t.has(*BOOKKEEPING)])
-    return sin_shift(m * x + (s - small), small, degree)
 
 
 def power_terms(drive: Phase, th1: Phase, Th: Phase, thn: Phase, nu, degree: int,
@@ -97,4 +86,4 @@ def kinetic_square(p: Phase, nu) -> sp.Expr:
     return time_average(sp.expand(p.velocity(nu) ** 2))
 
 
-__all__ = ["RATE_NAMES", "sin_phase", "power_terms", "average", "rates", "kinetic_square", "harmonics", "scale"]
+__all__ = ["RATE_NAMES", "power_terms", "average", "rates", "kinetic_square"]

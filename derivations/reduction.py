@@ -24,7 +24,20 @@ import sympy as sp
 
 from . import paper
 from .core import Derivation, compare, sin_shift, truncate
-from .symbols import F, K, Kbar, N, delta, epsilon, gamma1, gamma_mean, gamma_n, k, tau, to_base
+from .symbols import (
+    F,
+    K,
+    Kbar,
+    N,
+    delta,
+    epsilon,
+    gamma1,
+    gamma_mean,
+    gamma_n,
+    k,
+    tau,
+    to_base,
+)
 
 theta1, thetan, Theta, R = paper.theta1, paper.thetan, paper.Theta, paper.R
 d = paper.d
@@ -158,12 +171,12 @@ def average_omega_set(D: Derivation) -> None:
 
 def oscillator_one(D: Derivation) -> None:
     R_ser = D.product("R")
-    rhs = paper.mot1.subs(R, R_ser)
+    rhs = D.product("mot1").subs(R, R_ser)
     first = truncate(sp.expand(rhs), {delta: 1})
     D.step("oscillator 1 with R = 1", "(mot1) with the expanded R, to first order in delta", m1a=first,
            dropped={"R - 1": truncate(sp.expand(rhs - first), {delta: 2})})
     D.results["m1a"] = first
-    D.comparisons.append(compare("m1a", "theta_1''", paper.mot1.subs(R, R_ser), paper.m1a,
+    D.comparisons.append(compare("m1a", "theta_1''", rhs, paper.m1a,
                                  hypotheses="R = 1 (Theta - <theta> = O(sigma^3) enters at higher order)",
                                  order="first order in sigma_gamma", scaling={}, kept=1, param=delta, base=False,
                                  size="-Kbar <eps^2>/2 sin(Theta - theta_1) = O(Kbar sigma_gamma^2)"))
@@ -185,9 +198,10 @@ def deviation_equation(D: Derivation) -> None:
     D.step("drop the k-coupling and the correlation", "Kbar >> k (i.e. N >> 1): -k cos(theta_1 - Theta) eps_n is "
            "1/(N-1) of -Kbar eps_n; decorrelation: C = 0", mea=mea,
            dropped={"k-coupling": k_term, "correlation": C})
-    D.results["mea"] = mea
-    D.results["mea_k"] = sp.expand(dev - C)
     as_fun = {e0: paper.eps_n, e1: d(paper.eps_n)}
+    # as right-hand sides of eps_n'' in the functions of tau, the form the regimes start from
+    D.results["mea"] = mea.xreplace(as_fun)
+    D.results["mea_k"] = sp.expand(dev - C).xreplace(as_fun)
     D.comparisons.append(compare(
         "mea", "epsilon_n''", dev.subs(as_fun), paper.mea,
         hypotheses="R = 1, Theta = <theta>, linear in eps_n (gamma_n exact), decorrelated friction, Kbar >> k",
@@ -201,7 +215,8 @@ def deviation_equation(D: Derivation) -> None:
 
 
 def derive() -> Derivation:
-    """Run the reduction; ``results`` holds m1a, mna, mea (and mea_k, the deviation equation with k kept)."""
+    """Run the reduction; ``results`` holds the right-hand sides m1a (theta_1''), mna (Theta''), mea
+    (epsilon_n'') and mea_k (the deviation equation with the k-coupling kept), in the functions of tau."""
     D = Derivation("(a) Reduction: (mot1)/(motn) -> (m1a), (mna), (mea)")
     full_equations(D)
     deviation_ansatz(D)

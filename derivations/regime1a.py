@@ -1,5 +1,8 @@
 """(b) Regime 1a: the whole ensemble locked to the force -- Phi, (eta1a), (epsr1a); (c) (w1a1), (w1a).
 
+Starts from the products of the earlier steps: (mnr1), (m1r1) of :mod:`derivations.regime1`, and (m1a),
+(mna), (mea) of :mod:`derivations.reduction` (the paper's transcriptions are used only to compare).
+
 Steps:
 
 1. :func:`ansatz` -- locked state: theta_1 = tau - eta, Theta = tau - Phi, eps_n constant (all at unit
@@ -24,8 +27,25 @@ import sympy as sp
 from . import paper
 from .core import Derivation, Phase, compare
 from .rates import power_terms, rates
-from .symbols import (F, Gamma, K, Kbar, Kd, N, Phi, cosPhi, delta, epsilon, eta, gamma1, gamma_mean,
-                      gamma_n, k, mu, tau, to_base)
+from .symbols import (
+    F,
+    Gamma,
+    K,
+    Kbar,
+    Kd,
+    N,
+    Phi,
+    cosPhi,
+    delta,
+    epsilon,
+    eta,
+    gamma_mean,
+    gamma_n,
+    k,
+    mu,
+    tau,
+    to_base,
+)
 
 e = sp.Symbol("epsilon_n", real=True)  # the constant deviation of oscillator n
 Delta = sp.Symbol("Delta", real=True)  # theta_1 - Theta in the locked state
@@ -40,12 +60,12 @@ def ansatz(D: Derivation) -> dict:
     return ph
 
 
-def solve_mnr1(D: Derivation) -> None:
-    residual = paper.mnr1.subs(paper.Theta, tau - Phi).doit()  # Theta'' = 0 on the left
+def solve_mnr1(D: Derivation, mnr1) -> None:
+    residual = mnr1.subs(paper.Theta, tau - Phi).doit()  # Theta'' = 0 on the left
     sols = sp.solve(sp.Eq(residual, 0), Phi)
     # linear stability of the locked phase: Theta = tau - Phi - p(tau) gives p'' = -<gamma> p' - k cos(Phi) p
     p = sp.Function("p")(tau)
-    stiffness = sp.diff(paper.mnr1.subs(paper.Theta, tau - Phi - p).doit(), p).subs(p, 0)
+    stiffness = sp.diff(mnr1.subs(paper.Theta, tau - Phi - p).doit(), p).subs(p, 0)
     stable = [s for s in sols if sp.simplify(stiffness.subs(Phi, s) - k * sp.sqrt(1 - gamma_mean**2 / k**2)) == 0]
     Phi_sol = sp.asin(gamma_mean / k)
     if stable != [Phi_sol]:
@@ -63,8 +83,8 @@ def solve_mnr1(D: Derivation) -> None:
                                       "see the exact locked state"))
 
 
-def solve_m1r1(D: Derivation) -> None:
-    residual = paper.m1r1.subs(paper.eta_t, eta).subs(paper.Theta, tau - Phi).doit()
+def solve_m1r1(D: Derivation, m1r1) -> None:
+    residual = m1r1.subs(paper.eta_t, eta).subs(paper.Theta, tau - Phi).doit()
     eta_sol = sp.solve(sp.Eq(residual, 0), eta)[0]
     eta_sol = eta_sol.subs(sp.sin(Phi), gamma_mean / k)
     D.step("solve (m1r1)", "eta'' = 0 = Kbar sin(Phi) + gamma_1 - F eta; sin(Phi) = <gamma>/k; Kbar/k = N - 1",
@@ -76,8 +96,8 @@ def solve_m1r1(D: Derivation) -> None:
                                  hypotheses="(m1r1), (mnr1), locked state", order="as (m1r1)"))
 
 
-def exact_locked_state(D: Derivation) -> None:
-    """Locked state without linearising in eta (reduced problem) and the full model's exact sum rule."""
+def exact_locked_state(D: Derivation, m1a, mna) -> None:
+    """Locked state of (m1a)/(mna) without linearising in eta, and the full model's exact sum rule."""
     # the N-body pair coupling is antisymmetric: sum_n sum_m sin(theta_m - theta_n) = 0 (checked for N = 4)
     th = sp.symbols("theta_1:5", real=True)
     pair_sum = sum(sp.sin(th[m] - th[n]) for n in range(4) for m in range(4))
@@ -85,9 +105,15 @@ def exact_locked_state(D: Derivation) -> None:
         raise AssertionError("the pair coupling must sum to zero")
     # sum of all (Newton) equations in the locked state (theta_n' = 1, theta_n'' = 0): 0 = -Gamma + F sin(eta)
     eta_exact = sp.asin(Gamma / F)
-    # (mna) with theta_1 - Theta = Delta: 0 = -<gamma> + k sin(Delta); (m1a): 0 = -Kbar sin Delta - gamma_1 + F sin eta
-    Delta_sol = sp.asin(gamma_mean / k)
-    sin_eta = (Kbar * gamma_mean / k + gamma1) / F  # (m1a): 0 = -Kbar sin(Delta) - gamma_1 + F sin(eta)
+    # (m1a), (mna) with theta_1 = tau - eta, Theta = tau - eta - Delta (eta, Delta constant): the left-hand
+    # sides vanish; (mna) fixes sin(Delta), then (m1a) sin(eta)
+    locked = {paper.theta1: tau - eta, paper.Theta: tau - eta - Delta}
+    sD, sE = sp.symbols("s_Delta s_eta", real=True)
+    res_mna = sp.expand(mna.subs(locked).doit()).subs(sp.sin(Delta), sD)
+    res_m1a = sp.expand(m1a.subs(locked).doit()).subs({sp.sin(Delta): sD, sp.sin(eta): sE})
+    (sin_Delta,) = sp.solve(res_mna, sD)
+    (sin_eta,) = sp.solve(res_m1a.subs(sD, sin_Delta), sE)
+    Delta_sol = sp.asin(sin_Delta)
     if sp.simplify(to_base(sin_eta - Gamma / F)) != 0:
         raise AssertionError("reduced and full sum rules disagree")
     D.step("exact locked state", "sum of all N equations of (Newton): the pair coupling cancels, so 0 = -Gamma + "
@@ -108,8 +134,8 @@ def exact_locked_state(D: Derivation) -> None:
                                  variant="exact", size="Phi - arcsin(<gamma>/k) = eta = Gamma/F + ..."))
 
 
-def solve_deviations(D: Derivation) -> None:
-    residual = (paper.mea.subs(paper.eps_n, e).subs(paper.Theta, tau - Phi).doit()).subs(Kbar, Kd)
+def solve_deviations(D: Derivation, mea) -> None:
+    residual = (mea.subs(paper.eps_n, e).subs(paper.Theta, tau - Phi).doit()).subs(Kbar, Kd)
     eps_sol = sp.solve(sp.Eq(residual, 0), e)[0]
     D.step("solve (mea)", "eps_n constant, Theta' = 1: 0 = -Kd eps_n - (gamma_n - <gamma>); Kd = Kbar in (mea); "
            "Kd = Kbar + k cos(theta_1 - Theta) = Kbar + k c if the k-coupling is kept",
@@ -185,11 +211,16 @@ def energy_rates(D: Derivation, ph: dict) -> None:
 
 
 def derive(reduced: Derivation, reg1: Derivation) -> Derivation:
+    """From (mnr1), (m1r1) (``reg1.results``) and (mea) (``reduced.results``); the exact locked state
+    from (m1a)/(mna) of ``reduced.results`` and the sum of the full model's equations."""
     D = Derivation("(b) Regime 1a: locked ensemble")
     ph = ansatz(D)
-    solve_mnr1(D)
-    solve_m1r1(D)
-    exact_locked_state(D)
-    solve_deviations(D)
+    solve_mnr1(D, reg1.results["mnr1"])
+    solve_m1r1(D, reg1.results["m1r1"])
+    exact_locked_state(D, reduced.results["m1a"], reduced.results["mna"])
+    solve_deviations(D, reduced.results["mea"])
     energy_rates(D, ph)
+    # the derived deviation: (mea) with the k-coupling kept at c = cos(theta_1 - Theta) of the locked state
+    D.results["c"] = sp.sqrt(1 - gamma_mean**2 / k**2)
+    D.results["eps_derived"] = D.results["eps"].subs(Kd, Kbar + k * cosPhi)
     return D

@@ -1,8 +1,10 @@
 """(b) Regime 1b: oscillator 1 entrained, the Omega-set precessing -- (A1b), (nu1b), (etar1b), (eps1b);
 (c) the rates (w1b1), (w1b).
 
-Harmonic balance of (mnr1) with the ansatz (anz1), written with cos/sin components
-P = A cos Psi, Q = A sin Psi and the fast phase x = (1 - nu) tau:
+Starts from the products of the earlier steps: (mnr1) and (m1r1) of :mod:`derivations.regime1`, and the
+deviation equations of :mod:`derivations.reduction` ((mea), and the same with the k-coupling kept).
+Harmonic balance (:mod:`derivations.harmonic_balance`) of (mnr1) with the ansatz (anz1), written with
+cos/sin components P = A cos Psi, Q = A sin Psi and the fast phase x = (1 - nu) tau:
 
     Theta = nu tau + P cos x + Q sin x,      tau - Theta = x - (P cos x + Q sin x).
 
@@ -19,17 +21,27 @@ from __future__ import annotations
 
 import sympy as sp
 
+from . import harmonic_balance as hb
 from . import paper
-from .core import (Derivation, Phase, compare, cos_series, harmonics, order_part, scale, simplify_rational,
-                   sin_series, truncate)
-from .rates import average, power_terms, rates
-from .symbols import A, F, Kbar, Kd, N, epsilon, gamma1, gamma_mean, gamma_n, k, mu, nu, x
+from .core import (
+    Derivation,
+    Phase,
+    compare,
+    harmonics,
+    order_part,
+    scale,
+    simplify_rational,
+    truncate,
+)
+from .harmonic_balance import Ec, Es, P, Q, e0
+from .rates import RATE_NAMES, average, power_terms, rates
+from .symbols import A, F, Kbar, Kd, N, epsilon, gamma_mean, gamma_n, k, mu, nu, x
 
-P, Q = sp.symbols("P Q", real=True)  # Theta oscillation: A cos(x - Psi) = P cos x + Q sin x
 eta0, U, V = sp.symbols("eta_0 U V", real=True)  # eta = eta0 + U cos x + V sin x
-e0, Ec, Es = sp.symbols("e_0 E_c E_s", real=True)  # eps_n = e0 + Ec cos x + Es sin x
 
 WEIGHTS = {P: epsilon, Q: epsilon, k: epsilon, nu: epsilon**2, Ec: epsilon, Es: epsilon, e0: epsilon**2}
+# the eta equation (m1r1) is linear and solved exactly: only Theta's oscillation and nu are small in it
+WEIGHTS_ETA = {P: epsilon, Q: epsilon, nu: epsilon**2}
 UNIT = {epsilon: 1, mu: 1}
 # (reg1b) at fixed Kbar: k = Kbar/(N-1) -> 0 as N grows, and A ~ k, nu ~ k^2
 SCALING_N = [(k, Kbar / (N - 1)), (N, 1 / epsilon)]
@@ -37,33 +49,33 @@ MEANING_N = "1/N at fixed Kbar (k = Kbar/(N-1), A ~ k)"
 
 
 def ansatz(D: Derivation) -> dict:
-    drive = Phase(1, 1, sp.Integer(0))
+    """The phases of (anz1); ``functions`` maps the functions of the equations to them."""
+    drive = hb.DRIVE
     Th = Phase(0, 1, P * sp.cos(x) + Q * sp.sin(x))
-    eta_x = eta0 + U * sp.cos(x) + V * sp.sin(x)
-    th1 = drive - Phase(0, 0, eta_x)
-    thn = Th + Phase(0, 0, e0 + Ec * sp.cos(x) + Es * sp.sin(x))
+    eta_ph = Phase(0, 0, eta0 + U * sp.cos(x) + V * sp.sin(x))
+    th1 = drive - eta_ph
+    dev = Phase(0, 0, e0 + Ec * sp.cos(x) + Es * sp.sin(x))
+    thn = Th + dev
     D.step("ansatz", "(anz1): Theta = nu tau + A cos(x - Psi), x = (1 - nu) tau, written P cos x + Q sin x "
            "(P = A cos Psi, Q = A sin Psi); theta_1 = tau - eta(x); theta_n = Theta + eps_n(x)",
-           Theta=nu * paper.tau + Th.osc, eta=eta_x, eps_n=thn.osc - Th.osc)
-    return {"drive": drive, "Theta": Th, "theta1": th1, "thetan": thn}
+           Theta=nu * paper.tau + Th.osc, eta=eta_ph.osc, eps_n=dev.osc)
+    # theta_1 = tau in the deviations' k-coupling: eta is dropped there, as (mnr1) drops it
+    functions = {paper.Theta: Th, paper.eta_t: eta_ph, paper.eps_n: dev, paper.theta1: drive}
+    return {"drive": drive, "Theta": Th, "theta1": th1, "thetan": thn, "eta": eta_ph, "eps": dev,
+            "functions": functions}
 
 
 # ------------------------------------------------------------------------------ (mnr1): A, nu, Psi
-def substitute(D: Derivation, ph: dict) -> sp.Expr:
-    Th, drive = ph["Theta"], ph["drive"]
-    m, s = (drive - Th).angle()
-    residual_exact = Th.acceleration(nu) + gamma_mean * Th.velocity(nu) - k * sp.sin(m * x + s)
+def substitute(D: Derivation, ph: dict, mnr1) -> sp.Expr:
+    Th = ph["Theta"]
+    residual_exact = Th.acceleration(nu) - hb.on_ansatz(mnr1, {paper.Theta: Th}, nu)
     D.step("substitute into (mnr1)", "Theta'' + <gamma> Theta' - k sin(tau - Theta) = 0 with the ansatz",
            residual=residual_exact)
     return residual_exact
 
 
-def expand(D: Derivation, ph: dict, order: int = 2) -> sp.Expr:
-    Th, drive = ph["Theta"], ph["drive"]
-    m, s = (drive - Th).angle()
-    res = scale(Th.acceleration(nu) + gamma_mean * Th.velocity(nu), WEIGHTS) \
-        - k * epsilon * sin_series(m, scale(s, WEIGHTS), order)
-    res = truncate(res, {epsilon: order})
+def expand(D: Derivation, ph: dict, mnr1, order: int = 2) -> sp.Expr:
+    res = hb.residual(ph["Theta"], mnr1, {paper.Theta: ph["Theta"]}, nu, WEIGHTS, order)
     D.step("expand in the small quantities", "(reg1b) <gamma> >> k: A, k ~ epsilon, nu ~ epsilon^2; "
            f"sin(x - A cos(x - Psi)) to A^{order - 1}; truncated at epsilon^{order}", residual=res,
            dropped={"higher orders": sp.Symbol(f"O(epsilon^{order + 1})")})
@@ -71,9 +83,7 @@ def expand(D: Derivation, ph: dict, order: int = 2) -> sp.Expr:
 
 
 def project(D: Derivation, res: sp.Expr, order: int = 2) -> dict:
-    h = harmonics(res, nmax=1)
-    eqs = {(n, key): sp.expand(order_part(c, epsilon, n)) for key, c in h.items() for n in range(1, order + 1)}
-    eqs = {key: v for key, v in eqs.items() if v != 0}
+    eqs = hb.project(res, order)
     D.step("project on harmonics", "coefficients of 1, cos x, sin x at each order of epsilon "
            "(the 2nd harmonic, generated at epsilon^2, is neglected)",
            **{f"order{n}_{key if key == 0 else key[0]}": v for (n, key), v in sorted(eqs.items(), key=str)})
@@ -99,10 +109,10 @@ def simplify_amplitudes(D: Derivation, sol: dict) -> dict:
     return {"A": sp.simplify(A_sol), "A2": A2, "Psi": Psi_sol, "nu": simplify_rational(sol[nu])}
 
 
-def harmonic_balance_mnr1(D: Derivation, ph: dict) -> dict:
+def harmonic_balance_mnr1(D: Derivation, ph: dict, mnr1) -> dict:
     """The six named steps for (mnr1) (cf. HarmonicBalance.jl's get_harmonic_equations)."""
-    substitute(D, ph)
-    res = expand(D, ph)
+    substitute(D, ph, mnr1)
+    res = expand(D, ph, mnr1)
     eqs = project(D, res)
     sol = solve(D, eqs)
     amp = simplify_amplitudes(D, sol)
@@ -117,14 +127,9 @@ def harmonic_balance_mnr1(D: Derivation, ph: dict) -> dict:
 
 
 # ------------------------------------------------------------------------------------ (m1r1): eta
-def solve_eta(D: Derivation, ph: dict, sol: dict) -> dict:
-    Th, drive = ph["Theta"], ph["drive"]
-    eta_ph = Phase(0, 0, eta0 + U * sp.cos(x) + V * sp.sin(x))
-    m, s = (drive - Th).angle()
-    forcing = Kbar * sin_series(m, scale(s, WEIGHTS), 2)
-    res = (eta_ph.acceleration(nu) + gamma1 * eta_ph.velocity(nu) + F * eta_ph.osc - gamma1).xreplace(
-        {nu: nu * epsilon**2}) - forcing
-    res = truncate(res, {epsilon: 2})
+def solve_eta(D: Derivation, ph: dict, sol: dict, m1r1) -> dict:
+    functions = {paper.eta_t: ph["eta"], paper.Theta: ph["Theta"]}
+    res = hb.residual(ph["eta"], m1r1, functions, nu, WEIGHTS_ETA, 2)
     h = harmonics(res, nmax=1)
     lead = [order_part(h[("cos", 1)], epsilon, 0), order_part(h[("sin", 1)], epsilon, 0)]
     uv = sp.solve(lead, [U, V], dict=True)[0]
@@ -156,34 +161,6 @@ def _eta_mean_comparison(mean2, sol):
 
 
 # ---------------------------------------------------------------------------------- (mea): eps_n
-def solve_deviation(D: Derivation, ph: dict, *, weights: dict, k_weight, partner: Phase | None = None) -> dict:
-    """(mea) with stiffness Kd for eps_n = e0 + Ec cos x + Es sin x; order epsilon: Ec, Es; epsilon^2: e0.
-
-    ``partner`` is the phase difference theta_1 - Theta (the k-coupling -k cos(theta_1 - Theta) eps_n that
-    (mea) drops is then kept); ``weights`` are the bookkeeping weights of the unknowns and ``k_weight`` that
-    of k (epsilon in regime 1b, where k ~ A; 1 in regime 2).
-    """
-    Th, thn = ph["Theta"], ph["thetan"]
-    dev = thn - Th
-    res = dev.acceleration(nu) + gamma_n * dev.velocity(nu) + Kd * dev.osc + (gamma_n - gamma_mean) * Th.velocity(nu)
-    res = scale(res, weights)
-    if partner is not None:
-        m, s = partner.angle()
-        res = res + k * k_weight * cos_series(m, scale(s, weights), 1) * scale(dev.osc, weights)
-    res = truncate(res, {epsilon: 2})
-    h = harmonics(res, nmax=1)
-    first = sp.solve([order_part(h[("cos", 1)], epsilon, 1), order_part(h[("sin", 1)], epsilon, 1)], [Ec, Es],
-                     dict=True)[0]
-    mean = sp.solve(order_part(h[0], epsilon, 2).subs(first), e0)[0]
-    first = {key: simplify_rational(v) for key, v in first.items()}
-    out = {Ec: first[Ec], Es: first[Es], e0: simplify_rational(mean)}
-    D.step(f"(mea): deviations ({'k-coupling kept' if partner is not None else 'as stated'})",
-           "eps_n'' + gamma_n eps_n' + Kd eps_n = -(gamma_n - <gamma>) Theta' (+ the k-coupling if kept); "
-           "order epsilon: cos/sin; order epsilon^2: the constant part",
-           Ec=out[Ec], Es=out[Es], e0=out[e0])
-    return out
-
-
 def deviation_comparisons(D: Derivation, dev: dict, sol: dict, label: str, amp_paper, note: str = "") -> None:
     amp2 = simplify_rational((dev[Ec] ** 2 + dev[Es] ** 2).subs(sol))
     A_d = sp.sqrt(simplify_rational(sol[P] ** 2 + sol[Q] ** 2))
@@ -200,7 +177,8 @@ def deviation_comparisons(D: Derivation, dev: dict, sol: dict, label: str, amp_p
 # -------------------------------------------------------------------------------------- the rates
 def energy_rates(D: Derivation, ph: dict, sol: dict, uv: dict, dev_paper: dict, dev_derived: dict) -> None:
     eta_w = {eta0: mu * eta0, U: mu * U, V: mu * V}
-    sc = {n: Phase(p.fast, p.slow, scale(p.osc, WEIGHTS).xreplace(eta_w)) for n, p in ph.items()}
+    sc = {n: Phase(ph[n].fast, ph[n].slow, scale(ph[n].osc, WEIGHTS).xreplace(eta_w))
+          for n in ("drive", "theta1", "Theta", "thetan")}
     terms = power_terms(sc["drive"], sc["theta1"], sc["Theta"], sc["thetan"], nu * epsilon**2, 3,
                         coefficients={F: F / mu, k: k * epsilon})
     raw = rates(terms, {epsilon: 2, mu: 0}, unit=UNIT)
@@ -240,7 +218,7 @@ def energy_rates(D: Derivation, ph: dict, sol: dict, uv: dict, dev_paper: dict, 
     D.results["w1_Gamma_mu2"] = w1G_mu2
     A_d = D.results["A"]
     printed = {**paper.w1b1, **paper.w1b}
-    for name in ("w1_Omega", "w1_Gamma", "w1_F", "wn_Omega", "wn_Gamma", "wn_F"):
+    for name in RATE_NAMES:
         lab = "w1b1" if name.startswith("w1") else "w1b"
         pr = printed[name].subs(A, A_d)
         pc = out["paper chain"][name]
@@ -265,14 +243,14 @@ def energy_rates(D: Derivation, ph: dict, sol: dict, uv: dict, dev_paper: dict, 
 
 
 def derive(reduced: Derivation, reg1: Derivation) -> Derivation:
+    """From (mnr1), (m1r1) (``reg1.results``) and the deviation equations (``reduced.results``)."""
     D = Derivation("(b) Regime 1b: oscillator 1 entrained, Omega-set precessing")
     ph = ansatz(D)
-    sol = harmonic_balance_mnr1(D, ph)
-    uv = solve_eta(D, ph, sol)
-    dev = solve_deviation(D, ph, weights=WEIGHTS, k_weight=epsilon)
-    partner = ph["theta1"] - ph["Theta"]
-    partner = Phase(partner.fast, partner.slow, partner.osc.xreplace({eta0: 0, U: 0, V: 0}))
-    dev_k = solve_deviation(D, ph, weights=WEIGHTS, k_weight=epsilon, partner=partner)
+    sol = harmonic_balance_mnr1(D, ph, reg1.results["mnr1"])
+    uv = solve_eta(D, ph, sol, reg1.results["m1r1"])
+    # the deviations' k-coupling with theta_1 = tau: eta dropped there, as (mnr1) drops it
+    dev = hb.solve_deviation(D, reduced.results["mea"], ph["functions"], nu, WEIGHTS, k_kept=False)
+    dev_k = hb.solve_deviation(D, reduced.results["mea_k"], ph["functions"], nu, WEIGHTS, k_kept=True)
     dev_paper = {Ec: dev[Ec].subs(Kd, Kbar), Es: dev[Es].subs(Kd, Kbar), e0: 0}
     dev_derived = {Ec: dev[Ec].subs(Kd, Kbar), Es: dev[Es].subs(Kd, Kbar), e0: dev_k[e0].subs(Kd, Kbar)}
     D.results.update({"Ec": dev[Ec], "Es": dev[Es], "e0_mea": dev[e0], "e0_k": dev_k[e0]})
@@ -284,4 +262,7 @@ def derive(reduced: Derivation, reg1: Derivation) -> Derivation:
         note="the k-coupling's parametric term -k cos(x) eps_n adds -k E_c/(2 Kbar) to the constant part, of the "
              "same order as -(gamma_n - <gamma>) nu/Kbar"))
     energy_rates(D, ph, sol, uv, dev_paper, dev_derived)
+    # the deviation's closed forms: amplitude from (mea), constant part with the k-coupling kept
+    D.results["eps_amp"] = sp.sqrt(sp.factor(sp.cancel(((dev[Ec] ** 2 + dev[Es] ** 2).subs(Kd, Kbar)).subs(sol))))
+    D.results["eps_mean"] = sp.factor(sp.cancel(dev_k[e0].subs(Kd, Kbar).subs(sol)))
     return D

@@ -20,13 +20,39 @@ from __future__ import annotations
 
 import sympy as sp
 
+from . import harmonic_balance as hb
 from . import paper
-from .core import (Derivation, Phase, compare, harmonics, is_zero, order_part, scale, simplify_rational, sin_series,
-                   truncate)
-from .rates import kinetic_square, power_terms, rates, sin_phase
-from .regime1b import Ec, Es, P, Q, e0, solve_deviation
-from .symbols import (A, F, Kbar, Kd, N, Theta0, a1, epsilon, gamma1, gamma_mean, gamma_n, k, nu, r, rbar, to_base,
-                      x)
+from .core import (
+    Derivation,
+    Phase,
+    compare,
+    harmonics,
+    is_zero,
+    order_part,
+    scale,
+    simplify_rational,
+    truncate,
+)
+from .harmonic_balance import Ec, Es, P, Q, e0
+from .rates import RATE_NAMES, kinetic_square, power_terms, rates
+from .symbols import (
+    A,
+    F,
+    Kbar,
+    Kd,
+    N,
+    Theta0,
+    a1,
+    epsilon,
+    gamma_mean,
+    gamma_n,
+    k,
+    nu,
+    r,
+    rbar,
+    to_base,
+    x,
+)
 
 p1, q1 = sp.symbols("p_1 q_1", real=True)  # theta_1 oscillation: a_1 cos(x - psi_1) = p1 cos x + q1 sin x
 
@@ -38,54 +64,39 @@ MEANING_N = "1/N at fixed Kbar (k = Kbar/(N-1))"
 
 
 def ansatz(D: Derivation) -> dict:
-    drive = Phase(1, 1, sp.Integer(0))
+    """The phases of the ansatz of Sect. III-C; ``functions`` maps the functions of the equations to them."""
+    drive = hb.DRIVE
     th1 = Phase(0, 1, p1 * sp.cos(x) + q1 * sp.sin(x))
     Th = Phase(0, 1, Theta0 + P * sp.cos(x) + Q * sp.sin(x))
-    thn = Th + Phase(0, 0, e0 + Ec * sp.cos(x) + Es * sp.sin(x))
+    dev = Phase(0, 0, e0 + Ec * sp.cos(x) + Es * sp.sin(x))
+    thn = Th + dev
     D.step("ansatz", "Sect. III-C: theta_1 = a_1 cos(x - psi_1) + nu tau, Theta = A cos(x - Psi) + nu tau + Theta_0, "
            "x = (1 - nu) tau; components p1 = a_1 cos psi_1, q1 = a_1 sin psi_1, P = A cos Psi, Q = A sin Psi",
            theta1=nu * paper.tau + th1.osc, Theta=nu * paper.tau + Th.osc)
-    return {"drive": drive, "theta1": th1, "Theta": Th, "thetan": thn}
+    return {"drive": drive, "theta1": th1, "Theta": Th, "thetan": thn, "eps": dev,
+            "functions": {paper.theta1: th1, paper.Theta: Th, paper.eps_n: dev}}
 
 
-def substitute(D: Derivation, ph: dict) -> dict:
-    th1, Th, drive = ph["theta1"], ph["Theta"], ph["drive"]
-    m1, s1 = (Th - th1).angle()
-    m2, s2 = (drive - th1).angle()
-    m3, s3 = (th1 - Th).angle()
-    res1 = th1.acceleration(nu) + gamma1 * th1.velocity(nu) - Kbar * sp.sin(m1 * x + s1) - F * sp.sin(m2 * x + s2)
-    res2 = Th.acceleration(nu) + gamma_mean * Th.velocity(nu) - k * sp.sin(m3 * x + s3)
+def substitute(D: Derivation, ph: dict, eqs: dict) -> dict:
+    f = ph["functions"]
+    res1 = ph["theta1"].acceleration(nu) - hb.on_ansatz(eqs["m1a"], f, nu)
+    res2 = ph["Theta"].acceleration(nu) - hb.on_ansatz(eqs["mna"], f, nu)
     D.step("substitute into (m1a), (mna)", "residuals theta_1'' - (rhs of m1a) and Theta'' - (rhs of mna)",
            residual_m1a=res1, residual_mna=res2)
     return {"m1a": res1, "mna": res2}
 
 
-def expand(D: Derivation, ph: dict, order: int = 2) -> dict:
-    th1, Th, drive = ph["theta1"], ph["Theta"], ph["drive"]
-    w = WEIGHTS
-
-    def sin_of(p: Phase):
-        m, s = p.angle()
-        return sin_series(m, scale(s, w), order)
-
-    res1 = scale(th1.acceleration(nu) + gamma1 * th1.velocity(nu), w) - Kbar * sin_of(Th - th1) \
-        - scale(F, w) * sin_of(drive - th1)
-    res2 = scale(Th.acceleration(nu) + gamma_mean * Th.velocity(nu), w) - k * sin_of(th1 - Th)
-    out = {"m1a": truncate(res1, {epsilon: order}), "mna": truncate(res2, {epsilon: order})}
+def expand(D: Derivation, ph: dict, eqs: dict, order: int = 2) -> dict:
+    f = ph["functions"]
+    out = {"m1a": hb.residual(ph["theta1"], eqs["m1a"], f, nu, WEIGHTS, order),
+           "mna": hb.residual(ph["Theta"], eqs["mna"], f, nu, WEIGHTS, order)}
     D.step("expand in the small quantities", "F << Kbar, gamma_1: F and the amplitudes ~ epsilon, nu and Theta_0 "
            f"~ epsilon^2; sines to epsilon^{order}", **out)
     return out
 
 
 def project(D: Derivation, res: dict, order: int = 2) -> dict:
-    eqs = {}
-    for name, e in res.items():
-        h = harmonics(e, nmax=1)
-        for key, c in h.items():
-            for n in range(1, order + 1):
-                v = sp.expand(order_part(c, epsilon, n))
-                if v != 0:
-                    eqs[(name, n, key)] = v
+    eqs = {(name, n, key): v for name, e in res.items() for (n, key), v in hb.project(e, order).items()}
     D.step("project on harmonics", "coefficients of 1, cos x, sin x at each order of epsilon (2nd harmonics at "
            "epsilon^2 neglected)", **{f"{a}_order{n}_{key if key == 0 else key[0]}": v
                                       for (a, n, key), v in sorted(eqs.items(), key=str)})
@@ -114,14 +125,15 @@ def simplify_amplitudes(D: Derivation, sol: dict) -> dict:
     return {"a1_sq": a12, "A_sq": A2, "r": r_sol}
 
 
-def harmonic_balance(D: Derivation, ph: dict) -> dict:
-    substitute(D, ph)
-    res = expand(D, ph)
+def harmonic_balance(D: Derivation, ph: dict, equations: dict) -> dict:
+    """The six named steps for (m1a), (mna) (``equations``: their right-hand sides from the reduction)."""
+    substitute(D, ph, equations)
+    res = expand(D, ph, equations)
     eqs = project(D, res)
     sol = solve(D, eqs)
     amp = simplify_amplitudes(D, sol)
     D.results.update({"p1": sol[p1], "q1": sol[q1], "P": sol[P], "Q": sol[Q], "nu": sol[nu],
-                      "Theta0": sol[Theta0], **amp})
+                      "Theta0": sol[Theta0], "Theta0_of_nu": simplify_rational(sol[Theta0] / sol[nu]) * nu, **amp})
     r_d = amp["r"]
     pr_sub = {r: paper.r_def, rbar: 1 - paper.r_def}
     D.comparisons.append(compare("r", "r", r_d, paper.r_def, hypotheses="(mna) at order F", order="leading order in F"))
@@ -143,7 +155,7 @@ def harmonic_balance(D: Derivation, ph: dict) -> dict:
 chi, Fc, Fs = sp.symbols("chi F_c F_s", real=True)  # drive phase offset; F cos chi, F sin chi
 
 
-def amplitude_parametrisation(D: Derivation) -> dict:
+def amplitude_parametrisation(D: Derivation, equations: dict) -> dict:
     """The same harmonic balance with the time origin at the maximum of Theta's oscillation (Psi = 0).
 
     The rates are time averages, so they cannot depend on the time origin; with Theta = nu tau + Theta_0
@@ -156,16 +168,11 @@ def amplitude_parametrisation(D: Derivation) -> dict:
     thn = Th + Phase(0, 0, e0 + Ec * sp.cos(x) + Es * sp.sin(x))
     ph = {"drive": drive, "theta1": th1, "Theta": Th, "thetan": thn}
     w = {**WEIGHTS, A: epsilon}
-
-    def sin_of(p: Phase):
-        return sin_phase(Phase(p.fast, p.slow, scale(p.osc, w)), 2)
-
-    res1 = scale(th1.acceleration(nu) + gamma1 * th1.velocity(nu), w) - Kbar * sin_of(Th - th1) \
-        - F * epsilon * sin_of(drive - th1)
-    res2 = scale(Th.acceleration(nu) + gamma_mean * Th.velocity(nu), w) - k * sin_of(th1 - Th)
+    f = {paper.theta1: th1, paper.Theta: Th}
+    res1 = hb.residual(th1, equations["m1a"], f, nu, w, 2, drive=drive)
+    res2 = hb.residual(Th, equations["mna"], f, nu, w, 2, drive=drive)
     res1 = truncate(sp.expand(sp.expand_trig(res1)).subs({F * sp.cos(chi): Fc, F * sp.sin(chi): Fs}), {epsilon: 2})
     res1 = res1.subs({sp.cos(chi): Fc / F, sp.sin(chi): Fs / F})
-    res2 = truncate(res2, {epsilon: 2})
     h1, h2 = harmonics(res1), harmonics(res2)
     first = [order_part(h[(cs, 1)], epsilon, 1) for h in (h1, h2) for cs in ("cos", "sin")]
     s = sp.solve(first, [p1, q1, Fc, Fs], dict=True)[0]
@@ -228,7 +235,7 @@ def energy_rates(D: Derivation, ap: dict, dev_mea: dict, dev_k: dict) -> None:
            "the same order as the nu^2 term the paper keeps", omega_correction=omega_corr)
     D.results["omega_correction"] = omega_corr
     pwO = printed["wn_Omega"].subs(subs_pr_n)
-    for name in ("w1_Omega", "w1_Gamma", "w1_F", "wn_Omega", "wn_Gamma", "wn_F"):
+    for name in RATE_NAMES:
         lab = "w21" if name.startswith("w1") else "w2"
         pr = printed[name].subs(subs_pr if name.startswith("w1") else subs_pr_n)
         note = ""
@@ -268,13 +275,14 @@ DERIVED_DIFF = {n: _derived_minus_paper_wn(n) for n in ("wn_Omega", "wn_Gamma", 
 
 
 def derive(reduced: Derivation) -> Derivation:
+    """From (m1a), (mna) and the deviation equations, the products of the reduction (``reduced.results``)."""
     D = Derivation("(b) Regime 2: weak forcing, the ensemble precessing")
+    eqs = reduced.results
     ph = ansatz(D)
-    sol = harmonic_balance(D, ph)
-    dev = solve_deviation(D, ph, weights=WEIGHTS, k_weight=1)
-    partner = ph["theta1"] - ph["Theta"]
-    dev_k = solve_deviation(D, ph, weights=WEIGHTS, k_weight=1, partner=partner)
-    ap = amplitude_parametrisation(D)
+    harmonic_balance(D, ph, eqs)
+    dev = hb.solve_deviation(D, eqs["mea"], ph["functions"], nu, WEIGHTS, k_kept=False)
+    dev_k = hb.solve_deviation(D, eqs["mea_k"], ph["functions"], nu, WEIGHTS, k_kept=True)
+    ap = amplitude_parametrisation(D, eqs)
     amp_sol = {P: A, Q: 0}
     dev_mea = {key: simplify_rational(v.subs(Kd, Kbar).subs(amp_sol)) for key, v in dev.items()}
     dev_kk = {key: simplify_rational(v.subs(Kd, Kbar).subs(amp_sol)) for key, v in dev_k.items()}
@@ -298,4 +306,11 @@ def derive(reduced: Derivation) -> Derivation:
                                  size="O(1/N): stiffness K = Kbar + k instead of Kbar",
                                  display=(paper.eps2_amp**2).subs(Kbar, Kbar + k) - paper.eps2_amp**2,
                                  note="with the k-coupling the stiffness is Kbar + k = K: (K-1)^2 + gamma_n^2"))
+    # the derived deviation (k-coupling kept), as a function of A and nu; its amplitude is the form of (eps1b)
+    # with the stiffness Kbar + k (checked), which evaluates (gamma_n - <gamma>) without cancellation
+    amp = sp.Abs(paper.eps2_amp.subs(Kbar, Kbar + k))
+    if not is_zero(amp**2 - (dev_kk[Ec] ** 2 + dev_kk[Es] ** 2)):
+        raise AssertionError("the amplitude of the derived deviation is not the form of (eps1b) with Kbar + k")
+    D.results["eps_amp_k"] = amp
+    D.results["eps_mean_k"] = sp.factor(dev_kk[e0])
     return D

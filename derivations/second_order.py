@@ -57,6 +57,7 @@ from .core import (
     sin_series,
     truncate,
 )
+from .harmonic_balance import Ec, Es, P, Q, e0, sin_phase
 from .reduction import C, m2
 from .reduction import e0 as r_e0
 from .reduction import e1 as r_e1
@@ -78,7 +79,6 @@ from .symbols import (
     x,
 )
 
-P, Q, Ec, Es, e0 = regime1b.P, regime1b.Q, regime1b.Ec, regime1b.Es, regime1b.e0
 p1, q1, Fc, Fs, chi_ph = regime2.p1, regime2.q1, regime2.Fc, regime2.Fs, regime2.chi
 
 # the effective (complex) damping of the Omega-set's mean phase and the Omega-set moments that give it
@@ -330,6 +330,11 @@ def _deviation_mean_1b(dev: dict, sol: dict) -> sp.Expr:
     return simplify_rational(mean.subs(dev).subs(sol))
 
 
+def _amplitude(dev: dict) -> sp.Expr:
+    """|amplitude| sqrt(Ec^2 + Es^2) of the first harmonic of eps_n."""
+    return sp.sqrt(sp.factor(sp.cancel(dev[Ec] ** 2 + dev[Es] ** 2)))
+
+
 def regime_1b(D: Derivation, d1b: Derivation) -> None:
     raw = d1b.results["rates_raw"]
     uv = {regime1b.U: d1b.results["U"], regime1b.V: d1b.results["V"]}
@@ -355,7 +360,8 @@ def regime_1b(D: Derivation, d1b: Derivation) -> None:
         rates, note = energy_rates(rates, sol, dv, variant, regime="1b")
         D.step(f"regime 1b: {variant} rates", note, **{f"{n}": v for n, v in rates.items()}, eta_mean=eta_mean,
                eps_mean=dv[e0])
-        D.results[f"1b_{variant}"] = {"sol": sol, "dev": dv, "eta_mean": eta_mean, "rates": rates}
+        D.results[f"1b_{variant}"] = {"sol": sol, "dev": dv, "eta_mean": eta_mean, "rates": rates,
+                                      "eps_amp": _amplitude(dv)}
     # compare the new amplitude with the first-order one (A1b): the difference is O(sigma^2)
     A2_sig = second["A2"].subs({gamma_R: gamma_mean + sigma**2 * D.results["gamma_sigma2"]["gamma_R"].subs(Kd, Kbar),
                                 gamma_I: sigma**2 * D.results["gamma_sigma2"]["gamma_I"].subs(Kd, Kbar)})
@@ -395,7 +401,6 @@ def _hb_2(D: Derivation, with_C: bool) -> dict:
     th1 = Phase(0, 1, p1 * sp.cos(x) + q1 * sp.sin(x))
     Th = Phase(0, 1, Theta0 + A * sp.cos(x))
     drive = Phase(1, 1, chi_ph)
-    from .rates import sin_phase
 
     def sin_of(p: Phase):
         return sin_phase(Phase(p.fast, p.slow, scale(p.osc, w)), 2)
@@ -467,7 +472,10 @@ def regime_2(D: Derivation, d2: Derivation) -> None:
         rates, note = energy_rates(rates, sol, dv, variant, regime="2")
         D.step(f"regime 2: {variant} rates", note + "; oscillator 1 as functions of A, the Omega-set of A and nu",
                **rates, eps_mean=dv[e0])
-        D.results[f"2_{variant}"] = {"sol": sol, "dev": dv, "rates": rates}
+        # Theta_0 from the mean of (mna): C has no mean part, so Theta_0 = -<gamma> nu/k as in regime2
+        D.results[f"2_{variant}"] = {"sol": sol, "dev": dv, "rates": rates, "eps_amp": _amplitude(dv),
+                                     "Theta0_of_nu": -gamma_mean * nu / k}
+    D.results["eff_2"] = effective_damping(Kbar + k)
 
 
 def regime2_F_sq(d2: Derivation) -> sp.Expr:
@@ -475,6 +483,13 @@ def regime2_F_sq(d2: Derivation) -> sp.Expr:
 
 
 def derive(red: Derivation, d1b: Derivation, d2: Derivation) -> Derivation:
+    """Where it starts: the Omega-set average of (motn) to delta^2 (``red``, step "average (motn) over the
+    Omega-set"), from which step 1 writes the second-order equations (checked against (motn) minus its
+    average); then the averaged power terms, eta's oscillation and the amplitude parametrisation of the
+    first-order regimes (``d1b``, ``d2``). The harmonic balances with C (``_hb_theta_1b``, ``_hb_2``,
+    ``_deviation_mean_1b``, ``_deviation_2``) write (mnr1) + C, (m1a)/(mna) + C and the deviation equation
+    with the k-coupling out in the ansatz's phases; they are checked only through the first-order limit
+    (``regime_2`` reproduces regime2's amplitude parametrisation without C)."""
     D = Derivation("(d) Beyond the paper: sum rules by construction and the O(sigma_gamma^2) reduction")
     second_order_equations(D, red)
     mean_of_deviations(D)
