@@ -1,9 +1,12 @@
 """Printing the derived and transcribed expressions as readable, deterministic numpy code.
 
 Each generated function takes only the parameters it uses, in the fixed order of ``ARG_ORDER``,
-and computes its named intermediates first (in the order of the derivation), then returns the
-expression. Printing goes through SymPy's ``NumPyPrinter`` (``numpy.sqrt`` etc.), so the functions
-broadcast over numpy arrays; ``gamma_n`` is the one meant to be an array (the Omega-set dampings).
+computes its named intermediates first (in the order of the derivation), then returns the expression.
+Subexpressions that occur more than once are computed once (``sympy.cse``; temporaries ``z0, z1, ...``
+numbered in the order SymPy's canonical ordering finds them, so the output does not depend on hashing).
+Printing goes through SymPy's ``NumPyPrinter`` (``numpy.sqrt`` etc.), so the functions broadcast over
+numpy arrays; ``gamma_n`` is the one meant to be an array (the Omega-set dampings). Lines longer than
+``WIDTH`` are wrapped inside parentheses.
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ from dataclasses import dataclass, field
 
 import sympy as sp
 from sympy.printing.numpy import NumPyPrinter
+from sympy.printing.precedence import PRECEDENCE
 
 from .symbols import F, Kbar, N, gamma1, gamma_mean, gamma_n, k
 
@@ -51,17 +55,23 @@ class Quantity:
     chain: list[tuple[sp.Symbol, sp.Expr]] = field(default_factory=list)
 
 
+WIDTH = 110  # longest generated line (the repository's style allows 120)
+
+
 class _Printer(NumPyPrinter):
     def __init__(self):
         super().__init__({"fully_qualified_modules": True, "allow_unknown_functions": False})
 
+    def _print_Pow(self, expr, rational=False):
+        base, exp = expr.as_base_exp()
+        # a lone 1/x (a common subexpression, say) instead of x**(-1.0)
+        if exp == -1:
+            return "1/" + self.parenthesize(base, PRECEDENCE["Pow"], strict=False)
+        return super()._print_Pow(expr, rational=rational)
+
     def _print_OmegaMean(self, expr):
         # the mean over the Omega-set: gamma_n is the array of its dampings (derivations/second_order.py)
         return f"numpy.mean({self._print(expr.args[0])})"
-
-
-def _p(expr) -> str:
-    return _Printer().doprint(expr)
 
 
 def _needed(expr, chain):
@@ -78,35 +88,91 @@ def _needed(expr, chain):
     return [(s, e) for s, e in chain if s in need]
 
 
-def function_source(q: Quantity) -> str:
+def _tidy(expr) -> sp.Expr:
+    """sqrt(1/x) -> x**(-1/2), which prints as a division by numpy.sqrt(x) (the same value, nan included)."""
+    return sp.sympify(expr).replace(lambda t: t.is_Pow and t.exp == sp.S.Half and t.base.is_Pow and t.base.exp == -1,
+                                    lambda t: sp.Pow(t.base.base, -sp.S.Half))
+
+
+def _statement(target: str, code: str) -> list[str]:
+    """``target = code`` (or ``return code``) in the function body, wrapped in parentheses if too long."""
+    head = f"    {target} = " if target != "return" else "    return "
+    if len(head) + len(code) <= WIDTH:
+        return [head + code]
+    body = textwrap.wrap(code, WIDTH - 8, break_long_words=False, break_on_hyphens=False)
+    return [head + "("] + ["        " + b for b in body] + ["    )"]
+
+
+def body_lines(expr, chain, printer=None) -> list[str]:
+    """The statements computing ``expr``: common subexpressions, the named intermediates, the return."""
+    pr = printer or _Printer()
+    items = [(s.name, _tidy(e)) for s, e in chain] + [("return", _tidy(expr))]
+    taken = {str(s) for _, e in items for s in e.free_symbols} | {name for name, _ in items}
+    temps = (sp.Symbol(f"z{i}") for i in range(10**6) if f"z{i}" not in taken)
+    repl, reduced = sp.cse([e for _, e in items], symbols=temps, order="canonical")
+    deps = {s: e.free_symbols for s, e in repl}
+    lines, done = [], set()
+
+    def emit(sym):
+        if sym in done:
+            return
+        for t in sorted(deps[sym] & set(deps), key=lambda t: int(t.name[1:])):
+            emit(t)
+        done.add(sym)
+        lines.extend(_statement(sym.name, pr.doprint(dict(repl)[sym])))
+
+    for (name, _), e in zip(items, reduced):
+        for t in sorted(e.free_symbols & set(deps), key=lambda t: int(t.name[1:])):
+            emit(t)
+        lines.extend(_statement(name, pr.doprint(e)))
+    return lines
+
+
+def function_source(q: Quantity, printer=None, arg_order=ARG_ORDER, arg_doc=None,
+                    agreement: str = "Agreement with the paper") -> str:
+    """The source of one generated function; ``printer``, ``arg_order`` and ``arg_doc`` default to numpy and
+    this module's parameters (a module with other arguments or scipy functions passes its own)."""
     body_chain = _needed(q.expr, q.chain)
     used = set(sp.sympify(q.expr).free_symbols)
     for _, e in body_chain:
         used |= e.free_symbols
     chain_syms = {s for s, _ in body_chain}
-    args = [a for a in ARG_ORDER if a in used]
+    args = [a for a in arg_order if a in used]
     unknown = used - set(args) - chain_syms
     if unknown:
         raise ValueError(f"{q.name}: undefined symbols {sorted(map(str, unknown))}")
     arg_names = ", ".join(a.name for a in args)
     doc = textwrap.wrap(q.doc.strip(), 96) + [""]
     if q.status:
-        doc += textwrap.wrap(f"Agreement with the paper: {q.status}", 96) + [""]
+        doc += textwrap.wrap(f"{agreement}: {q.status}", 96) + [""]
     doc += ["Parameters", "----------"]
     for a in args:
-        doc.append(f"{a.name} : {ARG_DOC[a]}")
+        doc.append(f"{a.name} : {(arg_doc or ARG_DOC)[a]}")
     lines = [f"def {q.name}({arg_names}):", '    """' + doc[0]] + ["    " + d for d in doc[1:]] + ['    """']
-    for s, e in body_chain:
-        lines.append(f"    {s.name} = {_p(e)}")
-    lines.append(f"    return {_p(q.expr)}")
+    lines += body_lines(q.expr, body_chain, printer)
     return "\n".join(line.rstrip() for line in "\n".join(lines).split("\n")) + "\n"
+
+
+def _status_entry(key: str, text: str) -> str:
+    """``'key': 'text',`` with a long text split into adjacent literals (one string when read back)."""
+    line = f"    {key!r}: {text!r},\n"
+    if len(line) <= WIDTH + 1:
+        return line
+    pieces, cur = [], ""
+    for word in text.split(" "):
+        if cur and len(repr(cur + word + " ")) > WIDTH - 8:
+            pieces.append(cur)
+            cur = ""
+        cur += word + " "
+    pieces.append(cur[:-1])
+    return f"    {key!r}: (\n" + "".join(f"        {p!r}\n" for p in pieces) + "    ),\n"
 
 
 def module_source(title: str, source: str, doc: str, quantities: list[Quantity], status: dict) -> str:
     out = HEADER.format(title=title, source=source, doc=doc.strip())
     out += "__all__ = [\n" + "".join(f'    "{q.name}",\n' for q in quantities) + '    "STATUS",\n]\n\n'
     out += "# agreement of each derived quantity with the paper's printed formula (see derivations/REPORT.md)\n"
-    out += "STATUS = {\n" + "".join(f"    {key!r}: {status[key]!r},\n" for key in sorted(status)) + "}\n"
+    out += "STATUS = {\n" + "".join(_status_entry(key, status[key]) for key in sorted(status)) + "}\n"
     for q in quantities:
         out += "\n\n" + function_source(q)
     return out

@@ -45,15 +45,18 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from . import regimes as _regimes
 from ._generated import regime1a as _g1a
 from ._generated import regime1b as _g1b
 from ._generated import regime2 as _g2
+from ._io import finite_tree
 from .params import Params
 
-__all__ = ["REGIMES", "SOURCES", "HarmonicSolution", "solve", "regime_1a", "regime_1b", "regime_2", "conditions",
+__all__ = ["REGIMES", "SOURCES", "RATE_KINDS", "HarmonicSolution", "solve", "regime_1a", "regime_1b", "regime_2", "conditions",
            "summary", "MUCH_LESS", "LESS", "SMALL"]
 
-REGIMES = ("1a", "1b", "2")
+# the regimes with closed forms: those of the numerical classification except "other"
+REGIMES = tuple(r for r in _regimes.REGIMES if r != "other")
 SOURCES = ("paper", "derived", "consistent", "second-order")
 # where a source takes a quantity it does not define (the quantity is then identical, or not printed)
 FALLBACK = {"paper": "derived", "consistent": "derived", "second-order": "consistent"}
@@ -67,7 +70,9 @@ LESS = 1.0
 SMALL = 0.1
 
 _MODULES = {"1a": _g1a, "1b": _g1b, "2": _g2}
-_RATES = ("w1_Omega", "w1_Gamma", "w1_F", "wn_Omega", "wn_Gamma", "wn_F")
+# the rates w_Omega, w_Gamma, w_F (Eq. rate); the generated code has one function per kind for oscillator 1
+# (<source>_w1_<kind>) and one for the Omega-set (<source>_wn_<kind>), joined here into arrays of shape (N,)
+RATE_KINDS = ("Omega", "Gamma", "F")
 # quantities of each regime: (name, per-oscillator?)
 _QUANTITIES = {
     "1a": (("Phi", False), ("eta", False), ("eps", True)),
@@ -186,15 +191,11 @@ def solve(params: Params, regime: str, *, source: str = "paper") -> HarmonicSolu
             quantities[name] = float(v)
     if regime == "2":
         quantities["rbar"] = 1.0 - quantities["r"]
-    rates = {}
-    for name in _RATES:
-        v = _call(_function(mod, source, name)[0], vals)
-        rates[name] = float(v) if name.startswith("w1") else np.broadcast_to(np.asarray(v, dtype=float), (N - 1,))
     out = {}
-    for kind in ("Omega", "Gamma", "F"):
+    for kind in RATE_KINDS:
         arr = np.empty(N)
-        arr[0] = rates[f"w1_{kind}"]
-        arr[1:] = rates[f"wn_{kind}"]
+        arr[0] = float(_call(_function(mod, source, f"w1_{kind}")[0], vals))
+        arr[1:] = _call(_function(mod, source, f"wn_{kind}")[0], vals)
         arr.setflags(write=False)
         out[kind] = arr
     for v in quantities.values():
@@ -282,26 +283,13 @@ def conditions(params: Params, regime: str, *, source: str = "paper") -> dict:
     return c
 
 
-def _json(v):
-    if isinstance(v, np.ndarray):
-        return [_json(x) for x in v.tolist()]
-    if isinstance(v, (float, np.floating)):
-        v = float(v)
-        return v if math.isfinite(v) else None
-    if isinstance(v, (list, tuple)):
-        return [_json(x) for x in v]
-    if isinstance(v, dict):
-        return {str(k): _json(x) for k, x in v.items()}
-    return v
-
-
 def summary(params: Params, regime: str, *, source: str = "paper") -> dict:
     """JSON-ready summary: parameters, quantities, the three rates (lists of N floats), balance, conditions.
 
     Non-finite numbers (a regime whose solution does not exist) become None.
     """
     sol = solve(params, regime, source=source)
-    return _json({
+    return finite_tree({
         "regime": regime, "source": source, "params": params.to_dict(),
         "quantities": dict(sol.quantities),
         "w_Omega": sol.w_Omega, "w_Gamma": sol.w_Gamma, "w_F": sol.w_F, "balance": sol.w,

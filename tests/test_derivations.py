@@ -1,10 +1,14 @@
 """The SymPy derivation layer: symbolic agreement with the paper, exact identities, regeneration.
 
-Catalogue: every comparison the derivations record (derivations/REPORT.md), the exact identities
-(balances, total derivatives), the checked-in generated code against a fresh regeneration, and the
-generated functions against an independent numpy evaluation of the printed formulas.
+Catalogue: every comparison the derivations record (derivations/REPORT.md), checked numerically at
+random points (independently of the symbolic simplification that classified it); the exact identities
+(balances, total derivatives); the checked-in generated code against a fresh regeneration (the
+generator's own --check); and the generated functions against an independent numpy evaluation of the
+printed formulas.
 """
 
+import importlib.util
+import inspect
 import os
 import subprocess
 import sys
@@ -17,10 +21,16 @@ import sympy as sp
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from derivations import generate  # noqa: E402
-from derivations.core import STATUS_DIFFERENT, STATUS_IDENTICAL, STATUS_TO_ORDER, simplify_rational  # noqa: E402
-from derivations.symbols import to_base  # noqa: E402
+from sympy.core.function import AppliedUndef  # noqa: E402
 
+from derivations import generate  # noqa: E402
+from derivations.core import (  # noqa: E402
+    STATUS_DIFFERENT,
+    STATUS_IDENTICAL,
+    STATUS_TO_ORDER,
+    simplify_rational,
+)
+from derivations.symbols import to_base  # noqa: E402
 from hmfreduced._generated import regime1a as g1a  # noqa: E402
 from hmfreduced._generated import regime1b as g1b  # noqa: E402
 from hmfreduced._generated import regime2 as g2  # noqa: E402
@@ -47,25 +57,46 @@ def _id(item):
 
 
 # ---------------------------------------------------------------------------- symbolic agreement
+DIGITS = 30  # working precision of the numeric check of a comparison
+NUMERIC_TOL = sp.Float("1e-20")  # |derived - paper - recorded difference| / scale: rounding at 30 digits
+
+
+def _numeric(exprs, seed):
+    """The expressions at one random point: functions of tau and their derivatives become free values too."""
+    exprs = [sp.sympify(e) for e in exprs]
+    atoms = set().union(*(e.atoms(sp.Derivative) | e.atoms(AppliedUndef) for e in exprs))
+    # derivatives first: xreplace replaces the outermost match, so f' is not rewritten through f
+    named = {a: sp.Symbol(f"_f{i}") for i, a in enumerate(sorted(atoms, key=sp.default_sort_key))}
+    exprs = [e.xreplace(named) for e in exprs]
+    syms = sorted(set().union(*(e.free_symbols for e in exprs)), key=lambda s: s.name)
+    rnd = np.random.default_rng(seed)
+    point = {s: sp.Rational(int(rnd.integers(300, 1700)), 1000) for s in syms}
+    return [sp.N(e.xreplace(point), DIGITS) for e in exprs]
+
+
 @pytest.mark.parametrize("item", _all_comparisons(), ids=_id)
 def test_comparison_status_is_backed(item):
-    """'identical' means derived - printed cancels; otherwise the recorded difference is derived - printed."""
+    """'identical': derived - printed vanishes at random points; otherwise it equals the recorded difference.
+
+    Evaluated numerically (30 digits) at three random points, so that it does not reuse the symbolic
+    cancellation by which compare() classified the pair."""
     _, c = item
-    diff = to_base(c.derived - c.paper) if c.base else c.derived - c.paper
     assert c.status in (STATUS_IDENTICAL, STATUS_TO_ORDER, STATUS_DIFFERENT)
-    e = simplify_rational(diff)
-    if c.status == STATUS_IDENTICAL:
-        assert e == 0 or sp.simplify(e) == 0
-    else:
-        assert simplify_rational(e - c.difference) == 0 or sp.simplify(e - c.difference) == 0
-        if c.status == STATUS_TO_ORDER:
-            assert c.leading is not None and c.leading_order is not None
+    d, p = (to_base(c.derived), to_base(c.paper)) if c.base else (c.derived, c.paper)
+    for seed in range(3):
+        vd, vp, vdiff = _numeric([d, p, c.difference], seed)
+        scale = max(abs(vd), abs(vp), 1)
+        assert abs(vd - vp - vdiff) <= NUMERIC_TOL * scale, (vd, vp, vdiff)
+        if c.status == STATUS_IDENTICAL:
+            assert c.difference == 0
+    if c.status == STATUS_TO_ORDER:
+        assert c.leading is not None and c.leading_order is not None
 
 
 def test_simple_identical_results_by_simplify(D):
     """The style guide's form for the headline results: simplify(derived - expected) == 0."""
     from derivations import paper
-    from derivations.symbols import A, a1, k, gamma_mean, r, rbar
+    from derivations.symbols import A, a1, gamma_mean, k, r, rbar
     r1b, r2 = D["regime1b"].results, D["regime2"].results
     assert sp.simplify(r1b["A"] - paper.A1b) == 0
     assert sp.simplify(r1b["nu"] - paper.nu1b) == 0
@@ -119,14 +150,18 @@ def test_expected_findings(D, key):
 
 
 def test_known_differences_have_the_stated_form(D):
-    from derivations.symbols import Kbar, N, gamma_mean, gamma_n, k
+    from derivations.symbols import F, Kbar, N, gamma_mean, gamma_n, k
     c = [c for c in D["regime1a"].comparisons if c.label == "epsr1a" and c.variant == "paper hypotheses"][0]
     # -(g_n - <g>)/Kbar + (g_n - <g>)/K = -(g_n - <g>)/(N Kbar): relative 1/N
     assert simplify_rational(c.difference - to_base(-(gamma_n - gamma_mean) / (N * Kbar))) == 0
+    from derivations import paper
     c = [c for c in D["regime2"].comparisons if c.label == "w2" and c.quantity == "wn_F"
          and c.variant == "paper hypotheses"][0]
-    assert c.display is not None  # verified equal to w_n^Omega/(N-1) inside compare()
-    del k
+    # the direct average k <sin(theta_1 - theta_n) theta_n'> exceeds the printed w_n^F by w_n^Omega/(N-1)
+    assert simplify_rational(c.difference - to_base(paper.w2["wn_Omega"] / (N - 1))) == 0
+    c = [c for c in D["regime1b"].comparisons if c.label == "etar1b" and c.variant == "derived"][0]
+    # the O(A^2) mean of eta: (N-1) <gamma> A^2/(2F) with A^2 = k^2/(1 + <gamma>^2)
+    assert simplify_rational(c.difference - to_base((N - 1) * gamma_mean * k**2 / (1 + gamma_mean**2) / (2 * F))) == 0
 
 
 # --------------------------------------------------------------------------------- identities
@@ -156,17 +191,10 @@ def test_reduced_model_identity_for_w1_omega():
 
 
 # ------------------------------------------------------------------------------- regeneration
-def test_checked_in_files_match_regeneration(tmp_path, files):
-    generate.write(tmp_path, files)
-    import difflib
-    diffs = []
-    for rel in files:
-        new = (tmp_path / rel).read_text().splitlines(keepends=True)
-        old_p = ROOT / rel
-        old = old_p.read_text().splitlines(keepends=True) if old_p.exists() else []
-        if new != old:
-            diffs.append("".join(difflib.unified_diff(old, new, f"checked-in/{rel}", f"regenerated/{rel}")))
-    assert not diffs, "generated files are stale; run `python3 -m derivations.generate`:\n" + "".join(diffs)[:20000]
+def test_checked_in_files_match_regeneration(files):
+    """The generator's own check (``python3 -m derivations.generate --check``), in this interpreter."""
+    rc, diff = generate.check(ROOT)
+    assert rc == 0, "generated files are stale; run `python3 -m derivations.generate`:\n" + diff[:20000]
 
 
 def test_generated_headers(files):
@@ -174,6 +202,11 @@ def test_generated_headers(files):
         if rel.suffix == ".py":
             assert "do not edit" in text.lower() and "derivations.generate" in text
         assert "\r" not in text and not any(line != line.rstrip() for line in text.splitlines())
+        if rel.suffix == ".py":
+            # readable code: common subexpressions, no x**(-1.0), no sqrt of a reciprocal, short lines
+            assert "**(-1.0)" not in text and "sqrt(1/" not in text
+            assert max(len(line) for line in text.splitlines()) <= 120
+            compile(text, str(rel), "exec")
 
 
 def test_check_mode_reports_a_diff(tmp_path, capsys):
@@ -184,6 +217,7 @@ def test_check_mode_reports_a_diff(tmp_path, capsys):
     assert derive.run(outdir=tmp_path, check=True) == 0
 
 
+@pytest.mark.slow  # a fresh interpreter runs every derivation again (about a minute of CPU)
 def test_regeneration_is_deterministic_across_hash_seeds():
     """A fresh interpreter with another hash seed must reproduce the checked-in files byte for byte."""
     env = dict(os.environ, PYTHONHASHSEED="12345", PYTHONPATH=str(ROOT))
@@ -294,3 +328,68 @@ def test_generated_regime2_matches_printed(pars, rng):
     _close(call(g2.derived_wn_Gamma, **pars), -A**2 / 2 * gn * ((Kk - 1) ** 2 + gm**2) / Dk - gn * nu**2)
     bal = sum(call(getattr(g2, f"derived_wn_{x}"), **pars) for x in ("Omega", "Gamma", "F"))
     np.testing.assert_allclose(bal, 0, atol=1e-15)
+
+
+# ------------------------------------------------------------- printing change: values kept
+# The generated code of commit d84ec8c (before common subexpressions and the 1/sqrt printing), against
+# today's: same functions, same signatures, same values. Tolerance: 1e-12 of the largest |value| of
+# each call (a per-oscillator array or a scalar). Elementwise the two differ by up to ~4e-11 relative,
+# only at oscillators whose value is a cancellation of larger terms (gamma_n near <gamma>); against a
+# long-double evaluation both then err by <= 1e-13 of the array's scale, so that is rounding.
+BASELINE = "d84ec8c"
+VALUES_KEPT_RTOL = 1e-12
+
+
+def _baseline_module(name, tmp_path):
+    try:
+        text = subprocess.run(["git", "-C", str(ROOT), "show", f"{BASELINE}:hmfreduced/_generated/{name}.py"],
+                              capture_output=True, text=True, check=True, timeout=60).stdout
+    except (OSError, subprocess.CalledProcessError, subprocess.TimeoutExpired):
+        pytest.skip(f"commit {BASELINE} is not available")
+    path = tmp_path / f"baseline_{name}.py"
+    path.write_text(text)
+    spec = importlib.util.spec_from_file_location(f"baseline_{name}", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _value_points():
+    from hmfreduced.validate import CASES
+    pts = []
+    for case in CASES.values():
+        p = case.params()
+        pts.append({"N": p.N, "Kbar": p.Kbar, "k": p.k, "F": p.F, "gamma1": p.gamma1, "gamma_mean": p.gamma_mean,
+                    "gamma_n": p.gamma_omega})
+    rnd = np.random.default_rng(7)
+    for _ in range(20):
+        N = int(rnd.integers(5, 300))
+        Kb = rnd.uniform(0.2, 12.0)
+        g = rnd.uniform(0.05, 3.0, N - 1)
+        F = rnd.uniform(0.05, 1.0) if rnd.random() < 0.5 else rnd.uniform(20, 300)
+        pts.append({"N": N, "Kbar": Kb, "k": Kb / (N - 1), "F": F, "gamma1": rnd.uniform(0.05, 12.0),
+                    "gamma_mean": float(g.mean()), "gamma_n": g})
+    return pts
+
+
+@pytest.mark.parametrize("name", ["regime1a", "regime1b", "regime2"])
+def test_generated_values_kept_since_baseline(name, tmp_path):
+    old = _baseline_module(name, tmp_path)
+    new = {"regime1a": g1a, "regime1b": g1b, "regime2": g2}[name]
+    assert old.__all__ == new.__all__ and old.STATUS == new.STATUS
+    points = _value_points()
+    for fn_name in old.__all__:
+        if fn_name == "STATUS":
+            continue
+        fo, fn = getattr(old, fn_name), getattr(new, fn_name)
+        params = list(inspect.signature(fo).parameters)
+        assert params == list(inspect.signature(fn).parameters), fn_name
+        for pt in points:
+            args = {a: pt[a] for a in params}
+            with np.errstate(all="ignore"):
+                vo, vn = np.asarray(fo(**args), dtype=float), np.asarray(fn(**args), dtype=float)
+            assert vo.shape == vn.shape and np.array_equal(np.isnan(vo), np.isnan(vn)), fn_name
+            ok = np.isfinite(vo)
+            if ok.any():
+                scale = np.max(np.abs(vo[ok]))
+                assert np.max(np.abs(vn[ok] - vo[ok])) <= VALUES_KEPT_RTOL * scale, fn_name

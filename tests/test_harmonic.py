@@ -35,19 +35,30 @@ def test_shapes_and_balance(regime, source):
     for name, v in s.quantities.items():
         assert np.ndim(v) in (0, 1)
         if np.ndim(v) == 1:
-            assert np.shape(v) == (p.N - 1,)
-        assert getattr(s, name) is v or np.all(getattr(s, name) == v)
+            assert np.shape(v) == (p.N - 1,) and not v.flags.writeable
     assert str(s).startswith("HarmonicSolution(regime " + regime)
 
 
 def test_regime_functions_and_attributes():
     p = _params("1b")
     s = H.regime_1b(p)
-    assert s.A == pytest.approx(p.k / np.sqrt(1 + p.gamma_mean**2))
-    assert s.nu == pytest.approx(s.A**2 / 2)
+    assert s.A == pytest.approx(p.k / np.sqrt(1 + p.gamma_mean**2))  # (A1b), computed here
+    assert s.nu == pytest.approx(p.k**2 / (2 * (1 + p.gamma_mean**2)))  # (nu1b)
+    assert s.eta_mean == pytest.approx(p.gamma1 / p.F)  # (etar1b)
+    amp = s.A * np.abs(p.gamma_omega - p.gamma_mean) / np.sqrt((p.Kbar - 1) ** 2 + p.gamma_omega**2)
+    np.testing.assert_allclose(s.eps_amp, amp, rtol=1e-12)  # (eps1b), per oscillator n = 2..N
     assert H.regime_1a(_params("1a")).regime == "1a" and H.regime_2(_params("2")).regime == "2"
     with pytest.raises(AttributeError, match="no quantity 'a1'"):
         s.a1
+
+
+def test_regimes_and_rate_names():
+    """The closed forms cover the classified regimes but "other"; the rates are spelled as the runs spell them."""
+    from hmfreduced.regimes import REGIMES
+    assert H.REGIMES == tuple(r for r in REGIMES if r != "other") == ("1a", "1b", "2")
+    s = H.regime_2(_params("2"))
+    assert [f"w_{kind}" for kind in H.RATE_KINDS] == ["w_Omega", "w_Gamma", "w_F"]
+    assert all(isinstance(getattr(s, f"w_{kind}"), np.ndarray) for kind in H.RATE_KINDS)
 
 
 def test_bad_regime_and_source():

@@ -33,15 +33,24 @@ __all__ = [
 
 # agreement of each derived quantity with the paper's printed formula (see derivations/REPORT.md)
 STATUS = {
-    'Phi': 'identical to the stated order (Sect. III-A: sin Phi = <gamma>/k); Phi - arcsin(<gamma>/k) = eta = Gamma/F + ...',
+    'Phi': (
+        'identical to the stated order (Sect. III-A: sin Phi = <gamma>/k); Phi - arcsin(<gamma>/k) = eta = '
+        'Gamma/F + ...'
+    ),
     'eps': 'different (epsr1a); relative (1 - c)/N',
     'eta': 'identical to the stated order (eta1a); arcsin(Gamma/F) - Gamma/F = (Gamma/F)^3/6 + ...',
     'w1_F': 'identical (w1a1)',
     'w1_Gamma': 'identical (w1a1)',
     'w1_Omega': 'identical (w1a1)',
-    'wn_F': 'different (w1a); O((1 - c)/N), c = cos(theta_1 - Theta) = sqrt(1 - (<gamma>/k)^2): the printed rates take c -> 1',
+    'wn_F': (
+        'different (w1a); O((1 - c)/N), c = cos(theta_1 - Theta) = sqrt(1 - (<gamma>/k)^2): the printed '
+        'rates take c -> 1'
+    ),
     'wn_Gamma': 'identical (w1a)',
-    'wn_Omega': 'different (w1a); O((1 - c)/N), c = cos(theta_1 - Theta) = sqrt(1 - (<gamma>/k)^2): the printed rates take c -> 1',
+    'wn_Omega': (
+        'different (w1a); O((1 - c)/N), c = cos(theta_1 - Theta) = sqrt(1 - (<gamma>/k)^2): the printed '
+        'rates take c -> 1'
+    ),
 }
 
 
@@ -246,7 +255,8 @@ def derived_wn_Omega(Kbar, k, gamma_mean, gamma_n):
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
     c = numpy.sqrt(-gamma_mean**2/k**2 + 1)
-    return -Kbar*gamma_mean/(Kbar + c*k) + Kbar*gamma_n/(Kbar + c*k)
+    z0 = 1/(Kbar + c*k)
+    return -Kbar*gamma_mean*z0 + Kbar*gamma_n*z0
 
 
 def paper_wn_Gamma(gamma_n):
@@ -283,7 +293,8 @@ def paper_wn_F(N, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    return gamma_mean*(1 - 1/N) + gamma_n/N
+    z0 = 1/N
+    return gamma_mean*(1 - z0) + gamma_n*z0
 
 
 def derived_wn_F(Kbar, k, gamma_mean, gamma_n):
@@ -301,4 +312,6 @@ def derived_wn_F(Kbar, k, gamma_mean, gamma_n):
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
     c = numpy.sqrt(-gamma_mean**2/k**2 + 1)
-    return -c*gamma_mean*k/(Kbar + c*k) + c*gamma_n*k/(Kbar + c*k) + gamma_mean
+    z0 = c*k
+    z1 = z0/(Kbar + z0)
+    return -gamma_mean*z1 + gamma_mean + gamma_n*z1

@@ -62,12 +62,25 @@ __all__ = [
 STATUS = {
     'A': 'identical (A1b)',
     'eps_amp': 'identical (eps1b)',
-    'eps_mean': 'identical to the stated order (eps1b); leading difference Kbar*(gamma_mean - gamma_n)*(Kbar**2 - Kbar + gamma_mean*gamma_n + gamma_n**2)/(2*(gamma_mean**2 + 1)*(Kbar**2 - 2*Kbar + gamma_n**2 + 1)) * eps^2, eps = 1/N at fixed Kbar (k = Kbar/(N-1), A ~ k)',
+    'eps_mean': (
+        'identical to the stated order (eps1b); leading difference Kbar*(gamma_mean - gamma_n)*(Kbar**2 - '
+        'Kbar + gamma_mean*gamma_n + gamma_n**2)/(2*(gamma_mean**2 + 1)*(Kbar**2 - 2*Kbar + gamma_n**2 + 1)) '
+        '* eps^2, eps = 1/N at fixed Kbar (k = Kbar/(N-1), A ~ k)'
+    ),
     'eta_amp': 'identical (etar1b)',
-    'eta_mean': 'identical to the stated order (etar1b); (N-1)<gamma>A^2/(2F): the O(A^2) mean that w_1^F of (w1b1) requires',
+    'eta_mean': (
+        'identical to the stated order (etar1b); (N-1)<gamma>A^2/(2F): the O(A^2) mean that w_1^F of (w1b1) '
+        'requires'
+    ),
     'nu': 'identical (nu1b)',
-    'w1_F': 'identical to the stated order (w1b1); leading difference gamma1*k**2*(N - 1)**2/(2*F**2) * eps^2, eps = 1/F (Kbar/F, gamma_1/F)',
-    'w1_Gamma': 'identical to the stated order (w1b1); leading difference -gamma1*k**2*(N - 1)**2/(2*F**2) * eps^2, eps = 1/F (Kbar/F, gamma_1/F)',
+    'w1_F': (
+        'identical to the stated order (w1b1); leading difference gamma1*k**2*(N - 1)**2/(2*F**2) * eps^2, '
+        'eps = 1/F (Kbar/F, gamma_1/F)'
+    ),
+    'w1_Gamma': (
+        'identical to the stated order (w1b1); leading difference -gamma1*k**2*(N - 1)**2/(2*F**2) * eps^2, '
+        'eps = 1/F (Kbar/F, gamma_1/F)'
+    ),
     'w1_Omega': 'identical (w1b1)',
     'wn_F': 'identical (w1b)',
     'wn_Gamma': 'identical (w1b)',
@@ -130,7 +143,7 @@ def derived_Psi(gamma_mean):
     ----------
     gamma_mean : <gamma>, mean damping over the Omega-set
     """
-    return numpy.arctan(gamma_mean**(-1.0)) - numpy.pi
+    return numpy.arctan(1/gamma_mean) - numpy.pi
 
 
 def paper_eta_mean(F, gamma1):
@@ -158,7 +171,10 @@ def derived_eta_mean(Kbar, k, F, gamma1, gamma_mean):
     gamma1 : damping of oscillator 1
     gamma_mean : <gamma>, mean damping over the Omega-set
     """
-    return (Kbar*gamma_mean*k + 2*gamma1*gamma_mean**2 + 2*gamma1)/(2*F*gamma_mean**2 + 2*F)
+    z0 = 2*F
+    z1 = gamma_mean**2
+    z2 = 2*gamma1
+    return (Kbar*gamma_mean*k + z1*z2 + z2)/(z0*z1 + z0)
 
 
 def paper_eta_amp(Kbar, F, gamma1):
@@ -184,7 +200,7 @@ def derived_eta_amp(Kbar, F, gamma1):
     F : amplitude of the periodic force on oscillator 1
     gamma1 : damping of oscillator 1
     """
-    return Kbar*numpy.sqrt((F**2 - 2*F + gamma1**2 + 1)**(-1.0))
+    return Kbar/numpy.sqrt(F**2 - 2*F + gamma1**2 + 1)
 
 
 def derived_psi1(Kbar, F, gamma1):
@@ -196,7 +212,8 @@ def derived_psi1(Kbar, F, gamma1):
     F : amplitude of the periodic force on oscillator 1
     gamma1 : damping of oscillator 1
     """
-    return numpy.arctan2((F*Kbar - Kbar)/(F**2 - 2*F + gamma1**2 + 1), -Kbar*gamma1/(F**2 - 2*F + gamma1**2 + 1))
+    z0 = 1/(F**2 - 2*F + gamma1**2 + 1)
+    return numpy.arctan2(z0*(F*Kbar - Kbar), -Kbar*gamma1*z0)
 
 
 def paper_eps_amp(Kbar, k, gamma_mean, gamma_n):
@@ -225,7 +242,10 @@ def derived_eps_amp(Kbar, k, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    return k*numpy.sqrt((Kbar**2 - 2*Kbar + gamma_n**2 + 1)**(-1.0))*abs(gamma_mean - gamma_n)/numpy.sqrt(gamma_mean**2 + 1)
+    return (
+        k*abs(gamma_mean - gamma_n)/(numpy.sqrt(gamma_mean**2 + 1)*numpy.sqrt(Kbar**2 - 2*Kbar + gamma_n**2 +
+        1))
+    )
 
 
 def paper_eps_mean():
@@ -253,7 +273,11 @@ def derived_eps_mean(Kbar, k, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    return (1/2)*k**2*(gamma_mean - gamma_n)*(Kbar**2 - Kbar + gamma_mean*gamma_n + gamma_n**2)/(Kbar*(gamma_mean**2 + 1)*(Kbar**2 - 2*Kbar + gamma_n**2 + 1))
+    z0 = Kbar**2 + gamma_n**2
+    return (
+        (1/2)*k**2*(gamma_mean - gamma_n)*(-Kbar + gamma_mean*gamma_n + z0)/(Kbar*(gamma_mean**2 + 1)*(-2*Kbar
+        + z0 + 1))
+    )
 
 
 def paper_w1_Omega(N, k, gamma_mean):
@@ -309,7 +333,9 @@ def derived_w1_Gamma(Kbar, F, gamma1):
     F : amplitude of the periodic force on oscillator 1
     gamma1 : damping of oscillator 1
     """
-    return -1/2*gamma1*(2*F**2 - 4*F + Kbar**2 + 2*gamma1**2 + 2)/(F**2 - 2*F + gamma1**2 + 1)
+    z0 = F**2
+    z1 = gamma1**2
+    return -1/2*gamma1*(-4*F + Kbar**2 + 2*z0 + 2*z1 + 2)/(-2*F + z0 + z1 + 1)
 
 
 def paper_w1_F(N, k, gamma1, gamma_mean):
@@ -342,7 +368,20 @@ def derived_w1_F(Kbar, k, F, gamma1, gamma_mean):
     gamma1 : damping of oscillator 1
     gamma_mean : <gamma>, mean damping over the Omega-set
     """
-    return (1/2)*(F**2*Kbar*gamma_mean*k + 2*F**2*gamma1*gamma_mean**2 + 2*F**2*gamma1 - 2*F*Kbar*gamma_mean*k - 4*F*gamma1*gamma_mean**2 - 4*F*gamma1 + Kbar**2*gamma1*gamma_mean**2 + Kbar**2*gamma1 + Kbar*gamma1**2*gamma_mean*k + Kbar*gamma_mean*k + 2*gamma1**3*gamma_mean**2 + 2*gamma1**3 + 2*gamma1*gamma_mean**2 + 2*gamma1)/((gamma_mean**2 + 1)*(F**2 - 2*F + gamma1**2 + 1))
+    z0 = gamma_mean**2
+    z1 = 2*F
+    z2 = F**2
+    z3 = gamma1**2
+    z4 = 2*gamma1
+    z5 = 4*F*gamma1
+    z6 = Kbar*gamma_mean*k
+    z7 = 2*gamma1**3
+    z8 = Kbar**2*gamma1
+    z9 = z2*z4
+    return (
+        (1/2)*(z0*z4 - z0*z5 + z0*z7 + z0*z8 + z0*z9 - z1*z6 + z2*z6 + z3*z6 + z4 - z5 + z6 + z7 + z8 +
+        z9)/((z0 + 1)*(-z1 + z2 + z3 + 1))
+    )
 
 
 def paper_wn_Omega(Kbar, k, gamma_mean, gamma_n):
@@ -357,7 +396,8 @@ def paper_wn_Omega(Kbar, k, gamma_mean, gamma_n):
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
     A = k/numpy.sqrt(gamma_mean**2 + 1)
-    return (1/2)*A**2*Kbar*(Kbar - 1)*(-gamma_mean + gamma_n)/(gamma_n**2 + (Kbar - 1)**2)
+    z0 = Kbar - 1
+    return (1/2)*A**2*Kbar*z0*(-gamma_mean + gamma_n)/(gamma_n**2 + z0**2)
 
 
 def derived_wn_Omega(Kbar, k, gamma_mean, gamma_n):
@@ -373,7 +413,10 @@ def derived_wn_Omega(Kbar, k, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    return -1/2*Kbar*k**2*(Kbar - 1)*(gamma_mean - gamma_n)/((gamma_mean**2 + 1)*(Kbar**2 - 2*Kbar + gamma_n**2 + 1))
+    return (
+        -1/2*Kbar*k**2*(Kbar - 1)*(gamma_mean - gamma_n)/((gamma_mean**2 + 1)*(Kbar**2 - 2*Kbar + gamma_n**2 +
+        1))
+    )
 
 
 def paper_wn_Gamma(Kbar, k, gamma_mean, gamma_n):
@@ -387,8 +430,10 @@ def paper_wn_Gamma(Kbar, k, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    A = k/numpy.sqrt(gamma_mean**2 + 1)
-    return -1/2*A**2*gamma_n*(gamma_mean**2 + (Kbar - 1)**2)/(gamma_n**2 + (Kbar - 1)**2)
+    z0 = gamma_mean**2
+    A = k/numpy.sqrt(z0 + 1)
+    z1 = (Kbar - 1)**2
+    return -1/2*A**2*gamma_n*(z0 + z1)/(gamma_n**2 + z1)
 
 
 def derived_wn_Gamma(Kbar, k, gamma_mean, gamma_n):
@@ -404,7 +449,9 @@ def derived_wn_Gamma(Kbar, k, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    return -1/2*gamma_n*k**2*(Kbar**2 - 2*Kbar + gamma_mean**2 + 1)/((gamma_mean**2 + 1)*(Kbar**2 - 2*Kbar + gamma_n**2 + 1))
+    z0 = gamma_mean**2 + 1
+    z1 = Kbar**2 - 2*Kbar
+    return -1/2*gamma_n*k**2*(z0 + z1)/(z0*(gamma_n**2 + z1 + 1))
 
 
 def paper_wn_F(Kbar, k, gamma_mean, gamma_n):
@@ -418,8 +465,10 @@ def paper_wn_F(Kbar, k, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    A = k/numpy.sqrt(gamma_mean**2 + 1)
-    return (1/2)*A**2*(Kbar*gamma_mean*(Kbar - 1) - gamma_n*(Kbar - gamma_mean**2 - 1))/(gamma_n**2 + (Kbar - 1)**2)
+    z0 = gamma_mean**2 + 1
+    A = k/numpy.sqrt(z0)
+    z1 = Kbar - 1
+    return (1/2)*A**2*(Kbar*gamma_mean*z1 - gamma_n*(Kbar - z0))/(gamma_n**2 + z1**2)
 
 
 def derived_wn_F(Kbar, k, gamma_mean, gamma_n):
@@ -435,7 +484,12 @@ def derived_wn_F(Kbar, k, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    return (1/2)*k**2*(Kbar**2*gamma_mean - Kbar*gamma_mean - Kbar*gamma_n + gamma_mean**2*gamma_n + gamma_n)/((gamma_mean**2 + 1)*(Kbar**2 - 2*Kbar + gamma_n**2 + 1))
+    z0 = gamma_mean**2
+    z1 = Kbar**2
+    return (
+        (1/2)*k**2*(-Kbar*gamma_mean - Kbar*gamma_n + gamma_mean*z1 + gamma_n*z0 + gamma_n)/((z0 + 1)*(-2*Kbar
+        + gamma_n**2 + z1 + 1))
+    )
 
 
 def consistent_eps_amp(Kbar, k, gamma_mean, gamma_n):
@@ -449,11 +503,19 @@ def consistent_eps_amp(Kbar, k, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    M_0 = numpy.mean((gamma_n**2 + (Kbar - 1)**2)**(-1.0))
-    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar - 1)**2))
-    gamma_R = M_1/(M_0**2*(Kbar - 1)**2 + M_1**2)
-    gamma_I = (Kbar - 1)*(-M_0/(M_0**2*(Kbar - 1)**2 + M_1**2) + 1)
-    return k*numpy.sqrt((gamma_I**2 + gamma_R**2 - 2*gamma_R*gamma_n + gamma_n**2)/(Kbar**2 - 2*Kbar + gamma_n**2 + 1))/numpy.sqrt(gamma_mean**2 + 1)
+    z0 = gamma_n**2
+    z1 = Kbar - 1
+    z2 = z1**2
+    z3 = 1/(z0 + z2)
+    M_0 = numpy.mean(z3)
+    M_1 = numpy.mean(gamma_n*z3)
+    z4 = 1/(M_0**2*z2 + M_1**2)
+    gamma_R = M_1*z4
+    gamma_I = z1*(-M_0*z4 + 1)
+    return (
+        k*numpy.sqrt((gamma_I**2 + gamma_R**2 - 2*gamma_R*gamma_n + z0)/(Kbar**2 - 2*Kbar + z0 +
+        1))/numpy.sqrt(gamma_mean**2 + 1)
+    )
 
 
 def consistent_eps_mean(Kbar, k, gamma_mean, gamma_n):
@@ -467,11 +529,23 @@ def consistent_eps_mean(Kbar, k, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    M_0 = numpy.mean((gamma_n**2 + (Kbar - 1)**2)**(-1.0))
-    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar - 1)**2))
-    gamma_R = M_1/(M_0**2*(Kbar - 1)**2 + M_1**2)
-    gamma_I = (Kbar - 1)*(-M_0/(M_0**2*(Kbar - 1)**2 + M_1**2) + 1)
-    return (1/2)*k**2*(Kbar**2*gamma_mean - Kbar**2*gamma_n - Kbar*gamma_I*gamma_mean + Kbar*gamma_R - 2*Kbar*gamma_mean + Kbar*gamma_n + gamma_I*gamma_mean + gamma_I*gamma_n + gamma_R*gamma_mean*gamma_n - gamma_R + gamma_mean - gamma_n**3)/(Kbar*(gamma_mean**2 + 1)*(Kbar**2 - 2*Kbar + gamma_n**2 + 1))
+    z0 = gamma_n**2
+    z1 = Kbar - 1
+    z2 = z1**2
+    z3 = 1/(z0 + z2)
+    M_0 = numpy.mean(z3)
+    M_1 = numpy.mean(gamma_n*z3)
+    z4 = 1/(M_0**2*z2 + M_1**2)
+    gamma_R = M_1*z4
+    gamma_I = z1*(-M_0*z4 + 1)
+    z5 = 2*Kbar
+    z6 = Kbar**2
+    z7 = gamma_I*gamma_mean
+    return (
+        (1/2)*k**2*(Kbar*gamma_R + Kbar*gamma_n - Kbar*z7 + gamma_I*gamma_n + gamma_R*gamma_mean*gamma_n -
+        gamma_R - gamma_mean*z5 + gamma_mean*z6 + gamma_mean - gamma_n**3 - gamma_n*z6 +
+        z7)/(Kbar*(gamma_mean**2 + 1)*(z0 - z5 + z6 + 1))
+    )
 
 
 def consistent_w1_Omega(Kbar, k, gamma_mean):
@@ -499,7 +573,9 @@ def consistent_w1_Gamma(Kbar, F, gamma1):
     F : amplitude of the periodic force on oscillator 1
     gamma1 : damping of oscillator 1
     """
-    return -1/2*gamma1*(2*F**2 - 4*F + Kbar**2 + 2*gamma1**2 + 2)/(F**2 - 2*F + gamma1**2 + 1)
+    z0 = F**2
+    z1 = gamma1**2
+    return -1/2*gamma1*(-4*F + Kbar**2 + 2*z0 + 2*z1 + 2)/(-2*F + z0 + z1 + 1)
 
 
 def consistent_w1_F(Kbar, k, F, gamma1, gamma_mean):
@@ -515,7 +591,20 @@ def consistent_w1_F(Kbar, k, F, gamma1, gamma_mean):
     gamma1 : damping of oscillator 1
     gamma_mean : <gamma>, mean damping over the Omega-set
     """
-    return (1/2)*(F**2*Kbar*gamma_mean*k + 2*F**2*gamma1*gamma_mean**2 + 2*F**2*gamma1 - 2*F*Kbar*gamma_mean*k - 4*F*gamma1*gamma_mean**2 - 4*F*gamma1 + Kbar**2*gamma1*gamma_mean**2 + Kbar**2*gamma1 + Kbar*gamma1**2*gamma_mean*k + Kbar*gamma_mean*k + 2*gamma1**3*gamma_mean**2 + 2*gamma1**3 + 2*gamma1*gamma_mean**2 + 2*gamma1)/((gamma_mean**2 + 1)*(F**2 - 2*F + gamma1**2 + 1))
+    z0 = gamma_mean**2
+    z1 = 2*F
+    z2 = F**2
+    z3 = gamma1**2
+    z4 = 2*gamma1
+    z5 = 4*F*gamma1
+    z6 = Kbar*gamma_mean*k
+    z7 = 2*gamma1**3
+    z8 = Kbar**2*gamma1
+    z9 = z2*z4
+    return (
+        (1/2)*(z0*z4 - z0*z5 + z0*z7 + z0*z8 + z0*z9 - z1*z6 + z2*z6 + z3*z6 + z4 - z5 + z6 + z7 + z8 +
+        z9)/((z0 + 1)*(-z1 + z2 + z3 + 1))
+    )
 
 
 def consistent_wn_Omega(Kbar, k, gamma_mean, gamma_n):
@@ -530,11 +619,19 @@ def consistent_wn_Omega(Kbar, k, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    M_0 = numpy.mean((gamma_n**2 + (Kbar - 1)**2)**(-1.0))
-    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar - 1)**2))
-    gamma_R = M_1/(M_0**2*(Kbar - 1)**2 + M_1**2)
-    gamma_I = (Kbar - 1)*(-M_0/(M_0**2*(Kbar - 1)**2 + M_1**2) + 1)
-    return -1/2*Kbar*k**2*(Kbar*gamma_R - Kbar*gamma_n + gamma_I*gamma_n - gamma_R + gamma_n)/((gamma_mean**2 + 1)*(Kbar**2 - 2*Kbar + gamma_n**2 + 1))
+    z0 = gamma_n**2
+    z1 = Kbar - 1
+    z2 = z1**2
+    z3 = 1/(z0 + z2)
+    M_0 = numpy.mean(z3)
+    M_1 = numpy.mean(gamma_n*z3)
+    z4 = 1/(M_0**2*z2 + M_1**2)
+    gamma_R = M_1*z4
+    gamma_I = z1*(-M_0*z4 + 1)
+    return (
+        -1/2*Kbar*k**2*(Kbar*gamma_R - Kbar*gamma_n + gamma_I*gamma_n - gamma_R + gamma_n)/((gamma_mean**2 +
+        1)*(Kbar**2 - 2*Kbar + z0 + 1))
+    )
 
 
 def consistent_wn_Gamma(Kbar, k, gamma_mean, gamma_n):
@@ -549,11 +646,21 @@ def consistent_wn_Gamma(Kbar, k, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    M_0 = numpy.mean((gamma_n**2 + (Kbar - 1)**2)**(-1.0))
-    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar - 1)**2))
-    gamma_R = M_1/(M_0**2*(Kbar - 1)**2 + M_1**2)
-    gamma_I = (Kbar - 1)*(-M_0/(M_0**2*(Kbar - 1)**2 + M_1**2) + 1)
-    return -1/2*gamma_n*k**2*(Kbar**2 - 2*Kbar*gamma_I - 2*Kbar + gamma_I**2 + 2*gamma_I + gamma_R**2 + 1)/((gamma_mean**2 + 1)*(Kbar**2 - 2*Kbar + gamma_n**2 + 1))
+    z0 = gamma_n**2
+    z1 = Kbar - 1
+    z2 = z1**2
+    z3 = 1/(z0 + z2)
+    M_0 = numpy.mean(z3)
+    M_1 = numpy.mean(gamma_n*z3)
+    z4 = 1/(M_0**2*z2 + M_1**2)
+    gamma_R = M_1*z4
+    gamma_I = z1*(-M_0*z4 + 1)
+    z5 = 2*Kbar
+    z6 = Kbar**2 - z5 + 1
+    return (
+        -1/2*gamma_n*k**2*(gamma_I**2 - gamma_I*z5 + 2*gamma_I + gamma_R**2 + z6)/((gamma_mean**2 + 1)*(z0 +
+        z6))
+    )
 
 
 def consistent_wn_F(Kbar, k, gamma_mean, gamma_n):
@@ -568,11 +675,21 @@ def consistent_wn_F(Kbar, k, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    M_0 = numpy.mean((gamma_n**2 + (Kbar - 1)**2)**(-1.0))
-    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar - 1)**2))
-    gamma_R = M_1/(M_0**2*(Kbar - 1)**2 + M_1**2)
-    gamma_I = (Kbar - 1)*(-M_0/(M_0**2*(Kbar - 1)**2 + M_1**2) + 1)
-    return (1/2)*k**2*(Kbar**2*gamma_R - Kbar*gamma_I*gamma_n - Kbar*gamma_R - Kbar*gamma_n + gamma_I**2*gamma_n + 2*gamma_I*gamma_n + gamma_R**2*gamma_n + gamma_n)/((gamma_mean**2 + 1)*(Kbar**2 - 2*Kbar + gamma_n**2 + 1))
+    z0 = gamma_n**2
+    z1 = Kbar - 1
+    z2 = z1**2
+    z3 = 1/(z0 + z2)
+    M_0 = numpy.mean(z3)
+    M_1 = numpy.mean(gamma_n*z3)
+    z4 = 1/(M_0**2*z2 + M_1**2)
+    gamma_R = M_1*z4
+    gamma_I = z1*(-M_0*z4 + 1)
+    z5 = Kbar**2
+    z6 = Kbar*gamma_n
+    return (
+        (1/2)*k**2*(-Kbar*gamma_R + gamma_I**2*gamma_n + 2*gamma_I*gamma_n - gamma_I*z6 + gamma_R**2*gamma_n +
+        gamma_R*z5 + gamma_n - z6)/((gamma_mean**2 + 1)*(-2*Kbar + z0 + z5 + 1))
+    )
 
 
 def second_order_A(Kbar, k, gamma_n):
@@ -585,11 +702,15 @@ def second_order_A(Kbar, k, gamma_n):
     k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    M_0 = numpy.mean((gamma_n**2 + (Kbar - 1)**2)**(-1.0))
-    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar - 1)**2))
-    gamma_R = M_1/(M_0**2*(Kbar - 1)**2 + M_1**2)
-    gamma_I = (Kbar - 1)*(-M_0/(M_0**2*(Kbar - 1)**2 + M_1**2) + 1)
-    return k*numpy.sqrt((gamma_I**2 + 2*gamma_I + gamma_R**2 + 1)**(-1.0))
+    z0 = Kbar - 1
+    z1 = z0**2
+    z2 = 1/(gamma_n**2 + z1)
+    M_0 = numpy.mean(z2)
+    M_1 = numpy.mean(gamma_n*z2)
+    z3 = 1/(M_0**2*z1 + M_1**2)
+    gamma_R = M_1*z3
+    gamma_I = z0*(-M_0*z3 + 1)
+    return k/numpy.sqrt(gamma_I**2 + 2*gamma_I + gamma_R**2 + 1)
 
 
 def second_order_nu(Kbar, k, F, gamma1, gamma_mean, gamma_n):
@@ -605,11 +726,26 @@ def second_order_nu(Kbar, k, F, gamma1, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    M_0 = numpy.mean((gamma_n**2 + (Kbar - 1)**2)**(-1.0))
-    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar - 1)**2))
-    gamma_R = M_1/(M_0**2*(Kbar - 1)**2 + M_1**2)
-    gamma_I = (Kbar - 1)*(-M_0/(M_0**2*(Kbar - 1)**2 + M_1**2) + 1)
-    return (1/2)*k*(F**2*gamma_R*k - 2*F*gamma_R*k + Kbar*gamma1*gamma_I**2 + 2*Kbar*gamma1*gamma_I + Kbar*gamma1*gamma_R**2 + Kbar*gamma1 + gamma1**2*gamma_R*k + gamma_R*k)/(gamma_mean*(F**2 - 2*F + gamma1**2 + 1)*(gamma_I**2 + 2*gamma_I + gamma_R**2 + 1))
+    z0 = Kbar - 1
+    z1 = z0**2
+    z2 = 1/(gamma_n**2 + z1)
+    M_0 = numpy.mean(z2)
+    M_1 = numpy.mean(gamma_n*z2)
+    z3 = 1/(M_0**2*z1 + M_1**2)
+    gamma_R = M_1*z3
+    gamma_I = z0*(-M_0*z3 + 1)
+    z4 = 2*F
+    z5 = F**2
+    z6 = gamma1**2
+    z7 = 2*gamma_I
+    z8 = gamma_I**2
+    z9 = gamma_R**2
+    z10 = Kbar*gamma1
+    z11 = gamma_R*k
+    return (
+        (1/2)*k*(z10*z7 + z10*z8 + z10*z9 + z10 - z11*z4 + z11*z5 + z11*z6 + z11)/(gamma_mean*(-z4 + z5 + z6 +
+        1)*(z7 + z8 + z9 + 1))
+    )
 
 
 def second_order_eta_mean(Kbar, k, F, gamma1, gamma_n):
@@ -624,11 +760,18 @@ def second_order_eta_mean(Kbar, k, F, gamma1, gamma_n):
     gamma1 : damping of oscillator 1
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    M_0 = numpy.mean((gamma_n**2 + (Kbar - 1)**2)**(-1.0))
-    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar - 1)**2))
-    gamma_R = M_1/(M_0**2*(Kbar - 1)**2 + M_1**2)
-    gamma_I = (Kbar - 1)*(-M_0/(M_0**2*(Kbar - 1)**2 + M_1**2) + 1)
-    return (1/2)*(Kbar*gamma_R*k + 2*gamma1*gamma_I**2 + 4*gamma1*gamma_I + 2*gamma1*gamma_R**2 + 2*gamma1)/(F*(gamma_I**2 + 2*gamma_I + gamma_R**2 + 1))
+    z0 = Kbar - 1
+    z1 = z0**2
+    z2 = 1/(gamma_n**2 + z1)
+    M_0 = numpy.mean(z2)
+    M_1 = numpy.mean(gamma_n*z2)
+    z3 = 1/(M_0**2*z1 + M_1**2)
+    gamma_R = M_1*z3
+    gamma_I = z0*(-M_0*z3 + 1)
+    z4 = gamma_I**2
+    z5 = gamma_R**2
+    z6 = 2*gamma1
+    return (1/2)*(Kbar*gamma_R*k + 4*gamma1*gamma_I + z4*z6 + z5*z6 + z6)/(F*(2*gamma_I + z4 + z5 + 1))
 
 
 def second_order_eps_amp(Kbar, k, gamma_n):
@@ -641,11 +784,17 @@ def second_order_eps_amp(Kbar, k, gamma_n):
     k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    M_0 = numpy.mean((gamma_n**2 + (Kbar - 1)**2)**(-1.0))
-    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar - 1)**2))
-    gamma_R = M_1/(M_0**2*(Kbar - 1)**2 + M_1**2)
-    gamma_I = (Kbar - 1)*(-M_0/(M_0**2*(Kbar - 1)**2 + M_1**2) + 1)
-    return k*numpy.sqrt((gamma_I**2 + gamma_R**2 - 2*gamma_R*gamma_n + gamma_n**2)/((Kbar**2 - 2*Kbar + gamma_n**2 + 1)*(gamma_I**2 + 2*gamma_I + gamma_R**2 + 1)))
+    z0 = gamma_n**2
+    z1 = Kbar - 1
+    z2 = z1**2
+    z3 = 1/(z0 + z2)
+    M_0 = numpy.mean(z3)
+    M_1 = numpy.mean(gamma_n*z3)
+    z4 = 1/(M_0**2*z2 + M_1**2)
+    gamma_R = M_1*z4
+    gamma_I = z1*(-M_0*z4 + 1)
+    z5 = gamma_I**2 + gamma_R**2
+    return k*numpy.sqrt((-2*gamma_R*gamma_n + z0 + z5)/((2*gamma_I + z5 + 1)*(Kbar**2 - 2*Kbar + z0 + 1)))
 
 
 def second_order_eps_mean(Kbar, k, F, gamma1, gamma_mean, gamma_n):
@@ -661,11 +810,69 @@ def second_order_eps_mean(Kbar, k, F, gamma1, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    M_0 = numpy.mean((gamma_n**2 + (Kbar - 1)**2)**(-1.0))
-    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar - 1)**2))
-    gamma_R = M_1/(M_0**2*(Kbar - 1)**2 + M_1**2)
-    gamma_I = (Kbar - 1)*(-M_0/(M_0**2*(Kbar - 1)**2 + M_1**2) + 1)
-    return (1/2)*k*(F**2*Kbar**2*gamma_R*gamma_mean*k - F**2*Kbar**2*gamma_R*gamma_n*k - F**2*Kbar*gamma_I*gamma_mean*gamma_n*k - F**2*Kbar*gamma_R*gamma_mean*k + 2*F**2*Kbar*gamma_R*gamma_n*k - F**2*Kbar*gamma_mean*gamma_n*k + F**2*gamma_I**2*gamma_mean*gamma_n*k + 2*F**2*gamma_I*gamma_mean*gamma_n*k + F**2*gamma_R**2*gamma_mean*gamma_n*k - F**2*gamma_R*gamma_n**3*k - F**2*gamma_R*gamma_n*k + F**2*gamma_mean*gamma_n*k - 2*F*Kbar**2*gamma_R*gamma_mean*k + 2*F*Kbar**2*gamma_R*gamma_n*k + 2*F*Kbar*gamma_I*gamma_mean*gamma_n*k + 2*F*Kbar*gamma_R*gamma_mean*k - 4*F*Kbar*gamma_R*gamma_n*k + 2*F*Kbar*gamma_mean*gamma_n*k - 2*F*gamma_I**2*gamma_mean*gamma_n*k - 4*F*gamma_I*gamma_mean*gamma_n*k - 2*F*gamma_R**2*gamma_mean*gamma_n*k + 2*F*gamma_R*gamma_n**3*k + 2*F*gamma_R*gamma_n*k - 2*F*gamma_mean*gamma_n*k + Kbar**3*gamma1*gamma_I**2*gamma_mean - Kbar**3*gamma1*gamma_I**2*gamma_n + 2*Kbar**3*gamma1*gamma_I*gamma_mean - 2*Kbar**3*gamma1*gamma_I*gamma_n + Kbar**3*gamma1*gamma_R**2*gamma_mean - Kbar**3*gamma1*gamma_R**2*gamma_n + Kbar**3*gamma1*gamma_mean - Kbar**3*gamma1*gamma_n + Kbar**2*gamma1**2*gamma_R*gamma_mean*k - Kbar**2*gamma1**2*gamma_R*gamma_n*k - 2*Kbar**2*gamma1*gamma_I**2*gamma_mean + 2*Kbar**2*gamma1*gamma_I**2*gamma_n - 4*Kbar**2*gamma1*gamma_I*gamma_mean + 4*Kbar**2*gamma1*gamma_I*gamma_n - 2*Kbar**2*gamma1*gamma_R**2*gamma_mean + 2*Kbar**2*gamma1*gamma_R**2*gamma_n - 2*Kbar**2*gamma1*gamma_mean + 2*Kbar**2*gamma1*gamma_n + Kbar**2*gamma_R*gamma_mean*k - Kbar**2*gamma_R*gamma_n*k - Kbar*gamma1**2*gamma_I*gamma_mean*gamma_n*k - Kbar*gamma1**2*gamma_R*gamma_mean*k + 2*Kbar*gamma1**2*gamma_R*gamma_n*k - Kbar*gamma1**2*gamma_mean*gamma_n*k + Kbar*gamma1*gamma_I**2*gamma_mean*gamma_n**2 + Kbar*gamma1*gamma_I**2*gamma_mean - Kbar*gamma1*gamma_I**2*gamma_n**3 - Kbar*gamma1*gamma_I**2*gamma_n + 2*Kbar*gamma1*gamma_I*gamma_mean*gamma_n**2 + 2*Kbar*gamma1*gamma_I*gamma_mean - 2*Kbar*gamma1*gamma_I*gamma_n**3 - 2*Kbar*gamma1*gamma_I*gamma_n + Kbar*gamma1*gamma_R**2*gamma_mean*gamma_n**2 + Kbar*gamma1*gamma_R**2*gamma_mean - Kbar*gamma1*gamma_R**2*gamma_n**3 - Kbar*gamma1*gamma_R**2*gamma_n + Kbar*gamma1*gamma_mean*gamma_n**2 + Kbar*gamma1*gamma_mean - Kbar*gamma1*gamma_n**3 - Kbar*gamma1*gamma_n - Kbar*gamma_I*gamma_mean*gamma_n*k - Kbar*gamma_R*gamma_mean*k + 2*Kbar*gamma_R*gamma_n*k - Kbar*gamma_mean*gamma_n*k + gamma1**2*gamma_I**2*gamma_mean*gamma_n*k + 2*gamma1**2*gamma_I*gamma_mean*gamma_n*k + gamma1**2*gamma_R**2*gamma_mean*gamma_n*k - gamma1**2*gamma_R*gamma_n**3*k - gamma1**2*gamma_R*gamma_n*k + gamma1**2*gamma_mean*gamma_n*k + gamma_I**2*gamma_mean*gamma_n*k + 2*gamma_I*gamma_mean*gamma_n*k + gamma_R**2*gamma_mean*gamma_n*k - gamma_R*gamma_n**3*k - gamma_R*gamma_n*k + gamma_mean*gamma_n*k)/(Kbar*gamma_mean*(F**2 - 2*F + gamma1**2 + 1)*(Kbar**2 - 2*Kbar + gamma_n**2 + 1)*(gamma_I**2 + 2*gamma_I + gamma_R**2 + 1))
+    z0 = gamma_n**2
+    z1 = Kbar - 1
+    z2 = z1**2
+    z3 = 1/(z0 + z2)
+    M_0 = numpy.mean(z3)
+    M_1 = numpy.mean(gamma_n*z3)
+    z4 = 1/(M_0**2*z2 + M_1**2)
+    gamma_R = M_1*z4
+    gamma_I = z1*(-M_0*z4 + 1)
+    z5 = 2*F
+    z6 = F**2
+    z7 = gamma1**2
+    z8 = 2*Kbar
+    z9 = Kbar**2
+    z10 = 2*gamma_I
+    z11 = gamma_I**2
+    z12 = gamma_R**2
+    z13 = gamma1*gamma_mean
+    z14 = Kbar*z13
+    z15 = gamma_n*k
+    z16 = gamma_mean*z15
+    z17 = Kbar*gamma1
+    z18 = gamma_n*z17
+    z19 = gamma_R*z15
+    z20 = Kbar**3
+    z21 = z13*z20
+    z22 = gamma_R*k
+    z23 = gamma_mean*z22
+    z24 = Kbar*z23
+    z25 = Kbar*z16
+    z26 = gamma_n**3
+    z27 = z17*z26
+    z28 = 2*z9
+    z29 = z13*z28
+    z30 = gamma1*gamma_n
+    z31 = z28*z30
+    z32 = z20*z30
+    z33 = z22*z26
+    z34 = z16*z6
+    z35 = z11*z14
+    z36 = z12*z14
+    z37 = z0*z14
+    z38 = z23*z9
+    z39 = z16*z7
+    z40 = z11*z16
+    z41 = z12*z16
+    z42 = 4*gamma_I
+    z43 = z19*z6
+    z44 = z42*z9
+    z45 = z19*z9
+    z46 = z19*z7
+    z47 = Kbar*z34
+    z48 = Kbar*z39
+    return (
+        (1/2)*k*(-4*F*Kbar*z19 + F*z10*z25 - F*z16*z42 - gamma_I*z25 - gamma_I*z47 - gamma_I*z48 + z0*z35 +
+        z0*z36 + z10*z14 + z10*z16 - z10*z18 + z10*z21 - z10*z27 - z10*z32 + z10*z34 + z10*z37 + z10*z39 -
+        z11*z18 + z11*z21 - z11*z27 - z11*z29 + z11*z31 - z11*z32 - z12*z18 + z12*z21 - z12*z27 - z12*z29 +
+        z12*z31 - z12*z32 + z12*z34 + z12*z39 - z13*z44 + z14 - z16*z5 + z16 - z18 + z19*z5 + z19*z8 - z19 +
+        z21 + z24*z5 - z24*z6 - z24*z7 - z24 + z25*z5 - z25 - z27 - z29 + z30*z44 + z31 - z32 + z33*z5 -
+        z33*z6 - z33*z7 - z33 + z34 + z35 + z36 + z37 - z38*z5 + z38*z6 + z38*z7 + z38 + z39 - z40*z5 + z40*z6
+        + z40*z7 + z40 - z41*z5 + z41 + z43*z8 - z43*z9 - z43 + z45*z5 - z45*z7 - z45 + z46*z8 - z46 - z47 -
+        z48)/(Kbar*gamma_mean*(z0 - z8 + z9 + 1)*(z10 + z11 + z12 + 1)*(-z5 + z6 + z7 + 1))
+    )
 
 
 def second_order_w1_Omega(N, Kbar, k, gamma_n):
@@ -680,11 +887,30 @@ def second_order_w1_Omega(N, Kbar, k, gamma_n):
     k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    M_0 = numpy.mean((gamma_n**2 + (Kbar - 1)**2)**(-1.0))
-    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar - 1)**2))
-    gamma_R = M_1/(M_0**2*(Kbar - 1)**2 + M_1**2)
-    gamma_I = (Kbar - 1)*(-M_0/(M_0**2*(Kbar - 1)**2 + M_1**2) + 1)
-    return (N - 1)*numpy.mean((-Kbar**2*gamma_n*k**2 + 2*Kbar*gamma_I*gamma_n*k**2 + 2*Kbar*gamma_n*k**2 - gamma_I**2*gamma_n*k**2 - 2*gamma_I*gamma_n*k**2 - gamma_R**2*gamma_n*k**2 - gamma_n*k**2)/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2))
+    z0 = gamma_n**2
+    z1 = Kbar - 1
+    z2 = z1**2
+    z3 = 1/(z0 + z2)
+    M_0 = numpy.mean(z3)
+    M_1 = numpy.mean(gamma_n*z3)
+    z4 = 1/(M_0**2*z2 + M_1**2)
+    gamma_R = M_1*z4
+    gamma_I = z1*(-M_0*z4 + 1)
+    z5 = k**2
+    z6 = gamma_n*z5
+    z7 = Kbar**2
+    z8 = gamma_I**2
+    z9 = gamma_R**2
+    z10 = 4*Kbar
+    z11 = 4*gamma_I
+    z12 = 2*z7
+    z13 = 2*z8
+    z14 = 2*z9
+    return (
+        (N - 1)*numpy.mean((2*Kbar*gamma_I*gamma_n*z5 + 2*Kbar*gamma_n*z5 - 2*gamma_I*z6 - z6*z7 - z6*z8 -
+        z6*z9 - z6)/(-8*Kbar*gamma_I + z0*z11 + z0*z13 + z0*z14 + 2*z0 - z10*z8 - z10*z9 - z10 + z11*z7 + z11
+        + z12*z9 + z12 + z13*z7 + z13 + z14 + 2))
+    )
 
 
 def second_order_w1_Gamma(Kbar, F, gamma1):
@@ -698,7 +924,9 @@ def second_order_w1_Gamma(Kbar, F, gamma1):
     F : amplitude of the periodic force on oscillator 1
     gamma1 : damping of oscillator 1
     """
-    return -1/2*gamma1*(2*F**2 - 4*F + Kbar**2 + 2*gamma1**2 + 2)/(F**2 - 2*F + gamma1**2 + 1)
+    z0 = F**2
+    z1 = gamma1**2
+    return -1/2*gamma1*(-4*F + Kbar**2 + 2*z0 + 2*z1 + 2)/(-2*F + z0 + z1 + 1)
 
 
 def second_order_w1_F(N, Kbar, k, F, gamma1, gamma_n):
@@ -715,11 +943,32 @@ def second_order_w1_F(N, Kbar, k, F, gamma1, gamma_n):
     gamma1 : damping of oscillator 1
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    M_0 = numpy.mean((gamma_n**2 + (Kbar - 1)**2)**(-1.0))
-    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar - 1)**2))
-    gamma_R = M_1/(M_0**2*(Kbar - 1)**2 + M_1**2)
-    gamma_I = (Kbar - 1)*(-M_0/(M_0**2*(Kbar - 1)**2 + M_1**2) + 1)
-    return -(N - 1)*numpy.mean((-Kbar**2*gamma_n*k**2 + 2*Kbar*gamma_I*gamma_n*k**2 + 2*Kbar*gamma_n*k**2 - gamma_I**2*gamma_n*k**2 - 2*gamma_I*gamma_n*k**2 - gamma_R**2*gamma_n*k**2 - gamma_n*k**2)/(2*Kbar**2*gamma_I**2 + 4*Kbar**2*gamma_I + 2*Kbar**2*gamma_R**2 + 2*Kbar**2 - 4*Kbar*gamma_I**2 - 8*Kbar*gamma_I - 4*Kbar*gamma_R**2 - 4*Kbar + 2*gamma_I**2*gamma_n**2 + 2*gamma_I**2 + 4*gamma_I*gamma_n**2 + 4*gamma_I + 2*gamma_R**2*gamma_n**2 + 2*gamma_R**2 + 2*gamma_n**2 + 2)) - (-2*F**2*gamma1 + 4*F*gamma1 - Kbar**2*gamma1 - 2*gamma1**3 - 2*gamma1)/(2*F**2 - 4*F + 2*gamma1**2 + 2)
+    z0 = gamma_n**2
+    z1 = Kbar - 1
+    z2 = z1**2
+    z3 = 1/(z0 + z2)
+    M_0 = numpy.mean(z3)
+    M_1 = numpy.mean(gamma_n*z3)
+    z4 = 1/(M_0**2*z2 + M_1**2)
+    gamma_R = M_1*z4
+    gamma_I = z1*(-M_0*z4 + 1)
+    z5 = 2*F**2
+    z6 = Kbar**2
+    z7 = k**2
+    z8 = gamma_n*z7
+    z9 = gamma_I**2
+    z10 = gamma_R**2
+    z11 = 4*Kbar
+    z12 = 4*gamma_I
+    z13 = 2*z6
+    z14 = 2*z9
+    z15 = 2*z10
+    return (
+        -(N - 1)*numpy.mean((2*Kbar*gamma_I*gamma_n*z7 + 2*Kbar*gamma_n*z7 - 2*gamma_I*z8 - z10*z8 - z6*z8 -
+        z8*z9 - z8)/(-8*Kbar*gamma_I + z0*z12 + z0*z14 + z0*z15 + 2*z0 - z10*z11 + z10*z13 - z11*z9 - z11 +
+        z12*z6 + z12 + z13 + z14*z6 + z14 + z15 + 2)) - (4*F*gamma1 - 2*gamma1**3 - gamma1*z5 - gamma1*z6 -
+        2*gamma1)/(-4*F + 2*gamma1**2 + z5 + 2)
+    )
 
 
 def second_order_wn_Omega(Kbar, k, gamma_n):
@@ -733,11 +982,19 @@ def second_order_wn_Omega(Kbar, k, gamma_n):
     k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    M_0 = numpy.mean((gamma_n**2 + (Kbar - 1)**2)**(-1.0))
-    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar - 1)**2))
-    gamma_R = M_1/(M_0**2*(Kbar - 1)**2 + M_1**2)
-    gamma_I = (Kbar - 1)*(-M_0/(M_0**2*(Kbar - 1)**2 + M_1**2) + 1)
-    return -1/2*Kbar*k**2*(Kbar*gamma_R - Kbar*gamma_n + gamma_I*gamma_n - gamma_R + gamma_n)/((Kbar**2 - 2*Kbar + gamma_n**2 + 1)*(gamma_I**2 + 2*gamma_I + gamma_R**2 + 1))
+    z0 = gamma_n**2
+    z1 = Kbar - 1
+    z2 = z1**2
+    z3 = 1/(z0 + z2)
+    M_0 = numpy.mean(z3)
+    M_1 = numpy.mean(gamma_n*z3)
+    z4 = 1/(M_0**2*z2 + M_1**2)
+    gamma_R = M_1*z4
+    gamma_I = z1*(-M_0*z4 + 1)
+    return (
+        -1/2*Kbar*k**2*(Kbar*gamma_R - Kbar*gamma_n + gamma_I*gamma_n - gamma_R + gamma_n)/((Kbar**2 - 2*Kbar
+        + z0 + 1)*(gamma_I**2 + 2*gamma_I + gamma_R**2 + 1))
+    )
 
 
 def second_order_wn_Gamma(Kbar, k, gamma_n):
@@ -751,11 +1008,19 @@ def second_order_wn_Gamma(Kbar, k, gamma_n):
     k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    M_0 = numpy.mean((gamma_n**2 + (Kbar - 1)**2)**(-1.0))
-    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar - 1)**2))
-    gamma_R = M_1/(M_0**2*(Kbar - 1)**2 + M_1**2)
-    gamma_I = (Kbar - 1)*(-M_0/(M_0**2*(Kbar - 1)**2 + M_1**2) + 1)
-    return -1/2*gamma_n*k**2*(Kbar**2 - 2*Kbar*gamma_I - 2*Kbar + gamma_I**2 + 2*gamma_I + gamma_R**2 + 1)/((Kbar**2 - 2*Kbar + gamma_n**2 + 1)*(gamma_I**2 + 2*gamma_I + gamma_R**2 + 1))
+    z0 = gamma_n**2
+    z1 = Kbar - 1
+    z2 = z1**2
+    z3 = 1/(z0 + z2)
+    M_0 = numpy.mean(z3)
+    M_1 = numpy.mean(gamma_n*z3)
+    z4 = 1/(M_0**2*z2 + M_1**2)
+    gamma_R = M_1*z4
+    gamma_I = z1*(-M_0*z4 + 1)
+    z5 = Kbar**2 - 2*Kbar
+    z6 = 2*gamma_I
+    z7 = gamma_I**2 + gamma_R**2 + z6 + 1
+    return -1/2*gamma_n*k**2*(-Kbar*z6 + z5 + z7)/(z7*(z0 + z5 + 1))
 
 
 def second_order_wn_F(Kbar, k, gamma_n):
@@ -769,8 +1034,21 @@ def second_order_wn_F(Kbar, k, gamma_n):
     k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    M_0 = numpy.mean((gamma_n**2 + (Kbar - 1)**2)**(-1.0))
-    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar - 1)**2))
-    gamma_R = M_1/(M_0**2*(Kbar - 1)**2 + M_1**2)
-    gamma_I = (Kbar - 1)*(-M_0/(M_0**2*(Kbar - 1)**2 + M_1**2) + 1)
-    return (1/2)*k**2*(Kbar**2*gamma_R - Kbar*gamma_I*gamma_n - Kbar*gamma_R - Kbar*gamma_n + gamma_I**2*gamma_n + 2*gamma_I*gamma_n + gamma_R**2*gamma_n + gamma_n)/((Kbar**2 - 2*Kbar + gamma_n**2 + 1)*(gamma_I**2 + 2*gamma_I + gamma_R**2 + 1))
+    z0 = gamma_n**2
+    z1 = Kbar - 1
+    z2 = z1**2
+    z3 = 1/(z0 + z2)
+    M_0 = numpy.mean(z3)
+    M_1 = numpy.mean(gamma_n*z3)
+    z4 = 1/(M_0**2*z2 + M_1**2)
+    gamma_R = M_1*z4
+    gamma_I = z1*(-M_0*z4 + 1)
+    z5 = Kbar**2
+    z6 = 2*gamma_I
+    z7 = gamma_I**2
+    z8 = gamma_R**2
+    z9 = Kbar*gamma_n
+    return (
+        (1/2)*k**2*(-Kbar*gamma_R - gamma_I*z9 + gamma_R*z5 + gamma_n*z6 + gamma_n*z7 + gamma_n*z8 + gamma_n -
+        z9)/((-2*Kbar + z0 + z5 + 1)*(z6 + z7 + z8 + 1))
+    )

@@ -70,8 +70,12 @@ STATUS = {
     'w1_Gamma': 'identical (w21)',
     'w1_Omega': 'identical (w21)',
     'wn_F': "different (w2); O(1/N) (relative k/Kbar): the deviations' stiffness K = Kbar + k replaces Kbar",
-    'wn_Gamma': "different (w2); O(1/N) (relative k/Kbar): the deviations' stiffness K = Kbar + k replaces Kbar",
-    'wn_Omega': "different (w2); O(1/N) (relative k/Kbar): the deviations' stiffness K = Kbar + k replaces Kbar",
+    'wn_Gamma': (
+        "different (w2); O(1/N) (relative k/Kbar): the deviations' stiffness K = Kbar + k replaces Kbar"
+    ),
+    'wn_Omega': (
+        "different (w2); O(1/N) (relative k/Kbar): the deviations' stiffness K = Kbar + k replaces Kbar"
+    ),
 }
 
 
@@ -96,7 +100,8 @@ def derived_r(k, gamma_mean):
     k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
     gamma_mean : <gamma>, mean damping over the Omega-set
     """
-    return k**2/(gamma_mean**2 + k**2 - 2*k + 1)
+    z0 = k**2
+    return z0/(gamma_mean**2 - 2*k + z0 + 1)
 
 
 def paper_a1(N, Kbar, k, F, gamma1, gamma_mean):
@@ -111,10 +116,11 @@ def paper_a1(N, Kbar, k, F, gamma1, gamma_mean):
     gamma1 : damping of oscillator 1
     gamma_mean : <gamma>, mean damping over the Omega-set
     """
-    Gamma = gamma1 + gamma_mean*(N - 1)
+    z0 = N - 1
+    Gamma = gamma1 + gamma_mean*z0
     r = k**2/(gamma_mean**2 + (k - 1)**2)
     rbar = 1 - r
-    a1 = F/numpy.sqrt((Gamma*r + gamma1*rbar)**2 + (Kbar*rbar + r*(N - 1) - 1)**2)
+    a1 = F/numpy.sqrt((Gamma*r + gamma1*rbar)**2 + (Kbar*rbar + r*z0 - 1)**2)
     return a1
 
 
@@ -131,7 +137,18 @@ def derived_a1(Kbar, k, F, gamma1, gamma_mean):
     gamma1 : damping of oscillator 1
     gamma_mean : <gamma>, mean damping over the Omega-set
     """
-    return F*numpy.sqrt((gamma_mean**2 + k**2 - 2*k + 1)/(Kbar**2*gamma_mean**2 + Kbar**2 + 2*Kbar*gamma1*gamma_mean*k - 2*Kbar*gamma_mean**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_mean**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_mean**2 + k**2 - 2*k + 1))
+    z0 = gamma_mean**2
+    z1 = 2*k
+    z2 = k**2
+    z3 = z0 - z1 + z2 + 1
+    z4 = Kbar**2
+    z5 = gamma1**2
+    z6 = 2*Kbar
+    z7 = k*z6
+    return (
+        F*numpy.sqrt(z3/(gamma1*gamma_mean*z7 + z0*z4 + z0*z5 - z0*z6 - z1*z5 + z2*z5 + z3 + z4 + z5 - z6 +
+        z7))
+    )
 
 
 def paper_A(N, Kbar, k, F, gamma1, gamma_mean):
@@ -146,10 +163,11 @@ def paper_A(N, Kbar, k, F, gamma1, gamma_mean):
     gamma1 : damping of oscillator 1
     gamma_mean : <gamma>, mean damping over the Omega-set
     """
-    Gamma = gamma1 + gamma_mean*(N - 1)
+    z0 = N - 1
+    Gamma = gamma1 + gamma_mean*z0
     r = k**2/(gamma_mean**2 + (k - 1)**2)
     rbar = 1 - r
-    A = F*numpy.sqrt(r)/numpy.sqrt((Gamma*r + gamma1*rbar)**2 + (Kbar*rbar + r*(N - 1) - 1)**2)
+    A = F*numpy.sqrt(r)/numpy.sqrt((Gamma*r + gamma1*rbar)**2 + (Kbar*rbar + r*z0 - 1)**2)
     return A
 
 
@@ -166,7 +184,17 @@ def derived_A(Kbar, k, F, gamma1, gamma_mean):
     gamma1 : damping of oscillator 1
     gamma_mean : <gamma>, mean damping over the Omega-set
     """
-    A = F*k*numpy.sqrt((Kbar**2*gamma_mean**2 + Kbar**2 + 2*Kbar*gamma1*gamma_mean*k - 2*Kbar*gamma_mean**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_mean**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_mean**2 + k**2 - 2*k + 1)**(-1.0))
+    z0 = 2*Kbar
+    z1 = Kbar**2
+    z2 = gamma1**2
+    z3 = gamma_mean**2
+    z4 = 2*k
+    z5 = k**2
+    z6 = k*z0
+    A = (
+        F*k/numpy.sqrt(gamma1*gamma_mean*z6 - z0*z3 - z0 + z1*z3 + z1 + z2*z3 - z2*z4 + z2*z5 + z2 + z3 - z4 +
+        z5 + z6 + 1)
+    )
     return A
 
 
@@ -182,12 +210,15 @@ def paper_nu(N, Kbar, k, F, gamma1, gamma_mean):
     gamma1 : damping of oscillator 1
     gamma_mean : <gamma>, mean damping over the Omega-set
     """
-    Gamma = gamma1 + gamma_mean*(N - 1)
+    z0 = N - 1
+    Gamma = gamma1 + gamma_mean*z0
     r = k**2/(gamma_mean**2 + (k - 1)**2)
     rbar = 1 - r
-    a1 = F/numpy.sqrt((Gamma*r + gamma1*rbar)**2 + (Kbar*rbar + r*(N - 1) - 1)**2)
-    A = F*numpy.sqrt(r)/numpy.sqrt((Gamma*r + gamma1*rbar)**2 + (Kbar*rbar + r*(N - 1) - 1)**2)
-    nu = (1/2)*A**2 + (1/2)*a1**2*gamma1*rbar/Gamma
+    z1 = gamma1*rbar
+    z2 = F/numpy.sqrt((Gamma*r + z1)**2 + (Kbar*rbar + r*z0 - 1)**2)
+    a1 = z2
+    A = numpy.sqrt(r)*z2
+    nu = (1/2)*A**2 + (1/2)*a1**2*z1/Gamma
     return nu
 
 
@@ -204,7 +235,19 @@ def derived_nu(Kbar, k, F, gamma1, gamma_mean):
     gamma1 : damping of oscillator 1
     gamma_mean : <gamma>, mean damping over the Omega-set
     """
-    nu = (1/2)*F**2*k*(Kbar*gamma_mean*k + gamma1*gamma_mean**2 + gamma1*k**2 - 2*gamma1*k + gamma1)/((Kbar*gamma_mean + gamma1*k)*(Kbar**2*gamma_mean**2 + Kbar**2 + 2*Kbar*gamma1*gamma_mean*k - 2*Kbar*gamma_mean**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_mean**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_mean**2 + k**2 - 2*k + 1))
+    z0 = Kbar*gamma_mean
+    z1 = gamma1*k
+    z2 = 2*z1
+    z3 = gamma_mean**2
+    z4 = k**2
+    z5 = 2*Kbar
+    z6 = Kbar**2
+    z7 = gamma1**2
+    z8 = 2*k
+    nu = (
+        (1/2)*F**2*k*(gamma1*z3 + gamma1*z4 + gamma1 + k*z0 - z2)/((z0 + z1)*(k*z5 + z0*z2 - z3*z5 + z3*z6 +
+        z3*z7 + z3 + z4*z7 + z4 - z5 + z6 - z7*z8 + z7 - z8 + 1))
+    )
     return nu
 
 
@@ -220,7 +263,19 @@ def derived_Theta0(Kbar, k, F, gamma1, gamma_mean):
     gamma1 : damping of oscillator 1
     gamma_mean : <gamma>, mean damping over the Omega-set
     """
-    nu = (1/2)*F**2*k*(Kbar*gamma_mean*k + gamma1*gamma_mean**2 + gamma1*k**2 - 2*gamma1*k + gamma1)/((Kbar*gamma_mean + gamma1*k)*(Kbar**2*gamma_mean**2 + Kbar**2 + 2*Kbar*gamma1*gamma_mean*k - 2*Kbar*gamma_mean**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_mean**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_mean**2 + k**2 - 2*k + 1))
+    z0 = Kbar*gamma_mean
+    z1 = gamma1*k
+    z2 = 2*z1
+    z3 = gamma_mean**2
+    z4 = k**2
+    z5 = 2*Kbar
+    z6 = Kbar**2
+    z7 = gamma1**2
+    z8 = 2*k
+    nu = (
+        (1/2)*F**2*k*(gamma1*z3 + gamma1*z4 + gamma1 + k*z0 - z2)/((z0 + z1)*(k*z5 + z0*z2 - z3*z5 + z3*z6 +
+        z3*z7 + z3 + z4*z7 + z4 - z5 + z6 - z7*z8 + z7 - z8 + 1))
+    )
     return -gamma_mean*nu/k
 
 
@@ -237,10 +292,11 @@ def paper_eps_amp(N, Kbar, k, F, gamma1, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    Gamma = gamma1 + gamma_mean*(N - 1)
+    z0 = N - 1
+    Gamma = gamma1 + gamma_mean*z0
     r = k**2/(gamma_mean**2 + (k - 1)**2)
     rbar = 1 - r
-    A = F*numpy.sqrt(r)/numpy.sqrt((Gamma*r + gamma1*rbar)**2 + (Kbar*rbar + r*(N - 1) - 1)**2)
+    A = F*numpy.sqrt(r)/numpy.sqrt((Gamma*r + gamma1*rbar)**2 + (Kbar*rbar + r*z0 - 1)**2)
     return A*abs(gamma_mean - gamma_n)/numpy.sqrt(gamma_n**2 + (Kbar - 1)**2)
 
 
@@ -259,7 +315,17 @@ def derived_eps_amp(Kbar, k, F, gamma1, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    A = F*k*numpy.sqrt((Kbar**2*gamma_mean**2 + Kbar**2 + 2*Kbar*gamma1*gamma_mean*k - 2*Kbar*gamma_mean**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_mean**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_mean**2 + k**2 - 2*k + 1)**(-1.0))
+    z0 = 2*Kbar
+    z1 = Kbar**2
+    z2 = gamma1**2
+    z3 = gamma_mean**2
+    z4 = 2*k
+    z5 = k**2
+    z6 = k*z0
+    A = (
+        F*k/numpy.sqrt(gamma1*gamma_mean*z6 - z0*z3 - z0 + z1*z3 + z1 + z2*z3 - z2*z4 + z2*z5 + z2 + z3 - z4 +
+        z5 + z6 + 1)
+    )
     return A*abs(gamma_mean - gamma_n)/numpy.sqrt(gamma_n**2 + (Kbar + k - 1)**2)
 
 
@@ -284,7 +350,19 @@ def derived_eps_mean(Kbar, k, F, gamma1, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    nu = (1/2)*F**2*k*(Kbar*gamma_mean*k + gamma1*gamma_mean**2 + gamma1*k**2 - 2*gamma1*k + gamma1)/((Kbar*gamma_mean + gamma1*k)*(Kbar**2*gamma_mean**2 + Kbar**2 + 2*Kbar*gamma1*gamma_mean*k - 2*Kbar*gamma_mean**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_mean**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_mean**2 + k**2 - 2*k + 1))
+    z0 = Kbar*gamma_mean
+    z1 = gamma1*k
+    z2 = 2*z1
+    z3 = gamma_mean**2
+    z4 = k**2
+    z5 = 2*Kbar
+    z6 = Kbar**2
+    z7 = gamma1**2
+    z8 = 2*k
+    nu = (
+        (1/2)*F**2*k*(gamma1*z3 + gamma1*z4 + gamma1 + k*z0 - z2)/((z0 + z1)*(k*z5 + z0*z2 - z3*z5 + z3*z6 +
+        z3*z7 + z3 + z4*z7 + z4 - z5 + z6 - z7*z8 + z7 - z8 + 1))
+    )
     return nu*(gamma_mean - gamma_n)/(Kbar + k)
 
 
@@ -301,13 +379,17 @@ def paper_w1_Omega(N, Kbar, k, F, gamma1, gamma_mean):
     gamma1 : damping of oscillator 1
     gamma_mean : <gamma>, mean damping over the Omega-set
     """
-    Gamma = gamma1 + gamma_mean*(N - 1)
+    z0 = N - 1
+    Gamma = gamma1 + gamma_mean*z0
     r = k**2/(gamma_mean**2 + (k - 1)**2)
     rbar = 1 - r
-    a1 = F/numpy.sqrt((Gamma*r + gamma1*rbar)**2 + (Kbar*rbar + r*(N - 1) - 1)**2)
-    A = F*numpy.sqrt(r)/numpy.sqrt((Gamma*r + gamma1*rbar)**2 + (Kbar*rbar + r*(N - 1) - 1)**2)
-    nu = (1/2)*A**2 + (1/2)*a1**2*gamma1*rbar/Gamma
-    return gamma_mean*(1 - N)*((1/2)*A**2 + nu**2)
+    z1 = gamma1*rbar
+    z2 = F/numpy.sqrt((Gamma*r + z1)**2 + (Kbar*rbar + r*z0 - 1)**2)
+    a1 = z2
+    A = numpy.sqrt(r)*z2
+    z3 = (1/2)*A**2
+    nu = z3 + (1/2)*a1**2*z1/Gamma
+    return -gamma_mean*z0*(nu**2 + z3)
 
 
 def derived_w1_Omega(Kbar, k, F, gamma1, gamma_mean):
@@ -324,8 +406,35 @@ def derived_w1_Omega(Kbar, k, F, gamma1, gamma_mean):
     gamma1 : damping of oscillator 1
     gamma_mean : <gamma>, mean damping over the Omega-set
     """
-    A = F*k*numpy.sqrt((Kbar**2*gamma_mean**2 + Kbar**2 + 2*Kbar*gamma1*gamma_mean*k - 2*Kbar*gamma_mean**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_mean**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_mean**2 + k**2 - 2*k + 1)**(-1.0))
-    return -1/4*A**2*Kbar*gamma_mean*(A**2*Kbar**2*gamma_mean**2*k**2 + 2*A**2*Kbar*gamma1*gamma_mean**3*k + 2*A**2*Kbar*gamma1*gamma_mean*k**3 - 4*A**2*Kbar*gamma1*gamma_mean*k**2 + 2*A**2*Kbar*gamma1*gamma_mean*k + A**2*gamma1**2*gamma_mean**4 + 2*A**2*gamma1**2*gamma_mean**2*k**2 - 4*A**2*gamma1**2*gamma_mean**2*k + 2*A**2*gamma1**2*gamma_mean**2 + A**2*gamma1**2*k**4 - 4*A**2*gamma1**2*k**3 + 6*A**2*gamma1**2*k**2 - 4*A**2*gamma1**2*k + A**2*gamma1**2 + 2*Kbar**2*gamma_mean**2*k**2 + 4*Kbar*gamma1*gamma_mean*k**3 + 2*gamma1**2*k**4)/(k**3*(Kbar*gamma_mean + gamma1*k)**2)
+    z0 = 2*Kbar
+    z1 = Kbar**2
+    z2 = gamma1**2
+    z3 = gamma_mean**2
+    z4 = 2*k
+    z5 = k**2
+    z6 = gamma1*k
+    z7 = gamma_mean*z0
+    z8 = z6*z7
+    z9 = z1*z3
+    z10 = z2*z3
+    z11 = z2*z5
+    A = F*k/numpy.sqrt(k*z0 - z0*z3 - z0 + z1 + z10 + z11 - z2*z4 + z2 + z3 - z4 + z5 + z8 + z9 + 1)
+    z12 = A**2
+    z13 = k**3
+    z14 = Kbar*gamma_mean
+    z15 = z12*z2
+    z16 = k**4
+    z17 = gamma1*z13
+    z18 = 4*z14
+    z19 = 4*z15
+    z20 = z10*z12
+    z21 = 2*z20
+    z22 = z5*z9
+    return (
+        -1/4*z12*z14*(-gamma1*z12*z18*z5 + gamma_mean**4*z15 + gamma_mean**3*z0*z12*z6 - k*z19 - 4*k*z20 +
+        6*z11*z12 + z12*z17*z7 + z12*z22 + z12*z8 - z13*z19 + z15*z16 + z15 + 2*z16*z2 + z17*z18 + z21*z5 +
+        z21 + 2*z22)/(z13*(z14 + z6)**2)
+    )
 
 
 def paper_w1_Gamma(N, Kbar, k, F, gamma1, gamma_mean):
@@ -341,13 +450,17 @@ def paper_w1_Gamma(N, Kbar, k, F, gamma1, gamma_mean):
     gamma1 : damping of oscillator 1
     gamma_mean : <gamma>, mean damping over the Omega-set
     """
-    Gamma = gamma1 + gamma_mean*(N - 1)
+    z0 = N - 1
+    Gamma = gamma1 + gamma_mean*z0
     r = k**2/(gamma_mean**2 + (k - 1)**2)
     rbar = 1 - r
-    a1 = F/numpy.sqrt((Gamma*r + gamma1*rbar)**2 + (Kbar*rbar + r*(N - 1) - 1)**2)
-    A = F*numpy.sqrt(r)/numpy.sqrt((Gamma*r + gamma1*rbar)**2 + (Kbar*rbar + r*(N - 1) - 1)**2)
-    nu = (1/2)*A**2 + (1/2)*a1**2*gamma1*rbar/Gamma
-    return -gamma1*((1/2)*a1**2 + nu**2)
+    z1 = gamma1*rbar
+    z2 = F/numpy.sqrt((Gamma*r + z1)**2 + (Kbar*rbar + r*z0 - 1)**2)
+    a1 = z2
+    A = numpy.sqrt(r)*z2
+    z3 = (1/2)*a1**2
+    nu = (1/2)*A**2 + z1*z3/Gamma
+    return -gamma1*(nu**2 + z3)
 
 
 def derived_w1_Gamma(Kbar, k, F, gamma1, gamma_mean):
@@ -364,8 +477,40 @@ def derived_w1_Gamma(Kbar, k, F, gamma1, gamma_mean):
     gamma1 : damping of oscillator 1
     gamma_mean : <gamma>, mean damping over the Omega-set
     """
-    A = F*k*numpy.sqrt((Kbar**2*gamma_mean**2 + Kbar**2 + 2*Kbar*gamma1*gamma_mean*k - 2*Kbar*gamma_mean**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_mean**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_mean**2 + k**2 - 2*k + 1)**(-1.0))
-    return -1/4*A**2*gamma1*(A**2*Kbar**2*gamma_mean**2*k**2 + 2*A**2*Kbar*gamma1*gamma_mean**3*k + 2*A**2*Kbar*gamma1*gamma_mean*k**3 - 4*A**2*Kbar*gamma1*gamma_mean*k**2 + 2*A**2*Kbar*gamma1*gamma_mean*k + A**2*gamma1**2*gamma_mean**4 + 2*A**2*gamma1**2*gamma_mean**2*k**2 - 4*A**2*gamma1**2*gamma_mean**2*k + 2*A**2*gamma1**2*gamma_mean**2 + A**2*gamma1**2*k**4 - 4*A**2*gamma1**2*k**3 + 6*A**2*gamma1**2*k**2 - 4*A**2*gamma1**2*k + A**2*gamma1**2 + 2*Kbar**2*gamma_mean**4 + 2*Kbar**2*gamma_mean**2*k**2 - 4*Kbar**2*gamma_mean**2*k + 2*Kbar**2*gamma_mean**2 + 4*Kbar*gamma1*gamma_mean**3*k + 4*Kbar*gamma1*gamma_mean*k**3 - 8*Kbar*gamma1*gamma_mean*k**2 + 4*Kbar*gamma1*gamma_mean*k + 2*gamma1**2*gamma_mean**2*k**2 + 2*gamma1**2*k**4 - 4*gamma1**2*k**3 + 2*gamma1**2*k**2)/(k**2*(Kbar*gamma_mean + gamma1*k)**2)
+    z0 = 2*Kbar
+    z1 = Kbar**2
+    z2 = gamma1**2
+    z3 = gamma_mean**2
+    z4 = 2*k
+    z5 = k**2
+    z6 = gamma1*k
+    z7 = gamma_mean*z0
+    z8 = z6*z7
+    z9 = z1*z3
+    z10 = z2*z3
+    z11 = z2*z5
+    A = F*k/numpy.sqrt(k*z0 - z0*z3 - z0 + z1 + z10 + z11 - z2*z4 + z2 + z3 - z4 + z5 + z8 + z9 + 1)
+    z12 = Kbar*gamma_mean
+    z13 = 4*z6
+    z14 = A**2
+    z15 = z14*z2
+    z16 = 2*z9
+    z17 = gamma_mean**4
+    z18 = k**3
+    z19 = 4*z18
+    z20 = k**4
+    z21 = gamma1*z12
+    z22 = gamma_mean**3
+    z23 = 4*k
+    z24 = 2*z10
+    z25 = z14*z24
+    z26 = z14*z5
+    z27 = gamma1*z14
+    return (
+        -1/4*z27*(Kbar*z13*z22 + z0*z14*z22*z6 + 2*z1*z17 - z10*z14*z23 + 6*z11*z14 + 2*z11 + z12*z13 + z14*z8
+        + z15*z17 - z15*z19 + z15*z20 - z15*z23 + z15 + z16*z5 + z16 + z18*z27*z7 - z19*z2 + z19*z21 +
+        2*z2*z20 - 4*z21*z26 - 8*z21*z5 - z23*z9 + z24*z5 + z25*z5 + z25 + z26*z9)/(z5*(z12 + z6)**2)
+    )
 
 
 def paper_w1_F(N, Kbar, k, F, gamma1, gamma_mean):
@@ -381,13 +526,19 @@ def paper_w1_F(N, Kbar, k, F, gamma1, gamma_mean):
     gamma1 : damping of oscillator 1
     gamma_mean : <gamma>, mean damping over the Omega-set
     """
-    Gamma = gamma1 + gamma_mean*(N - 1)
+    z0 = N - 1
+    z1 = gamma_mean*z0
+    Gamma = gamma1 + z1
     r = k**2/(gamma_mean**2 + (k - 1)**2)
     rbar = 1 - r
-    a1 = F/numpy.sqrt((Gamma*r + gamma1*rbar)**2 + (Kbar*rbar + r*(N - 1) - 1)**2)
-    A = F*numpy.sqrt(r)/numpy.sqrt((Gamma*r + gamma1*rbar)**2 + (Kbar*rbar + r*(N - 1) - 1)**2)
-    nu = (1/2)*A**2 + (1/2)*a1**2*gamma1*rbar/Gamma
-    return (1/2)*A**2*gamma_mean*(N - 1) + Gamma*nu**2 + (1/2)*a1**2*gamma1
+    z2 = gamma1*rbar
+    z3 = F/numpy.sqrt((Gamma*r + z2)**2 + (Kbar*rbar + r*z0 - 1)**2)
+    a1 = z3
+    A = numpy.sqrt(r)*z3
+    z4 = (1/2)*A**2
+    z5 = (1/2)*a1**2
+    nu = z4 + z2*z5/Gamma
+    return Gamma*nu**2 + gamma1*z5 + z1*z4
 
 
 def derived_w1_F(Kbar, k, F, gamma1, gamma_mean):
@@ -404,8 +555,28 @@ def derived_w1_F(Kbar, k, F, gamma1, gamma_mean):
     gamma1 : damping of oscillator 1
     gamma_mean : <gamma>, mean damping over the Omega-set
     """
-    A = F*k*numpy.sqrt((Kbar**2*gamma_mean**2 + Kbar**2 + 2*Kbar*gamma1*gamma_mean*k - 2*Kbar*gamma_mean**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_mean**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_mean**2 + k**2 - 2*k + 1)**(-1.0))
-    return (1/4)*A**2*(Kbar*gamma_mean*k + gamma1*gamma_mean**2 + gamma1*k**2 - 2*gamma1*k + gamma1)*(A**2*Kbar*gamma_mean*k + A**2*gamma1*gamma_mean**2 + A**2*gamma1*k**2 - 2*A**2*gamma1*k + A**2*gamma1 + 2*Kbar*gamma_mean*k + 2*gamma1*k**2)/(k**3*(Kbar*gamma_mean + gamma1*k))
+    z0 = 2*Kbar
+    z1 = Kbar**2
+    z2 = gamma1**2
+    z3 = gamma_mean**2
+    z4 = 2*k
+    z5 = k**2
+    z6 = k*z0
+    z7 = gamma1*k
+    A = (
+        F*k/numpy.sqrt(gamma_mean*z0*z7 - z0*z3 - z0 + z1*z3 + z1 + z2*z3 - z2*z4 + z2*z5 + z2 + z3 - z4 + z5
+        + z6 + 1)
+    )
+    z8 = A**2
+    z9 = Kbar*gamma_mean
+    z10 = k*z9
+    z11 = gamma1*z3
+    z12 = gamma1*z5
+    z13 = gamma1*z8
+    return (
+        (1/4)*z8*(-gamma1*z4 + gamma1 + z10 + z11 + z12)*(gamma_mean*z6 + z10*z8 + z11*z8 + z12*z8 + 2*z12 -
+        z13*z4 + z13)/(k**3*(z7 + z9))
+    )
 
 
 def paper_wn_Omega(N, Kbar, k, F, gamma1, gamma_mean, gamma_n):
@@ -422,13 +593,19 @@ def paper_wn_Omega(N, Kbar, k, F, gamma1, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    Gamma = gamma1 + gamma_mean*(N - 1)
+    z0 = N - 1
+    Gamma = gamma1 + gamma_mean*z0
     r = k**2/(gamma_mean**2 + (k - 1)**2)
     rbar = 1 - r
-    a1 = F/numpy.sqrt((Gamma*r + gamma1*rbar)**2 + (Kbar*rbar + r*(N - 1) - 1)**2)
-    A = F*numpy.sqrt(r)/numpy.sqrt((Gamma*r + gamma1*rbar)**2 + (Kbar*rbar + r*(N - 1) - 1)**2)
-    nu = (1/2)*A**2 + (1/2)*a1**2*gamma1*rbar/Gamma
-    return (1/2)*A**2*Kbar*(Kbar - 1)*(-gamma_mean + gamma_n)/(gamma_n**2 + (Kbar - 1)**2) + nu**2*(-gamma_mean + gamma_n)
+    z1 = gamma1*rbar
+    z2 = F/numpy.sqrt((Gamma*r + z1)**2 + (Kbar*rbar + r*z0 - 1)**2)
+    a1 = z2
+    A = numpy.sqrt(r)*z2
+    z3 = (1/2)*A**2
+    nu = z3 + (1/2)*a1**2*z1/Gamma
+    z4 = -gamma_mean + gamma_n
+    z5 = Kbar - 1
+    return Kbar*z3*z4*z5/(gamma_n**2 + z5**2) + nu**2*z4
 
 
 def derived_wn_Omega(Kbar, k, F, gamma1, gamma_mean, gamma_n):
@@ -447,9 +624,29 @@ def derived_wn_Omega(Kbar, k, F, gamma1, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    A = F*k*numpy.sqrt((Kbar**2*gamma_mean**2 + Kbar**2 + 2*Kbar*gamma1*gamma_mean*k - 2*Kbar*gamma_mean**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_mean**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_mean**2 + k**2 - 2*k + 1)**(-1.0))
-    nu = (1/2)*F**2*k*(Kbar*gamma_mean*k + gamma1*gamma_mean**2 + gamma1*k**2 - 2*gamma1*k + gamma1)/((Kbar*gamma_mean + gamma1*k)*(Kbar**2*gamma_mean**2 + Kbar**2 + 2*Kbar*gamma1*gamma_mean*k - 2*Kbar*gamma_mean**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_mean**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_mean**2 + k**2 - 2*k + 1))
-    return -1/2*Kbar*(gamma_mean - gamma_n)*(A**2*Kbar**2 + 2*A**2*Kbar*k - A**2*Kbar + A**2*k**2 - A**2*k + 2*Kbar**2*nu**2 + 4*Kbar*k*nu**2 - 4*Kbar*nu**2 + 2*gamma_n**2*nu**2 + 2*k**2*nu**2 - 4*k*nu**2 + 2*nu**2)/((Kbar + k)*(Kbar**2 + 2*Kbar*k - 2*Kbar + gamma_n**2 + k**2 - 2*k + 1))
+    z0 = gamma1**2
+    z1 = gamma_mean**2
+    z2 = Kbar**2
+    z3 = k**2
+    z4 = 2*Kbar
+    z5 = 2*k
+    z6 = gamma1*k
+    z7 = k*z4 + z2 + z3 - z4 - z5 + 1
+    z8 = gamma_mean*z4*z6 + z0*z1 + z0*z3 - z0*z5 + z0 + z1*z2 - z1*z4 + z1 + z7
+    A = F*k/numpy.sqrt(z8)
+    z9 = Kbar*gamma_mean
+    nu = (1/2)*F**2*k*(gamma1*z1 + gamma1*z3 - gamma1*z5 + gamma1 + k*z9)/(z8*(z6 + z9))
+    z10 = gamma_n**2
+    z11 = nu**2
+    z12 = 2*z11
+    z13 = A**2
+    z14 = k*z13
+    z15 = 4*z11
+    z16 = Kbar*z15
+    return (
+        -1/2*Kbar*(gamma_mean - gamma_n)*(-Kbar*z13 - k*z15 + k*z16 + z10*z12 + z12*z2 + z12*z3 + z12 + z13*z2
+        + z13*z3 + z14*z4 - z14 - z16)/((Kbar + k)*(z10 + z7))
+    )
 
 
 def paper_wn_Gamma(N, Kbar, k, F, gamma1, gamma_mean, gamma_n):
@@ -466,13 +663,19 @@ def paper_wn_Gamma(N, Kbar, k, F, gamma1, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    Gamma = gamma1 + gamma_mean*(N - 1)
-    r = k**2/(gamma_mean**2 + (k - 1)**2)
+    z0 = N - 1
+    Gamma = gamma1 + gamma_mean*z0
+    z1 = gamma_mean**2
+    r = k**2/(z1 + (k - 1)**2)
     rbar = 1 - r
-    a1 = F/numpy.sqrt((Gamma*r + gamma1*rbar)**2 + (Kbar*rbar + r*(N - 1) - 1)**2)
-    A = F*numpy.sqrt(r)/numpy.sqrt((Gamma*r + gamma1*rbar)**2 + (Kbar*rbar + r*(N - 1) - 1)**2)
-    nu = (1/2)*A**2 + (1/2)*a1**2*gamma1*rbar/Gamma
-    return -1/2*A**2*gamma_n*(gamma_mean**2 + (Kbar - 1)**2)/(gamma_n**2 + (Kbar - 1)**2) - gamma_n*nu**2
+    z2 = gamma1*rbar
+    z3 = F/numpy.sqrt((Gamma*r + z2)**2 + (Kbar*rbar + r*z0 - 1)**2)
+    a1 = z3
+    A = numpy.sqrt(r)*z3
+    z4 = (1/2)*A**2
+    nu = z4 + (1/2)*a1**2*z2/Gamma
+    z5 = (Kbar - 1)**2
+    return -gamma_n*nu**2 - gamma_n*z4*(z1 + z5)/(gamma_n**2 + z5)
 
 
 def derived_wn_Gamma(Kbar, k, F, gamma1, gamma_mean, gamma_n):
@@ -491,9 +694,29 @@ def derived_wn_Gamma(Kbar, k, F, gamma1, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    A = F*k*numpy.sqrt((Kbar**2*gamma_mean**2 + Kbar**2 + 2*Kbar*gamma1*gamma_mean*k - 2*Kbar*gamma_mean**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_mean**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_mean**2 + k**2 - 2*k + 1)**(-1.0))
-    nu = (1/2)*F**2*k*(Kbar*gamma_mean*k + gamma1*gamma_mean**2 + gamma1*k**2 - 2*gamma1*k + gamma1)/((Kbar*gamma_mean + gamma1*k)*(Kbar**2*gamma_mean**2 + Kbar**2 + 2*Kbar*gamma1*gamma_mean*k - 2*Kbar*gamma_mean**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_mean**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_mean**2 + k**2 - 2*k + 1))
-    return -1/2*gamma_n*(A**2*Kbar**2 + 2*A**2*Kbar*k - 2*A**2*Kbar + A**2*gamma_mean**2 + A**2*k**2 - 2*A**2*k + A**2 + 2*Kbar**2*nu**2 + 4*Kbar*k*nu**2 - 4*Kbar*nu**2 + 2*gamma_n**2*nu**2 + 2*k**2*nu**2 - 4*k*nu**2 + 2*nu**2)/(Kbar**2 + 2*Kbar*k - 2*Kbar + gamma_n**2 + k**2 - 2*k + 1)
+    z0 = gamma1**2
+    z1 = gamma_mean**2
+    z2 = Kbar**2
+    z3 = k**2
+    z4 = 2*Kbar
+    z5 = 2*k
+    z6 = gamma1*k
+    z7 = k*z4
+    z8 = z2 + z3 - z4 - z5 + z7 + 1
+    z9 = gamma_mean*z4*z6 + z0*z1 + z0*z3 - z0*z5 + z0 + z1*z2 - z1*z4 + z1 + z8
+    A = F*k/numpy.sqrt(z9)
+    z10 = Kbar*gamma_mean
+    nu = (1/2)*F**2*k*(gamma1*z1 + gamma1*z3 - gamma1*z5 + gamma1 + k*z10)/(z9*(z10 + z6))
+    z11 = gamma_n**2
+    z12 = A**2
+    z13 = nu**2
+    z14 = 2*z13
+    z15 = 4*z13
+    z16 = Kbar*z15
+    return (
+        -1/2*gamma_n*(-k*z15 + k*z16 + z1*z12 + z11*z14 + z12*z2 + z12*z3 - z12*z4 - z12*z5 + z12*z7 + z12 +
+        z14*z2 + z14*z3 + z14 - z16)/(z11 + z8)
+    )
 
 
 def paper_wn_F(N, Kbar, k, F, gamma1, gamma_mean, gamma_n):
@@ -510,13 +733,19 @@ def paper_wn_F(N, Kbar, k, F, gamma1, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    Gamma = gamma1 + gamma_mean*(N - 1)
-    r = k**2/(gamma_mean**2 + (k - 1)**2)
+    z0 = N - 1
+    Gamma = gamma1 + gamma_mean*z0
+    z1 = gamma_mean**2
+    r = k**2/(z1 + (k - 1)**2)
     rbar = 1 - r
-    a1 = F/numpy.sqrt((Gamma*r + gamma1*rbar)**2 + (Kbar*rbar + r*(N - 1) - 1)**2)
-    A = F*numpy.sqrt(r)/numpy.sqrt((Gamma*r + gamma1*rbar)**2 + (Kbar*rbar + r*(N - 1) - 1)**2)
-    nu = (1/2)*A**2 + (1/2)*a1**2*gamma1*rbar/Gamma
-    return (1/2)*A**2*(Kbar*gamma_mean*(Kbar - 1) - gamma_n*(Kbar - gamma_mean**2 - 1))/(gamma_n**2 + (Kbar - 1)**2) + gamma_mean*nu**2
+    z2 = gamma1*rbar
+    z3 = F/numpy.sqrt((Gamma*r + z2)**2 + (Kbar*rbar + r*z0 - 1)**2)
+    a1 = z3
+    A = numpy.sqrt(r)*z3
+    z4 = (1/2)*A**2
+    nu = z4 + (1/2)*a1**2*z2/Gamma
+    z5 = Kbar - 1
+    return gamma_mean*nu**2 + z4*(Kbar*gamma_mean*z5 - gamma_n*(Kbar - z1 - 1))/(gamma_n**2 + z5**2)
 
 
 def derived_wn_F(Kbar, k, F, gamma1, gamma_mean, gamma_n):
@@ -535,9 +764,44 @@ def derived_wn_F(Kbar, k, F, gamma1, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    A = F*k*numpy.sqrt((Kbar**2*gamma_mean**2 + Kbar**2 + 2*Kbar*gamma1*gamma_mean*k - 2*Kbar*gamma_mean**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_mean**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_mean**2 + k**2 - 2*k + 1)**(-1.0))
-    nu = (1/2)*F**2*k*(Kbar*gamma_mean*k + gamma1*gamma_mean**2 + gamma1*k**2 - 2*gamma1*k + gamma1)/((Kbar*gamma_mean + gamma1*k)*(Kbar**2*gamma_mean**2 + Kbar**2 + 2*Kbar*gamma1*gamma_mean*k - 2*Kbar*gamma_mean**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_mean**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_mean**2 + k**2 - 2*k + 1))
-    return (1/2)*(A**2*Kbar**3*gamma_mean + 2*A**2*Kbar**2*gamma_mean*k - A**2*Kbar**2*gamma_mean + A**2*Kbar**2*gamma_n*k - A**2*Kbar**2*gamma_n + A**2*Kbar*gamma_mean**2*gamma_n + A**2*Kbar*gamma_mean*k**2 - A**2*Kbar*gamma_mean*k + 2*A**2*Kbar*gamma_n*k**2 - 3*A**2*Kbar*gamma_n*k + A**2*Kbar*gamma_n + A**2*gamma_mean**2*gamma_n*k + A**2*gamma_n*k**3 - 2*A**2*gamma_n*k**2 + A**2*gamma_n*k + 2*Kbar**3*gamma_mean*nu**2 + 4*Kbar**2*gamma_mean*k*nu**2 - 4*Kbar**2*gamma_mean*nu**2 + 2*Kbar**2*gamma_n*k*nu**2 + 2*Kbar*gamma_mean*gamma_n**2*nu**2 + 2*Kbar*gamma_mean*k**2*nu**2 - 4*Kbar*gamma_mean*k*nu**2 + 2*Kbar*gamma_mean*nu**2 + 4*Kbar*gamma_n*k**2*nu**2 - 4*Kbar*gamma_n*k*nu**2 + 2*gamma_n**3*k*nu**2 + 2*gamma_n*k**3*nu**2 - 4*gamma_n*k**2*nu**2 + 2*gamma_n*k*nu**2)/((Kbar + k)*(Kbar**2 + 2*Kbar*k - 2*Kbar + gamma_n**2 + k**2 - 2*k + 1))
+    z0 = gamma1**2
+    z1 = gamma_mean**2
+    z2 = Kbar**2
+    z3 = k**2
+    z4 = 2*Kbar
+    z5 = 2*k
+    z6 = gamma1*k
+    z7 = k*z4 + z2 + z3 - z4 - z5 + 1
+    z8 = gamma_mean*z4*z6 + z0*z1 + z0*z3 - z0*z5 + z0 + z1*z2 - z1*z4 + z1 + z7
+    A = F*k/numpy.sqrt(z8)
+    z9 = Kbar*gamma_mean
+    z10 = k*z9
+    nu = (1/2)*F**2*k*(gamma1*z1 + gamma1*z3 - gamma1*z5 + gamma1 + z10)/(z8*(z6 + z9))
+    z11 = gamma_n**2
+    z12 = A**2
+    z13 = gamma_n*z12
+    z14 = Kbar*z13
+    z15 = k*z13
+    z16 = nu**2
+    z17 = gamma_mean*z16
+    z18 = z17*z4
+    z19 = gamma_n*z16
+    z20 = z19*z5
+    z21 = Kbar**3
+    z22 = gamma_mean*z12
+    z23 = k**3
+    z24 = 4*z16
+    z25 = gamma_n*z24
+    z26 = z2*z22
+    z27 = z13*z3
+    z28 = gamma_mean*z2*z24
+    z29 = z25*z3
+    return (
+        (1/2)*(-Kbar*k*z25 + Kbar*z29 + gamma_n**3*z16*z5 - 3*k*z14 + k*z28 + z1*z14 + z1*z15 - z10*z12 -
+        z10*z24 + z11*z18 + z12*z3*z9 - z13*z2 + z13*z23 + z14 + z15*z2 + z15 + 2*z17*z21 + z18*z3 + z18 +
+        2*z19*z23 + z2*z20 + z20 + z21*z22 + z26*z5 - z26 + z27*z4 - 2*z27 - z28 - z29)/((Kbar + k)*(z11 +
+        z7))
+    )
 
 
 def consistent_eps_amp(Kbar, k, F, gamma1, gamma_mean, gamma_n):
@@ -553,12 +817,25 @@ def consistent_eps_amp(Kbar, k, F, gamma1, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    M_0 = numpy.mean((gamma_n**2 + (Kbar + k - 1)**2)**(-1.0))
-    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar + k - 1)**2))
-    gamma_R = M_1/(M_0**2*(Kbar + k - 1)**2 + M_1**2)
-    gamma_I = (-M_0/(M_0**2*(Kbar + k - 1)**2 + M_1**2) + 1)*(Kbar + k - 1)
-    A = F*k*numpy.sqrt((Kbar**2*gamma_mean**2 + Kbar**2 + 2*Kbar*gamma1*gamma_mean*k - 2*Kbar*gamma_mean**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_mean**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_mean**2 + k**2 - 2*k + 1)**(-1.0))
-    return A*numpy.sqrt((gamma_I**2 + gamma_R**2 - 2*gamma_R*gamma_n + gamma_n**2)/(Kbar**2 + 2*Kbar*k - 2*Kbar + gamma_n**2 + k**2 - 2*k + 1))
+    z0 = gamma_n**2
+    z1 = Kbar + k - 1
+    z2 = z1**2
+    z3 = 1/(z0 + z2)
+    M_0 = numpy.mean(z3)
+    M_1 = numpy.mean(gamma_n*z3)
+    z4 = 1/(M_0**2*z2 + M_1**2)
+    gamma_R = M_1*z4
+    gamma_I = z1*(-M_0*z4 + 1)
+    z5 = gamma1**2
+    z6 = gamma_mean**2
+    z7 = Kbar**2
+    z8 = k**2
+    z9 = 2*Kbar
+    z10 = 2*k
+    z11 = k*z9
+    z12 = -z10 + z11 + z7 + z8 - z9 + 1
+    A = F*k/numpy.sqrt(gamma1*gamma_mean*z11 - z10*z5 + z12 + z5*z6 + z5*z8 + z5 + z6*z7 - z6*z9 + z6)
+    return A*numpy.sqrt((gamma_I**2 + gamma_R**2 - 2*gamma_R*gamma_n + z0)/(z0 + z12))
 
 
 def consistent_eps_mean(Kbar, k, F, gamma1, gamma_mean, gamma_n):
@@ -574,8 +851,19 @@ def consistent_eps_mean(Kbar, k, F, gamma1, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    A = F*k*numpy.sqrt((Kbar**2*gamma_mean**2 + Kbar**2 + 2*Kbar*gamma1*gamma_mean*k - 2*Kbar*gamma_mean**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_mean**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_mean**2 + k**2 - 2*k + 1)**(-1.0))
-    nu = (1/2)*A**2*(Kbar*gamma_mean*k + gamma1*gamma_mean**2 + gamma1*k**2 - 2*gamma1*k + gamma1)/(k*(Kbar*gamma_mean + gamma1*k))
+    z0 = 2*Kbar
+    z1 = Kbar**2
+    z2 = gamma1**2
+    z3 = gamma_mean**2
+    z4 = 2*k
+    z5 = k**2
+    z6 = gamma1*k
+    A = (
+        F*k/numpy.sqrt(gamma_mean*z0*z6 + k*z0 - z0*z3 - z0 + z1*z3 + z1 + z2*z3 - z2*z4 + z2*z5 + z2 + z3 -
+        z4 + z5 + 1)
+    )
+    z7 = Kbar*gamma_mean
+    nu = (1/2)*A**2*(gamma1*z3 - gamma1*z4 + gamma1*z5 + gamma1 + k*z7)/(k*(z6 + z7))
     return nu*(gamma_mean - gamma_n)/(Kbar + k)
 
 
@@ -592,8 +880,35 @@ def consistent_w1_Omega(Kbar, k, F, gamma1, gamma_mean):
     gamma1 : damping of oscillator 1
     gamma_mean : <gamma>, mean damping over the Omega-set
     """
-    A = F*k*numpy.sqrt((Kbar**2*gamma_mean**2 + Kbar**2 + 2*Kbar*gamma1*gamma_mean*k - 2*Kbar*gamma_mean**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_mean**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_mean**2 + k**2 - 2*k + 1)**(-1.0))
-    return -1/4*A**2*Kbar*gamma_mean*(A**2*Kbar**2*gamma_mean**2*k**2 + 2*A**2*Kbar*gamma1*gamma_mean**3*k + 2*A**2*Kbar*gamma1*gamma_mean*k**3 - 4*A**2*Kbar*gamma1*gamma_mean*k**2 + 2*A**2*Kbar*gamma1*gamma_mean*k + A**2*gamma1**2*gamma_mean**4 + 2*A**2*gamma1**2*gamma_mean**2*k**2 - 4*A**2*gamma1**2*gamma_mean**2*k + 2*A**2*gamma1**2*gamma_mean**2 + A**2*gamma1**2*k**4 - 4*A**2*gamma1**2*k**3 + 6*A**2*gamma1**2*k**2 - 4*A**2*gamma1**2*k + A**2*gamma1**2 + 2*Kbar**2*gamma_mean**2*k**2 + 4*Kbar*gamma1*gamma_mean*k**3 + 2*gamma1**2*k**4)/(k**3*(Kbar*gamma_mean + gamma1*k)**2)
+    z0 = 2*Kbar
+    z1 = Kbar**2
+    z2 = gamma1**2
+    z3 = gamma_mean**2
+    z4 = 2*k
+    z5 = k**2
+    z6 = gamma1*k
+    z7 = gamma_mean*z0
+    z8 = z6*z7
+    z9 = z1*z3
+    z10 = z2*z3
+    z11 = z2*z5
+    A = F*k/numpy.sqrt(k*z0 - z0*z3 - z0 + z1 + z10 + z11 - z2*z4 + z2 + z3 - z4 + z5 + z8 + z9 + 1)
+    z12 = A**2
+    z13 = k**3
+    z14 = Kbar*gamma_mean
+    z15 = z12*z2
+    z16 = k**4
+    z17 = gamma1*z13
+    z18 = 4*z14
+    z19 = 4*z15
+    z20 = z10*z12
+    z21 = 2*z20
+    z22 = z5*z9
+    return (
+        -1/4*z12*z14*(-gamma1*z12*z18*z5 + gamma_mean**4*z15 + gamma_mean**3*z0*z12*z6 - k*z19 - 4*k*z20 +
+        6*z11*z12 + z12*z17*z7 + z12*z22 + z12*z8 - z13*z19 + z15*z16 + z15 + 2*z16*z2 + z17*z18 + z21*z5 +
+        z21 + 2*z22)/(z13*(z14 + z6)**2)
+    )
 
 
 def consistent_w1_Gamma(Kbar, k, F, gamma1, gamma_mean):
@@ -609,8 +924,40 @@ def consistent_w1_Gamma(Kbar, k, F, gamma1, gamma_mean):
     gamma1 : damping of oscillator 1
     gamma_mean : <gamma>, mean damping over the Omega-set
     """
-    A = F*k*numpy.sqrt((Kbar**2*gamma_mean**2 + Kbar**2 + 2*Kbar*gamma1*gamma_mean*k - 2*Kbar*gamma_mean**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_mean**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_mean**2 + k**2 - 2*k + 1)**(-1.0))
-    return -1/4*A**2*gamma1*(A**2*Kbar**2*gamma_mean**2*k**2 + 2*A**2*Kbar*gamma1*gamma_mean**3*k + 2*A**2*Kbar*gamma1*gamma_mean*k**3 - 4*A**2*Kbar*gamma1*gamma_mean*k**2 + 2*A**2*Kbar*gamma1*gamma_mean*k + A**2*gamma1**2*gamma_mean**4 + 2*A**2*gamma1**2*gamma_mean**2*k**2 - 4*A**2*gamma1**2*gamma_mean**2*k + 2*A**2*gamma1**2*gamma_mean**2 + A**2*gamma1**2*k**4 - 4*A**2*gamma1**2*k**3 + 6*A**2*gamma1**2*k**2 - 4*A**2*gamma1**2*k + A**2*gamma1**2 + 2*Kbar**2*gamma_mean**4 + 2*Kbar**2*gamma_mean**2*k**2 - 4*Kbar**2*gamma_mean**2*k + 2*Kbar**2*gamma_mean**2 + 4*Kbar*gamma1*gamma_mean**3*k + 4*Kbar*gamma1*gamma_mean*k**3 - 8*Kbar*gamma1*gamma_mean*k**2 + 4*Kbar*gamma1*gamma_mean*k + 2*gamma1**2*gamma_mean**2*k**2 + 2*gamma1**2*k**4 - 4*gamma1**2*k**3 + 2*gamma1**2*k**2)/(k**2*(Kbar*gamma_mean + gamma1*k)**2)
+    z0 = 2*Kbar
+    z1 = Kbar**2
+    z2 = gamma1**2
+    z3 = gamma_mean**2
+    z4 = 2*k
+    z5 = k**2
+    z6 = gamma1*k
+    z7 = gamma_mean*z0
+    z8 = z6*z7
+    z9 = z1*z3
+    z10 = z2*z3
+    z11 = z2*z5
+    A = F*k/numpy.sqrt(k*z0 - z0*z3 - z0 + z1 + z10 + z11 - z2*z4 + z2 + z3 - z4 + z5 + z8 + z9 + 1)
+    z12 = Kbar*gamma_mean
+    z13 = 4*z6
+    z14 = A**2
+    z15 = z14*z2
+    z16 = 2*z9
+    z17 = gamma_mean**4
+    z18 = k**3
+    z19 = 4*z18
+    z20 = k**4
+    z21 = gamma1*z12
+    z22 = gamma_mean**3
+    z23 = 4*k
+    z24 = 2*z10
+    z25 = z14*z24
+    z26 = z14*z5
+    z27 = gamma1*z14
+    return (
+        -1/4*z27*(Kbar*z13*z22 + z0*z14*z22*z6 + 2*z1*z17 - z10*z14*z23 + 6*z11*z14 + 2*z11 + z12*z13 + z14*z8
+        + z15*z17 - z15*z19 + z15*z20 - z15*z23 + z15 + z16*z5 + z16 + z18*z27*z7 - z19*z2 + z19*z21 +
+        2*z2*z20 - 4*z21*z26 - 8*z21*z5 - z23*z9 + z24*z5 + z25*z5 + z25 + z26*z9)/(z5*(z12 + z6)**2)
+    )
 
 
 def consistent_w1_F(Kbar, k, F, gamma1, gamma_mean):
@@ -626,8 +973,28 @@ def consistent_w1_F(Kbar, k, F, gamma1, gamma_mean):
     gamma1 : damping of oscillator 1
     gamma_mean : <gamma>, mean damping over the Omega-set
     """
-    A = F*k*numpy.sqrt((Kbar**2*gamma_mean**2 + Kbar**2 + 2*Kbar*gamma1*gamma_mean*k - 2*Kbar*gamma_mean**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_mean**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_mean**2 + k**2 - 2*k + 1)**(-1.0))
-    return (1/4)*A**2*(Kbar*gamma_mean*k + gamma1*gamma_mean**2 + gamma1*k**2 - 2*gamma1*k + gamma1)*(A**2*Kbar*gamma_mean*k + A**2*gamma1*gamma_mean**2 + A**2*gamma1*k**2 - 2*A**2*gamma1*k + A**2*gamma1 + 2*Kbar*gamma_mean*k + 2*gamma1*k**2)/(k**3*(Kbar*gamma_mean + gamma1*k))
+    z0 = 2*Kbar
+    z1 = Kbar**2
+    z2 = gamma1**2
+    z3 = gamma_mean**2
+    z4 = 2*k
+    z5 = k**2
+    z6 = k*z0
+    z7 = gamma1*k
+    A = (
+        F*k/numpy.sqrt(gamma_mean*z0*z7 - z0*z3 - z0 + z1*z3 + z1 + z2*z3 - z2*z4 + z2*z5 + z2 + z3 - z4 + z5
+        + z6 + 1)
+    )
+    z8 = A**2
+    z9 = Kbar*gamma_mean
+    z10 = k*z9
+    z11 = gamma1*z3
+    z12 = gamma1*z5
+    z13 = gamma1*z8
+    return (
+        (1/4)*z8*(-gamma1*z4 + gamma1 + z10 + z11 + z12)*(gamma_mean*z6 + z10*z8 + z11*z8 + z12*z8 + 2*z12 -
+        z13*z4 + z13)/(k**3*(z7 + z9))
+    )
 
 
 def consistent_wn_Omega(Kbar, k, F, gamma1, gamma_mean, gamma_n):
@@ -644,13 +1011,46 @@ def consistent_wn_Omega(Kbar, k, F, gamma1, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    M_0 = numpy.mean((gamma_n**2 + (Kbar + k - 1)**2)**(-1.0))
-    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar + k - 1)**2))
-    gamma_R = M_1/(M_0**2*(Kbar + k - 1)**2 + M_1**2)
-    gamma_I = (-M_0/(M_0**2*(Kbar + k - 1)**2 + M_1**2) + 1)*(Kbar + k - 1)
-    A = F*k*numpy.sqrt((Kbar**2*gamma_mean**2 + Kbar**2 + 2*Kbar*gamma1*gamma_mean*k - 2*Kbar*gamma_mean**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_mean**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_mean**2 + k**2 - 2*k + 1)**(-1.0))
-    nu = (1/2)*A**2*(Kbar*gamma_mean*k + gamma1*gamma_mean**2 + gamma1*k**2 - 2*gamma1*k + gamma1)/(k*(Kbar*gamma_mean + gamma1*k))
-    return -1/2*Kbar*(A**2*Kbar**2*gamma_R - A**2*Kbar**2*gamma_n + A**2*Kbar*gamma_I*gamma_n + 2*A**2*Kbar*gamma_R*k - A**2*Kbar*gamma_R - 2*A**2*Kbar*gamma_n*k + A**2*Kbar*gamma_n + A**2*gamma_I*gamma_n*k + A**2*gamma_R*k**2 - A**2*gamma_R*k - A**2*gamma_n*k**2 + A**2*gamma_n*k + 2*Kbar**2*gamma_mean*nu**2 - 2*Kbar**2*gamma_n*nu**2 + 4*Kbar*gamma_mean*k*nu**2 - 4*Kbar*gamma_mean*nu**2 - 4*Kbar*gamma_n*k*nu**2 + 4*Kbar*gamma_n*nu**2 + 2*gamma_mean*gamma_n**2*nu**2 + 2*gamma_mean*k**2*nu**2 - 4*gamma_mean*k*nu**2 + 2*gamma_mean*nu**2 - 2*gamma_n**3*nu**2 - 2*gamma_n*k**2*nu**2 + 4*gamma_n*k*nu**2 - 2*gamma_n*nu**2)/((Kbar + k)*(Kbar**2 + 2*Kbar*k - 2*Kbar + gamma_n**2 + k**2 - 2*k + 1))
+    z0 = gamma_n**2
+    z1 = Kbar + k
+    z2 = z1 - 1
+    z3 = z2**2
+    z4 = 1/(z0 + z3)
+    M_0 = numpy.mean(z4)
+    M_1 = numpy.mean(gamma_n*z4)
+    z5 = 1/(M_0**2*z3 + M_1**2)
+    gamma_R = M_1*z5
+    gamma_I = z2*(-M_0*z5 + 1)
+    z6 = gamma1**2
+    z7 = gamma_mean**2
+    z8 = Kbar**2
+    z9 = k**2
+    z10 = 2*Kbar
+    z11 = 2*k
+    z12 = gamma1*k
+    z13 = k*z10
+    z14 = -z10 - z11 + z13 + z8 + z9 + 1
+    A = F*k/numpy.sqrt(gamma_mean*z10*z12 - z10*z7 - z11*z6 + z14 + z6*z7 + z6*z9 + z6 + z7*z8 + z7)
+    z15 = A**2
+    z16 = Kbar*gamma_mean
+    z17 = k*z16
+    nu = (1/2)*z15*(-gamma1*z11 + gamma1*z7 + gamma1*z9 + gamma1 + z17)/(k*(z12 + z16))
+    z18 = nu**2
+    z19 = 2*z18
+    z20 = gamma_mean*z19
+    z21 = gamma_n*z19
+    z22 = gamma_n*z15
+    z23 = Kbar*z22
+    z24 = k*z22
+    z25 = gamma_R*z15
+    z26 = 4*z18
+    z27 = Kbar*gamma_n
+    z28 = k*z26
+    return (
+        -1/2*Kbar*(-Kbar*z25 + gamma_I*z23 + gamma_I*z24 - gamma_mean*z28 - gamma_n**3*z19 + gamma_n*z28 -
+        k*z25 + z0*z20 - z13*z22 + z13*z25 - z16*z26 + z17*z26 + z20*z8 + z20*z9 + z20 - z21*z8 - z21*z9 - z21
+        - z22*z8 - z22*z9 + z23 + z24 + z25*z8 + z25*z9 + z26*z27 - z27*z28)/(z1*(z0 + z14))
+    )
 
 
 def consistent_wn_Gamma(Kbar, k, F, gamma1, gamma_mean, gamma_n):
@@ -667,13 +1067,38 @@ def consistent_wn_Gamma(Kbar, k, F, gamma1, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    M_0 = numpy.mean((gamma_n**2 + (Kbar + k - 1)**2)**(-1.0))
-    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar + k - 1)**2))
-    gamma_R = M_1/(M_0**2*(Kbar + k - 1)**2 + M_1**2)
-    gamma_I = (-M_0/(M_0**2*(Kbar + k - 1)**2 + M_1**2) + 1)*(Kbar + k - 1)
-    A = F*k*numpy.sqrt((Kbar**2*gamma_mean**2 + Kbar**2 + 2*Kbar*gamma1*gamma_mean*k - 2*Kbar*gamma_mean**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_mean**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_mean**2 + k**2 - 2*k + 1)**(-1.0))
-    nu = (1/2)*A**2*(Kbar*gamma_mean*k + gamma1*gamma_mean**2 + gamma1*k**2 - 2*gamma1*k + gamma1)/(k*(Kbar*gamma_mean + gamma1*k))
-    return -1/2*gamma_n*(A**2*Kbar**2 - 2*A**2*Kbar*gamma_I + 2*A**2*Kbar*k - 2*A**2*Kbar + A**2*gamma_I**2 - 2*A**2*gamma_I*k + 2*A**2*gamma_I + A**2*gamma_R**2 + A**2*k**2 - 2*A**2*k + A**2 + 2*Kbar**2*nu**2 + 4*Kbar*k*nu**2 - 4*Kbar*nu**2 + 2*gamma_n**2*nu**2 + 2*k**2*nu**2 - 4*k*nu**2 + 2*nu**2)/(Kbar**2 + 2*Kbar*k - 2*Kbar + gamma_n**2 + k**2 - 2*k + 1)
+    z0 = gamma_n**2
+    z1 = Kbar + k - 1
+    z2 = z1**2
+    z3 = 1/(z0 + z2)
+    M_0 = numpy.mean(z3)
+    M_1 = numpy.mean(gamma_n*z3)
+    z4 = 1/(M_0**2*z2 + M_1**2)
+    gamma_R = M_1*z4
+    gamma_I = z1*(-M_0*z4 + 1)
+    z5 = gamma1**2
+    z6 = gamma_mean**2
+    z7 = Kbar**2
+    z8 = k**2
+    z9 = 2*Kbar
+    z10 = 2*k
+    z11 = gamma1*k
+    z12 = k*z9
+    z13 = -z10 + z12 + z7 + z8 - z9 + 1
+    A = F*k/numpy.sqrt(gamma_mean*z11*z9 - z10*z5 + z13 + z5*z6 + z5*z8 + z5 + z6*z7 - z6*z9 + z6)
+    z14 = A**2
+    z15 = Kbar*gamma_mean
+    nu = (1/2)*z14*(-gamma1*z10 + gamma1*z6 + gamma1*z8 + gamma1 + k*z15)/(k*(z11 + z15))
+    z16 = nu**2
+    z17 = 2*z16
+    z18 = z14*z9
+    z19 = z10*z14
+    z20 = 4*z16
+    z21 = Kbar*z20
+    return (
+        -1/2*gamma_n*(gamma_I**2*z14 + 2*gamma_I*z14 - gamma_I*z18 - gamma_I*z19 + gamma_R**2*z14 - k*z20 +
+        k*z21 + z0*z17 + z12*z14 + z14*z7 + z14*z8 + z14 + z17*z7 + z17*z8 + z17 - z18 - z19 - z21)/(z0 + z13)
+    )
 
 
 def consistent_wn_F(Kbar, k, F, gamma1, gamma_mean, gamma_n):
@@ -690,13 +1115,59 @@ def consistent_wn_F(Kbar, k, F, gamma1, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    M_0 = numpy.mean((gamma_n**2 + (Kbar + k - 1)**2)**(-1.0))
-    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar + k - 1)**2))
-    gamma_R = M_1/(M_0**2*(Kbar + k - 1)**2 + M_1**2)
-    gamma_I = (-M_0/(M_0**2*(Kbar + k - 1)**2 + M_1**2) + 1)*(Kbar + k - 1)
-    A = F*k*numpy.sqrt((Kbar**2*gamma_mean**2 + Kbar**2 + 2*Kbar*gamma1*gamma_mean*k - 2*Kbar*gamma_mean**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_mean**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_mean**2 + k**2 - 2*k + 1)**(-1.0))
-    nu = (1/2)*A**2*(Kbar*gamma_mean*k + gamma1*gamma_mean**2 + gamma1*k**2 - 2*gamma1*k + gamma1)/(k*(Kbar*gamma_mean + gamma1*k))
-    return (1/2)*(A**2*Kbar**3*gamma_R - A**2*Kbar**2*gamma_I*gamma_n + 2*A**2*Kbar**2*gamma_R*k - A**2*Kbar**2*gamma_R + A**2*Kbar**2*gamma_n*k - A**2*Kbar**2*gamma_n + A**2*Kbar*gamma_I**2*gamma_n - 3*A**2*Kbar*gamma_I*gamma_n*k + 2*A**2*Kbar*gamma_I*gamma_n + A**2*Kbar*gamma_R**2*gamma_n + A**2*Kbar*gamma_R*k**2 - A**2*Kbar*gamma_R*k + 2*A**2*Kbar*gamma_n*k**2 - 3*A**2*Kbar*gamma_n*k + A**2*Kbar*gamma_n + A**2*gamma_I**2*gamma_n*k - 2*A**2*gamma_I*gamma_n*k**2 + 2*A**2*gamma_I*gamma_n*k + A**2*gamma_R**2*gamma_n*k + A**2*gamma_n*k**3 - 2*A**2*gamma_n*k**2 + A**2*gamma_n*k + 2*Kbar**3*gamma_mean*nu**2 + 4*Kbar**2*gamma_mean*k*nu**2 - 4*Kbar**2*gamma_mean*nu**2 + 2*Kbar**2*gamma_n*k*nu**2 + 2*Kbar*gamma_mean*gamma_n**2*nu**2 + 2*Kbar*gamma_mean*k**2*nu**2 - 4*Kbar*gamma_mean*k*nu**2 + 2*Kbar*gamma_mean*nu**2 + 4*Kbar*gamma_n*k**2*nu**2 - 4*Kbar*gamma_n*k*nu**2 + 2*gamma_n**3*k*nu**2 + 2*gamma_n*k**3*nu**2 - 4*gamma_n*k**2*nu**2 + 2*gamma_n*k*nu**2)/((Kbar + k)*(Kbar**2 + 2*Kbar*k - 2*Kbar + gamma_n**2 + k**2 - 2*k + 1))
+    z0 = gamma_n**2
+    z1 = Kbar + k
+    z2 = z1 - 1
+    z3 = z2**2
+    z4 = 1/(z0 + z3)
+    M_0 = numpy.mean(z4)
+    M_1 = numpy.mean(gamma_n*z4)
+    z5 = 1/(M_0**2*z3 + M_1**2)
+    gamma_R = M_1*z5
+    gamma_I = z2*(-M_0*z5 + 1)
+    z6 = gamma1**2
+    z7 = gamma_mean**2
+    z8 = Kbar**2
+    z9 = k**2
+    z10 = 2*Kbar
+    z11 = 2*k
+    z12 = gamma1*k
+    z13 = k*z10 - z10 - z11 + z8 + z9 + 1
+    A = F*k/numpy.sqrt(gamma_mean*z10*z12 - z10*z7 - z11*z6 + z13 + z6*z7 + z6*z9 + z6 + z7*z8 + z7)
+    z14 = A**2
+    z15 = Kbar*gamma_mean
+    z16 = k*z15
+    nu = (1/2)*z14*(-gamma1*z11 + gamma1*z7 + gamma1*z9 + gamma1 + z16)/(k*(z12 + z15))
+    z17 = gamma_n*z14
+    z18 = Kbar*z17
+    z19 = k*z17
+    z20 = nu**2
+    z21 = gamma_mean*z20
+    z22 = z10*z21
+    z23 = gamma_n*z20
+    z24 = z11*z23
+    z25 = Kbar**3
+    z26 = gamma_R*z14
+    z27 = k**3
+    z28 = gamma_I*z17
+    z29 = Kbar*z26
+    z30 = 3*k*z18
+    z31 = 4*z20
+    z32 = gamma_n*z31
+    z33 = z26*z8
+    z34 = z17*z8
+    z35 = z17*z9
+    z36 = 2*z35
+    z37 = gamma_mean*z31*z8
+    z38 = z32*z9
+    z39 = gamma_I**2
+    z40 = gamma_R**2
+    return (
+        (1/2)*(-Kbar*k*z32 + Kbar*z38 - gamma_I*z30 - gamma_I*z34 - gamma_I*z36 + gamma_n**3*z11*z20 - k*z29 +
+        k*z37 + z0*z22 + z10*z28 + z10*z35 + z11*z28 + z11*z33 - z16*z31 + z17*z27 + z18*z39 + z18*z40 + z18 +
+        z19*z39 + z19*z40 + z19*z8 + z19 + 2*z21*z25 + z22*z9 + z22 + 2*z23*z27 + z24*z8 + z24 + z25*z26 +
+        z29*z9 - z30 - z33 - z34 - z36 - z37 - z38)/(z1*(z0 + z13))
+    )
 
 
 def second_order_A(Kbar, k, F, gamma1, gamma_n):
@@ -711,11 +1182,29 @@ def second_order_A(Kbar, k, F, gamma1, gamma_n):
     gamma1 : damping of oscillator 1
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    M_0 = numpy.mean((gamma_n**2 + (Kbar + k - 1)**2)**(-1.0))
-    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar + k - 1)**2))
-    gamma_R = M_1/(M_0**2*(Kbar + k - 1)**2 + M_1**2)
-    gamma_I = (-M_0/(M_0**2*(Kbar + k - 1)**2 + M_1**2) + 1)*(Kbar + k - 1)
-    A = F*k*numpy.sqrt((Kbar**2*gamma_I**2 + 2*Kbar**2*gamma_I + Kbar**2*gamma_R**2 + Kbar**2 + 2*Kbar*gamma1*gamma_R*k - 2*Kbar*gamma_I**2 + 2*Kbar*gamma_I*k - 4*Kbar*gamma_I - 2*Kbar*gamma_R**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_I**2 - 2*gamma1**2*gamma_I*k + 2*gamma1**2*gamma_I + gamma1**2*gamma_R**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_I**2 - 2*gamma_I*k + 2*gamma_I + gamma_R**2 + k**2 - 2*k + 1)**(-1.0))
+    z0 = Kbar + k - 1
+    z1 = z0**2
+    z2 = 1/(gamma_n**2 + z1)
+    M_0 = numpy.mean(z2)
+    M_1 = numpy.mean(gamma_n*z2)
+    z3 = 1/(M_0**2*z1 + M_1**2)
+    gamma_R = M_1*z3
+    gamma_I = z0*(-M_0*z3 + 1)
+    z4 = 2*Kbar
+    z5 = Kbar**2
+    z6 = gamma1**2
+    z7 = 2*gamma_I
+    z8 = gamma_I**2
+    z9 = gamma_R**2
+    z10 = 2*k
+    z11 = k**2
+    z12 = k*z4
+    z13 = gamma_I*z10
+    A = (
+        F*k/numpy.sqrt(-4*Kbar*gamma_I + gamma1*gamma_R*z12 + gamma_I*z12 - z10*z6 - z10 + z11*z6 + z11 + z12
+        - z13*z6 - z13 - z4*z8 - z4*z9 - z4 + z5*z7 + z5*z8 + z5*z9 + z5 + z6*z7 + z6*z8 + z6*z9 + z6 + z7 +
+        z8 + z9 + 1)
+    )
     return A
 
 
@@ -732,12 +1221,34 @@ def second_order_nu(Kbar, k, F, gamma1, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    M_0 = numpy.mean((gamma_n**2 + (Kbar + k - 1)**2)**(-1.0))
-    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar + k - 1)**2))
-    gamma_R = M_1/(M_0**2*(Kbar + k - 1)**2 + M_1**2)
-    gamma_I = (-M_0/(M_0**2*(Kbar + k - 1)**2 + M_1**2) + 1)*(Kbar + k - 1)
-    A = F*k*numpy.sqrt((Kbar**2*gamma_I**2 + 2*Kbar**2*gamma_I + Kbar**2*gamma_R**2 + Kbar**2 + 2*Kbar*gamma1*gamma_R*k - 2*Kbar*gamma_I**2 + 2*Kbar*gamma_I*k - 4*Kbar*gamma_I - 2*Kbar*gamma_R**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_I**2 - 2*gamma1**2*gamma_I*k + 2*gamma1**2*gamma_I + gamma1**2*gamma_R**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_I**2 - 2*gamma_I*k + 2*gamma_I + gamma_R**2 + k**2 - 2*k + 1)**(-1.0))
-    nu = (1/2)*A**2*(Kbar*gamma_R*k + gamma1*gamma_I**2 - 2*gamma1*gamma_I*k + 2*gamma1*gamma_I + gamma1*gamma_R**2 + gamma1*k**2 - 2*gamma1*k + gamma1)/(k*(Kbar*gamma_mean + gamma1*k))
+    z0 = Kbar + k - 1
+    z1 = z0**2
+    z2 = 1/(gamma_n**2 + z1)
+    M_0 = numpy.mean(z2)
+    M_1 = numpy.mean(gamma_n*z2)
+    z3 = 1/(M_0**2*z1 + M_1**2)
+    gamma_R = M_1*z3
+    gamma_I = z0*(-M_0*z3 + 1)
+    z4 = 2*Kbar
+    z5 = Kbar**2
+    z6 = gamma1**2
+    z7 = 2*gamma_I
+    z8 = gamma_I**2
+    z9 = gamma_R**2
+    z10 = 2*k
+    z11 = k**2
+    z12 = k*z4
+    z13 = gamma_I*z10
+    z14 = gamma1*k
+    A = (
+        F*k/numpy.sqrt(-4*Kbar*gamma_I + gamma_I*z12 + gamma_R*z14*z4 - z10*z6 - z10 + z11*z6 + z11 + z12 -
+        z13*z6 - z13 - z4*z8 - z4*z9 - z4 + z5*z7 + z5*z8 + z5*z9 + z5 + z6*z7 + z6*z8 + z6*z9 + z6 + z7 + z8
+        + z9 + 1)
+    )
+    nu = (
+        (1/2)*A**2*(Kbar*gamma_R*k - gamma1*z10 + gamma1*z11 - gamma1*z13 + gamma1*z7 + gamma1*z8 + gamma1*z9
+        + gamma1)/(k*(Kbar*gamma_mean + z14))
+    )
     return nu
 
 
@@ -753,12 +1264,30 @@ def second_order_a1(Kbar, k, F, gamma1, gamma_n):
     gamma1 : damping of oscillator 1
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    M_0 = numpy.mean((gamma_n**2 + (Kbar + k - 1)**2)**(-1.0))
-    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar + k - 1)**2))
-    gamma_R = M_1/(M_0**2*(Kbar + k - 1)**2 + M_1**2)
-    gamma_I = (-M_0/(M_0**2*(Kbar + k - 1)**2 + M_1**2) + 1)*(Kbar + k - 1)
-    A = F*k*numpy.sqrt((Kbar**2*gamma_I**2 + 2*Kbar**2*gamma_I + Kbar**2*gamma_R**2 + Kbar**2 + 2*Kbar*gamma1*gamma_R*k - 2*Kbar*gamma_I**2 + 2*Kbar*gamma_I*k - 4*Kbar*gamma_I - 2*Kbar*gamma_R**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_I**2 - 2*gamma1**2*gamma_I*k + 2*gamma1**2*gamma_I + gamma1**2*gamma_R**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_I**2 - 2*gamma_I*k + 2*gamma_I + gamma_R**2 + k**2 - 2*k + 1)**(-1.0))
-    return A*numpy.sqrt(gamma_I**2 - 2*gamma_I*k + 2*gamma_I + gamma_R**2 + k**2 - 2*k + 1)/k
+    z0 = Kbar + k - 1
+    z1 = z0**2
+    z2 = 1/(gamma_n**2 + z1)
+    M_0 = numpy.mean(z2)
+    M_1 = numpy.mean(gamma_n*z2)
+    z3 = 1/(M_0**2*z1 + M_1**2)
+    gamma_R = M_1*z3
+    gamma_I = z0*(-M_0*z3 + 1)
+    z4 = Kbar**2
+    z5 = gamma1**2
+    z6 = 2*Kbar
+    z7 = gamma_I**2
+    z8 = gamma_R**2
+    z9 = k**2
+    z10 = 2*k
+    z11 = 2*gamma_I
+    z12 = k*z6
+    z13 = gamma_I*z10
+    z14 = -z10 + z11 - z13 + z7 + z8 + z9 + 1
+    A = (
+        F*k/numpy.sqrt(-4*Kbar*gamma_I + gamma1*gamma_R*z12 + gamma_I*z12 - z10*z5 + z11*z4 + z11*z5 + z12 -
+        z13*z5 + z14 + z4*z7 + z4*z8 + z4 + z5*z7 + z5*z8 + z5*z9 + z5 - z6*z7 - z6*z8 - z6)
+    )
+    return A*numpy.sqrt(z14)/k
 
 
 def second_order_r(Kbar, k, gamma_n):
@@ -771,11 +1300,17 @@ def second_order_r(Kbar, k, gamma_n):
     k : k = K / N, pairwise coupling of oscillator 1 with each Omega-set oscillator
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    M_0 = numpy.mean((gamma_n**2 + (Kbar + k - 1)**2)**(-1.0))
-    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar + k - 1)**2))
-    gamma_R = M_1/(M_0**2*(Kbar + k - 1)**2 + M_1**2)
-    gamma_I = (-M_0/(M_0**2*(Kbar + k - 1)**2 + M_1**2) + 1)*(Kbar + k - 1)
-    return k**2/(gamma_I**2 - 2*gamma_I*k + 2*gamma_I + gamma_R**2 + k**2 - 2*k + 1)
+    z0 = Kbar + k - 1
+    z1 = z0**2
+    z2 = 1/(gamma_n**2 + z1)
+    M_0 = numpy.mean(z2)
+    M_1 = numpy.mean(gamma_n*z2)
+    z3 = 1/(M_0**2*z1 + M_1**2)
+    gamma_R = M_1*z3
+    gamma_I = z0*(-M_0*z3 + 1)
+    z4 = k**2
+    z5 = 2*k
+    return z4/(gamma_I**2 - gamma_I*z5 + 2*gamma_I + gamma_R**2 + z4 - z5 + 1)
 
 
 def second_order_Theta0(Kbar, k, F, gamma1, gamma_mean, gamma_n):
@@ -791,13 +1326,36 @@ def second_order_Theta0(Kbar, k, F, gamma1, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    M_0 = numpy.mean((gamma_n**2 + (Kbar + k - 1)**2)**(-1.0))
-    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar + k - 1)**2))
-    gamma_R = M_1/(M_0**2*(Kbar + k - 1)**2 + M_1**2)
-    gamma_I = (-M_0/(M_0**2*(Kbar + k - 1)**2 + M_1**2) + 1)*(Kbar + k - 1)
-    A = F*k*numpy.sqrt((Kbar**2*gamma_I**2 + 2*Kbar**2*gamma_I + Kbar**2*gamma_R**2 + Kbar**2 + 2*Kbar*gamma1*gamma_R*k - 2*Kbar*gamma_I**2 + 2*Kbar*gamma_I*k - 4*Kbar*gamma_I - 2*Kbar*gamma_R**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_I**2 - 2*gamma1**2*gamma_I*k + 2*gamma1**2*gamma_I + gamma1**2*gamma_R**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_I**2 - 2*gamma_I*k + 2*gamma_I + gamma_R**2 + k**2 - 2*k + 1)**(-1.0))
-    nu = (1/2)*A**2*(Kbar*gamma_R*k + gamma1*gamma_I**2 - 2*gamma1*gamma_I*k + 2*gamma1*gamma_I + gamma1*gamma_R**2 + gamma1*k**2 - 2*gamma1*k + gamma1)/(k*(Kbar*gamma_mean + gamma1*k))
-    return -gamma_mean*nu/k
+    z0 = Kbar + k - 1
+    z1 = z0**2
+    z2 = 1/(gamma_n**2 + z1)
+    M_0 = numpy.mean(z2)
+    M_1 = numpy.mean(gamma_n*z2)
+    z3 = 1/(M_0**2*z1 + M_1**2)
+    gamma_R = M_1*z3
+    gamma_I = z0*(-M_0*z3 + 1)
+    z4 = 2*Kbar
+    z5 = Kbar**2
+    z6 = gamma1**2
+    z7 = 2*gamma_I
+    z8 = gamma_I**2
+    z9 = gamma_R**2
+    z10 = 2*k
+    z11 = k**2
+    z12 = k*z4
+    z13 = gamma_I*z10
+    z14 = gamma1*k
+    A = (
+        F*k/numpy.sqrt(-4*Kbar*gamma_I + gamma_I*z12 + gamma_R*z14*z4 - z10*z6 - z10 + z11*z6 + z11 + z12 -
+        z13*z6 - z13 - z4*z8 - z4*z9 - z4 + z5*z7 + z5*z8 + z5*z9 + z5 + z6*z7 + z6*z8 + z6*z9 + z6 + z7 + z8
+        + z9 + 1)
+    )
+    z15 = 1/k
+    nu = (
+        (1/2)*A**2*z15*(Kbar*gamma_R*k - gamma1*z10 + gamma1*z11 - gamma1*z13 + gamma1*z7 + gamma1*z8 +
+        gamma1*z9 + gamma1)/(Kbar*gamma_mean + z14)
+    )
+    return -gamma_mean*nu*z15
 
 
 def second_order_eps_amp(Kbar, k, F, gamma1, gamma_n):
@@ -812,12 +1370,32 @@ def second_order_eps_amp(Kbar, k, F, gamma1, gamma_n):
     gamma1 : damping of oscillator 1
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    M_0 = numpy.mean((gamma_n**2 + (Kbar + k - 1)**2)**(-1.0))
-    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar + k - 1)**2))
-    gamma_R = M_1/(M_0**2*(Kbar + k - 1)**2 + M_1**2)
-    gamma_I = (-M_0/(M_0**2*(Kbar + k - 1)**2 + M_1**2) + 1)*(Kbar + k - 1)
-    A = F*k*numpy.sqrt((Kbar**2*gamma_I**2 + 2*Kbar**2*gamma_I + Kbar**2*gamma_R**2 + Kbar**2 + 2*Kbar*gamma1*gamma_R*k - 2*Kbar*gamma_I**2 + 2*Kbar*gamma_I*k - 4*Kbar*gamma_I - 2*Kbar*gamma_R**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_I**2 - 2*gamma1**2*gamma_I*k + 2*gamma1**2*gamma_I + gamma1**2*gamma_R**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_I**2 - 2*gamma_I*k + 2*gamma_I + gamma_R**2 + k**2 - 2*k + 1)**(-1.0))
-    return A*numpy.sqrt((gamma_I**2 + gamma_R**2 - 2*gamma_R*gamma_n + gamma_n**2)/(Kbar**2 + 2*Kbar*k - 2*Kbar + gamma_n**2 + k**2 - 2*k + 1))
+    z0 = gamma_n**2
+    z1 = Kbar + k - 1
+    z2 = z1**2
+    z3 = 1/(z0 + z2)
+    M_0 = numpy.mean(z3)
+    M_1 = numpy.mean(gamma_n*z3)
+    z4 = 1/(M_0**2*z2 + M_1**2)
+    gamma_R = M_1*z4
+    gamma_I = z1*(-M_0*z4 + 1)
+    z5 = gamma1**2
+    z6 = 2*gamma_I
+    z7 = Kbar**2
+    z8 = gamma_I**2
+    z9 = gamma_R**2
+    z10 = k**2
+    z11 = 2*k
+    z12 = gamma_I*z11
+    z13 = 2*Kbar
+    z14 = k*z13
+    z15 = z8 + z9
+    z16 = z10 - z11 - z13 + z14 + z7 + 1
+    A = (
+        F*k/numpy.sqrt(-4*Kbar*gamma_I + gamma1*gamma_R*z14 + gamma_I*z14 + z10*z5 - z11*z5 - z12*z5 - z12 -
+        z13*z8 - z13*z9 + z15 + z16 + z5*z6 + z5*z8 + z5*z9 + z5 + z6*z7 + z6 + z7*z8 + z7*z9)
+    )
+    return A*numpy.sqrt((-2*gamma_R*gamma_n + z0 + z15)/(z0 + z16))
 
 
 def second_order_eps_mean(Kbar, k, F, gamma1, gamma_mean, gamma_n):
@@ -833,13 +1411,36 @@ def second_order_eps_mean(Kbar, k, F, gamma1, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    M_0 = numpy.mean((gamma_n**2 + (Kbar + k - 1)**2)**(-1.0))
-    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar + k - 1)**2))
-    gamma_R = M_1/(M_0**2*(Kbar + k - 1)**2 + M_1**2)
-    gamma_I = (-M_0/(M_0**2*(Kbar + k - 1)**2 + M_1**2) + 1)*(Kbar + k - 1)
-    A = F*k*numpy.sqrt((Kbar**2*gamma_I**2 + 2*Kbar**2*gamma_I + Kbar**2*gamma_R**2 + Kbar**2 + 2*Kbar*gamma1*gamma_R*k - 2*Kbar*gamma_I**2 + 2*Kbar*gamma_I*k - 4*Kbar*gamma_I - 2*Kbar*gamma_R**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_I**2 - 2*gamma1**2*gamma_I*k + 2*gamma1**2*gamma_I + gamma1**2*gamma_R**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_I**2 - 2*gamma_I*k + 2*gamma_I + gamma_R**2 + k**2 - 2*k + 1)**(-1.0))
-    nu = (1/2)*A**2*(Kbar*gamma_R*k + gamma1*gamma_I**2 - 2*gamma1*gamma_I*k + 2*gamma1*gamma_I + gamma1*gamma_R**2 + gamma1*k**2 - 2*gamma1*k + gamma1)/(k*(Kbar*gamma_mean + gamma1*k))
-    return nu*(gamma_mean - gamma_n)/(Kbar + k)
+    z0 = Kbar + k
+    z1 = z0 - 1
+    z2 = z1**2
+    z3 = 1/(gamma_n**2 + z2)
+    M_0 = numpy.mean(z3)
+    M_1 = numpy.mean(gamma_n*z3)
+    z4 = 1/(M_0**2*z2 + M_1**2)
+    gamma_R = M_1*z4
+    gamma_I = z1*(-M_0*z4 + 1)
+    z5 = 2*Kbar
+    z6 = Kbar**2
+    z7 = gamma1**2
+    z8 = 2*gamma_I
+    z9 = gamma_I**2
+    z10 = gamma_R**2
+    z11 = 2*k
+    z12 = k**2
+    z13 = k*z5
+    z14 = gamma_I*z11
+    z15 = gamma1*k
+    A = (
+        F*k/numpy.sqrt(-4*Kbar*gamma_I + gamma_I*z13 + gamma_R*z15*z5 - z10*z5 + z10*z6 + z10*z7 + z10 -
+        z11*z7 - z11 + z12*z7 + z12 + z13 - z14*z7 - z14 - z5*z9 - z5 + z6*z8 + z6*z9 + z6 + z7*z8 + z7*z9 +
+        z7 + z8 + z9 + 1)
+    )
+    nu = (
+        (1/2)*A**2*(Kbar*gamma_R*k + gamma1*z10 - gamma1*z11 + gamma1*z12 - gamma1*z14 + gamma1*z8 + gamma1*z9
+        + gamma1)/(k*(Kbar*gamma_mean + z15))
+    )
+    return nu*(gamma_mean - gamma_n)/z0
 
 
 def second_order_w1_Omega(N, Kbar, k, F, gamma1, gamma_mean, gamma_n):
@@ -857,13 +1458,50 @@ def second_order_w1_Omega(N, Kbar, k, F, gamma1, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    M_0 = numpy.mean((gamma_n**2 + (Kbar + k - 1)**2)**(-1.0))
-    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar + k - 1)**2))
-    gamma_R = M_1/(M_0**2*(Kbar + k - 1)**2 + M_1**2)
-    gamma_I = (-M_0/(M_0**2*(Kbar + k - 1)**2 + M_1**2) + 1)*(Kbar + k - 1)
-    A = F*k*numpy.sqrt((Kbar**2*gamma_I**2 + 2*Kbar**2*gamma_I + Kbar**2*gamma_R**2 + Kbar**2 + 2*Kbar*gamma1*gamma_R*k - 2*Kbar*gamma_I**2 + 2*Kbar*gamma_I*k - 4*Kbar*gamma_I - 2*Kbar*gamma_R**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_I**2 - 2*gamma1**2*gamma_I*k + 2*gamma1**2*gamma_I + gamma1**2*gamma_R**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_I**2 - 2*gamma_I*k + 2*gamma_I + gamma_R**2 + k**2 - 2*k + 1)**(-1.0))
-    nu = (1/2)*A**2*(Kbar*gamma_R*k + gamma1*gamma_I**2 - 2*gamma1*gamma_I*k + 2*gamma1*gamma_I + gamma1*gamma_R**2 + gamma1*k**2 - 2*gamma1*k + gamma1)/(k*(Kbar*gamma_mean + gamma1*k))
-    return (N - 1)*numpy.mean((-A**2*Kbar**2*gamma_n + 2*A**2*Kbar*gamma_I*gamma_n - 2*A**2*Kbar*gamma_n*k + 2*A**2*Kbar*gamma_n - A**2*gamma_I**2*gamma_n + 2*A**2*gamma_I*gamma_n*k - 2*A**2*gamma_I*gamma_n - A**2*gamma_R**2*gamma_n - A**2*gamma_n*k**2 + 2*A**2*gamma_n*k - A**2*gamma_n - 2*Kbar**2*gamma_n*nu**2 - 4*Kbar*gamma_n*k*nu**2 + 4*Kbar*gamma_n*nu**2 - 2*gamma_n**3*nu**2 - 2*gamma_n*k**2*nu**2 + 4*gamma_n*k*nu**2 - 2*gamma_n*nu**2)/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2))
+    z0 = gamma_n**2
+    z1 = Kbar + k - 1
+    z2 = z1**2
+    z3 = 1/(z0 + z2)
+    M_0 = numpy.mean(z3)
+    M_1 = numpy.mean(gamma_n*z3)
+    z4 = 1/(M_0**2*z2 + M_1**2)
+    gamma_R = M_1*z4
+    gamma_I = z1*(-M_0*z4 + 1)
+    z5 = 2*Kbar
+    z6 = Kbar**2
+    z7 = gamma1**2
+    z8 = 2*gamma_I
+    z9 = gamma_I**2
+    z10 = gamma_R**2
+    z11 = 2*k
+    z12 = k**2
+    z13 = 4*Kbar
+    z14 = k*z5
+    z15 = gamma_I*z11
+    z16 = gamma1*k
+    A = (
+        F*k/numpy.sqrt(-gamma_I*z13 + gamma_I*z14 + gamma_R*z16*z5 - z10*z5 + z10*z6 + z10*z7 + z10 - z11*z7 -
+        z11 + z12*z7 + z12 + z14 - z15*z7 - z15 - z5*z9 - z5 + z6*z8 + z6*z9 + z6 + z7*z8 + z7*z9 + z7 + z8 +
+        z9 + 1)
+    )
+    z17 = A**2
+    nu = (
+        (1/2)*z17*(Kbar*gamma_R*k + gamma1*z10 - gamma1*z11 + gamma1*z12 - gamma1*z15 + gamma1*z8 + gamma1*z9
+        + gamma1)/(k*(Kbar*gamma_mean + z16))
+    )
+    z18 = k*z13
+    z19 = 2*z6
+    z20 = 2*z12
+    z21 = gamma_n*z17
+    z22 = nu**2
+    z23 = 2*z22
+    z24 = gamma_n*z22
+    return (
+        (N - 1)*numpy.mean((2*Kbar*gamma_I*gamma_n*z17 + 2*Kbar*gamma_n*z17 + 4*Kbar*gamma_n*z22 +
+        2*gamma_I*gamma_n*k*z17 - gamma_n**3*z23 + 2*gamma_n*k*z17 + 4*gamma_n*k*z22 - gamma_n*z23 - z10*z21 -
+        z12*z21 - z14*z21 - z18*z24 - z19*z24 - z20*z24 - z21*z6 - z21*z8 - z21*z9 - z21)/(-4*k + 2*z0 - z13 +
+        z18 + z19 + z20 + 2))
+    )
 
 
 def second_order_w1_Gamma(Kbar, k, F, gamma1, gamma_mean, gamma_n):
@@ -880,12 +1518,79 @@ def second_order_w1_Gamma(Kbar, k, F, gamma1, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    M_0 = numpy.mean((gamma_n**2 + (Kbar + k - 1)**2)**(-1.0))
-    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar + k - 1)**2))
-    gamma_R = M_1/(M_0**2*(Kbar + k - 1)**2 + M_1**2)
-    gamma_I = (-M_0/(M_0**2*(Kbar + k - 1)**2 + M_1**2) + 1)*(Kbar + k - 1)
-    A = F*k*numpy.sqrt((Kbar**2*gamma_I**2 + 2*Kbar**2*gamma_I + Kbar**2*gamma_R**2 + Kbar**2 + 2*Kbar*gamma1*gamma_R*k - 2*Kbar*gamma_I**2 + 2*Kbar*gamma_I*k - 4*Kbar*gamma_I - 2*Kbar*gamma_R**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_I**2 - 2*gamma1**2*gamma_I*k + 2*gamma1**2*gamma_I + gamma1**2*gamma_R**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_I**2 - 2*gamma_I*k + 2*gamma_I + gamma_R**2 + k**2 - 2*k + 1)**(-1.0))
-    return -1/4*A**2*gamma1*(A**2*Kbar**2*gamma_R**2*k**2 + 2*A**2*Kbar*gamma1*gamma_I**2*gamma_R*k - 4*A**2*Kbar*gamma1*gamma_I*gamma_R*k**2 + 4*A**2*Kbar*gamma1*gamma_I*gamma_R*k + 2*A**2*Kbar*gamma1*gamma_R**3*k + 2*A**2*Kbar*gamma1*gamma_R*k**3 - 4*A**2*Kbar*gamma1*gamma_R*k**2 + 2*A**2*Kbar*gamma1*gamma_R*k + A**2*gamma1**2*gamma_I**4 - 4*A**2*gamma1**2*gamma_I**3*k + 4*A**2*gamma1**2*gamma_I**3 + 2*A**2*gamma1**2*gamma_I**2*gamma_R**2 + 6*A**2*gamma1**2*gamma_I**2*k**2 - 12*A**2*gamma1**2*gamma_I**2*k + 6*A**2*gamma1**2*gamma_I**2 - 4*A**2*gamma1**2*gamma_I*gamma_R**2*k + 4*A**2*gamma1**2*gamma_I*gamma_R**2 - 4*A**2*gamma1**2*gamma_I*k**3 + 12*A**2*gamma1**2*gamma_I*k**2 - 12*A**2*gamma1**2*gamma_I*k + 4*A**2*gamma1**2*gamma_I + A**2*gamma1**2*gamma_R**4 + 2*A**2*gamma1**2*gamma_R**2*k**2 - 4*A**2*gamma1**2*gamma_R**2*k + 2*A**2*gamma1**2*gamma_R**2 + A**2*gamma1**2*k**4 - 4*A**2*gamma1**2*k**3 + 6*A**2*gamma1**2*k**2 - 4*A**2*gamma1**2*k + A**2*gamma1**2 + 2*Kbar**2*gamma_I**2*gamma_mean**2 - 4*Kbar**2*gamma_I*gamma_mean**2*k + 4*Kbar**2*gamma_I*gamma_mean**2 + 2*Kbar**2*gamma_R**2*gamma_mean**2 + 2*Kbar**2*gamma_mean**2*k**2 - 4*Kbar**2*gamma_mean**2*k + 2*Kbar**2*gamma_mean**2 + 4*Kbar*gamma1*gamma_I**2*gamma_mean*k - 8*Kbar*gamma1*gamma_I*gamma_mean*k**2 + 8*Kbar*gamma1*gamma_I*gamma_mean*k + 4*Kbar*gamma1*gamma_R**2*gamma_mean*k + 4*Kbar*gamma1*gamma_mean*k**3 - 8*Kbar*gamma1*gamma_mean*k**2 + 4*Kbar*gamma1*gamma_mean*k + 2*gamma1**2*gamma_I**2*k**2 - 4*gamma1**2*gamma_I*k**3 + 4*gamma1**2*gamma_I*k**2 + 2*gamma1**2*gamma_R**2*k**2 + 2*gamma1**2*k**4 - 4*gamma1**2*k**3 + 2*gamma1**2*k**2)/(k**2*(Kbar*gamma_mean + gamma1*k)**2)
+    z0 = Kbar + k - 1
+    z1 = z0**2
+    z2 = 1/(gamma_n**2 + z1)
+    M_0 = numpy.mean(z2)
+    M_1 = numpy.mean(gamma_n*z2)
+    z3 = 1/(M_0**2*z1 + M_1**2)
+    gamma_R = M_1*z3
+    gamma_I = z0*(-M_0*z3 + 1)
+    z4 = 2*Kbar
+    z5 = Kbar**2
+    z6 = gamma1**2
+    z7 = 2*gamma_I
+    z8 = gamma_I**2
+    z9 = gamma_R**2
+    z10 = 2*k
+    z11 = k**2
+    z12 = 4*gamma_I
+    z13 = Kbar*z12
+    z14 = k*z4
+    z15 = gamma_I*z10
+    z16 = z4*z8
+    z17 = gamma1*k
+    z18 = gamma_R*z4
+    z19 = z17*z18
+    z20 = z5*z8
+    z21 = z5*z9
+    z22 = z6*z8
+    z23 = z6*z9
+    z24 = z11*z6
+    A = (
+        F*k/numpy.sqrt(gamma_I*z14 - z10*z6 - z10 + z11 - z13 + z14 - z15*z6 - z15 - z16 + z19 + z20 + z21 +
+        z22 + z23 + z24 - z4*z9 - z4 + z5*z7 + z5 + z6*z7 + z6 + z7 + z8 + z9 + 1)
+    )
+    z25 = Kbar*gamma_mean
+    z26 = z17*z25
+    z27 = 4*z26
+    z28 = A**2
+    z29 = z28*z6
+    z30 = gamma_mean**2
+    z31 = z30*z5
+    z32 = 2*z31
+    z33 = k**3
+    z34 = z33*z6
+    z35 = k**4
+    z36 = gamma1*z25
+    z37 = 8*z11*z36
+    z38 = z12*z29
+    z39 = 4*k
+    z40 = z29*z39
+    z41 = z12*z31
+    z42 = 12*k
+    z43 = z17*z28
+    z44 = gamma_R*z43
+    z45 = 6*z28
+    z46 = z22*z45
+    z47 = gamma_I**3
+    z48 = 4*z29
+    z49 = z23*z28
+    z50 = 2*z30
+    z51 = 2*z11
+    z52 = z11*z28
+    z53 = gamma1*gamma_R*z52
+    z54 = gamma1*z28
+    z55 = z12*z49
+    z56 = z22*z28
+    return (
+        -1/4*z54*(-4*Kbar*z53 + gamma_I**4*z29 + 12*gamma_I*z24*z28 + 8*gamma_I*z26 - gamma_I*z29*z42 -
+        gamma_I*z37 + gamma_R**4*z29 + gamma_R**3*z4*z43 - k*z41 - k*z55 + z11*z32 + z11*z46 + z12*z24 -
+        z12*z34 + z13*z44 - z13*z53 + z16*z44 + z18*z33*z54 + z19*z28 + z20*z50 + z21*z50 + z21*z52 + z22*z51
+        + z23*z51 + z24*z45 + 2*z24 + z27*z8 + z27*z9 + z27 + z29*z35 + z29 - z31*z39 + z32 + 4*z33*z36 -
+        z33*z38 - z33*z48 - 4*z34 + 2*z35*z6 - z37 + z38 - z39*z49 - z40*z47 - z40 + z41 - z42*z56 + z46 +
+        z47*z48 + z49*z51 + 2*z49 + z55 + 2*z56*z9)/(z11*(z17 + z25)**2)
+    )
 
 
 def second_order_w1_F(N, Kbar, k, F, gamma1, gamma_mean, gamma_n):
@@ -903,13 +1608,95 @@ def second_order_w1_F(N, Kbar, k, F, gamma1, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    M_0 = numpy.mean((gamma_n**2 + (Kbar + k - 1)**2)**(-1.0))
-    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar + k - 1)**2))
-    gamma_R = M_1/(M_0**2*(Kbar + k - 1)**2 + M_1**2)
-    gamma_I = (-M_0/(M_0**2*(Kbar + k - 1)**2 + M_1**2) + 1)*(Kbar + k - 1)
-    A = F*k*numpy.sqrt((Kbar**2*gamma_I**2 + 2*Kbar**2*gamma_I + Kbar**2*gamma_R**2 + Kbar**2 + 2*Kbar*gamma1*gamma_R*k - 2*Kbar*gamma_I**2 + 2*Kbar*gamma_I*k - 4*Kbar*gamma_I - 2*Kbar*gamma_R**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_I**2 - 2*gamma1**2*gamma_I*k + 2*gamma1**2*gamma_I + gamma1**2*gamma_R**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_I**2 - 2*gamma_I*k + 2*gamma_I + gamma_R**2 + k**2 - 2*k + 1)**(-1.0))
-    nu = (1/2)*A**2*(Kbar*gamma_R*k + gamma1*gamma_I**2 - 2*gamma1*gamma_I*k + 2*gamma1*gamma_I + gamma1*gamma_R**2 + gamma1*k**2 - 2*gamma1*k + gamma1)/(k*(Kbar*gamma_mean + gamma1*k))
-    return -(N - 1)*numpy.mean((-A**2*Kbar**2*gamma_n + 2*A**2*Kbar*gamma_I*gamma_n - 2*A**2*Kbar*gamma_n*k + 2*A**2*Kbar*gamma_n - A**2*gamma_I**2*gamma_n + 2*A**2*gamma_I*gamma_n*k - 2*A**2*gamma_I*gamma_n - A**2*gamma_R**2*gamma_n - A**2*gamma_n*k**2 + 2*A**2*gamma_n*k - A**2*gamma_n - 2*Kbar**2*gamma_n*nu**2 - 4*Kbar*gamma_n*k*nu**2 + 4*Kbar*gamma_n*nu**2 - 2*gamma_n**3*nu**2 - 2*gamma_n*k**2*nu**2 + 4*gamma_n*k*nu**2 - 2*gamma_n*nu**2)/(2*Kbar**2 + 4*Kbar*k - 4*Kbar + 2*gamma_n**2 + 2*k**2 - 4*k + 2)) - (-A**4*Kbar**2*gamma1*gamma_R**2*k**2 - 2*A**4*Kbar*gamma1**2*gamma_I**2*gamma_R*k + 4*A**4*Kbar*gamma1**2*gamma_I*gamma_R*k**2 - 4*A**4*Kbar*gamma1**2*gamma_I*gamma_R*k - 2*A**4*Kbar*gamma1**2*gamma_R**3*k - 2*A**4*Kbar*gamma1**2*gamma_R*k**3 + 4*A**4*Kbar*gamma1**2*gamma_R*k**2 - 2*A**4*Kbar*gamma1**2*gamma_R*k - A**4*gamma1**3*gamma_I**4 + 4*A**4*gamma1**3*gamma_I**3*k - 4*A**4*gamma1**3*gamma_I**3 - 2*A**4*gamma1**3*gamma_I**2*gamma_R**2 - 6*A**4*gamma1**3*gamma_I**2*k**2 + 12*A**4*gamma1**3*gamma_I**2*k - 6*A**4*gamma1**3*gamma_I**2 + 4*A**4*gamma1**3*gamma_I*gamma_R**2*k - 4*A**4*gamma1**3*gamma_I*gamma_R**2 + 4*A**4*gamma1**3*gamma_I*k**3 - 12*A**4*gamma1**3*gamma_I*k**2 + 12*A**4*gamma1**3*gamma_I*k - 4*A**4*gamma1**3*gamma_I - A**4*gamma1**3*gamma_R**4 - 2*A**4*gamma1**3*gamma_R**2*k**2 + 4*A**4*gamma1**3*gamma_R**2*k - 2*A**4*gamma1**3*gamma_R**2 - A**4*gamma1**3*k**4 + 4*A**4*gamma1**3*k**3 - 6*A**4*gamma1**3*k**2 + 4*A**4*gamma1**3*k - A**4*gamma1**3 - 2*A**2*Kbar**2*gamma1*gamma_I**2*gamma_mean**2 + 4*A**2*Kbar**2*gamma1*gamma_I*gamma_mean**2*k - 4*A**2*Kbar**2*gamma1*gamma_I*gamma_mean**2 - 2*A**2*Kbar**2*gamma1*gamma_R**2*gamma_mean**2 - 2*A**2*Kbar**2*gamma1*gamma_mean**2*k**2 + 4*A**2*Kbar**2*gamma1*gamma_mean**2*k - 2*A**2*Kbar**2*gamma1*gamma_mean**2 - 4*A**2*Kbar*gamma1**2*gamma_I**2*gamma_mean*k + 8*A**2*Kbar*gamma1**2*gamma_I*gamma_mean*k**2 - 8*A**2*Kbar*gamma1**2*gamma_I*gamma_mean*k - 4*A**2*Kbar*gamma1**2*gamma_R**2*gamma_mean*k - 4*A**2*Kbar*gamma1**2*gamma_mean*k**3 + 8*A**2*Kbar*gamma1**2*gamma_mean*k**2 - 4*A**2*Kbar*gamma1**2*gamma_mean*k - 2*A**2*gamma1**3*gamma_I**2*k**2 + 4*A**2*gamma1**3*gamma_I*k**3 - 4*A**2*gamma1**3*gamma_I*k**2 - 2*A**2*gamma1**3*gamma_R**2*k**2 - 2*A**2*gamma1**3*k**4 + 4*A**2*gamma1**3*k**3 - 2*A**2*gamma1**3*k**2)/(4*Kbar**2*gamma_mean**2*k**2 + 8*Kbar*gamma1*gamma_mean*k**3 + 4*gamma1**2*k**4)
+    z0 = gamma_n**2
+    z1 = Kbar + k - 1
+    z2 = z1**2
+    z3 = 1/(z0 + z2)
+    M_0 = numpy.mean(z3)
+    M_1 = numpy.mean(gamma_n*z3)
+    z4 = 1/(M_0**2*z2 + M_1**2)
+    gamma_R = M_1*z4
+    gamma_I = z1*(-M_0*z4 + 1)
+    z5 = 2*Kbar
+    z6 = Kbar**2
+    z7 = gamma1**2
+    z8 = 2*gamma_I
+    z9 = gamma_I**2
+    z10 = gamma_R**2
+    z11 = 2*k
+    z12 = k**2
+    z13 = 4*Kbar
+    z14 = gamma_I*z13
+    z15 = k*z5
+    z16 = gamma_I*z11
+    z17 = gamma1*k
+    z18 = gamma_R*z5
+    z19 = z6*z9
+    z20 = z10*z6
+    z21 = z7*z9
+    z22 = z10*z7
+    A = (
+        F*k/numpy.sqrt(gamma_I*z15 - z10*z5 + z10 - z11*z7 - z11 + z12*z7 + z12 - z14 + z15 - z16*z7 - z16 +
+        z17*z18 + z19 + z20 + z21 + z22 - z5*z9 - z5 + z6*z8 + z6 + z7*z8 + z7 + z8 + z9 + 1)
+    )
+    z23 = A**2
+    z24 = Kbar*gamma_mean
+    z25 = gamma_R*k
+    z26 = gamma1*z12
+    nu = (
+        (1/2)*z23*(Kbar*z25 + gamma1*z10 - gamma1*z11 - gamma1*z16 + gamma1*z8 + gamma1*z9 + gamma1 +
+        z26)/(k*(z17 + z24))
+    )
+    z27 = 4*k
+    z28 = k*z13
+    z29 = 2*z6
+    z30 = 2*z12
+    z31 = gamma_n*z23
+    z32 = nu**2
+    z33 = 2*z32
+    z34 = gamma_n*z32
+    z35 = k**4
+    z36 = 4*z7
+    z37 = k**3
+    z38 = z24*z37
+    z39 = 4*z12
+    z40 = gamma_mean**2
+    z41 = z40*z6
+    z42 = A**4
+    z43 = gamma1**3
+    z44 = z42*z43
+    z45 = 4*z44
+    z46 = gamma_I*z45
+    z47 = z23*z43
+    z48 = z30*z47
+    z49 = 6*z44
+    z50 = z49*z9
+    z51 = gamma_I**3
+    z52 = z10*z44
+    z53 = 2*z52
+    z54 = z23*z24
+    z55 = z54*z7
+    z56 = z42*z7
+    z57 = z15*z56
+    z58 = gamma1*z23
+    z59 = z40*z58
+    z60 = z27*z54
+    z61 = 2*z59
+    return (
+        -(N - 1)*numpy.mean((2*Kbar*gamma_I*gamma_n*z23 + 2*Kbar*gamma_n*z23 + 4*Kbar*gamma_n*z32 +
+        2*gamma_I*gamma_n*k*z23 - gamma_n**3*z33 + 2*gamma_n*k*z23 + 4*gamma_n*k*z32 - gamma_n*z33 - z10*z31 -
+        z12*z31 - z15*z31 - z28*z34 - z29*z34 - z30*z34 - z31*z6 - z31*z8 - z31*z9 - z31)/(2*z0 - z13 - z27 +
+        z28 + z29 + z30 + 2)) - (4*Kbar*gamma_I*gamma_R*z12*z42*z7 + 8*Kbar*gamma_I*gamma_mean*z12*z23*z7 +
+        4*Kbar*gamma_R*z12*z42*z7 + 8*Kbar*gamma_mean*z12*z23*z7 + 4*gamma1*gamma_I*k*z23*z40*z6 +
+        4*gamma1*k*z23*z40*z6 - gamma_I**4*z44 + 4*gamma_I*k*z10*z42*z43 + 12*gamma_I*k*z42*z43 -
+        8*gamma_I*k*z55 - 12*gamma_I*z12*z44 + 4*gamma_I*z23*z37*z43 + 4*gamma_I*z37*z42*z43 - gamma_I*z39*z47
+        - 4*gamma_I*z41*z58 - gamma_R**4*z44 - gamma_R**3*z57 - gamma_R*z15*z21*z42 - gamma_R*z57 +
+        4*k*z10*z42*z43 + 4*k*z42*z43*z51 + 12*k*z42*z43*z9 + 4*k*z42*z43 - z10*z46 - z10*z48 - z12*z49 -
+        z12*z50 - z14*z25*z56 - z18*z37*z56 - z19*z61 - z20*z26*z42 - z20*z61 - z21*z60 - z22*z60 -
+        z23*z26*z29*z40 - z23*z36*z38 + 4*z23*z37*z43 - z27*z55 - z29*z59 - z30*z52 - z35*z44 - 2*z35*z47 +
+        4*z37*z42*z43 - z44 - z45*z51 - z46 - z48*z9 - z48 - z50 - z53*z9 - z53)/(8*gamma1*z38 + z35*z36 +
+        z39*z41)
+    )
 
 
 def second_order_wn_Omega(Kbar, k, F, gamma1, gamma_mean, gamma_n):
@@ -926,13 +1713,57 @@ def second_order_wn_Omega(Kbar, k, F, gamma1, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    M_0 = numpy.mean((gamma_n**2 + (Kbar + k - 1)**2)**(-1.0))
-    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar + k - 1)**2))
-    gamma_R = M_1/(M_0**2*(Kbar + k - 1)**2 + M_1**2)
-    gamma_I = (-M_0/(M_0**2*(Kbar + k - 1)**2 + M_1**2) + 1)*(Kbar + k - 1)
-    A = F*k*numpy.sqrt((Kbar**2*gamma_I**2 + 2*Kbar**2*gamma_I + Kbar**2*gamma_R**2 + Kbar**2 + 2*Kbar*gamma1*gamma_R*k - 2*Kbar*gamma_I**2 + 2*Kbar*gamma_I*k - 4*Kbar*gamma_I - 2*Kbar*gamma_R**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_I**2 - 2*gamma1**2*gamma_I*k + 2*gamma1**2*gamma_I + gamma1**2*gamma_R**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_I**2 - 2*gamma_I*k + 2*gamma_I + gamma_R**2 + k**2 - 2*k + 1)**(-1.0))
-    nu = (1/2)*A**2*(Kbar*gamma_R*k + gamma1*gamma_I**2 - 2*gamma1*gamma_I*k + 2*gamma1*gamma_I + gamma1*gamma_R**2 + gamma1*k**2 - 2*gamma1*k + gamma1)/(k*(Kbar*gamma_mean + gamma1*k))
-    return -1/2*Kbar*(A**2*Kbar**2*gamma_R - A**2*Kbar**2*gamma_n + A**2*Kbar*gamma_I*gamma_n + 2*A**2*Kbar*gamma_R*k - A**2*Kbar*gamma_R - 2*A**2*Kbar*gamma_n*k + A**2*Kbar*gamma_n + A**2*gamma_I*gamma_n*k + A**2*gamma_R*k**2 - A**2*gamma_R*k - A**2*gamma_n*k**2 + A**2*gamma_n*k + 2*Kbar**2*gamma_mean*nu**2 - 2*Kbar**2*gamma_n*nu**2 + 4*Kbar*gamma_mean*k*nu**2 - 4*Kbar*gamma_mean*nu**2 - 4*Kbar*gamma_n*k*nu**2 + 4*Kbar*gamma_n*nu**2 + 2*gamma_mean*gamma_n**2*nu**2 + 2*gamma_mean*k**2*nu**2 - 4*gamma_mean*k*nu**2 + 2*gamma_mean*nu**2 - 2*gamma_n**3*nu**2 - 2*gamma_n*k**2*nu**2 + 4*gamma_n*k*nu**2 - 2*gamma_n*nu**2)/((Kbar + k)*(Kbar**2 + 2*Kbar*k - 2*Kbar + gamma_n**2 + k**2 - 2*k + 1))
+    z0 = gamma_n**2
+    z1 = Kbar + k
+    z2 = z1 - 1
+    z3 = z2**2
+    z4 = 1/(z0 + z3)
+    M_0 = numpy.mean(z4)
+    M_1 = numpy.mean(gamma_n*z4)
+    z5 = 1/(M_0**2*z3 + M_1**2)
+    gamma_R = M_1*z5
+    gamma_I = z2*(-M_0*z5 + 1)
+    z6 = gamma_I**2
+    z7 = gamma1**2
+    z8 = gamma_R**2
+    z9 = 2*gamma_I
+    z10 = Kbar**2
+    z11 = k**2
+    z12 = 4*Kbar
+    z13 = 2*k
+    z14 = gamma_I*z13
+    z15 = 2*Kbar
+    z16 = k*z15
+    z17 = gamma1*k
+    z18 = z10 + z11 - z13 - z15 + z16 + 1
+    A = (
+        F*k/numpy.sqrt(-gamma_I*z12 + gamma_I*z16 + gamma_R*z15*z17 + z10*z6 + z10*z8 + z10*z9 + z11*z7 -
+        z13*z7 - z14*z7 - z14 - z15*z6 - z15*z8 + z18 + z6*z7 + z6 + z7*z8 + z7*z9 + z7 + z8 + z9)
+    )
+    z19 = A**2
+    z20 = Kbar*gamma_mean
+    z21 = Kbar*gamma_R
+    nu = (
+        (1/2)*z19*(gamma1*z11 - gamma1*z13 - gamma1*z14 + gamma1*z6 + gamma1*z8 + gamma1*z9 + gamma1 +
+        k*z21)/(k*(z17 + z20))
+    )
+    z22 = nu**2
+    z23 = 2*z22
+    z24 = gamma_mean*z23
+    z25 = gamma_n*z23
+    z26 = gamma_n*z19
+    z27 = Kbar*z26
+    z28 = k*z26
+    z29 = gamma_R*z19
+    z30 = 4*z22
+    z31 = z20*z30
+    z32 = gamma_n*z12*z22
+    z33 = k*z30
+    return (
+        -1/2*Kbar*(gamma_I*z27 + gamma_I*z28 - gamma_mean*z33 - gamma_n**3*z23 + gamma_n*z33 - k*z29 + k*z31 -
+        k*z32 + z0*z24 + z10*z24 - z10*z25 - z10*z26 + z10*z29 + z11*z24 - z11*z25 - z11*z26 + z11*z29 -
+        z16*z26 + z16*z29 - z19*z21 + z24 - z25 + z27 + z28 - z31 + z32)/(z1*(z0 + z18))
+    )
 
 
 def second_order_wn_Gamma(Kbar, k, F, gamma1, gamma_mean, gamma_n):
@@ -949,13 +1780,45 @@ def second_order_wn_Gamma(Kbar, k, F, gamma1, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    M_0 = numpy.mean((gamma_n**2 + (Kbar + k - 1)**2)**(-1.0))
-    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar + k - 1)**2))
-    gamma_R = M_1/(M_0**2*(Kbar + k - 1)**2 + M_1**2)
-    gamma_I = (-M_0/(M_0**2*(Kbar + k - 1)**2 + M_1**2) + 1)*(Kbar + k - 1)
-    A = F*k*numpy.sqrt((Kbar**2*gamma_I**2 + 2*Kbar**2*gamma_I + Kbar**2*gamma_R**2 + Kbar**2 + 2*Kbar*gamma1*gamma_R*k - 2*Kbar*gamma_I**2 + 2*Kbar*gamma_I*k - 4*Kbar*gamma_I - 2*Kbar*gamma_R**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_I**2 - 2*gamma1**2*gamma_I*k + 2*gamma1**2*gamma_I + gamma1**2*gamma_R**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_I**2 - 2*gamma_I*k + 2*gamma_I + gamma_R**2 + k**2 - 2*k + 1)**(-1.0))
-    nu = (1/2)*A**2*(Kbar*gamma_R*k + gamma1*gamma_I**2 - 2*gamma1*gamma_I*k + 2*gamma1*gamma_I + gamma1*gamma_R**2 + gamma1*k**2 - 2*gamma1*k + gamma1)/(k*(Kbar*gamma_mean + gamma1*k))
-    return -1/2*gamma_n*(A**2*Kbar**2 - 2*A**2*Kbar*gamma_I + 2*A**2*Kbar*k - 2*A**2*Kbar + A**2*gamma_I**2 - 2*A**2*gamma_I*k + 2*A**2*gamma_I + A**2*gamma_R**2 + A**2*k**2 - 2*A**2*k + A**2 + 2*Kbar**2*nu**2 + 4*Kbar*k*nu**2 - 4*Kbar*nu**2 + 2*gamma_n**2*nu**2 + 2*k**2*nu**2 - 4*k*nu**2 + 2*nu**2)/(Kbar**2 + 2*Kbar*k - 2*Kbar + gamma_n**2 + k**2 - 2*k + 1)
+    z0 = gamma_n**2
+    z1 = Kbar + k - 1
+    z2 = z1**2
+    z3 = 1/(z0 + z2)
+    M_0 = numpy.mean(z3)
+    M_1 = numpy.mean(gamma_n*z3)
+    z4 = 1/(M_0**2*z2 + M_1**2)
+    gamma_R = M_1*z4
+    gamma_I = z1*(-M_0*z4 + 1)
+    z5 = gamma_I**2
+    z6 = gamma1**2
+    z7 = gamma_R**2
+    z8 = 2*gamma_I
+    z9 = Kbar**2
+    z10 = k**2
+    z11 = 4*Kbar
+    z12 = 2*k
+    z13 = gamma_I*z12
+    z14 = 2*Kbar
+    z15 = k*z14
+    z16 = gamma1*k
+    z17 = z10 - z12 - z14 + z15 + z9 + 1
+    A = (
+        F*k/numpy.sqrt(-gamma_I*z11 + gamma_I*z15 + gamma_R*z14*z16 + z10*z6 - z12*z6 - z13*z6 - z13 - z14*z5
+        - z14*z7 + z17 + z5*z6 + z5*z9 + z5 + z6*z7 + z6*z8 + z6 + z7*z9 + z7 + z8*z9 + z8)
+    )
+    z18 = A**2
+    nu = (
+        (1/2)*z18*(Kbar*gamma_R*k + gamma1*z10 - gamma1*z12 - gamma1*z13 + gamma1*z5 + gamma1*z7 + gamma1*z8 +
+        gamma1)/(k*(Kbar*gamma_mean + z16))
+    )
+    z19 = nu**2
+    z20 = 2*z19
+    z21 = z14*z18
+    z22 = z11*z19
+    return (
+        -1/2*gamma_n*(-gamma_I*z21 - 4*k*z19 + k*z22 + z0*z20 + z10*z18 + z10*z20 - z12*z18 - z13*z18 +
+        z15*z18 + z18*z5 + z18*z7 + z18*z8 + z18*z9 + z18 + z20*z9 + z20 - z21 - z22)/(z0 + z17)
+    )
 
 
 def second_order_wn_F(Kbar, k, F, gamma1, gamma_mean, gamma_n):
@@ -972,10 +1835,62 @@ def second_order_wn_F(Kbar, k, F, gamma1, gamma_mean, gamma_n):
     gamma_mean : <gamma>, mean damping over the Omega-set
     gamma_n : damping of Omega-set oscillators (float or ndarray; the result broadcasts)
     """
-    M_0 = numpy.mean((gamma_n**2 + (Kbar + k - 1)**2)**(-1.0))
-    M_1 = numpy.mean(gamma_n/(gamma_n**2 + (Kbar + k - 1)**2))
-    gamma_R = M_1/(M_0**2*(Kbar + k - 1)**2 + M_1**2)
-    gamma_I = (-M_0/(M_0**2*(Kbar + k - 1)**2 + M_1**2) + 1)*(Kbar + k - 1)
-    A = F*k*numpy.sqrt((Kbar**2*gamma_I**2 + 2*Kbar**2*gamma_I + Kbar**2*gamma_R**2 + Kbar**2 + 2*Kbar*gamma1*gamma_R*k - 2*Kbar*gamma_I**2 + 2*Kbar*gamma_I*k - 4*Kbar*gamma_I - 2*Kbar*gamma_R**2 + 2*Kbar*k - 2*Kbar + gamma1**2*gamma_I**2 - 2*gamma1**2*gamma_I*k + 2*gamma1**2*gamma_I + gamma1**2*gamma_R**2 + gamma1**2*k**2 - 2*gamma1**2*k + gamma1**2 + gamma_I**2 - 2*gamma_I*k + 2*gamma_I + gamma_R**2 + k**2 - 2*k + 1)**(-1.0))
-    nu = (1/2)*A**2*(Kbar*gamma_R*k + gamma1*gamma_I**2 - 2*gamma1*gamma_I*k + 2*gamma1*gamma_I + gamma1*gamma_R**2 + gamma1*k**2 - 2*gamma1*k + gamma1)/(k*(Kbar*gamma_mean + gamma1*k))
-    return (1/2)*(A**2*Kbar**3*gamma_R - A**2*Kbar**2*gamma_I*gamma_n + 2*A**2*Kbar**2*gamma_R*k - A**2*Kbar**2*gamma_R + A**2*Kbar**2*gamma_n*k - A**2*Kbar**2*gamma_n + A**2*Kbar*gamma_I**2*gamma_n - 3*A**2*Kbar*gamma_I*gamma_n*k + 2*A**2*Kbar*gamma_I*gamma_n + A**2*Kbar*gamma_R**2*gamma_n + A**2*Kbar*gamma_R*k**2 - A**2*Kbar*gamma_R*k + 2*A**2*Kbar*gamma_n*k**2 - 3*A**2*Kbar*gamma_n*k + A**2*Kbar*gamma_n + A**2*gamma_I**2*gamma_n*k - 2*A**2*gamma_I*gamma_n*k**2 + 2*A**2*gamma_I*gamma_n*k + A**2*gamma_R**2*gamma_n*k + A**2*gamma_n*k**3 - 2*A**2*gamma_n*k**2 + A**2*gamma_n*k + 2*Kbar**3*gamma_mean*nu**2 + 4*Kbar**2*gamma_mean*k*nu**2 - 4*Kbar**2*gamma_mean*nu**2 + 2*Kbar**2*gamma_n*k*nu**2 + 2*Kbar*gamma_mean*gamma_n**2*nu**2 + 2*Kbar*gamma_mean*k**2*nu**2 - 4*Kbar*gamma_mean*k*nu**2 + 2*Kbar*gamma_mean*nu**2 + 4*Kbar*gamma_n*k**2*nu**2 - 4*Kbar*gamma_n*k*nu**2 + 2*gamma_n**3*k*nu**2 + 2*gamma_n*k**3*nu**2 - 4*gamma_n*k**2*nu**2 + 2*gamma_n*k*nu**2)/((Kbar + k)*(Kbar**2 + 2*Kbar*k - 2*Kbar + gamma_n**2 + k**2 - 2*k + 1))
+    z0 = gamma_n**2
+    z1 = Kbar + k
+    z2 = z1 - 1
+    z3 = z2**2
+    z4 = 1/(z0 + z3)
+    M_0 = numpy.mean(z4)
+    M_1 = numpy.mean(gamma_n*z4)
+    z5 = 1/(M_0**2*z3 + M_1**2)
+    gamma_R = M_1*z5
+    gamma_I = z2*(-M_0*z5 + 1)
+    z6 = gamma_I**2
+    z7 = gamma1**2
+    z8 = gamma_R**2
+    z9 = 2*gamma_I
+    z10 = Kbar**2
+    z11 = k**2
+    z12 = 4*Kbar
+    z13 = 2*k
+    z14 = gamma_I*z13
+    z15 = 2*Kbar
+    z16 = k*z15
+    z17 = gamma1*k
+    z18 = z10 + z11 - z13 - z15 + z16 + 1
+    A = (
+        F*k/numpy.sqrt(-gamma_I*z12 + gamma_I*z16 + gamma_R*z15*z17 + z10*z6 + z10*z8 + z10*z9 + z11*z7 -
+        z13*z7 - z14*z7 - z14 - z15*z6 - z15*z8 + z18 + z6*z7 + z6 + z7*z8 + z7*z9 + z7 + z8 + z9)
+    )
+    z19 = A**2
+    z20 = Kbar*gamma_mean
+    z21 = Kbar*gamma_R
+    z22 = k*z21
+    nu = (
+        (1/2)*z19*(gamma1*z11 - gamma1*z13 - gamma1*z14 + gamma1*z6 + gamma1*z8 + gamma1*z9 + gamma1 +
+        z22)/(k*(z17 + z20))
+    )
+    z23 = gamma_n*z19
+    z24 = Kbar*z23
+    z25 = k*z23
+    z26 = nu**2
+    z27 = gamma_mean*z26
+    z28 = z15*z27
+    z29 = gamma_n*z26
+    z30 = z13*z29
+    z31 = Kbar**3
+    z32 = gamma_R*z19
+    z33 = k**3
+    z34 = 3*k*z24
+    z35 = 4*z26
+    z36 = z10*z32
+    z37 = z10*z23
+    z38 = z11*z23
+    z39 = gamma_mean*z10*z35
+    z40 = gamma_n*z11
+    return (
+        (1/2)*(gamma_I*z15*z23 - gamma_I*z34 - gamma_I*z37 + gamma_n**3*z13*z26 - k*z12*z29 - k*z20*z35 +
+        k*z39 + z0*z28 + z10*z25 + z10*z30 + z11*z19*z21 + z11*z28 + z12*z26*z40 + z13*z36 + z14*z23 + z15*z38
+        - z19*z22 + z23*z33 + z24*z6 + z24*z8 + z24 + z25*z6 + z25*z8 + z25 + 2*z27*z31 + z28 + 2*z29*z33 +
+        z30 + z31*z32 - z34 - z35*z40 - z36 - z37 - z38*z9 - 2*z38 - z39)/(z1*(z0 + z18))
+    )
