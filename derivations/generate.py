@@ -26,20 +26,7 @@ from .core import STATUS_IDENTICAL, Comparison
 from .identities import all_identities
 from .rates import RATE_NAMES
 from .report import report_source
-from .symbols import (
-    A,
-    Gamma,
-    K,
-    N,
-    a1,
-    cosPhi,
-    gamma1,
-    gamma_mean,
-    k,
-    nu,
-    r,
-    rbar,
-)
+from .symbols import BASE, A, Gamma, K, a1, cosPhi, nu, r, rbar
 
 ROOT = Path(__file__).resolve().parent.parent
 GENERATED = Path("hmfreduced") / "_generated"
@@ -109,7 +96,7 @@ def quantities_1a(D_all: dict) -> tuple[list[Quantity], dict]:
     D = D_all["regime1a"]
     comps, res = D.comparisons, D.results
     # Gamma, c = cos(theta_1 - Theta) and K are computed once at the top of each function that uses them
-    chain = [(Gamma, gamma1 + (N - 1) * gamma_mean), (cosPhi, res["c"]), (K, N * k)]
+    chain = [(Gamma, BASE[Gamma]), (cosPhi, res["c"]), (K, BASE[K])]
     q = [
         Quantity("paper_Phi", sp.asin(paper.sin_Phi_1a), "Phi, lag of Theta behind the force: sin Phi = <gamma>/k "
                  "(Sect. III-A, after Eq. reg1a); nan when <gamma> > k (no locked state).", chain=chain),
@@ -170,7 +157,7 @@ def quantities_1b(D_all: dict) -> tuple[list[Quantity], dict]:
 def quantities_2(D_all: dict) -> tuple[list[Quantity], dict]:
     D, S = D_all["regime2"], D_all["second_order"]
     comps, res = D.comparisons, D.results
-    chain_p = [(Gamma, gamma1 + (N - 1) * gamma_mean), (r, paper.r_def), (rbar, 1 - r), (a1, paper.a1_2),
+    chain_p = [(Gamma, BASE[Gamma]), (r, paper.r_def), (rbar, 1 - r), (a1, paper.a1_2),
                (A, paper.A2), (nu, paper.nu2)]
     chain_d = [(A, sp.sqrt(sp.factor(res["A_sq"]))), (nu, sp.factor(res["nu"]))]
     q = [

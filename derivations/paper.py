@@ -6,14 +6,15 @@ expressions, typed in once, against which :mod:`derivations.generate` checks the
 Where the paper writes an equation of motion, the transcription is its right-hand side (the
 left-hand side is named in the key). Unlabelled printed formulas get a descriptive key.
 
-Symbols are those of :mod:`derivations.symbols`; K, Kbar and Gamma are kept as printed.
+Symbols are those of :mod:`derivations.symbols`; K, Kbar and Gamma are kept as printed. The figure
+captions' parameters are :data:`hmfreduced.validate.CASES` (the report reads them there).
 """
 
 from __future__ import annotations
 
 import sympy as sp
 
-from .symbols import (A, F, Gamma, K, Kbar, N, a1, gamma1, gamma_mean, gamma_n, k, nu, r, rbar, tau)
+from .symbols import A, F, Gamma, K, Kbar, N, a1, gamma1, gamma_mean, gamma_n, k, nu, r, rbar, tau
 
 # ------------------------------------------------------------------ functions of time (Sect. II-III)
 theta1 = sp.Function("theta_1")(tau)
@@ -86,12 +87,9 @@ w1b = {
     "wn_Gamma": -A**2 / 2 * gamma_n * ((Kbar - 1) ** 2 + gamma_mean**2) / _Dn,
     "wn_F": A**2 / 2 * ((Kbar - 1) * Kbar * gamma_mean - gamma_n * (Kbar - 1 - gamma_mean**2)) / _Dn,
 }
-# Sect. IV: the three cases of (w1b) -- boundaries of Kbar
-cases_1b = {"A": "Kbar < 1", "B": "1 < Kbar < 1 + <gamma>^2", "C": "1 + <gamma>^2 < Kbar"}
 
 # ------------------------------------------------------------------------------------- regime 2
 r_def = k**2 / ((k - 1) ** 2 + gamma_mean**2)  # (r)
-rbar_def = 1 - r
 _Z2 = (rbar * Kbar - 1 + r * (N - 1)) ** 2 + (rbar * gamma1 + r * Gamma) ** 2
 a1_2 = F / sp.sqrt(_Z2)  # the unlabelled line above (A2)
 A2 = sp.sqrt(r) * F / sp.sqrt(_Z2)  # (A2)
@@ -108,18 +106,4 @@ w2 = {
     "wn_Omega": w1b["wn_Omega"] + (gamma_n - gamma_mean) * nu**2,
     "wn_Gamma": w1b["wn_Gamma"] - gamma_n * nu**2,
     "wn_F": w1b["wn_F"] + gamma_mean * nu**2,
-}
-
-# --------------------------------------------------------------------------- figure captions
-# Parameters as printed (the captions of Figs. 3 and 4 say K for cases B and C but Kbar for case A).
-figures = {
-    "fig2": {"regime": "1a", "N": 100, "Kbar": 10.0, "F": 100.0, "gamma_mean": 0.2, "sigma_gamma": 0.05,
-             "gamma1": 0.22},
-    "fig3A": {"regime": "1b", "N": 100, "Kbar": 0.8, "F": 100.0, "gamma_mean": 0.2, "sigma_gamma": 0.05,
-              "gamma1": 0.22},
-    "fig3B": {"regime": "1b", "N": 100, "K_or_Kbar": 3.0, "F": 100.0, "gamma_mean": 2.0, "sigma_gamma": 0.5,
-              "gamma1": 1.6},
-    "fig3C": {"regime": "1b", "N": 100, "K_or_Kbar": 1.2, "F": 100.0, "gamma_mean": 0.2, "sigma_gamma": 0.05,
-              "gamma1": 0.22},
-    "fig4": {"regime": "2", "F": 0.5, "gamma1": 10.0, "cases": "as in Fig. 3"},
 }

@@ -59,10 +59,9 @@ def power_terms(drive: Phase, th1: Phase, Th: Phase, thn: Phase, nu, degree: int
     }
 
 
-def average(force, velocity, orders: dict, *, mean_orders: dict | None = None) -> tuple[sp.Expr, sp.Expr]:
-    """(<f><v>, <f~ v~>) each truncated at ``orders`` (``mean_orders`` for <f> and <v> if given)."""
-    mo = mean_orders or orders
-    f_t, v_t = truncate(force, mo), truncate(velocity, mo)
+def average(force, velocity, orders: dict) -> tuple[sp.Expr, sp.Expr]:
+    """(<f><v>, <f~ v~>) each truncated at ``orders``."""
+    f_t, v_t = truncate(force, orders), truncate(velocity, orders)
     f_mean, v_mean = time_average(f_t), time_average(v_t)
     f_osc = truncate(force, orders) - truncate(time_average(truncate(force, orders)), orders)
     v_osc = truncate(velocity, orders) - truncate(time_average(truncate(velocity, orders)), orders)
@@ -70,12 +69,12 @@ def average(force, velocity, orders: dict, *, mean_orders: dict | None = None) -
     return sp.expand(f_mean * v_mean), osc
 
 
-def rates(terms: dict, orders: dict, *, mean_orders: dict | None = None, unit: dict | None = None) -> dict:
+def rates(terms: dict, orders: dict, *, unit: dict | None = None) -> dict:
     """Each rate as mean*mean + oscillating product; bookkeeping symbols set to 1 via ``unit``."""
     out = {}
     for name in RATE_NAMES:
         f, v = terms[name]
-        mm, oo = average(f, v, orders, mean_orders=mean_orders)
+        mm, oo = average(f, v, orders)
         out[name] = {"mean": mm.subs(unit or {}), "osc": oo.subs(unit or {}),
                      "total": sp.expand((mm + oo).subs(unit or {}))}
     return out

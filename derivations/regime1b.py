@@ -161,17 +161,16 @@ def _eta_mean_comparison(mean2, sol):
 
 
 # ---------------------------------------------------------------------------------- (mea): eps_n
-def deviation_comparisons(D: Derivation, dev: dict, sol: dict, label: str, amp_paper, note: str = "") -> None:
+def deviation_comparisons(D: Derivation, dev: dict, sol: dict) -> None:
+    """(eps1b): the amplitude and the constant part of eps_n from (mea) against the printed form."""
     amp2 = simplify_rational((dev[Ec] ** 2 + dev[Es] ** 2).subs(sol))
     A_d = sp.sqrt(simplify_rational(sol[P] ** 2 + sol[Q] ** 2))
-    D.comparisons.append(compare(label, "eps_n amplitude^2", amp2.subs(Kd, Kbar), (amp_paper**2).subs(A, A_d),
-                                 hypotheses="(mea), Kd = Kbar", order="first harmonic, frequency 1 - nu -> 1",
-                                 note=note))
-    D.comparisons.append(compare(label, "eps_n mean", dev[e0].subs(Kd, Kbar).subs(sol), paper.eps1b_mean,
-                                 hypotheses="(mea), Kd = Kbar", order=f"({label}) keeps O(A); the mean is O(nu) = O(A^2)",
-                                 scaling=SCALING_N if label == "eps1b" else {F: F * epsilon}, kept=1,
-                                 param_meaning=MEANING_N if label == "eps1b" else "F",
-                                 display=-(gamma_n - gamma_mean) * sol[nu] / Kbar, note=note))
+    D.comparisons.append(compare("eps1b", "eps_n amplitude^2", amp2.subs(Kd, Kbar), (paper.eps1b_amp**2).subs(A, A_d),
+                                 hypotheses="(mea), Kd = Kbar", order="first harmonic, frequency 1 - nu -> 1"))
+    D.comparisons.append(compare("eps1b", "eps_n mean", dev[e0].subs(Kd, Kbar).subs(sol), paper.eps1b_mean,
+                                 hypotheses="(mea), Kd = Kbar", order="(eps1b) keeps O(A); the mean is O(nu) = O(A^2)",
+                                 scaling=SCALING_N, kept=1, param_meaning=MEANING_N,
+                                 display=-(gamma_n - gamma_mean) * sol[nu] / Kbar))
 
 
 # -------------------------------------------------------------------------------------- the rates
@@ -254,7 +253,7 @@ def derive(reduced: Derivation, reg1: Derivation) -> Derivation:
     dev_paper = {Ec: dev[Ec].subs(Kd, Kbar), Es: dev[Es].subs(Kd, Kbar), e0: 0}
     dev_derived = {Ec: dev[Ec].subs(Kd, Kbar), Es: dev[Es].subs(Kd, Kbar), e0: dev_k[e0].subs(Kd, Kbar)}
     D.results.update({"Ec": dev[Ec], "Es": dev[Es], "e0_mea": dev[e0], "e0_k": dev_k[e0]})
-    deviation_comparisons(D, dev, sol, "eps1b", paper.eps1b_amp)
+    deviation_comparisons(D, dev, sol)
     D.comparisons.append(compare(
         "eps1b", "eps_n mean", dev_k[e0].subs(Kd, Kbar).subs(sol), paper.eps1b_mean,
         hypotheses="(mea) with the k-coupling kept", order="(eps1b) keeps O(A); the mean is O(A^2)",

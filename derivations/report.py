@@ -116,28 +116,34 @@ def _f(x) -> str:
     return f"{x:.4g}"
 
 
+def _figure_label(name: str) -> str:
+    """"fig3B" -> "Fig. 3 B"."""
+    return "Fig. " + name[3] + (" " + name[4:] if name[4:] else "")
+
+
+def _readings(case):
+    """(reading, Kbar) of a caption: Kbar as printed; a printed K read as K (Kbar = K (N-1)/N) and as Kbar."""
+    if case.Kbar is not None:
+        return [(f"Kbar = {case.Kbar:g}", case.Kbar)]
+    return [(f"K = {case.K:g}", case.K * (case.N - 1) / case.N), (f"Kbar = {case.K:g}", case.K)]
+
+
 def figures_section() -> str:
+    from hmfreduced.validate import CASES  # the one catalogue of the figure captions
+
     rows = ["## Figure captions: the a-priori conditions\n",
-            "Ratios computed from the captions (N = 100 everywhere). Fig. 3 and Fig. 4 cases B and C print "
-            "$K$ where case A prints $\\bar K$; both readings are listed (they differ by 1%, and neither changes "
-            "the case: B needs $1<\\bar K<1+\\langle\\gamma\\rangle^2 = 5$, C needs $\\bar K > 1.04$).\n",
+            "Ratios computed from the captions (`hmfreduced.validate.CASES`). Fig. 3 and Fig. 4 cases B and C "
+            "print $K$ where case A prints $\\bar K$; both readings are listed (they differ by 1%, and neither "
+            "changes the case: B needs $1<\\bar K<1+\\langle\\gamma\\rangle^2 = 5$, C needs $\\bar K > 1.04$).\n",
             "| figure | regime | reading | Kbar | k | <gamma>/k | k/<gamma> | Kbar/F | gamma1/F | Gamma/F | F/Kbar | F/gamma1 |",
             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    N = 100
-    cases = [("Fig. 2", "1a", "Kbar = 10", 10.0, 100.0, 0.2, 0.22),
-             ("Fig. 3 A", "1b", "Kbar = 0.8", 0.8, 100.0, 0.2, 0.22),
-             ("Fig. 3 B", "1b", "K = 3", 3.0 * (N - 1) / N, 100.0, 2.0, 1.6),
-             ("Fig. 3 B", "1b", "Kbar = 3", 3.0, 100.0, 2.0, 1.6),
-             ("Fig. 3 C", "1b", "K = 1.2", 1.2 * (N - 1) / N, 100.0, 0.2, 0.22),
-             ("Fig. 3 C", "1b", "Kbar = 1.2", 1.2, 100.0, 0.2, 0.22),
-             ("Fig. 4 A", "2", "Kbar = 0.8", 0.8, 0.5, 0.2, 10.0),
-             ("Fig. 4 B", "2", "K = 3", 3.0 * (N - 1) / N, 0.5, 2.0, 10.0),
-             ("Fig. 4 C", "2", "K = 1.2", 1.2 * (N - 1) / N, 0.5, 0.2, 10.0)]
-    for fig, reg, reading, Kb, F, g, g1 in cases:
-        k = Kb / (N - 1)
-        G = g1 + (N - 1) * g
-        rows.append(f"| {fig} | {reg} | {reading} | {_f(Kb)} | {_f(k)} | {_f(g / k)} | {_f(k / g)} | {_f(Kb / F)} | "
-                    f"{_f(g1 / F)} | {_f(G / F)} | {_f(F / Kb)} | {_f(F / g1)} |")
+    for case in CASES.values():
+        N, F, g, g1 = case.N, case.F, case.gamma_mean, case.gamma1
+        for reading, Kb in _readings(case):
+            k = Kb / (N - 1)
+            G = g1 + (N - 1) * g
+            rows.append(f"| {_figure_label(case.name)} | {case.regime} | {reading} | {_f(Kb)} | {_f(k)} | {_f(g / k)} | "
+                        f"{_f(k / g)} | {_f(Kb / F)} | {_f(g1 / F)} | {_f(G / F)} | {_f(F / Kb)} | {_f(F / g1)} |")
     rows.append("")
     rows.append("* **Fig. 2 cannot be regime 1a as captioned.** $\\bar K = 10$, $N = 100$ give $k = 0.101$, "
                 "below $\\langle\\gamma\\rangle = 0.2$: (reg1a) $\\langle\\gamma\\rangle < k$ fails, and it is also "

@@ -36,8 +36,6 @@ r = sp.Symbol("r", positive=True)
 rbar = sp.Symbol("rbar", positive=True)
 eta = sp.Symbol("eta", real=True)
 Phi = sp.Symbol("Phi", real=True)
-Psi = sp.Symbol("Psi", real=True)
-psi1 = sp.Symbol("psi1", real=True)
 Theta0 = sp.Symbol("Theta0", real=True)
 # stiffness of the deviation equation: Kbar in (mea); Kbar + k <cos(theta_1 - Theta)> when the
 # k-coupling that (mea) drops is kept at its mean value
@@ -52,8 +50,8 @@ delta = sp.Symbol("delta", positive=True)  # deviations epsilon_n inside the Ome
 LATEX = {
     tau: r"\tau", x: "x", N: "N", K: "K", Kbar: r"\bar K", k: "k", F: "F", gamma1: r"\gamma_1",
     gamma_n: r"\gamma_n", gamma_mean: r"\langle\gamma\rangle", Gamma: r"\Gamma", sigma: r"\sigma_\gamma",
-    A: "A", a1: "a_1", nu: r"\nu", r: "r", rbar: r"\bar r", eta: r"\eta", Phi: r"\Phi", Psi: r"\Psi",
-    psi1: r"\psi_1", Theta0: r"\Theta_0", Kd: r"K_d", cosPhi: r"c", epsilon: r"\epsilon", mu: r"\mu",
+    A: "A", a1: "a_1", nu: r"\nu", r: "r", rbar: r"\bar r", eta: r"\eta", Phi: r"\Phi",
+    Theta0: r"\Theta_0", Kd: r"K_d", cosPhi: r"c", epsilon: r"\epsilon", mu: r"\mu",
     delta: r"\delta",
 }
 
