@@ -57,7 +57,7 @@ class Derivation:
     title: str
     steps: list[Step] = field(default_factory=list)
     results: dict[str, sp.Expr] = field(default_factory=dict)
-    comparisons: list["Comparison"] = field(default_factory=list)
+    comparisons: list[Comparison] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
 
     def step(self, name: str, description: str, *, dropped: dict | None = None, **products) -> Step:
@@ -86,10 +86,10 @@ class Phase:
     slow: int
     osc: sp.Expr
 
-    def __sub__(self, other: "Phase") -> "Phase":
+    def __sub__(self, other: Phase) -> Phase:
         return Phase(self.fast - other.fast, self.slow - other.slow, self.osc - other.osc)
 
-    def __add__(self, other: "Phase") -> "Phase":
+    def __add__(self, other: Phase) -> Phase:
         return Phase(self.fast + other.fast, self.slow + other.slow, self.osc + other.osc)
 
     def velocity(self, nu) -> sp.Expr:

@@ -33,7 +33,7 @@ GENERATED = Path("hmfreduced") / "_generated"
 REPORT = Path("derivations") / "REPORT.md"
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def derive_all() -> dict:
     """All derivations, in dependency order (cached: the tests reuse one run)."""
     red = reduction.derive()
@@ -46,7 +46,7 @@ def derive_all() -> dict:
             "second_order": d2o}
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def identities() -> tuple:
     """The exact identities checked on every regime's rates (cached)."""
     return tuple(all_identities(derive_all()))
@@ -162,7 +162,8 @@ def quantities_2(D_all: dict) -> tuple[list[Quantity], dict]:
     chain_d = [(A, sp.sqrt(sp.factor(res["A_sq"]))), (nu, sp.factor(res["nu"]))]
     q = [
         Quantity("paper_r", paper.r_def, "r, Eq. (r)."),
-        Quantity("derived_r", res["r"], "r = A^2/a_1^2 from (mna) at O(F).", status=_status(comps, "r", "paper hypotheses")),
+        Quantity("derived_r", res["r"], "r = A^2/a_1^2 from (mna) at O(F).",
+                 status=_status(comps, "r", "paper hypotheses")),
         Quantity("paper_a1", a1, "a_1, amplitude of oscillator 1 (line above Eq. A2).", chain=chain_p),
         Quantity("derived_a1", sp.sqrt(sp.factor(res["a1_sq"])), "a_1 from the harmonic balance of (m1a)/(mna).",
                  status=_status(comps, "a_1^2", "paper hypotheses")),
@@ -251,13 +252,14 @@ def generated_files() -> dict[Path, str]:
     return dict(_generated_files())
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _generated_files() -> tuple:
     D = derive_all()
     files: dict[Path, str] = {}
     init = ['"""Generated closed forms of the three regimes; written by ``python3 -m derivations.generate``.',
             "", "Do not edit: regenerate instead (``--check`` verifies the checked-in files).", '"""', "",
-            "from . import " + ", ".join(sorted(MODULES)), "", "__all__ = [" + ", ".join(f'"{m}"' for m in sorted(MODULES)) + "]", ""]
+            "from . import " + ", ".join(sorted(MODULES)), "",
+            "__all__ = [" + ", ".join(f'"{m}"' for m in sorted(MODULES)) + "]", ""]
     files[GENERATED / "__init__.py"] = "\n".join(init)
     for mod, (title, fn, doc) in MODULES.items():
         q, status = fn(D)

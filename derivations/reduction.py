@@ -95,7 +95,8 @@ def full_equations(D: Derivation) -> None:
                            (motn, pair_n - gamma_n * d(thetan))):
         if sp.simplify(to_base(written - built)) != 0:
             raise AssertionError("mean-field form of the coupling")
-    D.step("mean-field form", "(K/N) sum_m sin(theta_m - theta_n) = k sin(theta_1 - theta_n) + Kbar R sin(Theta - theta_n) "
+    D.step("mean-field form", "(K/N) sum_m sin(theta_m - theta_n) = k sin(theta_1 - theta_n) "
+           "+ Kbar R sin(Theta - theta_n) "
            "with R exp(i Theta) of (Z), Kbar = (N-1)K/N, k = K/N; exact (the m = n term vanishes)",
            mot1=mot1, motn=motn)
     D.comparisons.append(compare("mot1", "theta_1''", D.product("mot1"), paper.mot1,

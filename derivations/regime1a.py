@@ -75,7 +75,8 @@ def solve_mnr1(D: Derivation, mnr1) -> None:
            residual=residual, roots=sp.Tuple(*sols), stiffness=stiffness, Phi=Phi_sol,
            cos_Phi=sp.sqrt(1 - gamma_mean**2 / k**2))
     D.results["Phi"] = Phi_sol
-    D.comparisons.append(compare("Sect. III-A (after reg1a): sin Phi = <gamma>/k", "Phi", Phi_sol, sp.asin(paper.sin_Phi_1a),
+    D.comparisons.append(compare("Sect. III-A (after reg1a): sin Phi = <gamma>/k", "Phi", Phi_sol,
+                                 sp.asin(paper.sin_Phi_1a),
                                  hypotheses="(mnr1), locked Theta = tau - Phi", order="as (mnr1): zeroth order in eta"))
     D.comparisons.append(compare("reg1a", "existence of the locked state", gamma_mean / k, paper.reg1a,
                                  hypotheses="(mnr1)", order="as (mnr1)",

@@ -238,7 +238,8 @@ def energy_rates(D: Derivation, ph: dict, sol: dict, uv: dict, dev_paper: dict, 
                                      variant="derived", scaling={F: F / epsilon}, kept=0,
                                      param_meaning="1/F (Kbar/F, gamma_1/F)",
                                      note="" if name not in ("w1_Gamma", "w1_F") else
-                                     "the eta' oscillation: -gamma_1 <eta'^2> = -gamma_1 Kbar^2/(2((F-1)^2+gamma_1^2))"))
+                                     "the eta' oscillation: -gamma_1 <eta'^2> = "
+                                     "-gamma_1 Kbar^2/(2((F-1)^2+gamma_1^2))"))
 
 
 def derive(reduced: Derivation, reg1: Derivation) -> Derivation:

@@ -39,7 +39,7 @@ to the order of the regime (see `derivations/rates.py`); this is how the $\nu^2$
 def _tex(e) -> str:
     s = latex(e)
     if len(s) > MAX_LATEX:
-        return r"\text{(long expression: %d characters of LaTeX; see the generated code)}" % len(s)
+        return rf"\text{{(long expression: {len(s)} characters of LaTeX; see the generated code)}}"
     return s
 
 
@@ -135,15 +135,17 @@ def figures_section() -> str:
             "Ratios computed from the captions (`hmfreduced.validate.CASES`). Fig. 3 and Fig. 4 cases B and C "
             "print $K$ where case A prints $\\bar K$; both readings are listed (they differ by 1%, and neither "
             "changes the case: B needs $1<\\bar K<1+\\langle\\gamma\\rangle^2 = 5$, C needs $\\bar K > 1.04$).\n",
-            "| figure | regime | reading | Kbar | k | <gamma>/k | k/<gamma> | Kbar/F | gamma1/F | Gamma/F | F/Kbar | F/gamma1 |",
+            "| figure | regime | reading | Kbar | k | <gamma>/k | k/<gamma> | Kbar/F | gamma1/F | Gamma/F | F/Kbar "
+            "| F/gamma1 |",
             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for case in CASES.values():
         N, F, g, g1 = case.N, case.F, case.gamma_mean, case.gamma1
         for reading, Kb in _readings(case):
             k = Kb / (N - 1)
             G = g1 + (N - 1) * g
-            rows.append(f"| {_figure_label(case.name)} | {case.regime} | {reading} | {_f(Kb)} | {_f(k)} | {_f(g / k)} | "
-                        f"{_f(k / g)} | {_f(Kb / F)} | {_f(g1 / F)} | {_f(G / F)} | {_f(F / Kb)} | {_f(F / g1)} |")
+            rows.append(f"| {_figure_label(case.name)} | {case.regime} | {reading} | {_f(Kb)} | {_f(k)} | "
+                        f"{_f(g / k)} | {_f(k / g)} | {_f(Kb / F)} | {_f(g1 / F)} | {_f(G / F)} | {_f(F / Kb)} | "
+                        f"{_f(F / g1)} |")
     rows.append("")
     rows.append("* **Fig. 2 cannot be regime 1a as captioned.** $\\bar K = 10$, $N = 100$ give $k = 0.101$, "
                 "below $\\langle\\gamma\\rangle = 0.2$: (reg1a) $\\langle\\gamma\\rangle < k$ fails, and it is also "
@@ -164,9 +166,11 @@ NOTES = r"""## Findings and ambiguities (summary)
   $\cos(\Phi-\eta)\to1$; with the true $\cos(\theta_1-\Theta)=\sqrt{1-(\langle\gamma\rangle/k)^2}$ it is
   $-(\gamma_n-\langle\gamma\rangle)/(\bar K+k c)$. (w1a) is consistent with the printed $1/K$ and $c\to1$.
 * **(eta1a)** is the first order of the exact $\sin\eta=\Gamma/F$ (sum of all $N$ equations; no approximation).
-  The paper's $\Phi$ ($\sin\Phi=\langle\gamma\rangle/k$) drops $\eta$: exactly, $\sin(\Phi-\eta)=\langle\gamma\rangle/k$.
+  The paper's $\Phi$ ($\sin\Phi=\langle\gamma\rangle/k$) drops $\eta$: exactly,
+  $\sin(\Phi-\eta)=\langle\gamma\rangle/k$.
 * **(w1a)** $w_n^F = \gamma_n/N + (1-1/N)\langle\gamma\rangle$ needs $\cos(\theta_1-\Theta)\to1$, i.e.
-  $\langle\gamma\rangle\ll k$, besides $1/K$ in $\epsilon_n$; with (mea) as stated, $w_n^\Omega=\gamma_n-\langle\gamma\rangle$
+  $\langle\gamma\rangle\ll k$, besides $1/K$ in $\epsilon_n$; with (mea) as stated,
+  $w_n^\Omega=\gamma_n-\langle\gamma\rangle$
   and the per-oscillator balance fails by $c(\gamma_n-\langle\gamma\rangle)/(N-1)$.
 * **(etar1b)** keeps the mean $\gamma_1/F$ of $\eta$ at $O(A^0)$; at $O(A^2)$ the forcing of (m1r1) has the mean
   $(N-1)\langle\gamma\rangle A^2/2$, and exactly this term is needed for $w_1^F$ of (w1b1): from the printed
@@ -183,13 +187,15 @@ NOTES = r"""## Findings and ambiguities (summary)
 * **Regime 2, $\Theta_0$**: the mean of (mna) gives $\Theta_0 = -\langle\gamma\rangle\nu/k$. It enters the amplitude
   equations only through $\cos\Theta_0 = 1 - O(\Theta_0^2)$, so $a_1$, $A$, $r$ are unaffected at leading order;
   but it is what drives the Omega-set's precession (without it the mean of (mna) forces $\nu=0$), and it gives
-  the $\nu^2$ terms $-(N-1)\langle\gamma\rangle\nu^2$ of $w_1^\Omega$ and $\langle\gamma\rangle\nu^2$ of $w_n^F$. It must be
+  the $\nu^2$ terms $-(N-1)\langle\gamma\rangle\nu^2$ of $w_1^\Omega$ and $\langle\gamma\rangle\nu^2$ of $w_n^F$.
+  It must be
   small: $\langle\gamma\rangle\nu/k \ll 1$ (and $<1$ for the Omega-set to follow oscillator 1 at all).
 * **(w2)** $w_n^F$: the direct average $k\langle\sin(\theta_1-\theta_n)\theta_n'\rangle$ under (mea) exceeds the printed
   value by $w_n^\Omega/(N-1)$ -- the printed $w_n^F$ is the one that closes the balance. With the $k$-coupling
   kept (stiffness $K=\bar K+k$), all three Omega-set rates change at $O(1/N)$ and balance exactly.
 * **(w21)** keeps the $O(F^4)$ terms $\nu^2$ but not the other $O(F^4)$ terms of oscillator 1 (e.g.
-  $+\gamma_1\nu a_1^2$ in $w_1^\Gamma$ from the frequency $1-\nu$, and $O(F^3)$ amplitude corrections): its $\nu^2$ terms
+  $+\gamma_1\nu a_1^2$ in $w_1^\Gamma$ from the frequency $1-\nu$, and $O(F^3)$ amplitude corrections): its
+  $\nu^2$ terms
   are not a complete next order. For the Omega-set the $\nu^2$ terms are the complete $O(F^4 r^0)$ part
   ($r\approx k^2$ small), which is why they matter there.
 * **(m1r1)** keeps $\eta''$ and $-\gamma_1\eta'$ (relative $1/F$, $\gamma_1/F$ to $F\eta$) but drops

@@ -97,7 +97,7 @@ class OmegaMean(sp.Function):
     nargs = 1
 
     def _latex(self, printer):
-        return r"\left\langle %s \right\rangle_\Omega" % printer._print(self.args[0])
+        return rf"\left\langle {printer._print(self.args[0])} \right\rangle_\Omega"
 
 
 def D_n(Kd_):
@@ -267,7 +267,8 @@ def sigma_expansion(D: Derivation) -> None:
             raise AssertionError("the effective damping must reduce to <gamma> at sigma = 0")
     chi0 = 1 / (a + sp.I * gamma_mean)
     expected = sp.expand_complex(-sp.I * chi0)
-    if simplify_rational(out["gamma_R"] - sp.re(expected)) != 0 or simplify_rational(out["gamma_I"] - sp.im(expected)) != 0:
+    if (simplify_rational(out["gamma_R"] - sp.re(expected)) != 0
+            or simplify_rational(out["gamma_I"] - sp.im(expected)) != 0):
         raise AssertionError("gamma_R + i gamma_I = <gamma> - i sigma^2 chi(<gamma>) + O(sigma^3)")
     D.step("sigma expansion", "M_j = f_j(<gamma>) + sigma^2 f_j''(<gamma>)/2 + O(third moment): "
            "gamma_R + i gamma_I = <gamma> - i sigma^2 / (Kd - 1 + i <gamma>) + O(sigma^3)",
@@ -440,7 +441,8 @@ def _deviation_2(sol: dict) -> dict:
     th1 = Phase(0, 1, p1 * sp.cos(x) + q1 * sp.sin(x))
     Th = Phase(0, 1, Theta0 + A * sp.cos(x))
     devp = Phase(0, 0, e0 + Ec * sp.cos(x) + Es * sp.sin(x))
-    res = devp.acceleration(nu) + gamma_n * devp.velocity(nu) + Kbar * devp.osc + (gamma_n - gamma_mean) * Th.velocity(nu)
+    res = (devp.acceleration(nu) + gamma_n * devp.velocity(nu) + Kbar * devp.osc
+           + (gamma_n - gamma_mean) * Th.velocity(nu))
     res = scale(res, w)
     mm, ss = (th1 - Th).angle()
     res = res + k * cos_series(mm, scale(ss, w), 1) * scale(devp.osc, w)

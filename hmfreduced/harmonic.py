@@ -39,9 +39,10 @@ from __future__ import annotations
 
 import inspect
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -52,8 +53,8 @@ from ._generated import regime2 as _g2
 from ._io import finite_tree
 from .params import Params
 
-__all__ = ["REGIMES", "SOURCES", "RATE_KINDS", "HarmonicSolution", "solve", "regime_1a", "regime_1b", "regime_2", "conditions",
-           "summary", "MUCH_LESS", "LESS", "SMALL"]
+__all__ = ["REGIMES", "SOURCES", "RATE_KINDS", "HarmonicSolution", "solve", "regime_1a", "regime_1b", "regime_2",
+           "conditions", "summary", "MUCH_LESS", "LESS", "SMALL"]
 
 # the regimes with closed forms: those of the numerical classification except "other"
 REGIMES = tuple(r for r in _regimes.REGIMES if r != "other")

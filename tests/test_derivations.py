@@ -336,6 +336,7 @@ def test_generated_regime2_matches_printed(pars, rng):
 # each call (a per-oscillator array or a scalar). Elementwise the two differ by up to ~4e-11 relative,
 # only at oscillators whose value is a cancellation of larger terms (gamma_n near <gamma>); against a
 # long-double evaluation both then err by <= 1e-13 of the array's scale, so that is rounding.
+# A change of the derivations that changes values on purpose moves BASELINE to the commit it makes.
 BASELINE = "d84ec8c"
 VALUES_KEPT_RTOL = 1e-12
 
