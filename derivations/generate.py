@@ -21,6 +21,7 @@ import sympy as sp
 
 from . import harmonic_balance as hb
 from . import paper, reduction, regime1, regime1a, regime1b, regime2, second_order
+from . import ringdown
 from .codegen import Quantity, module_source
 from .core import STATUS_IDENTICAL, Comparison
 from .identities import all_identities
@@ -42,8 +43,10 @@ def derive_all() -> dict:
     d1b = regime1b.derive(red, reg1)
     d2 = regime2.derive(red)
     d2o = second_order.derive(red, d1b, d2)
-    return {"reduction": red, "regime1": reg1, "regime1a": d1a, "regime1b": d1b, "regime2": d2,
-            "second_order": d2o}
+    out = {"reduction": red, "regime1": reg1, "regime1a": d1a, "regime1b": d1b, "regime2": d2,
+           "second_order": d2o}
+    out["ringdown"] = ringdown.derive()  # (d) ring-down at F = 0; writes its own module (scipy elliptic integrals)
+    return out
 
 
 @functools.cache
@@ -264,6 +267,7 @@ def _generated_files() -> tuple:
     for mod, (title, fn, doc) in MODULES.items():
         q, status = fn(D)
         files[GENERATED / f"{mod}.py"] = module_source(title, mod, doc, q, status)
+    files.update(ringdown.generated_files(D["ringdown"]))
     files[REPORT] = report_source(D, list(identities()))
     return tuple(files.items())
 
