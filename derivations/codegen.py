@@ -58,16 +58,19 @@ class Quantity:
 WIDTH = 110  # longest generated line (the repository's style allows 120)
 
 
-class _Printer(NumPyPrinter):
-    def __init__(self):
-        super().__init__({"fully_qualified_modules": True, "allow_unknown_functions": False})
+class ReciprocalMixin:
+    """A lone 1/x (a common subexpression, say) printed as such, instead of NumPyPrinter's x**(-1.0)."""
 
     def _print_Pow(self, expr, rational=False):
         base, exp = expr.as_base_exp()
-        # a lone 1/x (a common subexpression, say) instead of x**(-1.0)
         if exp == -1:
             return "1/" + self.parenthesize(base, PRECEDENCE["Pow"], strict=False)
         return super()._print_Pow(expr, rational=rational)
+
+
+class _Printer(ReciprocalMixin, NumPyPrinter):
+    def __init__(self):
+        super().__init__({"fully_qualified_modules": True, "allow_unknown_functions": False})
 
     def _print_OmegaMean(self, expr):
         # the mean over the Omega-set: gamma_n is the array of its dampings (derivations/second_order.py)

@@ -20,8 +20,7 @@ from pathlib import Path
 import sympy as sp
 
 from . import harmonic_balance as hb
-from . import paper, reduction, regime1, regime1a, regime1b, regime2, second_order
-from . import ringdown
+from . import paper, reduction, regime1, regime1a, regime1b, regime2, ringdown, second_order
 from .codegen import Quantity, module_source
 from .core import STATUS_IDENTICAL, Comparison
 from .identities import all_identities
@@ -45,7 +44,7 @@ def derive_all() -> dict:
     d2o = second_order.derive(red, d1b, d2)
     out = {"reduction": red, "regime1": reg1, "regime1a": d1a, "regime1b": d1b, "regime2": d2,
            "second_order": d2o}
-    out["ringdown"] = ringdown.derive()  # (d) ring-down at F = 0; writes its own module (scipy elliptic integrals)
+    out["ringdown"] = ringdown.derive()  # (d) ring-down at F = 0; its module prints scipy's elliptic integrals
     return out
 
 

@@ -36,7 +36,7 @@ import sympy as sp
 from sympy.printing.numpy import SciPyPrinter
 
 from . import paper
-from .codegen import HEADER, Quantity, _needed
+from .codegen import HEADER, Quantity, ReciprocalMixin, function_source
 from .core import Derivation, compare, is_zero
 from .symbols import (
     Gamma,
@@ -489,7 +489,7 @@ ARG_DOC = {
 }
 
 
-class _Printer(SciPyPrinter):
+class _Printer(ReciprocalMixin, SciPyPrinter):
     def __init__(self):
         super().__init__({"fully_qualified_modules": True, "allow_unknown_functions": False})
 
@@ -506,30 +506,9 @@ class _Printer(SciPyPrinter):
 
 
 def _function_source(q: Quantity) -> str:
-    import textwrap
-
-    pr = _Printer()
     q = Quantity(q.name, sp.sympify(q.expr).subs(Gamma, gamma1 + (N - 1) * gamma_mean), q.doc, q.status, q.chain)
-    body_chain = _needed(q.expr, q.chain)
-    used = set(sp.sympify(q.expr).free_symbols)
-    for _, e in body_chain:
-        used |= e.free_symbols
-    used = {(_Kp if u.name == "K" else u) for u in used}
-    chain_syms = {sy for sy, _ in body_chain}
-    args = [x for x in ARG_ORDER if x in used]
-    unknown = {u.name for u in used} - {x.name for x in args} - {c.name for c in chain_syms}
-    if unknown:
-        raise ValueError(f"{q.name}: undefined symbols {sorted(unknown)}")
-    doc = textwrap.wrap(q.doc.strip(), 96) + [""]
-    if q.status:
-        doc += textwrap.wrap(f"Agreement with the stated form: {q.status}", 96) + [""]
-    doc += ["Parameters", "----------"] + [f"{x.name} : {ARG_DOC[x.name]}" for x in args]
-    lines = [f"def {q.name}({', '.join(x.name for x in args)}):", '    """' + doc[0]]
-    lines += ["    " + t for t in doc[1:]] + ['    """']
-    for sy, e in body_chain:
-        lines.append(f"    {sy.name} = {pr.doprint(e)}")
-    lines.append(f"    return {pr.doprint(q.expr)}")
-    return "\n".join(line.rstrip() for line in lines) + "\n"
+    return function_source(q, printer=_Printer(), arg_order=ARG_ORDER, arg_doc={x: ARG_DOC[x.name] for x in ARG_ORDER},
+                           agreement="Agreement with the stated form")
 
 
 def _status(D: Derivation, quantity: str) -> str:

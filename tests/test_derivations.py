@@ -7,6 +7,7 @@ generator's own --check); and the generated functions against an independent num
 printed formulas.
 """
 
+import importlib
 import importlib.util
 import inspect
 import os
@@ -336,17 +337,19 @@ def test_generated_regime2_matches_printed(pars, rng):
 # each call (a per-oscillator array or a scalar). Elementwise the two differ by up to ~4e-11 relative,
 # only at oscillators whose value is a cancellation of larger terms (gamma_n near <gamma>); against a
 # long-double evaluation both then err by <= 1e-13 of the array's scale, so that is rounding.
-# A change of the derivations that changes values on purpose moves BASELINE to the commit it makes.
-BASELINE = "d84ec8c"
+# The ring-down module's baseline is the commit that added it. A change of the derivations that changes
+# values on purpose moves the module's baseline to the commit it makes.
+BASELINE = {"regime1a": "d84ec8c", "regime1b": "d84ec8c", "regime2": "d84ec8c", "ringdown": "c8cb5d9"}
 VALUES_KEPT_RTOL = 1e-12
 
 
 def _baseline_module(name, tmp_path):
+    commit = BASELINE[name]
     try:
-        text = subprocess.run(["git", "-C", str(ROOT), "show", f"{BASELINE}:hmfreduced/_generated/{name}.py"],
+        text = subprocess.run(["git", "-C", str(ROOT), "show", f"{commit}:hmfreduced/_generated/{name}.py"],
                               capture_output=True, text=True, check=True, timeout=60).stdout
     except (OSError, subprocess.CalledProcessError, subprocess.TimeoutExpired):
-        pytest.skip(f"commit {BASELINE} is not available")
+        pytest.skip(f"commit {commit} is not available")
     path = tmp_path / f"baseline_{name}.py"
     path.write_text(text)
     spec = importlib.util.spec_from_file_location(f"baseline_{name}", path)
@@ -370,14 +373,20 @@ def _value_points():
         F = rnd.uniform(0.05, 1.0) if rnd.random() < 0.5 else rnd.uniform(20, 300)
         pts.append({"N": N, "Kbar": Kb, "k": Kb / (N - 1), "F": F, "gamma1": rnd.uniform(0.05, 12.0),
                     "gamma_mean": float(g.mean()), "gamma_n": g})
+    # the ring-down's own arguments: amplitudes, times, energies and initial values
+    for pt in pts:
+        pt.update({"a": rnd.uniform(0.01, 3.1, 5), "tau": rnd.uniform(0, 50), "eps_rel": rnd.uniform(0.1, 40),
+                   "J0": rnd.uniform(1, 80), "Xdot0": rnd.uniform(-2, 2), "phi0": rnd.uniform(-3, 3),
+                   "phidot0": rnd.uniform(-3, 3), "u0": rnd.uniform(0.5, 20), "a0": rnd.uniform(0.01, 2),
+                   "tau_c": rnd.uniform(0, 30)})
     return pts
 
 
-@pytest.mark.parametrize("name", ["regime1a", "regime1b", "regime2"])
+@pytest.mark.parametrize("name", sorted(BASELINE))
 def test_generated_values_kept_since_baseline(name, tmp_path):
     old = _baseline_module(name, tmp_path)
-    new = {"regime1a": g1a, "regime1b": g1b, "regime2": g2}[name]
-    assert old.__all__ == new.__all__ and old.STATUS == new.STATUS
+    new = importlib.import_module(f"hmfreduced._generated.{name}")
+    assert old.__all__ == new.__all__ and getattr(old, "STATUS", None) == getattr(new, "STATUS", None)
     points = _value_points()
     for fn_name in old.__all__:
         if fn_name == "STATUS":

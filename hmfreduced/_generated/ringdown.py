@@ -125,7 +125,19 @@ def char_poly_coeffs(N, Kbar, k, gamma1, gamma_mean):
     gamma1 : damping of oscillator 1
     gamma_mean : <gamma>, mean damping over the Omega-set
     """
-    return (1, gamma1 - gamma1/N + gamma_mean/N + (gamma1 + gamma_mean*(N - 1))/N, Kbar + k - gamma1**2/N + 2*gamma1*gamma_mean/N + gamma1*(gamma1 + gamma_mean*(N - 1))/N - gamma_mean**2/N + gamma1**2/N**2 - 2*gamma1*gamma_mean/N**2 - gamma1*(gamma1 + gamma_mean*(N - 1))/N**2 + gamma_mean**2/N**2 + gamma_mean*(gamma1 + gamma_mean*(N - 1))/N**2, Kbar*(gamma1 + gamma_mean*(N - 1))/N + k*(gamma1 + gamma_mean*(N - 1))/N)
+    z0 = 1/N
+    z1 = gamma_mean*z0
+    z2 = gamma1 + gamma_mean*(N - 1)
+    z3 = z0*z2
+    z4 = N**(-2.0)
+    z5 = gamma1**2
+    z6 = gamma_mean**2
+    z7 = 2*gamma1
+    z8 = z2*z4
+    return (
+        (1, -gamma1*z0 + gamma1 + z1 + z3, Kbar + gamma1*z3 - gamma1*z8 - gamma_mean*z4*z7 + gamma_mean*z8 + k
+        - z0*z5 - z0*z6 + z1*z7 + z4*z5 + z4*z6, Kbar*z3 + k*z3)
+    )
 
 
 def rigid_rate(N, Kbar, k, gamma1, gamma_mean):
@@ -140,7 +152,10 @@ def rigid_rate(N, Kbar, k, gamma1, gamma_mean):
     gamma1 : damping of oscillator 1
     gamma_mean : <gamma>, mean damping over the Omega-set
     """
-    return (gamma1 + gamma_mean*(N - 1))/N + (N - 1)*(gamma1 - gamma_mean)**2*(gamma1 + gamma_mean*(N - 1))/(N**3*(Kbar + k + (gamma1 + gamma_mean*(N - 1))**2/N**2 - (gamma1 + gamma_mean*(N - 1))*(gamma1*(N - 1) + gamma_mean)/N**2))
+    z0 = N - 1
+    z1 = gamma1 + gamma_mean*z0
+    z2 = N**(-2.0)
+    return z1/N + z0*z1*(gamma1 - gamma_mean)**2/(N**3*(Kbar + k + z1**2*z2 - z1*z2*(gamma1*z0 + gamma_mean)))
 
 
 def relative_frequency(N, Kbar, k, gamma1, gamma_mean):
@@ -237,7 +252,10 @@ def backbone_frequency_damped(N, Kbar, k, gamma1, gamma_mean, a):
     a : libration amplitude of phi = theta_1 - Theta (rad; float or ndarray)
     """
     K = Kbar + k
-    return (1/2)*numpy.pi*numpy.sqrt(K)*numpy.sqrt(1 - 1/4*(gamma1*(N - 1) + gamma_mean)**2/(K*N**2))/scipy.special.ellipk(numpy.sin((1/2)*a)**2)
+    return (
+        (1/2)*numpy.pi*numpy.sqrt(K)*numpy.sqrt(1 - 1/4*(gamma1*(N - 1) +
+        gamma_mean)**2/(K*N**2))/scipy.special.ellipk(numpy.sin((1/2)*a)**2)
+    )
 
 
 def backbone_frequency_series(Kbar, k, a):
@@ -264,7 +282,8 @@ def libration_action(Kbar, k, a):
     a : libration amplitude of phi = theta_1 - Theta (rad; float or ndarray)
     """
     K = Kbar + k
-    return 16*numpy.sqrt(K)*(-(1 - numpy.sin((1/2)*a)**2)*scipy.special.ellipk(numpy.sin((1/2)*a)**2) + scipy.special.ellipe(numpy.sin((1/2)*a)**2))
+    z0 = numpy.sin((1/2)*a)**2
+    return 16*numpy.sqrt(K)*(-(1 - z0)*scipy.special.ellipk(z0) + scipy.special.ellipe(z0))
 
 
 def rotation_action(Kbar, k, eps_rel):
@@ -305,7 +324,8 @@ def amplitude_slow_flow(N, gamma1, gamma_mean, tau, a0):
     tau : time since the force was switched off
     a0 : libration amplitude at tau = 0
     """
-    return a0*numpy.sqrt(((5/96)*a0**2*(1 - numpy.exp(-tau*(gamma1*(N - 1) + gamma_mean)/N)) + 1)**(-1.0))*numpy.exp(-1/2*tau*(gamma1*(N - 1) + gamma_mean)/N)
+    z0 = tau*(gamma1*(N - 1) + gamma_mean)/N
+    return a0*numpy.exp(-1/2*z0)/numpy.sqrt((5/96)*a0**2*(1 - numpy.exp(-z0)) + 1)
 
 
 def slow_flow_initial_energy(N, Kbar, k, gamma1, gamma_mean, phi0, phidot0):
@@ -323,7 +343,12 @@ def slow_flow_initial_energy(N, Kbar, k, gamma1, gamma_mean, phi0, phidot0):
     phi0 : phi = theta_1 - Theta at the switch-off
     phidot0 : phi' at the switch-off
     """
-    return (1 - numpy.cos(phi0))*(Kbar + k) + (Kbar + k)*(phidot0 + (1/2)*(gamma1*(N - 1) + gamma_mean)*numpy.sin(phi0)/N)**2/(2*Kbar + 2*k - 1/2*(gamma1*(N - 1) + gamma_mean)**2/N**2)
+    z0 = Kbar + k
+    z1 = gamma1*(N - 1) + gamma_mean
+    return (
+        z0*(1 - numpy.cos(phi0)) + z0*(phidot0 + (1/2)*z1*numpy.sin(phi0)/N)**2/(2*Kbar + 2*k -
+        1/2*z1**2/N**2)
+    )
 
 
 def rotation_action_tau(N, gamma1, gamma_mean, tau, J0, Xdot0):
@@ -339,7 +364,10 @@ def rotation_action_tau(N, gamma1, gamma_mean, tau, J0, Xdot0):
     J0 : action of the relative motion at the switch-off
     Xdot0 : centre-of-mass velocity X' at the switch-off
     """
-    return J0*numpy.exp(-tau*(gamma1*(N - 1) + gamma_mean)/N) - 2*numpy.pi*N*Xdot0*(-numpy.exp(-tau*(gamma1*(N - 1) + gamma_mean)/N) + numpy.exp(-tau*(gamma1 + gamma_mean*(N - 1))/N))/(N - 2)
+    z0 = N - 1
+    z1 = tau/N
+    z2 = numpy.exp(-z1*(gamma1*z0 + gamma_mean))
+    return J0*z2 - 2*numpy.pi*N*Xdot0*(-z2 + numpy.exp(-z1*(gamma1 + gamma_mean*z0)))/(N - 2)
 
 
 def capture_time_d0(N, Kbar, k, gamma1, gamma_mean, J0):
@@ -401,7 +429,8 @@ def share_relative_osc1(N, gamma1, gamma_mean):
     gamma1 : damping of oscillator 1
     gamma_mean : <gamma>, mean damping over the Omega-set
     """
-    return (N*gamma1 - gamma1)/(N*gamma1 - gamma1 + gamma_mean)
+    z0 = N*gamma1 - gamma1
+    return z0/(gamma_mean + z0)
 
 
 def cross_integral_linear(N, Kbar, k, gamma1, gamma_mean, Xdot0, phi0, phidot0):
@@ -419,7 +448,11 @@ def cross_integral_linear(N, Kbar, k, gamma1, gamma_mean, Xdot0, phi0, phidot0):
     phi0 : phi = theta_1 - Theta at the switch-off
     phidot0 : phi' at the switch-off
     """
-    return Xdot0*(-phi0*(Kbar + k) + phidot0*(gamma1 + gamma_mean*(N - 1))/N)/(Kbar + k + (gamma1 + gamma_mean*(N - 1))**2/N**2 + (gamma1 + gamma_mean*(N - 1))*(gamma1*(N - 1) + gamma_mean)/N**2)
+    z0 = Kbar + k
+    z1 = N - 1
+    z2 = gamma1 + gamma_mean*z1
+    z3 = N**(-2.0)
+    return Xdot0*(-phi0*z0 + phidot0*z2/N)/(z0 + z2**2*z3 + z2*z3*(gamma1*z1 + gamma_mean))
 
 
 def cross_integral_rotation(N, gamma1, gamma_mean, Xdot0, u0, tau_c):
@@ -435,4 +468,7 @@ def cross_integral_rotation(N, gamma1, gamma_mean, Xdot0, u0, tau_c):
     u0 : relative speed phi' at the start of a rotation
     tau_c : capture time
     """
-    return Xdot0*u0*(1 - numpy.exp(tau_c*(-(gamma1 + gamma_mean*(N - 1))/N - (gamma1*(N - 1) + gamma_mean)/N)))/((gamma1 + gamma_mean*(N - 1))/N + (gamma1*(N - 1) + gamma_mean)/N)
+    z0 = 1/N
+    z1 = N - 1
+    z2 = z0*(gamma1 + gamma_mean*z1) + z0*(gamma1*z1 + gamma_mean)
+    return Xdot0*u0*(1 - numpy.exp(-tau_c*z2))/z2
