@@ -41,7 +41,7 @@ def derive_all() -> dict:
     d1a = regime1a.derive(red, reg1)
     d1b = regime1b.derive(red, reg1)
     d2 = regime2.derive(red)
-    d2o = second_order.derive(red, d1b, d2)
+    d2o = second_order.derive(red, reg1, d1b, d2)
     out = {"reduction": red, "regime1": reg1, "regime1a": d1a, "regime1b": d1b, "regime2": d2,
            "second_order": d2o}
     out["ringdown"] = ringdown.derive()  # (d) ring-down at F = 0; its module prints scipy's elliptic integrals

@@ -44,20 +44,19 @@ from __future__ import annotations
 
 import sympy as sp
 
-from . import regime1b, regime2
+from . import harmonic_balance as hb
+from . import paper, regime1b, regime2
 from .core import (
     Derivation,
     Phase,
     compare,
-    cos_series,
     harmonics,
     order_part,
     scale,
     simplify_rational,
-    sin_series,
     truncate,
 )
-from .harmonic_balance import Ec, Es, P, Q, e0, sin_phase
+from .harmonic_balance import Ec, Es, P, Q, e0
 from .reduction import C, m2
 from .reduction import e0 as r_e0
 from .reduction import e1 as r_e1
@@ -70,7 +69,6 @@ from .symbols import (
     N,
     Theta0,
     epsilon,
-    gamma1,
     gamma_mean,
     gamma_n,
     k,
@@ -284,20 +282,21 @@ def sigma_expansion(D: Derivation) -> None:
 
 
 # ------------------------------------------------------------------------------------ regime 1b
-def _hb_theta_1b(D: Derivation, with_C: bool) -> dict:
-    """(mnr1) + C with the ansatz (anz1): P, Q at order epsilon, nu at epsilon^2 (cf. regime1b)."""
+def _hb_theta_1b(D: Derivation, mnr1, with_C: bool) -> dict:
+    """(mnr1) [+ C] with the ansatz (anz1): P, Q at order epsilon, nu at epsilon^2 (cf. regime1b).
+
+    C and eta's oscillation are added to the residual in the ansatz's terms: C acts on the oscillating part
+    of Theta at the first harmonic (frequency 1 - nu -> 1), which is not a function of Theta(tau)."""
     W = regime1b.WEIGHTS
     Th = Phase(0, 1, P * sp.cos(x) + Q * sp.sin(x))
-    drive = Phase(1, 1, sp.Integer(0))
-    m, s = (drive - Th).angle()
-    res = scale(Th.acceleration(nu) + gamma_mean * Th.velocity(nu), W) - k * epsilon * sin_series(m, scale(s, W), 2)
+    res = hb.residual(Th, mnr1, {paper.Theta: Th}, nu, W, 2)
     if with_C:
         osc = scale(Th.osc, W)
-        res += (gamma_R - gamma_mean) * sp.diff(osc, x) - gamma_I * osc
+        extra = (gamma_R - gamma_mean) * sp.diff(osc, x) - gamma_I * osc
         # the oscillation of eta that (mnr1) drops: -k sin(tau - eta - Theta) = -k sin(x - Theta~) + k eta~ cos x;
         # it feeds only the mean (nu), where its dissipative part gamma_1 Kbar/F^2 is comparable to A's
-        res += k * epsilon * (epsilon * regime1b.U * sp.cos(x) + epsilon * regime1b.V * sp.sin(x)) * sp.cos(x)
-    res = truncate(res, {epsilon: 2})
+        extra += k * epsilon * (epsilon * regime1b.U * sp.cos(x) + epsilon * regime1b.V * sp.sin(x)) * sp.cos(x)
+        res = truncate(res + extra, {epsilon: 2})
     h = harmonics(res)
     sol = sp.solve([order_part(h[("cos", 1)], epsilon, 1), order_part(h[("sin", 1)], epsilon, 1)], [P, Q],
                    dict=True)[0]
@@ -313,19 +312,14 @@ def _hb_theta_1b(D: Derivation, with_C: bool) -> dict:
     return out
 
 
-def _deviation_mean_1b(dev: dict, sol: dict) -> sp.Expr:
-    """Constant part of eps_n at O(A^2): -g_n nu/Kbar - (k/(2 Kbar)) E_c (the parametric k-coupling)."""
-    W = regime1b.WEIGHTS
+def _deviation_mean_1b(mea_k, dev: dict, sol: dict) -> sp.Expr:
+    """Constant part of eps_n at O(A^2): -g_n nu/Kbar - (k/(2 Kbar)) E_c (the parametric k-coupling).
+
+    From the deviation equation with the k-coupling kept (``mea_k``), theta_1 = tau in it as in regime1b."""
     Th = Phase(0, 1, P * sp.cos(x) + Q * sp.sin(x))
-    thn = Th + Phase(0, 0, e0 + Ec * sp.cos(x) + Es * sp.sin(x))
-    devp = thn - Th
-    partner = Phase(1, 1, sp.Integer(0)) - Th
-    res = devp.acceleration(nu) + gamma_n * devp.velocity(nu) + Kbar * devp.osc \
-        + (gamma_n - gamma_mean) * Th.velocity(nu)
-    res = scale(res, W)
-    mm, ss = partner.angle()
-    res = res + k * epsilon * cos_series(mm, scale(ss, W), 1) * scale(devp.osc, W)
-    res = truncate(res, {epsilon: 2})
+    devp = Phase(0, 0, e0 + Ec * sp.cos(x) + Es * sp.sin(x))
+    functions = {paper.Theta: Th, paper.eps_n: devp, paper.theta1: hb.DRIVE}
+    res = hb.residual(devp, mea_k, functions, nu, regime1b.WEIGHTS, 2)
     h = harmonics(res, nmax=0)
     mean = sp.solve(order_part(h[0], epsilon, 2), e0)[0]
     return simplify_rational(mean.subs(dev).subs(sol))
@@ -336,19 +330,19 @@ def _amplitude(dev: dict) -> sp.Expr:
     return sp.sqrt(sp.factor(sp.cancel(dev[Ec] ** 2 + dev[Es] ** 2)))
 
 
-def regime_1b(D: Derivation, d1b: Derivation) -> None:
+def regime_1b(D: Derivation, d1b: Derivation, mnr1, mea_k) -> None:
     raw = d1b.results["rates_raw"]
     uv = {regime1b.U: d1b.results["U"], regime1b.V: d1b.results["V"]}
     w1G_mu2 = d1b.results["w1_Gamma_mu2"].subs(uv)
-    first = _hb_theta_1b(D, with_C=False)
-    second = _hb_theta_1b(D, with_C=True)
+    first = _hb_theta_1b(D, mnr1, with_C=False)
+    second = _hb_theta_1b(D, mnr1, with_C=True)
     second[nu] = simplify_rational(second[nu].subs(uv))
     eff = effective_damping(Kbar)
     for variant, sol in (("consistent", first), ("second-order", second)):
         s_th = {P: sol[P], Q: sol[Q], nu: sol[nu]}
         dv = consistent_deviation(Kbar, P * sp.cos(x) + Q * sp.sin(x), {})
         dv = {kk: simplify_rational(v.subs(s_th)) for kk, v in dv.items()}
-        dv[e0] = _deviation_mean_1b(dv, s_th)
+        dv[e0] = _deviation_mean_1b(mea_k, dv, s_th)
         eta_mean = simplify_rational(d1b.results["eta_mean_PQ"].subs(s_th))
         s = {**s_th, regime1b.eta0: eta_mean, **uv, **dv}
         rates = {}
@@ -396,26 +390,23 @@ def energy_rates(rates: dict, sol: dict, dev: dict, variant: str, regime: str) -
 
 
 # ------------------------------------------------------------------------------------- regime 2
-def _hb_2(D: Derivation, with_C: bool) -> dict:
-    """(m1a), (mna) [+ C] with Theta = nu tau + Theta_0 + A cos x (time origin Psi = 0): amplitude form."""
+def _hb_2(D: Derivation, eqs: dict, with_C: bool) -> dict:
+    """(m1a), (mna) [+ C] with Theta = nu tau + Theta_0 + A cos x (time origin Psi = 0): amplitude form.
+
+    ``eqs``: (m1a), (mna) from the reduction; C is added to the residual of (mna) in the ansatz's terms."""
     w = {**regime2.WEIGHTS, A: epsilon}
     th1 = Phase(0, 1, p1 * sp.cos(x) + q1 * sp.sin(x))
     Th = Phase(0, 1, Theta0 + A * sp.cos(x))
     drive = Phase(1, 1, chi_ph)
-
-    def sin_of(p: Phase):
-        return sin_phase(Phase(p.fast, p.slow, scale(p.osc, w)), 2)
-
-    res1 = scale(th1.acceleration(nu) + gamma1 * th1.velocity(nu), w) - Kbar * sin_of(Th - th1) \
-        - F * epsilon * sin_of(drive - th1)
-    res2 = scale(Th.acceleration(nu) + gamma_mean * Th.velocity(nu), w) - k * sin_of(th1 - Th)
+    functions = {paper.theta1: th1, paper.Theta: Th}
+    res1 = hb.residual(th1, eqs["m1a"], functions, nu, w, 2, drive=drive)
+    res2 = hb.residual(Th, eqs["mna"], functions, nu, w, 2, drive=drive)
     if with_C:
         osc = scale(A * sp.cos(x), w)
-        res2 += (gamma_R - gamma_mean) * sp.diff(osc, x) - gamma_I * osc
+        res2 = truncate(res2 + (gamma_R - gamma_mean) * sp.diff(osc, x) - gamma_I * osc, {epsilon: 2})
     res1 = truncate(sp.expand(sp.expand_trig(res1)).subs({F * sp.cos(chi_ph): Fc, F * sp.sin(chi_ph): Fs}),
                     {epsilon: 2})
     res1 = res1.subs({sp.cos(chi_ph): Fc / F, sp.sin(chi_ph): Fs / F})
-    res2 = truncate(res2, {epsilon: 2})
     h1, h2 = harmonics(res1), harmonics(res2)
     first = [order_part(h[(cs, 1)], epsilon, 1) for h in (h1, h2) for cs in ("cos", "sin")]
     s = sp.solve(first, [p1, q1, Fc, Fs], dict=True)[0]
@@ -433,34 +424,31 @@ def _hb_2(D: Derivation, with_C: bool) -> dict:
     return {**s, **ms, "F_sq": F2, "a1_sq": a12, "A_sq_of_F": A2_of_F}
 
 
-def _deviation_2(sol: dict) -> dict:
-    """Consistent deviations in regime 2 (stiffness Kbar + k), the constant part with the k-coupling."""
+def _deviation_2(mea_k, sol: dict) -> dict:
+    """Consistent deviations in regime 2 (stiffness Kbar + k), the constant part from ``mea_k`` (the deviation
+    equation with the k-coupling kept)."""
     Kk = Kbar + k
     dv = consistent_deviation(Kk, A * sp.cos(x), {})
     w = {**regime2.WEIGHTS, A: epsilon}
     th1 = Phase(0, 1, p1 * sp.cos(x) + q1 * sp.sin(x))
     Th = Phase(0, 1, Theta0 + A * sp.cos(x))
     devp = Phase(0, 0, e0 + Ec * sp.cos(x) + Es * sp.sin(x))
-    res = (devp.acceleration(nu) + gamma_n * devp.velocity(nu) + Kbar * devp.osc
-           + (gamma_n - gamma_mean) * Th.velocity(nu))
-    res = scale(res, w)
-    mm, ss = (th1 - Th).angle()
-    res = res + k * cos_series(mm, scale(ss, w), 1) * scale(devp.osc, w)
-    res = truncate(res, {epsilon: 2})
+    functions = {paper.theta1: th1, paper.Theta: Th, paper.eps_n: devp}
+    res = hb.residual(devp, mea_k, functions, nu, w, 2)
     h = harmonics(res, nmax=0)
     mean = sp.solve(order_part(h[0], epsilon, 2), e0)[0]
     dv[e0] = simplify_rational(mean.subs(dv).subs({p1: sol[p1], q1: sol[q1], Theta0: -gamma_mean * nu / k}))
     return {kk: simplify_rational(v) for kk, v in dv.items()}
 
 
-def regime_2(D: Derivation, d2: Derivation) -> None:
+def regime_2(D: Derivation, d2: Derivation, eqs: dict) -> None:
     raw = d2.results["rates_raw"]
-    first = _hb_2(D, with_C=False)
-    second = _hb_2(D, with_C=True)
+    first = _hb_2(D, eqs, with_C=False)
+    second = _hb_2(D, eqs, with_C=True)
     if simplify_rational(first["F_sq"] - regime2_F_sq(d2)) != 0:
         raise AssertionError("regime 2 without C must reproduce regime2's amplitude parametrisation")
     for variant, sol in (("consistent", first), ("second-order", second)):
-        dv = _deviation_2(sol)
+        dv = _deviation_2(eqs["mea_k"], sol)
         s1 = {kk: v for kk, v in sol.items() if isinstance(kk, sp.Symbol)}
         s_omega = {p1: sol[p1], q1: sol[q1], Theta0: -gamma_mean * nu / k}
         nu_ = sp.Symbol("_nu")
@@ -484,19 +472,18 @@ def regime2_F_sq(d2: Derivation) -> sp.Expr:
     return d2.product("F_sq")
 
 
-def derive(red: Derivation, d1b: Derivation, d2: Derivation) -> Derivation:
+def derive(red: Derivation, reg1: Derivation, d1b: Derivation, d2: Derivation) -> Derivation:
     """Where it starts: the Omega-set average of (motn) to delta^2 (``red``, step "average (motn) over the
     Omega-set"), from which step 1 writes the second-order equations (checked against (motn) minus its
-    average); then the averaged power terms, eta's oscillation and the amplitude parametrisation of the
-    first-order regimes (``d1b``, ``d2``). The harmonic balances with C (``_hb_theta_1b``, ``_hb_2``,
-    ``_deviation_mean_1b``, ``_deviation_2``) write (mnr1) + C, (m1a)/(mna) + C and the deviation equation
-    with the k-coupling out in the ansatz's phases; they are checked only through the first-order limit
-    (``regime_2`` reproduces regime2's amplitude parametrisation without C)."""
+    average); the harmonic balances start from (mnr1) (``reg1``), (m1a), (mna) and the deviation equation with
+    the k-coupling kept (``red``), with the closure C added to the residual in the ansatz's terms (it acts on
+    the oscillating part of Theta, not a function of Theta(tau)); the rates reuse the averaged power terms,
+    eta's oscillation and the amplitude parametrisation of the first-order regimes (``d1b``, ``d2``)."""
     D = Derivation("(d) Beyond the paper: sum rules by construction and the O(sigma_gamma^2) reduction")
     second_order_equations(D, red)
     mean_of_deviations(D)
     correlation_closure(D)
     sigma_expansion(D)
-    regime_1b(D, d1b)
-    regime_2(D, d2)
+    regime_1b(D, d1b, reg1.results["mnr1"], red.results["mea_k"])
+    regime_2(D, d2, red.results)
     return D
