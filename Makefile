@@ -1,4 +1,4 @@
-# The two commands of the README: `make run` (the main job) and `make test` (the test suite).
+# The two commands of the README: `make run` (the main job) and `make test` (lint, then the test suite).
 # Both first run the idempotent set-up (system SUNDIALS, .venv, editable install).
 PY := .venv/bin/python
 
@@ -11,6 +11,7 @@ run: setup
 	$(PY) -m hmfreduced figures
 
 test: setup
+	$(PY) -m ruff check .
 	$(PY) -m pytest
 
 test-slow: setup

@@ -100,7 +100,7 @@ def main(argv=None):
                "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
                            "processor": platform.processor()}}
     out.write_text(json.dumps(summary, indent=1, default=str))
-    print(f"| workers | points | median wall (s) | points / hour / worker |\n|---:|---:|---:|---:|")
+    print("| workers | points | median wall (s) | points / hour / worker |\n|---:|---:|---:|---:|")
     for n in (1, 2):
         print(f"| {n} | {npts} | {med[n]:.1f} | {summary['points_per_hour_per_worker'][n]:.0f} |")
     print(f"\nspeed-up 1 -> 2 workers: {summary['speedup_1_to_2']:.2f}x (load averages: "

@@ -61,7 +61,7 @@ import scipy
 from scipy.integrate import ode, solve_ivp
 
 import hmfreduced
-from hmfreduced.averaging import BUMP_NORM, subwindow_statistics, taper
+from hmfreduced.averaging import BUMP_NORM, accumulator_size, subwindow_statistics, taper
 from hmfreduced.full import _rhs as _hmf_rhs  # the compiled kernel, only for the callback-cost breakdown
 
 HERE = Path(__file__).resolve().parent
@@ -412,10 +412,10 @@ def callback_breakdown(params, n_calls: int = 20000, reps: int = 5) -> dict:
     work = np.empty((5, N))
     out = {}
     for acc in (False, True):
-        n = 6 * N + 1 if acc else 2 * N
+        n = 2 * N + accumulator_size(N) if acc else 2 * N
         y = np.random.default_rng(0).uniform(-1.0, 1.0, n)
         ydot = np.empty(n)
-        f = model.make_rhs(acc, 5.0, 50.0, 2)
+        f = model.rhs(acc, 5.0, 50.0, 2)
         args = (params.gamma, params.Kbar, params.k, params.F, work, acc, 5.0, 50.0, 2)
         _kernel_loop(2, y, ydot, *args)
         _noop12(0.0, y, ydot, *args)

@@ -24,7 +24,6 @@ import math
 import time
 from pathlib import Path
 
-import numba as nb
 import numpy as np
 from numba import carray, cfunc, types
 

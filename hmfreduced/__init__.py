@@ -8,10 +8,10 @@ Phys. Rev. E 102 (2020).
 
 __version__ = "0.1.0"
 
-from .params import Params, draw_gamma, nondimensionalize  # noqa: E402
+from .full import forces, order_parameter, simulate  # noqa: E402
 from .integrate import Run, SolverError, State, default_transient, default_window, load_state, save_state  # noqa: E402
 from .options import RunOptions  # noqa: E402
-from .full import simulate, forces, order_parameter  # noqa: E402
+from .params import Params, draw_gamma, nondimensionalize  # noqa: E402
 from .reduced import simulate_reduced  # noqa: E402
 from .regimes import classify  # noqa: E402
 

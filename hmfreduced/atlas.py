@@ -51,8 +51,16 @@ import numpy as np
 
 from .options import RunOptions
 from .params import Params
-from .sweep import (_axis_attrs, _run_with_record, check_axes, dataset_attrs,
-                    empty_dataset, point_params, record_arrays, sweep_history)
+from .sweep import (
+    _axis_attrs,
+    _run_with_record,
+    check_axes,
+    dataset_attrs,
+    empty_dataset,
+    point_params,
+    record_arrays,
+    sweep_history,
+)
 
 __all__ = ["STARTS", "atlas", "run_point", "run_sweep_line", "open_atlas", "summarize", "boundary_table",
            "boundary_markdown", "map_table", "plot_regime_map", "plot_validity_map", "plot_hysteresis",
@@ -564,7 +572,8 @@ def boundary_table(ds, source: str = "paper") -> list[dict]:
 def boundary_markdown(ds, source: str = "paper") -> str:
     """:func:`boundary_table` as a markdown table (varying conditions), plus a line for the constant ones."""
     rows = boundary_table(ds, source)
-    f = lambda v, spec: "—" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, spec)
+    def f(v, spec):
+        return "—" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, spec)
     out = ["| regime | condition | threshold | holds at | regime found where it holds | holds where regime found "
            "| agreement | max ratio/threshold, w_1^Omega within 10 % | within 1 % |",
            "|---|---|---:|---:|---:|---:|---:|---:|---:|"]

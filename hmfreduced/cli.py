@@ -446,15 +446,13 @@ def _trajectory_times(opts, params, every: float) -> np.ndarray:
 
 # Closed forms divide by these parameters (measured: ZeroDivisionError at 0 in _generated): regime 1a by
 # k and F (sin eta = Gamma/F, sin(theta_1 - Theta) = <gamma>/k), 1b by F (A ~ 1/F), 2 by Kbar.
-_CLOSED_FORM_NEEDS = {"1a": ("K", "F"), "1b": ("F",), "2": ("K",)}
-
-
 def _check_closed_form_domain(params, regime: str) -> None:
-    zero = [name for name in _CLOSED_FORM_NEEDS[regime] if getattr(params, name) == 0]
-    if zero:
-        raise UsageError(f"the closed forms of regime {regime} are not defined at "
-                         f"{' and '.join(f'{z} = 0' for z in zero)} (they divide by "
-                         f"{' and '.join(zero)}); regime {regime} needs {' > 0 and '.join(zero)} > 0")
+    from .harmonic import check_domain
+
+    try:
+        check_domain(params, regime)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def _cmd_analytic(args) -> int:

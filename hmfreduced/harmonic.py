@@ -166,6 +166,22 @@ class HarmonicSolution:
                 f"{self.w_Gamma[0]:.4g}, {self.w_F[0]:.4g}); max |balance| = {np.nanmax(np.abs(self.w)):.2g})")
 
 
+#: Parameters each regime's closed forms divide by: they are defined only where these are > 0.
+DOMAIN = {"1a": ("K", "F"), "1b": ("F",), "2": ("K",)}
+
+
+def check_domain(params: Params, regime: str) -> None:
+    """ValueError (one line) unless ``params`` is a Params inside the closed forms' domain of ``regime``."""
+    if not isinstance(params, Params):
+        raise ValueError(f"params must be a hmfreduced.Params, got {type(params).__name__}")
+    _check_regime(regime)
+    zero = [name for name in DOMAIN[regime] if not getattr(params, name) > 0]
+    if zero:
+        raise ValueError(f"the closed forms of regime {regime} are not defined at "
+                         f"{' and '.join(f'{z} = 0' for z in zero)} (they divide by {' and '.join(zero)}); "
+                         f"regime {regime} needs {' > 0 and '.join(zero)} > 0")
+
+
 def solve(params: Params, regime: str, *, source: str = "paper") -> HarmonicSolution:
     """Closed-form amplitudes and rates of ``regime`` ("1a", "1b" or "2") for ``params``.
 
@@ -174,7 +190,7 @@ def solve(params: Params, regime: str, *, source: str = "paper") -> HarmonicSolu
     ("second-order"); see the module docstring. Values are nan where the regime's solution does not exist (e.g. Phi
     when <gamma> > k): check :func:`conditions`.
     """
-    _check_regime(regime)
+    check_domain(params, regime)
     _check_source(source)
     mod = _MODULES[regime]
     vals = _values(params)

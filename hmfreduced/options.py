@@ -15,9 +15,10 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -210,7 +211,7 @@ class RunOptions:
 
     # ------------------------------------------------------------------ construction helpers
     @classmethod
-    def build(cls, options: "RunOptions | None" = None, **overrides) -> "RunOptions":
+    def build(cls, options: RunOptions | None = None, **overrides) -> RunOptions:
         """``options`` (or the defaults) with ``overrides`` applied; unknown names are refused."""
         known = {f.name for f in fields(cls)}
         bad = sorted(set(overrides) - known)
@@ -230,7 +231,7 @@ class RunOptions:
         kw.update(overrides)
         return cls(**kw)
 
-    def replace(self, **changes) -> "RunOptions":
+    def replace(self, **changes) -> RunOptions:
         return RunOptions.build(self, **changes)
 
     def resolve(self, params) -> tuple[float, float]:

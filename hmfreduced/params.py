@@ -115,14 +115,14 @@ class Params:
 
     # ----------------------------------------------------------------- constructors
     @classmethod
-    def from_Kbar(cls, N: int, Kbar: float, F: float, gamma) -> "Params":
+    def from_Kbar(cls, N: int, Kbar: float, F: float, gamma) -> Params:
         """Build from Kbar = (N-1) K / N, the coupling the paper's captions mostly quote."""
         N = _check_N(N)
         Kbar = _check_finite("Kbar", Kbar, nonnegative=True)
         return cls(N=N, K=Kbar * N / (N - 1), F=F, gamma=gamma)
 
     @classmethod
-    def from_dict(cls, d: dict) -> "Params":
+    def from_dict(cls, d: dict) -> Params:
         """Inverse of :meth:`to_dict`: needs N, F, gamma and K (or Kbar); derived entries are ignored."""
         if not isinstance(d, dict):
             raise ValueError(f"Params.from_dict needs a dict, got {type(d).__name__}")
@@ -133,7 +133,7 @@ class Params:
             return cls(N=d["N"], K=d["K"], F=d["F"], gamma=d["gamma"])
         return cls.from_Kbar(d["N"], d["Kbar"], d["F"], d["gamma"])
 
-    def replace(self, **changes) -> "Params":
+    def replace(self, **changes) -> Params:
         """A copy with some fields changed (``Kbar=`` is accepted in place of ``K``)."""
         unknown = sorted(set(changes) - {"N", "K", "Kbar", "F", "gamma"})
         if unknown:

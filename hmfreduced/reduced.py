@@ -51,8 +51,8 @@ import numba
 import numpy as np
 
 from ._steppers import dop853_chunk, rk4_chunk
-from .integrate import Model, Run, run_model
 from .full import _switch_name
+from .integrate import Model, Run, run_model
 from .kernels import accumulate, check_switch, force_amplitude, force_terms
 from .options import RunOptions
 from .params import Params

@@ -609,7 +609,8 @@ def closed_forms(params: Params, Xd0: float, phi0: float, phid0: float, E_dev=0.
 
         J0 = g.rotation_action(Kb, k, eps0)
         Js = g.separatrix_action(Kb, k)
-        f = lambda tt: g.rotation_action_tau(N, g1, gm, tt, J0, Xd0) - Js
+        def f(tt):
+            return g.rotation_action_tau(N, g1, gm, tt, J0, Xd0) - Js
         hi = 1.0
         while f(hi) > 0 and hi < 1e8:
             hi *= 2

@@ -179,7 +179,8 @@ class Row:
     ``closed``, ``truncation_err`` (against the source's reduced model, :func:`reduced_form_of`) and
     ``total_err`` map each source of :data:`harmonic.SOURCES` to a value. Errors are relative
     ((x - ref) / |ref|), or, for per-oscillator rows (``w_n^...``, ``|eps_n|``), the max or RMS over n
-    of the per-n error relative to the RMS of the reference values (``note`` says which). None marks a value that does not exist (e.g. no error bar).
+    of the per-n error relative to the RMS of the reference values (``note`` says which). None marks a
+    value that does not exist (e.g. no error bar).
     """
 
     quantity: str

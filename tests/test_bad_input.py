@@ -378,19 +378,16 @@ def test_api_from_dict_round_trip_and_Kbar():
     assert q.K == pytest.approx(p.K)
 
 
-# Bugs found by the battery in modules this branch does not own: kept here as failing tests (strict
-# xfail), so that they turn into failures to remove once fixed.
-@pytest.mark.xfail(strict=True, raises=AttributeError, reason="harmonic.solve does not check that params is a Params")
 def test_api_harmonic_solve_rejects_non_params():
-    with pytest.raises((ValueError, TypeError)):
+    with pytest.raises(ValueError, match="Params"):
         harmonic.solve("x", "1b")
 
 
-@pytest.mark.xfail(strict=True, raises=ZeroDivisionError,
-                   reason="harmonic.solve divides by F at F = 0 in regime 1b (the CLI checks the domain first)")
-def test_api_harmonic_outside_domain_says_so():
-    with pytest.raises(ValueError):
-        harmonic.solve(h.Params(N=4, K=1.0, F=0.0, gamma=[0.2] * 4), "1b")
+@pytest.mark.parametrize("regime, kw", [("1b", dict(K=1.0, F=0.0)), ("1a", dict(K=0.0, F=1.0)),
+                                        ("2", dict(K=0.0, F=1.0))])
+def test_api_harmonic_outside_domain_says_so(regime, kw):
+    with pytest.raises(ValueError, match="not defined at"):
+        harmonic.solve(h.Params(N=4, gamma=[0.2] * 4, **kw), regime)
 
 
 def test_api_degenerate_window_is_refused():

@@ -1,5 +1,4 @@
 """Full model under CVODE / DOP853: exact limits, cross-checks, balance, tolerance, regime 1a."""
-import math
 
 import numpy as np
 import pytest

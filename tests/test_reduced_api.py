@@ -6,11 +6,18 @@ import sympy as sp
 from scipy.integrate import solve_ivp
 from scipy.optimize import approx_fprime
 
-import hmfreduced as h
 from hmfreduced import harmonic
-from hmfreduced.equations import EQUATIONS, symbols as S
-from hmfreduced.reduced import (deviation_rhs, linearised_jac, linearised_rhs, simulate_reduced, two_body_args,
-                                two_body_jac, two_body_rhs)
+from hmfreduced.equations import EQUATIONS
+from hmfreduced.equations import symbols as S
+from hmfreduced.reduced import (
+    deviation_rhs,
+    linearised_jac,
+    linearised_rhs,
+    simulate_reduced,
+    two_body_args,
+    two_body_jac,
+    two_body_rhs,
+)
 
 TWO_PI = 2 * np.pi
 

@@ -93,7 +93,8 @@ def test_deviation_mode_frequency_and_decay():
 # --------------------------------------------------------------------------------- (b) backbone
 def _period(Kr, a0, gamma=0.0, t_max=None):
     """Times of the successive maxima of phi (phi' crosses zero downwards) of phi'' = -K sin phi - gamma phi'."""
-    ev = lambda t, y: y[1]
+    def ev(t, y):
+        return y[1]
     ev.direction = -1
     T0 = 2 * np.pi / np.sqrt(Kr)
     sol = solve_ivp(lambda t, y: [y[1], -Kr * np.sin(y[0]) - gamma * y[1]], (0, t_max or 40 * T0), [a0, 0.0],

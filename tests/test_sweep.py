@@ -6,8 +6,17 @@ import pytest
 import hmfreduced as h
 from hmfreduced import harmonic
 from hmfreduced.cli import main
-from hmfreduced.sweep import (check_axes, fit_t_eval, hysteresis, parse_axis, point_params, regime_map, report,
-                              save_dataset, sweep)
+from hmfreduced.sweep import (
+    check_axes,
+    fit_t_eval,
+    hysteresis,
+    parse_axis,
+    point_params,
+    regime_map,
+    report,
+    save_dataset,
+    sweep,
+)
 
 TWO_PI = 2 * np.pi
 OPTS = h.RunOptions(transient=150.0, window=4 * 16 * TWO_PI, n_sub=4)
