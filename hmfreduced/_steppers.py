@@ -12,10 +12,17 @@ step-size controller with beta = 0.04 (Hairer's recommendation; without it 30-40
 regime-1b run are rejected at rtol 1e-6..1e-8, bench/README.md) and the 7th-order dense output,
 used for trajectory samples inside a step (three extra stages per step that holds samples).
 
-Only the first ``n_err`` components enter the error norm: the dynamical states. The accumulators
-that follow them (tapered integrals of the power terms, :mod:`hmfreduced.averaging`) are
-integrated with the same stages, so they are as accurate as the trajectory they integrate, but they
-must not dilute oscillator 1's error in the norm (as CVODES excludes quadratures with errconQ off).
+Only the dynamical states (the first ``n_dyn = K.shape[1]`` components) enter the error norm. The
+accumulators that follow them (tapered integrals of the power terms, :mod:`hmfreduced.averaging`)
+are integrated with the same stages, so they are as accurate as the trajectory they integrate, but
+they must not dilute oscillator 1's error in the norm (as CVODES excludes quadratures with errconQ
+off). Their derivatives depend on the dynamical stage values only, so their stages are never
+stored: each stage's accumulator derivative is added, weighted by b_j, to a running sum (the same
+floating-point operations in the same order as summing stored stages, so bitwise the same result).
+That keeps 16 stage vectors of the 2N dynamical states instead of 16 of the whole 10N + 2 state.
+
+With ``threaded=True`` the element-wise loops of a step run on numba's threads; the error norm's sum
+is cut into fixed blocks in both paths, so threaded and serial steps are bitwise identical.
 
 Status codes: 0 reached ``t_stop``; 1 chunk done, call again; -1 more than ``max_steps`` steps;
 -2 step size underflow; -3 non-finite state or derivative.
@@ -51,18 +58,214 @@ STATUS_TEXT = {0: "reached the output time", 1: "chunk done", -1: "too many step
                -2: "step size underflow", -3: "non-finite state or derivative"}
 
 
-@numba.njit(cache=True)
-def _rms(v, n):
-    s = 0.0
-    for i in range(n):
-        s += v[i] * v[i]
-    return math.sqrt(s / n)
+# Components per block of the threaded loops, and of the error norm's sums (which are cut into
+# these blocks in the serial loop too, so that serial and threaded steps are bitwise identical).
+_BLOCK = 8192
 
 
 @numba.njit(cache=True)
-def dop853_initial_step(fun, args, t, y, f0, rtol, atol, n_err, work):
-    """Hairer's starting step (scipy's ``select_initial_step``), from the first n_err components."""
-    n = y.shape[0]
+def _nb(n):
+    return (n + _BLOCK - 1) // _BLOCK
+
+
+# ----------------------------------------------------------------- element-wise pieces of a step
+# Each piece is a block function (the arithmetic, shared) and a threaded driver over blocks; the
+# serial path calls the block function over the whole range. Element-wise, so bitwise equal. The
+# pieces are fused so that a step has few parallel regions (each costs a thread wake-up).
+@numba.njit(cache=True)
+def _stage_block(y, K, s, hh, ystage, lo, hi):
+    for i in range(lo, hi):
+        acc = 0.0
+        for j in range(s):
+            acc += _A[s, j] * K[j, i]
+        ystage[i] = y[i] + hh * acc
+
+
+@numba.njit(cache=True, parallel=True)
+def _stage_threaded(y, K, s, hh, ystage, n):
+    for b in numba.prange(_nb(n)):
+        _stage_block(y, K, s, hh, ystage, b * _BLOCK, min(n, (b + 1) * _BLOCK))
+
+
+@numba.njit(cache=True)
+def _stage(y, K, s, hh, ystage, n, threaded):
+    if threaded:
+        _stage_threaded(y, K, s, hh, ystage, n)
+    else:
+        _stage_block(y, K, s, hh, ystage, 0, n)
+
+
+@numba.njit(cache=True)
+def _eval(fun, args, t, ystage, K, s, fbuf, n_dyn):
+    """f(t, ystage) into K[s] (no accumulators) or into fbuf (copied to K[s] by the next piece)."""
+    if fbuf.shape[0] == n_dyn:
+        fun(t, ystage, K[s], args)
+    else:
+        fun(t, ystage, fbuf, args)
+
+
+@numba.njit(cache=True)
+def _after_stage_block(s, hh, y, K, kacc0, ystage, ynew, fbuf, n_dyn, lo, hi):
+    """After stage s (0 = step start, K[0] and kacc0 known; s >= 1: f of stage s in K[s] or fbuf).
+
+    Dynamical components: K[s] <- fbuf (with accumulators), then stage s+1's argument ystage, or
+    after the last stage ynew = y + hh sum_j b_j K_j. Accumulators (i >= n_dyn): their stages are not
+    stored; the B-weighted sum is built in ynew as the stages come (``acc = 0.0; acc += b_j k_j`` in
+    the order of j, exactly as for stored stages), and ynew = y + hh * sum after the last stage.
+    """
+    copy = fbuf.shape[0] != n_dyn
+    if lo < n_dyn:
+        for i in range(lo, hi):
+            if copy and s >= 1:
+                K[s, i] = fbuf[i]
+            if s + 1 < N_STAGES:
+                acc = 0.0
+                for j in range(s + 1):
+                    acc += _A[s + 1, j] * K[j, i]
+                ystage[i] = y[i] + hh * acc
+            else:
+                acc = 0.0
+                for j in range(N_STAGES):
+                    acc += _B[j] * K[j, i]
+                ynew[i] = y[i] + hh * acc
+    else:
+        if s == 0:
+            for i in range(lo, hi):
+                v = 0.0
+                v += _B[0] * kacc0[i - n_dyn]
+                ynew[i] = v
+        else:
+            cb = _B[s]
+            for i in range(lo, hi):
+                ynew[i] += cb * fbuf[i]
+        if s == N_STAGES - 1:
+            for i in range(lo, hi):
+                ynew[i] = y[i] + hh * ynew[i]
+
+
+@numba.njit(cache=True, parallel=True)
+def _after_stage_threaded(s, hh, y, K, kacc0, ystage, ynew, fbuf, n_dyn, n):
+    nd = _nb(n_dyn)
+    for b in numba.prange(nd + _nb(n - n_dyn)):
+        if b < nd:
+            lo, hi = b * _BLOCK, min(n_dyn, (b + 1) * _BLOCK)
+        else:
+            lo, hi = n_dyn + (b - nd) * _BLOCK, min(n, n_dyn + (b - nd + 1) * _BLOCK)
+        _after_stage_block(s, hh, y, K, kacc0, ystage, ynew, fbuf, n_dyn, lo, hi)
+
+
+@numba.njit(cache=True)
+def _after_stage(s, hh, y, K, kacc0, ystage, ynew, fbuf, n_dyn, n, threaded):
+    if threaded:
+        _after_stage_threaded(s, hh, y, K, kacc0, ystage, ynew, fbuf, n_dyn, n)
+    else:
+        _after_stage_block(s, hh, y, K, kacc0, ystage, ynew, fbuf, n_dyn, 0, n_dyn)
+        if n > n_dyn:
+            _after_stage_block(s, hh, y, K, kacc0, ystage, ynew, fbuf, n_dyn, n_dyn, n)
+
+
+@numba.njit(cache=True)
+def _err_block(y, ynew, K, fbuf, rtol, atol, lo, hi):
+    """K[12] <- fbuf (with accumulators), then the 5th- and 3rd-order error sums over [lo, hi)."""
+    if fbuf.shape[0] != K.shape[1]:
+        for i in range(lo, hi):
+            K[N_STAGES, i] = fbuf[i]
+    err5 = 0.0
+    err3 = 0.0
+    for i in range(lo, hi):
+        sc = atol + rtol * max(abs(y[i]), abs(ynew[i]))
+        e5 = 0.0
+        e3 = 0.0
+        for j in range(N_STAGES + 1):
+            e5 += _E5[j] * K[j, i]
+            e3 += _E3[j] * K[j, i]
+        err5 += (e5 / sc) ** 2
+        err3 += (e3 / sc) ** 2
+    return err5, err3
+
+
+@numba.njit(cache=True)
+def _err_serial(y, ynew, K, fbuf, rtol, atol, n):
+    err5 = 0.0
+    err3 = 0.0
+    for b in range(_nb(n)):
+        e5, e3 = _err_block(y, ynew, K, fbuf, rtol, atol, b * _BLOCK, min(n, (b + 1) * _BLOCK))
+        err5 += e5
+        err3 += e3
+    return err5, err3
+
+
+@numba.njit(cache=True, parallel=True)
+def _err_threaded(y, ynew, K, fbuf, rtol, atol, n):
+    nb = _nb(n)
+    part = np.empty((nb, 2))
+    for b in numba.prange(nb):
+        e5, e3 = _err_block(y, ynew, K, fbuf, rtol, atol, b * _BLOCK, min(n, (b + 1) * _BLOCK))
+        part[b, 0] = e5
+        part[b, 1] = e3
+    err5 = 0.0
+    err3 = 0.0
+    for b in range(nb):      # block sums in block order, as in _err_serial
+        err5 += part[b, 0]
+        err3 += part[b, 1]
+    return err5, err3
+
+
+@numba.njit(cache=True)
+def _dense_block(y, ynew, K, hh, F, lo, hi):
+    for i in range(lo, hi):
+        dy = ynew[i] - y[i]
+        F[0, i] = dy
+        F[1, i] = hh * K[0, i] - dy
+        F[2, i] = 2.0 * dy - hh * (K[N_STAGES, i] + K[0, i])
+        for r in range(4):
+            acc = 0.0
+            for j in range(N_STAGES_EXTENDED):
+                acc += _D[r, j] * K[j, i]
+            F[3 + r, i] = hh * acc
+
+
+@numba.njit(cache=True, parallel=True)
+def _dense_threaded(y, ynew, K, hh, F, n):
+    for b in numba.prange(_nb(n)):
+        _dense_block(y, ynew, K, hh, F, b * _BLOCK, min(n, (b + 1) * _BLOCK))
+
+
+@numba.njit(cache=True)
+def _keep_fsal_block(fbuf, kacc0, n_dyn, lo, hi):
+    for i in range(lo, hi):
+        kacc0[i - n_dyn] = fbuf[i]
+
+
+@numba.njit(cache=True)
+def _accept_block(y, ynew, K, fbuf, kacc0, n_dyn, fsal_acc, lo, hi):
+    """y <- ynew; the FSAL stage becomes stage 0 (K[0] <- K[12]; kacc0 <- fbuf if fsal_acc)."""
+    for i in range(lo, hi):
+        y[i] = ynew[i]
+    if lo < n_dyn:
+        for i in range(lo, hi):
+            K[0, i] = K[N_STAGES, i]
+    elif fsal_acc:
+        _keep_fsal_block(fbuf, kacc0, n_dyn, lo, hi)
+
+
+@numba.njit(cache=True, parallel=True)
+def _accept_threaded(y, ynew, K, fbuf, kacc0, n_dyn, fsal_acc, n):
+    nd = _nb(n_dyn)
+    for b in numba.prange(nd + _nb(n - n_dyn)):
+        if b < nd:
+            lo, hi = b * _BLOCK, min(n_dyn, (b + 1) * _BLOCK)
+        else:
+            lo, hi = n_dyn + (b - nd) * _BLOCK, min(n, n_dyn + (b - nd + 1) * _BLOCK)
+        _accept_block(y, ynew, K, fbuf, kacc0, n_dyn, fsal_acc, lo, hi)
+
+
+@numba.njit(cache=True)
+def dop853_initial_step(fun, args, t, y, f0, rtol, atol, n_err, y1, f1):
+    """Hairer's starting step (scipy's ``select_initial_step``), from the first n_err components.
+
+    f0 holds f(t, y) for the first n_err components; y1 (>= n_err) and f1 (len(y)) are work arrays.
+    """
     d0 = 0.0
     d1 = 0.0
     for i in range(n_err):
@@ -72,9 +275,7 @@ def dop853_initial_step(fun, args, t, y, f0, rtol, atol, n_err, work):
     d0 = math.sqrt(d0 / n_err)
     d1 = math.sqrt(d1 / n_err)
     h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
-    y1 = work[0]
-    f1 = work[1]
-    for i in range(n):
+    for i in range(n_err):
         y1[i] = y[i] + h0 * f0[i]
     fun(t + h0, y1, f1, args)
     d2 = 0.0
@@ -90,22 +291,33 @@ def dop853_initial_step(fun, args, t, y, f0, rtol, atol, n_err, work):
 
 
 @numba.njit(cache=True)
-def dop853_chunk(fun, args, t, y, state, t_stop, samples, i_sample, sample_out, n_out, rtol, atol, n_err,
-                 max_steps, max_chunk, K, ystage, ynew, F, stats):
+def dop853_chunk(fun, args, t, y, state, t_stop, samples, i_sample, sample_out, n_out, rtol, atol, max_steps,
+                 max_chunk, K, kacc0, ystage, ynew, fbuf, F, stats, threaded):
     """Advance y (in place) from t towards t_stop with DOP853; see the module docstring.
 
+    y : float64[n] -- the state: n_dyn = K.shape[1] dynamical components (the error norm's), then
+        n - n_dyn accumulators, whose derivatives must not depend on the accumulators.
     state : float64[2] -- [h, facold] carried between calls (h <= 0: choose the initial step).
-    K : float64[16, n] -- K[0] must hold f(t, y) on entry (FSAL) and holds it on exit.
-    samples, sample_out : increasing sample times and their states (first n_out components), filled
-        from index i_sample for the samples in (t, t_stop].
+    K : float64[16, n_dyn] -- stages of the dynamical components; K[0] must hold f(t, y)[:n_dyn] on
+        entry (FSAL) and holds it on exit.
+    kacc0 : float64[n - n_dyn] -- f(t, y)[n_dyn:] (the accumulators' FSAL stage), in and out.
+    ystage : float64[n_dyn]; ynew, fbuf : float64[n]; F : float64[7, n_out] -- work arrays.
+    samples, sample_out : increasing sample times and their states (first n_out <= n_dyn
+        components), filled from index i_sample for the samples in (t, t_stop].
     stats : int64[3] -- nsteps, nrejected, nfev, incremented.
+    threaded : run the element-wise loops on numba's threads (bitwise the same steps).
     Returns (status, t, i_sample, steps taken in this call).
+
+    Memory: 16 + 7 + 1 vectors of n_dyn plus 4 of n (y, ynew, fbuf, kacc0 ~ n - n_dyn), instead of
+    16 + 7 + 3 of n with every stage of the accumulators stored.
     """
     n = y.shape[0]
+    n_dyn = K.shape[1]
+    n_err = n_dyn
     h = state[0]
     facold = state[1]
     if h <= 0.0:
-        h = dop853_initial_step(fun, args, t, y, K[0], rtol, atol, n_err, F)
+        h = dop853_initial_step(fun, args, t, y, K[0], rtol, atol, n_err, ystage, fbuf)
         stats[2] += 1
     steps = 0
     rejected_last = False
@@ -133,38 +345,20 @@ def dop853_chunk(fun, args, t, y, state, t_stop, samples, i_sample, sample_out, 
         if t + hh >= t_stop:
             hh = t_stop - t
             last = True
-        # stages 2..12
+        # stages 2..12 (the argument of stage s+1 is formed right after stage s)
+        _after_stage(0, hh, y, K, kacc0, ystage, ynew, fbuf, n_dyn, n, threaded)
         for s in range(1, N_STAGES):
-            for i in range(n):
-                acc = 0.0
-                for j in range(s):
-                    acc += _A[s, j] * K[j, i]
-                ystage[i] = y[i] + hh * acc
-            fun(t + _C[s] * hh, ystage, K[s], args)
-        for i in range(n):
-            acc = 0.0
-            for j in range(N_STAGES):
-                acc += _B[j] * K[j, i]
-            ynew[i] = y[i] + hh * acc
+            _eval(fun, args, t + _C[s] * hh, ystage, K, s, fbuf, n_dyn)
+            _after_stage(s, hh, y, K, kacc0, ystage, ynew, fbuf, n_dyn, n, threaded)
         t_new = t_stop if last else t + hh
-        fun(t_new, ynew, K[N_STAGES], args)
+        _eval(fun, args, t_new, ynew, K, N_STAGES, fbuf, n_dyn)
         stats[2] += N_STAGES
         # error estimate over the dynamical states
-        err5 = 0.0
-        err3 = 0.0
-        finite = True
-        for i in range(n_err):
-            sc = atol + rtol * max(abs(y[i]), abs(ynew[i]))
-            e5 = 0.0
-            e3 = 0.0
-            for j in range(N_STAGES + 1):
-                e5 += _E5[j] * K[j, i]
-                e3 += _E3[j] * K[j, i]
-            err5 += (e5 / sc) ** 2
-            err3 += (e3 / sc) ** 2
+        if threaded:
+            err5, err3 = _err_threaded(y, ynew, K, fbuf, rtol, atol, n_err)
+        else:
+            err5, err3 = _err_serial(y, ynew, K, fbuf, rtol, atol, n_err)
         if not (math.isfinite(err5) and math.isfinite(err3)):
-            finite = False
-        if not finite:
             for i in range(n):
                 if not math.isfinite(ynew[i]):
                     state[0] = h
@@ -186,27 +380,23 @@ def dop853_chunk(fun, args, t, y, state, t_stop, samples, i_sample, sample_out, 
             if rejected_last:
                 h_next = min(h_next, hh)
             rejected_last = False
+            fsal_acc = True
             # samples inside (t, t_new]: 7th-order dense output
             if i_sample < n_samples and samples[i_sample] <= t_new:
                 if samples[i_sample] < t_new:
+                    # the accumulators' FSAL stage, before fbuf is reused by the dense-output stages
+                    _keep_fsal_block(fbuf, kacc0, n_dyn, n_dyn, n)
+                    fsal_acc = False
                     for s in range(N_STAGES + 1, N_STAGES_EXTENDED):
-                        for i in range(n):
-                            acc = 0.0
-                            for j in range(s):
-                                acc += _A[s, j] * K[j, i]
-                            ystage[i] = y[i] + hh * acc
-                        fun(t + _C[s] * hh, ystage, K[s], args)
+                        _stage(y, K, s, hh, ystage, n_dyn, threaded)
+                        _eval(fun, args, t + _C[s] * hh, ystage, K, s, fbuf, n_dyn)
+                        if fbuf.shape[0] != n_dyn:
+                            K[s, :] = fbuf[:n_dyn]
                     stats[2] += N_STAGES_EXTENDED - N_STAGES - 1
-                    for i in range(n_out):
-                        dy = ynew[i] - y[i]
-                        F[0, i] = dy
-                        F[1, i] = hh * K[0, i] - dy
-                        F[2, i] = 2.0 * dy - hh * (K[N_STAGES, i] + K[0, i])
-                        for r in range(4):
-                            acc = 0.0
-                            for j in range(N_STAGES_EXTENDED):
-                                acc += _D[r, j] * K[j, i]
-                            F[3 + r, i] = hh * acc
+                    if threaded:
+                        _dense_threaded(y, ynew, K, hh, F, n_out)
+                    else:
+                        _dense_block(y, ynew, K, hh, F, 0, n_out)
                 while i_sample < n_samples and samples[i_sample] <= t_new:
                     ts = samples[i_sample]
                     if ts == t_new:
@@ -221,9 +411,11 @@ def dop853_chunk(fun, args, t, y, state, t_stop, samples, i_sample, sample_out, 
                                 v *= x if (6 - q) % 2 == 0 else (1.0 - x)
                             sample_out[i_sample, i] = y[i] + v
                     i_sample += 1
-            for i in range(n):
-                y[i] = ynew[i]
-                K[0, i] = K[N_STAGES, i]
+            if threaded:
+                _accept_threaded(y, ynew, K, fbuf, kacc0, n_dyn, fsal_acc, n)
+            else:
+                _accept_block(y, ynew, K, fbuf, kacc0, n_dyn, fsal_acc, 0, n_dyn)
+                _accept_block(y, ynew, K, fbuf, kacc0, n_dyn, fsal_acc, n_dyn, n)
             t = t_new
             # a step clipped to land on t_stop says little about the natural step: keep the larger
             h = max(h_next, h) if last else h_next

@@ -91,6 +91,11 @@ class Model:
     initial : callable
         ``initial(spec) -> y0`` of shape (n_state,), for 'rest', 'corotating', a full state
         [theta, theta'] of shape (2N,) or the model's own state.
+    threaded : bool
+        ``kernel`` runs on numba's threads; the compiled steppers then thread their loops too.
+
+    Contract: the accumulator derivatives depend on tau and the dynamical states y[:n_state] only
+    (d acc/dtau = g(tau) P(tau)), and ``kernel`` never reads y[n_state:].
     """
 
     name: str
@@ -101,6 +106,7 @@ class Model:
     phases: Callable
     velocities: Callable
     initial: Callable
+    threaded: bool = False
 
     def rhs(self, acc: bool = False, tau0: float = 0.0, sub_len: float = 1.0, n_sub: int = 1):
         """A Python callable f(tau, y, ydot) (for solvers that call back into Python)."""
@@ -454,19 +460,25 @@ class _Compiled(_Method):
 
 class _Dop853(_Compiled):
     def _alloc(self, n, h0):
-        self.K = np.zeros((_steppers.N_STAGES_EXTENDED, n))
-        self.ystage, self.ynew = np.empty(n), np.empty(n)
-        self.F = np.empty((7, n))
+        n_dyn = self.model.n_state
+        # stages of the dynamical states only: the accumulators' B-weighted stage sum is formed on
+        # the fly (_steppers.dop853_chunk), so their 16 stage vectors are never stored
+        self.K = np.zeros((_steppers.N_STAGES_EXTENDED, n_dyn))
+        self.kacc0 = np.zeros(n - n_dyn)
+        self.ystage, self.ynew, self.fbuf = np.empty(n_dyn), np.empty(n), np.empty(n)
+        self.F = np.empty((7, self.n_out))
         self.hstate = np.array([float(h0), 1e-4])
-        self.model.kernel(self.t, self.y, self.K[0], self.args)
+        self.model.kernel(self.t, self.y, self.fbuf, self.args)
+        self.K[0] = self.fbuf[:n_dyn]
+        self.kacc0[:] = self.fbuf[n_dyn:]
         self.stats[2] += 1
 
     def _chunk(self, t_stop, samples, i_s, s_out, base):
         o = self.options
         status, t, i_s, _ = _steppers.dop853_chunk(
             self.model.kernel, self.args, self.t, self.y, self.hstate, t_stop, samples, i_s, s_out, self.n_out,
-            o.rtol, o.atol, self.model.n_state, base + o.max_steps, self.max_chunk, self.K, self.ystage,
-            self.ynew, self.F, self.stats)
+            o.rtol, o.atol, base + o.max_steps, self.max_chunk, self.K, self.kacc0, self.ystage, self.ynew,
+            self.fbuf, self.F, self.stats, bool(self.model.threaded))
         return status, t, i_s
 
     def advice(self, status):
