@@ -30,11 +30,17 @@ import numba
 import numpy as np
 
 from .integrate import Model, Run, run_model
-from .kernels import accumulate, force_terms
+from .averaging import taper
+from .kernels import BLOCK, _accumulate_block, _mean_field_threaded, _terms_block, accumulate, force_terms
 from .options import RunOptions
 from .params import Params
 
-__all__ = ["ForceTerms", "forces", "rhs", "kernel", "order_parameter", "model", "simulate", "initial_state"]
+__all__ = ["ForceTerms", "forces", "rhs", "kernel", "kernel_threaded", "use_threads", "THREADED_MIN_N",
+           "order_parameter", "model", "simulate", "initial_state"]
+
+#: Smallest N for which :func:`model` uses the threaded kernels and stepper loops by default
+#: (measured on 2 cores by bench/size_bench.py, bench/README.md "Size scaling").
+THREADED_MIN_N = 20_000
 
 
 class ForceTerms(NamedTuple):
@@ -43,6 +49,14 @@ class ForceTerms(NamedTuple):
     Omega: np.ndarray
     Gamma: np.ndarray
     F: np.ndarray
+
+
+@numba.njit(cache=True)
+def _derivative_block(p, fO, fG, fF, ydot, lo, hi):
+    N = p.shape[0]
+    for n in range(lo, hi):
+        ydot[n] = p[n]
+        ydot[N + n] = fO[n] + fG[n] + fF[n]
 
 
 @numba.njit(cache=True)
@@ -55,11 +69,37 @@ def _rhs(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub):
     fG = work[1]
     fF = work[2]
     force_terms(tau, theta, p, gamma, Kbar, k, F, fO, fG, fF, work[3], work[4])
-    for n in range(N):
-        ydot[n] = p[n]
-        ydot[N + n] = fO[n] + fG[n] + fF[n]
+    _derivative_block(p, fO, fG, fF, ydot, 0, N)
     if acc:
         accumulate(tau, p, fO, fG, fF, ydot, 2 * N, tau0, sub_len, n_sub)
+
+
+@numba.njit(cache=True, parallel=True)
+def _rhs_threaded(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub):
+    """:func:`_rhs` on numba's threads, bitwise the same result (see :mod:`hmfreduced.kernels`): the
+    mean field, then one parallel loop over blocks of oscillators for forces, derivatives and
+    accumulators (the same block functions as the serial kernels)."""
+    N = gamma.shape[0]
+    theta = y[:N]
+    p = y[N:2 * N]
+    fO = work[0]
+    fG = work[1]
+    fF = work[2]
+    sn = work[3]
+    cn = work[4]
+    C, S = _mean_field_threaded(theta, sn, cn)
+    gs = taper(tau, tau0, sub_len, n_sub) if acc else 0.0
+    gw = taper(tau, tau0, sub_len * n_sub, 1) if acc else 0.0
+    for b in numba.prange((N + BLOCK - 1) // BLOCK):
+        lo = b * BLOCK
+        hi = min(N, (b + 1) * BLOCK)
+        _terms_block(tau, theta, p, gamma, Kbar, k, F, C, S, fO, fG, fF, sn, cn, lo, hi)
+        _derivative_block(p, fO, fG, fF, ydot, lo, hi)
+        if acc:
+            _accumulate_block(gs, gw, p, fO, fG, fF, ydot, 2 * N, lo, hi)
+    if acc:
+        ydot[2 * N + 4 * N] = gs
+        ydot[2 * N + 4 * N + 1 + 4 * N] = gw
 
 
 @numba.njit(cache=True)
@@ -67,6 +107,21 @@ def kernel(tau, y, ydot, args):
     """:func:`_rhs` with its arguments packed, args = (gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub)."""
     gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub = args
     _rhs(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub)
+
+
+@numba.njit(cache=True)
+def kernel_threaded(tau, y, ydot, args):
+    """:func:`kernel` on numba's threads (same args, bitwise the same ydot); used for N >= THREADED_MIN_N."""
+    gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub = args
+    _rhs_threaded(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub)
+
+
+def use_threads(N: int, threaded: bool | None = None) -> bool:
+    """Whether runs of N oscillators use the threaded kernels: ``threaded`` if given, else
+    N >= :data:`THREADED_MIN_N` and numba has more than one thread."""
+    if threaded is not None:
+        return bool(threaded)
+    return N >= THREADED_MIN_N and numba.get_num_threads() > 1
 
 
 def forces(tau: float, y: np.ndarray, params: Params) -> ForceTerms:
@@ -126,9 +181,14 @@ def initial_state(params: Params, initial="rest") -> np.ndarray:
     return y0
 
 
-def model(params: Params) -> Model:
-    """The full model as a :class:`~hmfreduced.integrate.Model` for :func:`run_model`."""
+def model(params: Params, threaded: bool | None = None) -> Model:
+    """The full model as a :class:`~hmfreduced.integrate.Model` for :func:`run_model`.
+
+    ``threaded``: use the threaded kernel and stepper loops (bitwise the same results); None chooses
+    by size (:func:`use_threads`).
+    """
     N = params.N
+    threaded = use_threads(N, threaded)
     gamma, Kbar, k, F = params.gamma, float(params.Kbar), float(params.k), float(params.F)
 
     def make_args(acc: bool, tau0: float = 0.0, sub_len: float = 1.0, n_sub: int = 1):
@@ -138,15 +198,17 @@ def model(params: Params) -> Model:
         name="full",
         params=params,
         n_state=2 * N,
-        kernel=kernel,
+        kernel=kernel_threaded if threaded else kernel,
         make_args=make_args,
+        threaded=threaded,
         phases=lambda y: y[..., :N],
         velocities=lambda y: y[..., N:2 * N],
         initial=lambda initial: initial_state(params, initial),
     )
 
 
-def simulate(params: Params, options: RunOptions | None = None, *, t_eval=None, **overrides) -> Run:
+def simulate(params: Params, options: RunOptions | None = None, *, t_eval=None, threaded: bool | None = None,
+             **overrides) -> Run:
     """Integrate the full model, Eqs. (mot1)/(motn), and return the stationary rates.
 
     ``options`` is a :class:`~hmfreduced.options.RunOptions` (defaults if omitted); keyword overrides
@@ -154,8 +216,10 @@ def simulate(params: Params, options: RunOptions | None = None, *, t_eval=None, 
     'rk4'), ``rtol``, ``atol``, ``dt``, ``initial``, ``t0``, ``max_steps``, ``cvode_max_order``,
     ``progress``, ``checkpoint``). ``initial=run`` continues a previous :class:`Run` (or a saved
     :class:`~hmfreduced.integrate.State`) at its end time, with the force's phase continuous.
-    ``t_eval`` asks for trajectory samples. See :func:`hmfreduced.integrate.run_model`.
+    ``t_eval`` asks for trajectory samples. ``threaded`` (None: by size, :func:`use_threads`) runs the
+    kernels and the stepper's loops on numba's threads, with bitwise the same results.
+    See :func:`hmfreduced.integrate.run_model`.
     """
     if not isinstance(params, Params):
         raise TypeError(f"params must be a hmfreduced.Params, got {type(params).__name__}")
-    return run_model(model(params), options, t_eval=t_eval, **overrides)
+    return run_model(model(params, threaded), options, t_eval=t_eval, **overrides)

@@ -13,16 +13,109 @@ three contributions of Eq. (rate), w_n = w_n^Omega + w_n^Gamma + w_n^F:
 identity: one sin and one cos per oscillator). The full model's right-hand side, the reduced models'
 power integrands (on the reconstructed phases) and :func:`accumulate` all call it, so the rates come
 from the same code that drives the dynamics. The accumulator layout is :mod:`hmfreduced.averaging`'s.
+
+Threaded variants. :func:`force_terms_threaded` and :func:`accumulate_threaded` are the same
+computations spread over numba's threads (``parallel=True``, ``prange``), for large N. Their results
+are **bitwise identical** to the serial kernels, by construction rather than by luck: every
+element-wise operation is the same expression in both (a shared block function), and the only
+reduction, the mean field's sums over the Omega-set, is cut into fixed blocks of
+:data:`MEAN_FIELD_BLOCK` oscillators in *both* kernels: each block is summed in index order, then the
+block sums are added in block order on one thread. The summation order therefore does not depend on
+the number of threads (for N - 1 <= MEAN_FIELD_BLOCK it is one block: the plain left-to-right sum).
+No fast-math flags are used, so the compiler may not reorder the sums either.
 """
 
 from __future__ import annotations
 
-import numba
-import numpy as np
+import os
+
+# numba's OpenMP threading layer (loaded at the first threaded call) spins at barriers by default.
+# On a shared machine with more runnable processes than cores the spinning threads take the cores
+# the working threads need: a threaded N = 30001 run took 29 s instead of 1.4 s serial with load 12
+# on 2 cores, and 2.0 s with passive waiting (bench/README.md, "Size scaling"). A user's setting wins.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+import numba  # noqa: E402
+import numpy as np  # noqa: E402
 
 from .averaging import taper
 
-__all__ = ["force_terms", "accumulate"]
+__all__ = ["force_terms", "accumulate", "force_terms_threaded", "accumulate_threaded", "MEAN_FIELD_BLOCK",
+           "BLOCK"]
+
+#: Oscillators per block of the mean-field sums (and of the threaded loops). 4096 values of sin and
+#: cos (64 KB) fit in L2; at N = 10^6 this gives 245 blocks, enough to balance any thread count.
+MEAN_FIELD_BLOCK = 4096
+#: Components per block of the element-wise threaded loops.
+BLOCK = 8192
+
+
+@numba.njit(cache=True)
+def _n_blocks(n, block):
+    return (n + block - 1) // block
+
+
+@numba.njit(cache=True)
+def _sincos_block(theta, sn, cn, lo, hi):
+    """sn, cn = sin, cos of theta[lo:hi]; returns (sum of cn, sum of sn) over [lo, hi), in index order."""
+    c = 0.0
+    s = 0.0
+    for n in range(lo, hi):
+        sn[n] = np.sin(theta[n])
+        cn[n] = np.cos(theta[n])
+        c += cn[n]
+        s += sn[n]
+    return c, s
+
+
+@numba.njit(cache=True)
+def _terms_block(tau, theta, p, gamma, Kbar, k, F, C, S, fO, fG, fF, sn, cn, lo, hi):
+    # Kbar R sin(Theta - theta_n) = Kbar (R sin Theta cos theta_n - R cos Theta sin theta_n)
+    for n in range(lo, hi):
+        fO[n] = Kbar * (S * cn[n] - C * sn[n])
+        fG[n] = -gamma[n] * p[n]
+    if lo == 0:
+        fF[0] = F * np.sin(tau - theta[0])
+    s1 = sn[0]
+    c1 = cn[0]
+    for n in range(max(lo, 1), hi):
+        fF[n] = k * (s1 * cn[n] - c1 * sn[n])
+
+
+@numba.njit(cache=True)
+def _mean_field(theta, sn, cn):
+    """C = R cos Theta, S = R sin Theta of Eq. (Z), in fixed blocks (see the module docstring)."""
+    N = theta.shape[0]
+    sn[0] = np.sin(theta[0])
+    cn[0] = np.cos(theta[0])
+    nb = _n_blocks(N - 1, MEAN_FIELD_BLOCK)
+    C = 0.0
+    S = 0.0
+    for b in range(nb):
+        c, s = _sincos_block(theta, sn, cn, 1 + b * MEAN_FIELD_BLOCK, min(N, 1 + (b + 1) * MEAN_FIELD_BLOCK))
+        C += c
+        S += s
+    return C / (N - 1), S / (N - 1)
+
+
+@numba.njit(cache=True, parallel=True)
+def _mean_field_threaded(theta, sn, cn):
+    """:func:`_mean_field` with the blocks on numba's threads; the block sums are added in block order."""
+    N = theta.shape[0]
+    sn[0] = np.sin(theta[0])
+    cn[0] = np.cos(theta[0])
+    nb = _n_blocks(N - 1, MEAN_FIELD_BLOCK)
+    part = np.empty((nb, 2))
+    for b in numba.prange(nb):
+        c, s = _sincos_block(theta, sn, cn, 1 + b * MEAN_FIELD_BLOCK, min(N, 1 + (b + 1) * MEAN_FIELD_BLOCK))
+        part[b, 0] = c
+        part[b, 1] = s
+    C = 0.0
+    S = 0.0
+    for b in range(nb):
+        C += part[b, 0]
+        S += part[b, 1]
+    return C / (N - 1), S / (N - 1)
 
 
 @numba.njit(cache=True)
@@ -31,41 +124,25 @@ def force_terms(tau, theta, p, gamma, Kbar, k, F, fO, fG, fF, sn, cn):
 
     theta, p : phases and velocities, shape (N,), index 0 = oscillator 1.
     """
+    C, S = _mean_field(theta, sn, cn)
+    _terms_block(tau, theta, p, gamma, Kbar, k, F, C, S, fO, fG, fF, sn, cn, 0, theta.shape[0])
+
+
+@numba.njit(cache=True, parallel=True)
+def force_terms_threaded(tau, theta, p, gamma, Kbar, k, F, fO, fG, fF, sn, cn):
+    """:func:`force_terms` on numba's threads; bitwise the same result (module docstring)."""
     N = theta.shape[0]
-    C = 0.0
-    S = 0.0
-    for n in range(N):
-        sn[n] = np.sin(theta[n])
-        cn[n] = np.cos(theta[n])
-    for n in range(1, N):
-        C += cn[n]
-        S += sn[n]
-    C /= N - 1
-    S /= N - 1
-    # Kbar R sin(Theta - theta_n) = Kbar (R sin Theta cos theta_n - R cos Theta sin theta_n)
-    for n in range(N):
-        fO[n] = Kbar * (S * cn[n] - C * sn[n])
-        fG[n] = -gamma[n] * p[n]
-    fF[0] = F * np.sin(tau - theta[0])
-    s1 = sn[0]
-    c1 = cn[0]
-    for n in range(1, N):
-        fF[n] = k * (s1 * cn[n] - c1 * sn[n])
+    C, S = _mean_field_threaded(theta, sn, cn)
+    nb = _n_blocks(N, BLOCK)
+    for b in numba.prange(nb):
+        _terms_block(tau, theta, p, gamma, Kbar, k, F, C, S, fO, fG, fF, sn, cn, b * BLOCK, min(N, (b + 1) * BLOCK))
 
 
 @numba.njit(cache=True)
-def accumulate(tau, p, fO, fG, fF, ydot, offset, tau0, sub_len, n_sub):
-    """Accumulator derivatives at ydot[offset:], in the layout of :mod:`hmfreduced.averaging`.
-
-    Two blocks of 4N + 1: g P^Omega, g P^Gamma, g P^F, g theta' (each (N,)) and g itself, first with
-    the sub-window taper g_s (n_sub bumps of length sub_len from tau0), then with the whole-window
-    taper g_w (one bump over [tau0, tau0 + n_sub sub_len]).
-    """
+def _accumulate_block(gs, gw, p, fO, fG, fF, ydot, offset, lo, hi):
     N = p.shape[0]
     B = 4 * N + 1
-    gs = taper(tau, tau0, sub_len, n_sub)
-    gw = taper(tau, tau0, sub_len * n_sub, 1)
-    for n in range(N):
+    for n in range(lo, hi):
         pO = fO[n] * p[n]
         pG = fG[n] * p[n]
         pF = fF[n] * p[n]
@@ -77,5 +154,35 @@ def accumulate(tau, p, fO, fG, fF, ydot, offset, tau0, sub_len, n_sub):
         ydot[offset + B + N + n] = gw * pG
         ydot[offset + B + 2 * N + n] = gw * pF
         ydot[offset + B + 3 * N + n] = gw * p[n]
+
+
+@numba.njit(cache=True)
+def accumulate(tau, p, fO, fG, fF, ydot, offset, tau0, sub_len, n_sub):
+    """Accumulator derivatives at ydot[offset:], in the layout of :mod:`hmfreduced.averaging`.
+
+    Two blocks of 4N + 1: g P^Omega, g P^Gamma, g P^F, g theta' (each (N,)) and g itself, first with
+    the sub-window taper g_s (n_sub bumps of length sub_len from tau0), then with the whole-window
+    taper g_w (one bump over [tau0, tau0 + n_sub sub_len]). They depend on the dynamical state only,
+    never on the accumulators (the compiled DOP853 relies on this to skip their stage vectors).
+    """
+    N = p.shape[0]
+    B = 4 * N + 1
+    gs = taper(tau, tau0, sub_len, n_sub)
+    gw = taper(tau, tau0, sub_len * n_sub, 1)
+    _accumulate_block(gs, gw, p, fO, fG, fF, ydot, offset, 0, N)
+    ydot[offset + 4 * N] = gs
+    ydot[offset + B + 4 * N] = gw
+
+
+@numba.njit(cache=True, parallel=True)
+def accumulate_threaded(tau, p, fO, fG, fF, ydot, offset, tau0, sub_len, n_sub):
+    """:func:`accumulate` on numba's threads (element-wise: bitwise the same result)."""
+    N = p.shape[0]
+    B = 4 * N + 1
+    gs = taper(tau, tau0, sub_len, n_sub)
+    gw = taper(tau, tau0, sub_len * n_sub, 1)
+    nb = _n_blocks(N, BLOCK)
+    for b in numba.prange(nb):
+        _accumulate_block(gs, gw, p, fO, fG, fF, ydot, offset, b * BLOCK, min(N, (b + 1) * BLOCK))
     ydot[offset + 4 * N] = gs
     ydot[offset + B + 4 * N] = gw
