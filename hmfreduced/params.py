@@ -184,7 +184,7 @@ class Params:
 
 
 def draw_gamma(N: int, mean: float, std: float, *, seed: int | None = 0,
-               gamma1: float | None = None) -> np.ndarray:
+               gamma1: float | None = None, truncate: float | None = None) -> np.ndarray:
     """Seeded damping coefficients as in the paper's figures: gamma_n ~ Normal(mean, std).
 
     Policy for non-positive draws: each such value is redrawn from the same normal until it is
@@ -201,6 +201,13 @@ def draw_gamma(N: int, mean: float, std: float, *, seed: int | None = 0,
         Seed of ``numpy.random.default_rng``; the same seed gives the same array.
     gamma1 : float, optional
         If given, gamma[0] (oscillator 1) is set to this value instead of a draw.
+    truncate : float, optional
+        If given (> 0), draws outside mean +- truncate * std are redrawn too: a normal truncated to
+        [max(0, mean - truncate std), mean + truncate std]. For large-N studies: with N draws the
+        smallest untruncated gamma_n falls like mean - std sqrt(2 ln N) towards 0 (about 1e-3 at
+        N = 10^5 for Normal(0.2, 0.05)), and the default transient 60 / min(gamma) grows with it;
+        truncate=3 keeps min(gamma) >= mean - 3 std at every N. The same seed without ``truncate``
+        gives the same array as before this option existed.
 
     Returns
     -------
@@ -209,15 +216,20 @@ def draw_gamma(N: int, mean: float, std: float, *, seed: int | None = 0,
     N = _check_N(N)
     mean = _check_finite("gamma mean", mean, positive=True)
     std = _check_finite("gamma std", std, nonnegative=True)
+    lo, hi = 0.0, math.inf
+    if truncate is not None:
+        truncate = _check_finite("truncate", truncate, positive=True)
+        lo, hi = max(0.0, mean - truncate * std), mean + truncate * std
     rng = np.random.default_rng(seed)
     g = rng.normal(mean, std, size=N)
     bad = g <= 0
     if bad.mean() > _MAX_REDRAW_FRACTION:
         raise ValueError(f"gamma ~ Normal({mean}, {std}) gives {bad.mean():.0%} non-positive damping "
                          f"coefficients; use a smaller std or a larger mean")
+    bad |= (g < lo) | (g > hi)
     while bad.any():
         g[bad] = rng.normal(mean, std, size=int(bad.sum()))
-        bad = g <= 0
+        bad = (g <= 0) | (g < lo) | (g > hi)
     if gamma1 is not None:
         g[0] = _check_finite("gamma1", gamma1, positive=True)
     return g
