@@ -35,6 +35,7 @@ import contextlib
 import hashlib
 import json
 import math
+import os
 import signal
 import sys
 import threading
@@ -52,7 +53,8 @@ from .averaging import TERMS, accumulator_size, window_statistics
 from .options import METHODS, MIN_PERIODS_PER_SUB, RunOptions, default_transient, default_window
 
 __all__ = ["Model", "Run", "State", "SolverError", "run_model", "default_transient", "default_window",
-           "METHODS", "METHOD_TABLE", "RunOptions", "save_state", "load_state"]
+           "METHODS", "METHOD_TABLE", "RunOptions", "save_state", "load_state", "memory_estimate",
+           "check_memory"]
 
 TWO_PI = 2.0 * math.pi
 # A requested dense trajectory above this many bytes is refused (use fewer t_eval points).
@@ -409,6 +411,82 @@ def _start(model: Model, options: RunOptions) -> tuple[float, np.ndarray]:
         y0 = model.initial(init)
         t0 = 0.0 if options.t0 is None else options.t0
     return t0, np.ascontiguousarray(y0, dtype=float)
+
+
+# --------------------------------------------------------------------------- memory
+# Resident memory of the interpreter, numpy, scipy and the compiled kernels before any array of the
+# run: 143 MB after import, up to ~280 MB once the threaded kernels are compiled (bench/README.md).
+BASELINE_BYTES = 300 * 2**20
+_DOUBLE = 8
+# CVODE's Adams order assumed by memory_estimate (RunOptions' default maximum order)
+DEFAULT_CVODE_ORDER_FOR_MEMORY = 5
+
+
+def memory_estimate(N: int, method: str = "dop853", *, n_sub: int = 8, n_state: int | None = None,
+                    n_t: int = 0) -> int:
+    """Peak bytes of the arrays one run of N oscillators allocates (without :data:`BASELINE_BYTES`).
+
+    The peak is the larger of the averaging window (state of n_state dynamical values plus the
+    2 (4N + 1) accumulators, the method's work arrays, the boundary values of the n_sub sub-windows)
+    and the final statistics over the sub-windows. n_state: 2N (full model, default) or 2N + 2
+    (reduced); n_t: trajectory samples asked for. Checked against tracemalloc in tests/test_threaded.py
+    and against the peak RSS in bench/size_bench.py. Full model, n_sub = 8: ~1.5 KB per oscillator for
+    'dop853' and 'rk4', set by the statistics over the sub-windows (the window itself: ~1.2 KB, of
+    which the 16 stage vectors of the 2N dynamical values take 256 B); 'cvode' ~2.3 KB (rough:
+    SUNDIALS' own vectors are not traced).
+    """
+    N = int(N)
+    if N < 2:
+        raise ValueError(f"N must be >= 2, got {N}")
+    if method not in METHOD_TABLE:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    n_dyn = 2 * N if n_state is None else int(n_state)
+    n_acc = accumulator_size(N)
+    n = n_dyn + n_acc
+    block = n_acc // 2
+    if method == "dop853":
+        # K (16 x n_dyn), dense output (7 x n_dyn), stage argument; accumulators' FSAL stage;
+        # y, ynew, f(t, y) of the whole state
+        work = 24 * n_dyn + n_acc + 3 * n
+    elif method == "rk4":
+        work = 6 * n
+    else:
+        # Nordsieck history (order + 1 vectors), ~12 SUNDIALS work vectors, scikits.odes' copies
+        work = (DEFAULT_CVODE_ORDER_FOR_MEMORY + 1 + 12) * n + 3 * n
+    samples = 2 * N * n_t
+    # model work arrays (<= 7N), damping N, state at a boundary + the previous one, boundary values
+    common = 8 * N + 2 * n + (n_sub + 1) * (block + N) + samples
+    loop = work + common
+    # statistics: boundary values, their differences, the sub-window averages and numpy temporaries
+    final = n + (n_sub + 1) * N + samples + (n_sub + 1) * block + 4 * n_sub * block + 8 * N
+    return int(_DOUBLE * max(loop, final))
+
+
+def _available_bytes() -> int | None:
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def check_memory(N: int, method: str = "dop853", *, n_sub: int = 8, n_state: int | None = None, n_t: int = 0,
+                 available: int | None = None) -> int:
+    """The :func:`memory_estimate` of a run; ValueError (one line, with the estimate) if it and
+    :data:`BASELINE_BYTES` exceed the available memory (``available`` bytes, default: the system's)."""
+    need = memory_estimate(N, method, n_sub=n_sub, n_state=n_state, n_t=n_t)
+    avail = _available_bytes() if available is None else int(available)
+    if avail is not None and need + BASELINE_BYTES > avail:
+        raise ValueError(f"N={N} does not fit in memory: a {method} run needs about {need / 2**30:.2f} GiB of arrays "
+                         f"({need / N:.0f} bytes per oscillator) plus ~{BASELINE_BYTES / 2**30:.1f} GiB for the "
+                         f"interpreter, but {avail / 2**30:.2f} GiB are available; use a smaller N")
+    return need
 
 
 # --------------------------------------------------------------------------- the method table
@@ -784,6 +862,8 @@ def run_model(model: Model, options: RunOptions | None = None, *, t_eval=None, *
         warnings.warn(f"sub-windows of {window / opts.n_sub:.3g} tau hold fewer than {MIN_PERIODS_PER_SUB} forcing "
                       f"periods: the tapered averages leak up to ~1e-3 of the oscillating power terms (the error bars "
                       f"include it); use a longer window or fewer sub-windows", RuntimeWarning, stacklevel=3)
+    check_memory(N, opts.method, n_sub=opts.n_sub, n_state=model.n_state,
+                 n_t=0 if t_eval is None else int(np.size(t_eval)))      # before the state is allocated
     t0, y0 = _start(model, opts)
     h0 = _continued_step(opts.initial, opts.method)
     plan = _make_plan(t0, transient, window, opts.n_sub)
@@ -834,11 +914,12 @@ def _loop(model, opts, plan, t_eval, pr, say, bar, ckpt, key, h0=0.0):
         want = "window" if in_window else "transient"
         if phase != want:
             if in_window and pr.y.shape[0] == n_state:      # window starts: add the accumulators
-                pr.theta_at = [np.asarray(model.phases(pr.y), dtype=float)]
+                pr.theta_at = [np.array(model.phases(pr.y), dtype=float)]
                 pr.acc_at = [np.zeros(n_acc // 2)]
                 pr.y = np.concatenate([pr.y, np.zeros(n_acc)])
             accargs = (plan.tau0, plan.sub_len, plan.n_sub) if in_window else ()
             h0 = getattr(driver, "hstate", [h0])[0] if driver is not None else h0
+            driver = None   # free the finished phase's work arrays before the next phase allocates its own
             driver = METHOD_TABLE[opts.method](model, in_window, accargs, opts, n_out=n_state)
             driver.start(pr.t, pr.y, h0)
             counted = (driver.nsteps, driver.nrejected, driver.nfev)
@@ -862,10 +943,11 @@ def _loop(model, opts, plan, t_eval, pr, say, bar, ckpt, key, h0=0.0):
             pr.n_samples += 1
         if bar is not None:
             bar.update(t_stop - pr.t)
-        pr.t, pr.y = t_stop, ys[-1].copy()
+        pr.t, pr.y = t_stop, ys[-1]
         if in_window:
             pr.acc_at.append(pr.y[n_state:n_state + n_acc // 2].copy())
-            pr.theta_at.append(np.asarray(model.phases(pr.y[:n_state]), dtype=float))
+            # a copy: model.phases returns a view, which would keep the whole state of every boundary alive
+            pr.theta_at.append(np.array(model.phases(pr.y[:n_state]), dtype=float))
         pr.seg_done = i + 1
         say(f"{model.name}: tau {pr.t:.6g}/{plan.t_end:.6g} ({phase}, segment {i + 1}/{len(plan.ends)}, "
             f"{pr.stats['wall_time']:.1f} s)")
@@ -884,7 +966,10 @@ def _assemble(model: Model, plan: _Plan, t_eval, pr: _Progress, settings: dict) 
     power = sum(np.abs(value[part[nm]]) for nm in ("w_Omega", "w_Gamma", "w_F"))
     scale = np.concatenate([power, power, power, np.abs(value[part["frequency"]])])
     rtol = 0.0 if settings["method"] == "rk4" else settings["rtol"]
-    st = window_statistics(np.array(pr.acc_at), whole, rtol=rtol, power_scale=scale)
+    boundary_values = np.array(pr.acc_at)
+    pr.acc_at = []      # the list's (n_sub + 1) arrays are now one array: keep one copy at the peak
+    st = window_statistics(boundary_values, whole, rtol=rtol, power_scale=scale)
+    del boundary_values
     val, err = st["value"], st["err"]
     y = pr.y[:n_state].copy()
     samples = pr.samples[:pr.n_samples]
