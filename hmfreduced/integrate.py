@@ -858,12 +858,12 @@ def run_model(model: Model, options: RunOptions | None = None, *, t_eval=None, *
     params = model.params
     N = params.N
     transient, window = opts.resolve(params)
+    check_memory(N, opts.method, n_sub=opts.n_sub, n_state=model.n_state,
+                 n_t=0 if t_eval is None else int(np.size(t_eval)))      # before the state is allocated
     if window / opts.n_sub < MIN_PERIODS_PER_SUB * TWO_PI:
         warnings.warn(f"sub-windows of {window / opts.n_sub:.3g} tau hold fewer than {MIN_PERIODS_PER_SUB} forcing "
                       f"periods: the tapered averages leak up to ~1e-3 of the oscillating power terms (the error bars "
                       f"include it); use a longer window or fewer sub-windows", RuntimeWarning, stacklevel=3)
-    check_memory(N, opts.method, n_sub=opts.n_sub, n_state=model.n_state,
-                 n_t=0 if t_eval is None else int(np.size(t_eval)))      # before the state is allocated
     t0, y0 = _start(model, opts)
     h0 = _continued_step(opts.initial, opts.method)
     plan = _make_plan(t0, transient, window, opts.n_sub)

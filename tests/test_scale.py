@@ -1,0 +1,152 @@
+"""Large N: threaded kernels against the serial ones, memory O(N) and its estimate, damping truncation."""
+
+import math
+import tracemalloc
+import warnings
+
+import numpy as np
+import pytest
+
+import hmfreduced as h
+from hmfreduced import full, integrate, kernels
+
+TWO_PI = 2 * math.pi
+
+
+def _params(N, seed=1):
+    return h.Params.from_Kbar(N, 0.8, 100.0, h.draw_gamma(N, 0.2, 0.05, seed=seed, gamma1=0.22))
+
+
+def _state(N, seed=3):
+    rng = np.random.default_rng(seed)
+    return np.concatenate([rng.uniform(-50, 50, N), rng.normal(1.0, 0.3, N), np.zeros(8 * N + 2)])
+
+
+# N = 9001: three blocks of the mean-field sums and two of the element-wise loops; N = 50: one block.
+@pytest.mark.parametrize("N", [50, 9001])
+@pytest.mark.parametrize("acc", [False, True])
+def test_threaded_kernel_is_bitwise_the_serial_kernel(N, acc):
+    p = _params(N)
+    y = _state(N)
+    if not acc:
+        y = y[:2 * N].copy()
+    out = []
+    for threaded in (False, True):
+        m = full.model(p, threaded=threaded)
+        assert m.threaded is threaded
+        ydot = np.full(y.size, np.nan)
+        m.kernel(3.7, y, ydot, m.make_args(acc, 1.0, 5.0, 2))
+        out.append(ydot)
+    assert np.all(np.isfinite(out[0]))
+    assert np.array_equal(out[0], out[1])
+
+
+def test_threaded_force_terms_and_accumulators_are_bitwise_serial():
+    N = 9001
+    p = _params(N)
+    y = _state(N)
+    res = []
+    for ft, acc in ((kernels.force_terms, kernels.accumulate),
+                    (kernels.force_terms_threaded, kernels.accumulate_threaded)):
+        w = np.empty((5, N))
+        ft(2.5, y[:N], y[N:2 * N], p.gamma, p.Kbar, p.k, p.F, w[0], w[1], w[2], w[3], w[4])
+        ydot = np.zeros(10 * N + 2)
+        acc(2.5, y[N:2 * N], w[0], w[1], w[2], ydot, 2 * N, 1.0, 5.0, 2)
+        res.append(np.concatenate([w[:3].ravel(), ydot]))
+    assert np.array_equal(res[0], res[1])
+
+
+@pytest.mark.parametrize("N", [3, 4097, 20000])
+def test_blocked_mean_field_against_exact_sums(N):
+    """The blocked sums equal the correctly rounded sums (math.fsum) to within their rounding bound."""
+    p = _params(N)
+    y = _state(N)[:2 * N]
+    theta = y[:N]
+    C = math.fsum(np.cos(theta[1:])) / (N - 1)
+    S = math.fsum(np.sin(theta[1:])) / (N - 1)
+    f = full.forces(0.0, y, p)
+    expect = p.Kbar * (S * np.cos(theta) - C * np.sin(theta))
+    # summation of N - 1 terms of size <= 1 in any order errs by <= (N - 2) eps (N - 1) before the
+    # division (Higham, Eq. 4.4); C and S both enter; allow as much again for sin/cos ulps
+    bound = 4 * p.Kbar * N * np.finfo(float).eps
+    assert np.max(np.abs(f.Omega - expect)) < bound
+
+
+def test_threaded_run_is_bitwise_the_serial_run():
+    """A whole run (transient, window with accumulators, dense-output samples) is bitwise equal."""
+    N = 9001
+    p = _params(N)
+    t_eval = np.linspace(0.5, 5.5, 6)
+    runs = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)     # sub-windows far shorter than 12 periods
+        for threaded in (False, True):
+            runs.append(full.simulate(p, transient=2.0, window=4.0, n_sub=2, threaded=threaded, t_eval=t_eval))
+    a, b = runs
+    assert a.stats["nfev"] == b.stats["nfev"] and a.stats["nsteps"] == b.stats["nsteps"]
+    for name in ("w_Omega", "w_Gamma", "w_F", "frequency", "w_Omega_err", "state", "theta", "dtheta"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+
+
+def test_default_choice_of_threads():
+    assert full.model(_params(100)).threaded is False
+    assert full.use_threads(10**6) == (h.full.numba.get_num_threads() > 1)
+    assert full.use_threads(100, True) is True
+
+
+@pytest.mark.parametrize("method, n_sub, n_t", [("dop853", 2, 0), ("dop853", 8, 0), ("dop853", 8, 10),
+                                                 ("rk4", 8, 0)])
+def test_peak_memory_is_O_N_and_within_the_estimate(method, n_sub, n_t):
+    """Arrays traced at the peak of a run: below memory_estimate and not far below it (it is honest),
+    far below a stored 16-stage copy of the window state (16 x (10N + 2) doubles = 1280 B/osc alone)."""
+    N = 20000
+    p = _params(N)
+    t_eval = np.linspace(0.1, 0.5, n_t) if n_t else None
+    kw = dict(transient=0.2, window=0.4, n_sub=n_sub, threaded=False, method=method)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        full.simulate(p, **{**kw, "transient": 0.05, "window": 0.1})      # compile outside the trace
+        tracemalloc.start()
+        try:
+            full.simulate(p, t_eval=t_eval, **kw)
+            peak = tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+    est = integrate.memory_estimate(N, method, n_sub=n_sub, n_t=n_t)
+    assert 0.8 * est < peak <= est
+    if method == "dop853" and n_sub == 2:
+        assert peak / N < 1100
+
+
+def test_a_run_that_does_not_fit_is_refused_before_allocating(monkeypatch):
+    monkeypatch.setattr(integrate, "_available_bytes", lambda: 100 * 2**20)
+    with pytest.raises(ValueError, match=r"N=1000000 does not fit in memory: a dop853 run needs about 1\.4\d GiB"):
+        integrate.check_memory(10**6)
+    p = _params(50000)
+    with pytest.raises(ValueError, match="bytes per oscillator"):
+        full.simulate(p, transient=1.0, window=1.0)
+    assert integrate.check_memory(1000, available=10 * 2**30) == integrate.memory_estimate(1000)
+    with pytest.raises(ValueError, match="method"):
+        integrate.memory_estimate(100, "euler")
+
+
+def test_draw_gamma_truncation():
+    N = 10**6
+    plain = h.draw_gamma(N, 0.2, 0.05, seed=1)
+    assert np.array_equal(plain, h.draw_gamma(N, 0.2, 0.05, seed=1, truncate=None))
+    g = h.draw_gamma(N, 0.2, 0.05, seed=1, truncate=3.0)
+    assert g.min() >= 0.05 and g.max() <= 0.35
+    assert plain.min() < 1e-3                       # why the truncation is needed at large N
+    first = np.random.default_rng(1).normal(0.2, 0.05, N)     # the first draw of the same seed
+    inside = (first >= 0.05) & (first <= 0.35)
+    assert np.array_equal(g[inside], first[inside])  # draws inside the bounds are kept
+    assert not np.any(np.isin(g[~inside], first[~inside]))
+    # a normal truncated at +-3 std: std factor sqrt(1 - 2 a phi(a) / (2 Phi(a) - 1)), a = 3
+    a = 3.0
+    phi = math.exp(-a * a / 2) / math.sqrt(2 * math.pi)
+    Phi2 = math.erf(a / math.sqrt(2))
+    expect_std = 0.05 * math.sqrt(1 - 2 * a * phi / Phi2)
+    assert g.std() == pytest.approx(expect_std, rel=3e-3)
+    assert g.mean() == pytest.approx(0.2, abs=3 * 0.05 / math.sqrt(N))
+    with pytest.raises(ValueError, match="truncate"):
+        h.draw_gamma(10, 0.2, 0.05, truncate=0.0)
