@@ -96,15 +96,6 @@ def _stage(y, K, s, hh, ystage, n, threaded):
 
 
 @numba.njit(cache=True)
-def _eval(fun, args, t, ystage, K, s, fbuf, n_dyn):
-    """f(t, ystage) into K[s] (no accumulators) or into fbuf (copied to K[s] by the next piece)."""
-    if fbuf.shape[0] == n_dyn:
-        fun(t, ystage, K[s], args)
-    else:
-        fun(t, ystage, fbuf, args)
-
-
-@numba.njit(cache=True)
 def _after_stage_block(s, hh, y, K, kacc0, ystage, ynew, fbuf, n_dyn, lo, hi):
     """After stage s (0 = step start, K[0] and kacc0 known; s >= 1: f of stage s in K[s] or fbuf).
 
@@ -314,6 +305,7 @@ def dop853_chunk(fun, args, t, y, state, t_stop, samples, i_sample, sample_out, 
     n = y.shape[0]
     n_dyn = K.shape[1]
     n_err = n_dyn
+    acc_state = n > n_dyn
     h = state[0]
     facold = state[1]
     if h <= 0.0:
@@ -348,10 +340,19 @@ def dop853_chunk(fun, args, t, y, state, t_stop, samples, i_sample, sample_out, 
         # stages 2..12 (the argument of stage s+1 is formed right after stage s)
         _after_stage(0, hh, y, K, kacc0, ystage, ynew, fbuf, n_dyn, n, threaded)
         for s in range(1, N_STAGES):
-            _eval(fun, args, t + _C[s] * hh, ystage, K, s, fbuf, n_dyn)
+            # f(stage s) into K[s], or into fbuf with accumulators (K[s] <- fbuf in _after_stage)
+            # (written out here, not in a helper: numba's cache of functions taking a dispatcher
+            # argument is fragile, numba issue #2956, so no more of them than needed)
+            if acc_state:
+                fun(t + _C[s] * hh, ystage, fbuf, args)
+            else:
+                fun(t + _C[s] * hh, ystage, K[s], args)
             _after_stage(s, hh, y, K, kacc0, ystage, ynew, fbuf, n_dyn, n, threaded)
         t_new = t_stop if last else t + hh
-        _eval(fun, args, t_new, ynew, K, N_STAGES, fbuf, n_dyn)
+        if acc_state:
+            fun(t_new, ynew, fbuf, args)
+        else:
+            fun(t_new, ynew, K[N_STAGES], args)
         stats[2] += N_STAGES
         # error estimate over the dynamical states
         if threaded:
@@ -389,9 +390,11 @@ def dop853_chunk(fun, args, t, y, state, t_stop, samples, i_sample, sample_out, 
                     fsal_acc = False
                     for s in range(N_STAGES + 1, N_STAGES_EXTENDED):
                         _stage(y, K, s, hh, ystage, n_dyn, threaded)
-                        _eval(fun, args, t + _C[s] * hh, ystage, K, s, fbuf, n_dyn)
-                        if fbuf.shape[0] != n_dyn:
+                        if acc_state:
+                            fun(t + _C[s] * hh, ystage, fbuf, args)
                             K[s, :] = fbuf[:n_dyn]
+                        else:
+                            fun(t + _C[s] * hh, ystage, K[s], args)
                     stats[2] += N_STAGES_EXTENDED - N_STAGES - 1
                     if threaded:
                         _dense_threaded(y, ynew, K, hh, F, n_out)
