@@ -48,7 +48,7 @@ TWO_PI = 2 * math.pi
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))      # this checkout's hmfreduced, also in the child processes
 # spans in forcing periods (dynamics-only transient, window of 2 sub-windows) and repetitions per N
-SPANS = {100: (20, 20), 1000: (10, 10), 10_000: (3, 4), 100_000: (1, 2), 1_000_000: (0.5, 1)}
+SPANS = {100: (20, 20), 1000: (10, 10), 10_000: (3, 4), 100_000: (1, 2), 1_000_000: (0.5, 2)}
 REPS = {100: 3, 1000: 3, 10_000: 3, 100_000: 2, 1_000_000: 2}
 KBAR, F, GAMMA_MEAN, GAMMA_STD, GAMMA1, SEED, TRUNCATE = 0.8, 100.0, 0.2, 0.05, 0.22, 1, 3.0
 
@@ -98,7 +98,7 @@ def child(N: int, threaded: bool, ref_path: str) -> dict:
     # load the compiled code (the same for every N) outside the measurement, on a small problem so
     # that the high-water mark of the RSS afterwards is the interpreter and the code, not the arrays
     small = params(100)
-    full.simulate(small, initial=warm_state(100, ref), t0=t0, transient=0.01, window=0.02, n_sub=2,
+    full.simulate(small, initial=warm_state(100, ref), t0=t0, transient=0.01, window=2 * TWO_PI, n_sub=2,
                   threaded=threaded)
     rss_before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     tr, win = SPANS.get(N, (1, 2))
@@ -202,8 +202,8 @@ def summarise(rows, Ns):
         line.update({k: r0[k] for k in ("transient_tau", "window_tau", "min_gamma", "default_transient", "estimate")})
         line["bytes_per_osc"] = (line["serial"]["rss_peak"] - line["serial"]["rss_before"]) / N
         table.append(line)
-    big = [l for l in table if l["N"] >= 10_000]
-    exps = {k: fit_exponent([l["N"] for l in big], [l[k]["ms_per_tau_window"] for l in big])
+    big = [row for row in table if row["N"] >= 10_000]
+    exps = {k: fit_exponent([row["N"] for row in big], [row[k]["ms_per_tau_window"] for row in big])
             for k in ("serial", "threaded")}
     return {"table": table, "exponent_window_N_ge_1e4": exps}
 
@@ -218,15 +218,15 @@ def render(summary, meta) -> str:
              "threaded transient ms/tau | steps | peak RSS serial / threaded (MB) | RSS before (MB) | "
              "arrays (peak - before) B/osc | estimate B/osc |",
              "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
-    for l in summary["table"]:
-        s, t = l["serial"], l["threaded"]
+    for row in summary["table"]:
+        s, t = row["serial"], row["threaded"]
         lines.append(
-            f"| {l['N']:.0e} | {l['min_gamma']:.3f} | {l['default_transient']:.0f} | "
-            f"{l['transient_tau']:.3g} + {l['window_tau']:.3g} | {s['ms_per_tau_window']:.4g} | "
-            f"{t['ms_per_tau_window']:.4g} | {l['speedup_paired_median']:.2f} | {s['ms_per_tau_transient']:.4g} | "
+            f"| {row['N']:.0e} | {row['min_gamma']:.3f} | {row['default_transient']:.0f} | "
+            f"{row['transient_tau']:.3g} + {row['window_tau']:.3g} | {s['ms_per_tau_window']:.4g} | "
+            f"{t['ms_per_tau_window']:.4g} | {row['speedup_paired_median']:.2f} | {s['ms_per_tau_transient']:.4g} | "
             f"{t['ms_per_tau_transient']:.4g} | {s['nsteps']:.0f} | {s['rss_peak'] / 2**20:.0f} / "
-            f"{t['rss_peak'] / 2**20:.0f} | {s['rss_before'] / 2**20:.0f} | {l['bytes_per_osc']:.0f} | "
-            f"{l['estimate'] / l['N']:.0f} |")
+            f"{t['rss_peak'] / 2**20:.0f} | {s['rss_before'] / 2**20:.0f} | {row['bytes_per_osc']:.0f} | "
+            f"{row['estimate'] / row['N']:.0f} |")
     e = summary["exponent_window_N_ge_1e4"]
     lines += ["", f"Fitted exponent of window time per unit tau vs N over N >= 1e4: serial {e['serial']:.3f}, "
                   f"threaded {e['threaded']:.3f}."]

@@ -24,6 +24,14 @@ That keeps 16 stage vectors of the 2N dynamical states instead of 16 of the whol
 With ``threaded=True`` the element-wise loops of a step run on numba's threads; the error norm's sum
 is cut into fixed blocks in both paths, so threaded and serial steps are bitwise identical.
 
+Caching: numba keys a compiled function by its argument types, and the type of a dispatcher
+argument is the dispatcher's identity, different in every process, so a loop called with the kernel
+as an argument is compiled anew in every process (~10 s). Each model module therefore defines its
+own thin wrappers, ``dop853_<model>(args, ...) = dop853_chunk(kernel, args, ...)``, whose types are
+plain and which numba caches on disk (``full.py``, ``reduced.py``). As for every numba cache, a
+change to this file does not invalidate those wrappers' cache entries: clear ``__pycache__`` (or touch
+the model module) after editing the loops.
+
 Status codes: 0 reached ``t_stop``; 1 chunk done, call again; -1 more than ``max_steps`` steps;
 -2 step size underflow; -3 non-finite state or derivative.
 """
@@ -251,7 +259,7 @@ def _accept_threaded(y, ynew, K, fbuf, kacc0, n_dyn, fsal_acc, n):
         _accept_block(y, ynew, K, fbuf, kacc0, n_dyn, fsal_acc, lo, hi)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def dop853_initial_step(fun, args, t, y, f0, rtol, atol, n_err, y1, f1):
     """Hairer's starting step (scipy's ``select_initial_step``), from the first n_err components.
 
@@ -281,7 +289,7 @@ def dop853_initial_step(fun, args, t, y, f0, rtol, atol, n_err, y1, f1):
     return min(100.0 * h0, h1)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def dop853_chunk(fun, args, t, y, state, t_stop, samples, i_sample, sample_out, n_out, rtol, atol, max_steps,
                  max_chunk, K, kacc0, ystage, ynew, fbuf, F, stats, threaded):
     """Advance y (in place) from t towards t_stop with DOP853; see the module docstring.
@@ -431,7 +439,7 @@ def dop853_chunk(fun, args, t, y, state, t_stop, samples, i_sample, sample_out, 
             steps += 1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def rk4_chunk(fun, args, t, y, dt, t_stop, samples, i_sample, sample_out, n_out, max_chunk, k1, k2, k3, k4,
               ystage, stats):
     """Classical RK4 with step dt from t towards t_stop; steps are shortened to land on sample times

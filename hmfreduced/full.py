@@ -29,6 +29,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from ._steppers import dop853_chunk, rk4_chunk
 from .integrate import Model, Run, run_model
 from .averaging import taper
 from .kernels import BLOCK, _accumulate_block, _mean_field_threaded, _terms_block, accumulate, force_terms
@@ -114,6 +115,39 @@ def kernel_threaded(tau, y, ydot, args):
     """:func:`kernel` on numba's threads (same args, bitwise the same ydot); used for N >= THREADED_MIN_N."""
     gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub = args
     _rhs_threaded(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub)
+
+
+# The compiled loops specialised to this module's kernel (cached on disk; see hmfreduced._steppers).
+@numba.njit(cache=True)
+def _dop853_chunk(args, t, y, state, t_stop, samples, i_sample, sample_out, n_out, rtol, atol, max_steps,
+                  max_chunk, K, kacc0, ystage, ynew, fbuf, F, stats, threaded):
+    return dop853_chunk(kernel, args, t, y, state, t_stop, samples, i_sample, sample_out, n_out, rtol, atol,
+                        max_steps, max_chunk, K, kacc0, ystage, ynew, fbuf, F, stats, threaded)
+
+
+@numba.njit(cache=True)
+def _rk4_chunk(args, t, y, dt, t_stop, samples, i_sample, sample_out, n_out, max_chunk, k1, k2, k3, k4, ystage,
+               stats):
+    return rk4_chunk(kernel, args, t, y, dt, t_stop, samples, i_sample, sample_out, n_out, max_chunk, k1, k2, k3, k4,
+                     ystage, stats)
+
+
+@numba.njit(cache=True)
+def _dop853_chunk_threaded(args, t, y, state, t_stop, samples, i_sample, sample_out, n_out, rtol, atol, max_steps,
+                           max_chunk, K, kacc0, ystage, ynew, fbuf, F, stats, threaded):
+    return dop853_chunk(kernel_threaded, args, t, y, state, t_stop, samples, i_sample, sample_out, n_out, rtol,
+                        atol, max_steps, max_chunk, K, kacc0, ystage, ynew, fbuf, F, stats, threaded)
+
+
+@numba.njit(cache=True)
+def _rk4_chunk_threaded(args, t, y, dt, t_stop, samples, i_sample, sample_out, n_out, max_chunk, k1, k2, k3, k4,
+                        ystage, stats):
+    return rk4_chunk(kernel_threaded, args, t, y, dt, t_stop, samples, i_sample, sample_out, n_out, max_chunk, k1,
+                     k2, k3, k4, ystage, stats)
+
+
+STEPPERS = {"dop853": _dop853_chunk, "rk4": _rk4_chunk}
+STEPPERS_THREADED = {"dop853": _dop853_chunk_threaded, "rk4": _rk4_chunk_threaded}
 
 
 def use_threads(N: int, threaded: bool | None = None) -> bool:
@@ -204,6 +238,7 @@ def model(params: Params, threaded: bool | None = None) -> Model:
         phases=lambda y: y[..., :N],
         velocities=lambda y: y[..., N:2 * N],
         initial=lambda initial: initial_state(params, initial),
+        steppers=STEPPERS_THREADED if threaded else STEPPERS,
     )
 
 

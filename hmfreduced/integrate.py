@@ -35,7 +35,6 @@ import contextlib
 import hashlib
 import json
 import math
-import os
 import signal
 import sys
 import threading
@@ -48,6 +47,7 @@ from typing import Callable
 import numpy as np
 
 from . import _steppers
+from . import _io
 from ._io import atomic_write, json_default
 from .averaging import TERMS, accumulator_size, window_statistics
 from .options import METHODS, MIN_PERIODS_PER_SUB, RunOptions, default_transient, default_window
@@ -98,6 +98,11 @@ class Model:
 
     Contract: the accumulator derivatives depend on tau and the dynamical states y[:n_state] only
     (d acc/dtau = g(tau) P(tau)), and ``kernel`` never reads y[n_state:].
+    steppers : dict, optional
+        The compiled loops of :mod:`hmfreduced._steppers` specialised to ``kernel`` ('dop853', 'rk4';
+        see :func:`hmfreduced._steppers` and ``full.py``): module-level functions, so numba's on-disk
+        cache serves them across processes. Without them the generic loops are called with the kernel
+        as an argument, which numba compiles anew in every process (~10 s).
     """
 
     name: str
@@ -109,6 +114,7 @@ class Model:
     velocities: Callable
     initial: Callable
     threaded: bool = False
+    steppers: dict | None = None
 
     def rhs(self, acc: bool = False, tau0: float = 0.0, sub_len: float = 1.0, n_sub: int = 1):
         """A Python callable f(tau, y, ydot) (for solvers that call back into Python)."""
@@ -462,26 +468,13 @@ def memory_estimate(N: int, method: str = "dop853", *, n_sub: int = 8, n_state: 
     return int(_DOUBLE * max(loop, final))
 
 
-def _available_bytes() -> int | None:
-    try:
-        with open("/proc/meminfo") as fh:
-            for line in fh:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    try:
-        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    except (ValueError, OSError, AttributeError):
-        return None
-
-
 def check_memory(N: int, method: str = "dop853", *, n_sub: int = 8, n_state: int | None = None, n_t: int = 0,
                  available: int | None = None) -> int:
     """The :func:`memory_estimate` of a run; ValueError (one line, with the estimate) if it and
-    :data:`BASELINE_BYTES` exceed the available memory (``available`` bytes, default: the system's)."""
+    :data:`BASELINE_BYTES` exceed the available memory (``available`` bytes, default:
+    :func:`hmfreduced._io.available_memory`)."""
     need = memory_estimate(N, method, n_sub=n_sub, n_state=n_state, n_t=n_t)
-    avail = _available_bytes() if available is None else int(available)
+    avail = _io.available_memory() if available is None else int(available)
     if avail is not None and need + BASELINE_BYTES > avail:
         raise ValueError(f"N={N} does not fit in memory: a {method} run needs about {need / 2**30:.2f} GiB of arrays "
                          f"({need / N:.0f} bytes per oscillator) plus ~{BASELINE_BYTES / 2**30:.1f} GiB for the "
@@ -579,10 +572,11 @@ class _Dop853(_Compiled):
 
     def _chunk(self, t_stop, samples, i_s, s_out, base):
         o = self.options
-        status, t, i_s, _ = _steppers.dop853_chunk(
-            self.model.kernel, self.args, self.t, self.y, self.hstate, t_stop, samples, i_s, s_out, self.n_out,
-            o.rtol, o.atol, base + o.max_steps, self.max_chunk, self.K, self.kacc0, self.ystage, self.ynew,
-            self.fbuf, self.F, self.stats, bool(self.model.threaded))
+        rest = (self.args, self.t, self.y, self.hstate, t_stop, samples, i_s, s_out, self.n_out, o.rtol, o.atol,
+                base + o.max_steps, self.max_chunk, self.K, self.kacc0, self.ystage, self.ynew, self.fbuf, self.F,
+                self.stats, bool(self.model.threaded))
+        own = (self.model.steppers or {}).get("dop853")
+        status, t, i_s, _ = own(*rest) if own is not None else _steppers.dop853_chunk(self.model.kernel, *rest)
         return status, t, i_s
 
     def advice(self, status):
@@ -601,9 +595,10 @@ class _Rk4(_Compiled):
 
     def _chunk(self, t_stop, samples, i_s, s_out, base):
         k1, k2, k3, k4, ys = self.k
-        status, t, i_s, _ = _steppers.rk4_chunk(self.model.kernel, self.args, self.t, self.y, self.options.dt, t_stop,
-                                                samples, i_s, s_out, self.n_out, self.max_chunk, k1, k2, k3, k4, ys,
-                                                self.stats)
+        rest = (self.args, self.t, self.y, self.options.dt, t_stop, samples, i_s, s_out, self.n_out, self.max_chunk,
+                k1, k2, k3, k4, ys, self.stats)
+        own = (self.model.steppers or {}).get("rk4")
+        status, t, i_s, _ = own(*rest) if own is not None else _steppers.rk4_chunk(self.model.kernel, *rest)
         return status, t, i_s
 
     def advice(self, status):

@@ -5,10 +5,12 @@ frequencies are computed three ways:
 
 1. full: Eqs. (mot1)/(motn) under CVODE at rtol 1e-10 (:func:`hmfreduced.simulate`), with error bars;
 2. reduced: Eqs. (m1a)/(mna)/(mea) under the same integrator (:func:`hmfreduced.reduced.simulate_reduced`);
-3. analytic: the harmonic-balance closed forms (:mod:`hmfreduced.harmonic`).
+3. closed forms: the harmonic-balance formulas of :mod:`hmfreduced.harmonic`, one value per source
+   in ``harmonic.SOURCES`` (the paper's printed formulas, the consistent derivation, ...).
 
 The *reduction error* (reduced - full) measures the hypotheses R = 1, decorrelated friction and
-Kbar >> k; the *harmonic-balance error* (analytic - reduced) measures the truncation of the ansatz.
+Kbar >> k; the *truncation error* (closed form - reduced) measures the truncation of the
+harmonic-balance ansatz; the *total error* (closed form - full) is what a user of the formula sees.
 For the Omega-set the errors are reported per oscillator relative to the RMS of the full values
 over the Omega-set (individual rates cross zero at gamma_n = <gamma>, where a pointwise relative
 error is meaningless), as their maximum and RMS.
@@ -28,25 +30,37 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._io import finite_tree, json_default
 from .full import order_parameter, simulate
+from .options import RunOptions
 from .params import Params, draw_gamma
 from .reduced import simulate_reduced
 from .regimes import classify
 
-__all__ = ["CASES", "Case", "Validation", "case_params", "validate", "measure_amplitudes"]
+__all__ = ["CASES", "Case", "Row", "Validation", "case_params", "validate", "measure_amplitudes", "render",
+           "COLUMNS_DOC"]
 
 TWO_PI = 2 * math.pi
 # periods at the end of the window sampled for amplitude fits, and samples per period
 _FIT_PERIODS = 6
 _FIT_SAMPLES = 64
 
-# The sources beyond "paper" and "derived" (hmfreduced.harmonic.SOURCES), each with the reduced model its
-# harmonic balance solves: the reduction/truncation split of "second-order" is measured against the
-# second-order reduced model, that of "consistent" (first-order Theta) against (m1a)/(mna)/(mea).
-_EXTRA_SOURCES = {"consistent": "reduced two-body", "second-order": "reduced second-order"}
-_EXTRA_COLUMNS = ["reduced_second_order", "reduction_err_second_order"] + [
-    f"{c}_{s.replace('-', '_')}" for s in _EXTRA_SOURCES for c in ("analytic", "hb_err", "total_err")]
+# The reduced models the validation runs (hmfreduced.reduced FORMS): the first-order reduction
+# (m1a)/(mna)/(mea) and the second-order one that keeps what it drops at O(sigma_gamma^2).
+REDUCED_FORMS = ("two-body", "second-order")
+# The reduced model whose harmonic balance each closed-form source solves; its truncation error is
+# measured against that model. Sources not listed solve the first-order reduction.
+_REDUCED_OF_SOURCE = {"second-order": "second-order"}
 
+
+def reduced_form_of(source: str) -> str:
+    """The reduced model (in :data:`REDUCED_FORMS`) whose harmonic balance ``source`` solves."""
+    return _REDUCED_OF_SOURCE.get(source, REDUCED_FORMS[0])
+
+
+def _tag(name: str) -> str:
+    """A source or form name as part of a column or key name ("second-order" -> "second_order")."""
+    return name.replace("-", "_")
 
 
 @dataclass(frozen=True)
@@ -148,10 +162,138 @@ def measure_amplitudes(run, regime: str) -> dict:
     return out
 
 
+# --------------------------------------------------------------------------- rows and rendering
+def _num(v) -> float | None:
+    """A finite float, or None (missing or not finite)."""
+    if v is None:
+        return None
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+@dataclass(frozen=True)
+class Row:
+    """One quantity of the error budget: full and reduced numerics, each closed form, the errors.
+
+    ``reduced`` and ``reduction_err`` map each reduced model of :data:`REDUCED_FORMS` to a value;
+    ``closed``, ``truncation_err`` (against the source's reduced model, :func:`reduced_form_of`) and
+    ``total_err`` map each source of :data:`harmonic.SOURCES` to a value. Errors are relative
+    ((x - ref) / |ref|), or, for per-oscillator rows (``w_n^...``, ``|eps_n|``), the max or RMS over n
+    of the per-n error relative to the RMS of the reference values (``note`` says which). None marks a value that does not exist (e.g. no error bar).
+    """
+
+    quantity: str
+    full: float | None
+    full_err: float | None
+    reduced: dict
+    closed: dict
+    reduction_err: dict
+    truncation_err: dict
+    total_err: dict
+    note: str = ""
+
+    def to_dict(self) -> dict:
+        """JSON-ready (None for non-finite numbers)."""
+        return {"quantity": self.quantity, "full": _num(self.full), "full_err": _num(self.full_err),
+                "reduced": {m: _num(v) for m, v in self.reduced.items()},
+                "closed": {s: _num(v) for s, v in self.closed.items()},
+                "reduction_err": {m: _num(v) for m, v in self.reduction_err.items()},
+                "truncation_err": {s: _num(v) for s, v in self.truncation_err.items()},
+                "total_err": {s: _num(v) for s, v in self.total_err.items()}, "note": self.note}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Row:
+        return cls(**{k: d[k] for k in ("quantity", "full", "full_err", "reduced", "closed", "reduction_err",
+                                        "truncation_err", "total_err")}, note=d.get("note", ""))
+
+
+COLUMNS_DOC = (
+    "Columns: *full* numerics (CVODE rtol 1e-10) with *±* its averaging error; *reduced* numerics of "
+    "the first-order reduction (*two-body*: Eqs. m1a/mna/mea) and of the *second-order* one; one column "
+    "per closed-form source (*paper*: the formulas as printed; "
+    "*derived*: the consistent derivation of `derivations/REPORT.md`; further sources as they exist). "
+    "Errors: *reduction* = (reduced - full)/|full| (the hypotheses R = 1, decorrelated friction, "
+    "Kbar >> k); *truncation* = (closed form - reduced)/|reduced| (the harmonic-balance ansatz; against "
+    "the second-order reduced model for the second-order source, the first-order one otherwise); "
+    "*total* = (closed form - full)/|full|. Rows `w_n^... max/rms` and `|eps_n| max`: max or RMS over "
+    "the Omega-set of the per-oscillator error relative to the RMS of the reference values. The "
+    "*sum rule* row gives sum_n w_n^Omega (exactly 0 in the dynamics) and the error left once the "
+    "closed form's Omega-set mean is removed.")
+
+
+def _keys_of(rows, attr: str) -> tuple:
+    out = []
+    for r in rows:
+        for s in getattr(r, attr):
+            if s not in out:
+                out.append(s)
+    return tuple(out)
+
+
+def _columns(forms, sources) -> list:
+    """(CSV name, display header, getter, number format) of every column, in order."""
+    cols = [("quantity", "quantity", lambda r: r.quantity, None),
+            ("full", "full", lambda r: r.full, ".5e"),
+            ("full_err", "±", lambda r: r.full_err, ".1e")]
+    cols += [(f"reduced_{_tag(m)}", f"reduced {m}", (lambda r, m=m: r.reduced.get(m)), ".5e") for m in forms]
+    cols += [(_tag(s), s, (lambda r, s=s: r.closed.get(s)), ".5e") for s in sources]
+    cols += [(f"reduction_err_{_tag(m)}", f"reduction err {m}", (lambda r, m=m: r.reduction_err.get(m)), ".2e")
+             for m in forms]
+    cols += [(f"truncation_err_{_tag(s)}", f"truncation err {s}", (lambda r, s=s: r.truncation_err.get(s)), ".2e")
+             for s in sources]
+    cols += [(f"total_err_{_tag(s)}", f"total err {s}", (lambda r, s=s: r.total_err.get(s)), ".2e")
+             for s in sources]
+    return cols
+
+
+def _cell(v, spec, missing="—") -> str:
+    if spec is None:
+        return str(v)
+    v = _num(v)
+    return missing if v is None else format(v, spec)
+
+
+def render(rows, fmt: str) -> str:
+    """The error-budget rows as ``fmt``: "markdown", "csv", "json" or "text" (a terminal table).
+
+    One column per closed-form source present in the rows. CSV and JSON leave missing values empty
+    or null (never NaN); markdown and text print them as "—".
+    """
+    rows = [r if isinstance(r, Row) else Row.from_dict(r) for r in rows]
+    cols = _columns(_keys_of(rows, "reduced"), _keys_of(rows, "closed"))
+    if fmt == "json":
+        return json.dumps([r.to_dict() for r in rows], allow_nan=False)
+    if fmt == "csv":
+        buf = io.StringIO()
+        wr = csv.writer(buf, lineterminator="\n")
+        wr.writerow([c[0] for c in cols] + ["note"])
+        for r in rows:
+            wr.writerow([_cell(get(r), spec, missing="") if spec else get(r) for _, _, get, spec in cols] + [r.note])
+        return buf.getvalue()
+    if fmt == "markdown":
+        lines = ["| " + " | ".join(c[1] for c in cols) + " |",
+                 "|" + "|".join("---" if c[3] is None else "---:" for c in cols) + "|"]
+        lines += ["| " + " | ".join(_cell(get(r), spec) for _, _, get, spec in cols) + " |" for r in rows]
+        return "\n".join(lines)
+    if fmt == "text":
+        table = [[c[1] for c in cols]] + [[_cell(get(r), spec) for _, _, get, spec in cols] for r in rows]
+        widths = [max(len(line[i]) for line in table) for i in range(len(cols))]
+        return "\n".join("  " + "  ".join(cell.ljust(w) if i == 0 else cell.rjust(w)
+                                          for i, (cell, w) in enumerate(zip(line, widths))) for line in table)
+    raise ValueError(f"unknown format {fmt!r}; expected 'markdown', 'csv', 'json' or 'text'")
+
+
 # --------------------------------------------------------------------------- validation
 @dataclass
 class Validation:
-    """Result of :func:`validate`: rows of the error budget, per-oscillator data, the evidence."""
+    """Result of :func:`validate`: rows of the error budget, per-oscillator data, the evidence.
+
+    ``per_n`` holds arrays over the oscillators (shape (N,), index 0 = oscillator 1; ``eps_*`` shape
+    (N-1,)): ``{rate}_full``, ``{rate}_full_err``, ``{rate}_reduced_{form}`` and ``{rate}_{source}`` for
+    each rate in ("w_Omega", "w_Gamma", "w_F"), reduced model and closed-form source ("-" written "_"),
+    ``eps_full``, ``eps_reduced_{form}``, ``eps_{source}``, ``gamma``. ``runs`` keeps the full and
+    reduced :class:`~hmfreduced.Run` (keys "full" and the forms) and the closed-form solutions.
+    """
 
     name: str
     regime: str
@@ -163,51 +305,40 @@ class Validation:
     flagged: list = field(default_factory=list)
     runs: dict = field(default_factory=dict, repr=False)
 
-    COLUMNS = ("quantity", "full", "full_err", "reduced", "analytic", "derived", "reduction_err", "hb_err",
-               "hb_err_derived", "total_err", "total_err_derived", "note") + tuple(_EXTRA_COLUMNS)
+    @property
+    def sources(self) -> tuple:
+        return _keys_of(self.rows, "closed")
+
+    def row(self, quantity: str) -> Row:
+        for r in self.rows:
+            if r.quantity == quantity:
+                return r
+        raise KeyError(f"no row {quantity!r}; rows: {', '.join(r.quantity for r in self.rows)}")
 
     def table(self) -> str:
         """Readable terminal table."""
-        head = f"{self.name}: regime {self.regime} — {self.params!r}"
-        lines = [head]
-        for msg in self.flagged:
-            lines.append(f"  !!! {msg}")
+        lines = [f"{self.name}: regime {self.regime} — {self.params!r}"]
+        lines += [f"  !!! {msg}" for msg in self.flagged]
         lines.append(f"  numerical regime: full {self.classification['full']['regime']}, "
                      f"reduced {self.classification['reduced']['regime']}")
-        fmt = "  {:<16s} {:>13s} {:>8s} {:>13s} {:>13s} {:>13s} {:>10s} {:>10s} {:>10s} {:>10s} {:>10s}" \
-              " {:>10s} {:>10s} {:>10s} {:>10s}"
-        lines.append(fmt.format("quantity", "full", "+-", "reduced", "paper", "derived", "reduct.err",
-                                "HB paper", "HB derived", "tot paper", "tot deriv", "tot consis", "red. 2nd",
-                                "HB 2nd", "tot 2nd"))
-        for r in self.rows:
-            def f(v, spec=".5e"):
-                return "—" if v is None or (isinstance(v, float) and math.isnan(v)) else format(v, spec)
-            lines.append(fmt.format(r["quantity"], f(r["full"]), f(r["full_err"], ".1e"), f(r["reduced"]),
-                                    f(r["analytic"]), f(r["derived"]), f(r["reduction_err"], ".2e"),
-                                    f(r["hb_err"], ".2e"), f(r["hb_err_derived"], ".2e"), f(r["total_err"], ".2e"),
-                                    f(r["total_err_derived"], ".2e"), f(r.get("total_err_consistent"), ".2e"),
-                                    f(r.get("reduction_err_second_order"), ".2e"),
-                                    f(r.get("hb_err_second_order"), ".2e"), f(r.get("total_err_second_order"), ".2e")))
-        lines.append("  errors: reduction = reduced vs full, HB = closed form vs reduced, tot = closed form vs full "
-                     "('2nd': the second-order reduced model and closed forms); "
-                     "relative, or for w_n/eps_n rows the per-n error over the RMS of the values (max or RMS over n)")
+        lines.append(render(self.rows, "text"))
+        lines.append("  errors: reduction = reduced vs full, truncation = closed form vs reduced, total = closed form "
+                     "vs full; relative, or for w_n/eps_n rows the per-n error over the RMS of the values "
+                     "(max or RMS over n)")
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "regime": self.regime, "params": self.params.to_dict(), "rows": self.rows,
-                "per_n": {k: np.asarray(v).tolist() for k, v in self.per_n.items()},
-                "classification": self.classification, "conditions": self.conditions, "flagged": self.flagged}
+        """JSON-ready (non-finite numbers as None)."""
+        return finite_tree({"name": self.name, "regime": self.regime, "params": self.params.to_dict(),
+                             "sources": list(self.sources), "rows": [r.to_dict() for r in self.rows],
+                             "per_n": self.per_n, "classification": self.classification,
+                             "conditions": self.conditions, "flagged": self.flagged})
 
     def to_json(self) -> str:
-        return json.dumps(self.to_dict(), default=float)
+        return json.dumps(self.to_dict(), default=json_default, allow_nan=False)
 
     def to_csv(self) -> str:
-        buf = io.StringIO()
-        wr = csv.DictWriter(buf, fieldnames=self.COLUMNS, extrasaction="ignore")
-        wr.writeheader()
-        for r in self.rows:
-            wr.writerow(r)
-        return buf.getvalue()
+        return render(self.rows, "csv")
 
 
 def _rel(a, b):
@@ -220,68 +351,87 @@ def _vector_errors(a, b):
     """Per-n error of a vs b over the Omega-set, relative to the RMS of b: (max |.|, RMS)."""
     scale = float(np.sqrt(np.mean(b ** 2)))
     if scale == 0:
-        return float("nan"), float("nan"), np.full(b.shape, np.nan)
+        return float("nan"), float("nan")
     e = (a - b) / scale
-    return float(np.max(np.abs(e))), float(np.sqrt(np.mean(e ** 2))), e
+    return float(np.max(np.abs(e))), float(np.sqrt(np.mean(e ** 2)))
 
 
-def _extra_columns(rows, vals: dict) -> None:
-    """Add the columns of _EXTRA_COLUMNS to ``rows`` from ``vals[quantity][which]`` (a float or an
-    Omega-set array; which in full, the reduced models and the sources), errors as in the other columns."""
-    for r in rows:
-        v = vals.get(r["quantity"])
-        if v is None:
-            continue
-        kind = v["kind"]
-
-        def err(a, b):
-            if kind == "scalar":
-                return _rel(a, b)
-            if kind == "sum rule":
-                return _vector_errors(a - a.mean(), b)[0]
-            return _vector_errors(a, b)[0 if kind == "max" else 1]
-
-        r["reduced_second_order"] = v["value"](v["reduced second-order"])
-        r["reduction_err_second_order"] = None if kind == "sum rule" else err(v["reduced second-order"], v["full"])
-        for src, red_form in _EXTRA_SOURCES.items():
-            tag = src.replace("-", "_")
-            r[f"analytic_{tag}"] = v["value"](v[src])
-            r[f"hb_err_{tag}"] = err(v[src], v[red_form])
-            r[f"total_err_{tag}"] = err(v[src], v["full"])
+def _rms(a) -> float:
+    return float(np.sqrt(np.mean(np.asarray(a) ** 2)))
 
 
 # measured quantity -> name of the closed-form quantity, per regime (hmfreduced.harmonic)
-_ANALYTIC_NAMES = {
+_CLOSED_NAMES = {
     "1a": {"eta": "eta", "Phi": "Phi", "eps": "eps"},
     "1b": {"eta": "eta_mean", "eta_amp": "eta_amp", "A": "A", "nu": "nu", "eps": "eps_amp"},
     "2": {"A": "A", "nu": "nu", "a1": "a1", "r": "r", "eps": "eps_amp"},
 }
 
 
-def validate(params: Params, regime: str, *, name: str = "custom", transient=None, window=None,
-             rtol: float = 1e-10, atol: float = 1e-12, method: str = "cvode", initial="rest",
-             progress=False) -> Validation:
-    """Full vs reduced vs closed forms (the paper's printed and the consistent derived ones) for ``regime``.
+def _scalar_row(quantity, full, full_err, reduced: dict, closed: dict, note="relative") -> Row:
+    return Row(quantity, full, full_err, dict(reduced), dict(closed), {m: _rel(v, full) for m, v in reduced.items()},
+               {s: _rel(v, reduced[reduced_form_of(s)]) for s, v in closed.items()},
+               {s: _rel(v, full) for s, v in closed.items()}, note)
 
-    The full and reduced models run with the same integrator settings; the amplitudes are fitted on
+
+def _vector_rows(label, fv, fe, rv: dict, closed: dict) -> list:
+    """The max and RMS rows of one per-oscillator quantity over the Omega-set."""
+    red = {m: _vector_errors(a, fv) for m, a in rv.items()}
+    trunc = {s: _vector_errors(a, rv[reduced_form_of(s)]) for s, a in closed.items()}
+    tot = {s: _vector_errors(a, fv) for s, a in closed.items()}
+    out = [Row(f"{label} max", float(np.max(np.abs(fv))), None if fe is None else float(np.max(fe)),
+               {m: float(np.max(np.abs(a))) for m, a in rv.items()},
+               {s: float(np.max(np.abs(a))) for s, a in closed.items()}, {m: e[0] for m, e in red.items()},
+               {s: e[0] for s, e in trunc.items()}, {s: e[0] for s, e in tot.items()}, "max_n |err_n| / RMS_n")]
+    if label.startswith("w_"):
+        out.append(Row(f"{label} rms", _rms(fv), None, {m: _rms(a) for m, a in rv.items()},
+                       {s: _rms(a) for s, a in closed.items()}, {m: e[1] for m, e in red.items()},
+                       {s: e[1] for s, e in trunc.items()}, {s: e[1] for s, e in tot.items()}, "RMS_n err_n / RMS_n"))
+    return out
+
+
+# The reduced models are integrated with DOP853 at the same tolerances: 2-5x cheaper than CVODE in
+# regimes 1a/1b, and its error (~rtol) stays orders of magnitude below the reduction errors measured
+# (>= 1e-7 relative); CVODE remains the full model's reference.
+REDUCED_METHOD = "dop853"
+
+
+#: The validation's reference settings: CVODE (the independent integrator) at rtol 1e-10.
+VALIDATION_OPTIONS = RunOptions(method="cvode")
+
+
+def validate(params: Params, regime: str, options: RunOptions | None = None, *, name: str = "custom",
+             reduced_method: str | None = None, **overrides) -> Validation:
+    """Full vs reduced vs every closed-form source of ``harmonic.SOURCES`` for ``regime``.
+
+    ``options`` (default :data:`VALIDATION_OPTIONS`: CVODE, the reference, at rtol 1e-10) with
+    keyword ``overrides`` (any :class:`~hmfreduced.options.RunOptions` field) set the full model's
+    run; the reduced models run over the same transient and window with ``reduced_method``
+    (default :data:`REDUCED_METHOD` when the full model runs under CVODE, else the same method);
+    the amplitudes are fitted on
     trajectory samples of the last periods of the window (:func:`measure_amplitudes`). A run whose
-    numerical regime differs from ``regime`` is listed in ``flagged``.
+    numerical regime differs from ``regime`` is listed in ``flagged``. Rates: Eqs. (w1a1)/(w1a),
+    (w1b1)/(w1b), (w21)/(w2); amplitudes (A1b), (nu1b), (etar1b), (eps1b), (A2), (nu2), (r).
     """
     from . import harmonic
-    from .integrate import default_transient, default_window
 
-    if regime not in ("1a", "1b", "2"):
-        raise ValueError(f"regime must be '1a', '1b' or '2', got {regime!r}")
-    T0 = default_transient(params) if transient is None else transient
-    W = default_window() if window is None else window
-    t_end = T0 + W
+    if regime not in harmonic.REGIMES:
+        raise ValueError(f"regime must be one of {', '.join(map(repr, harmonic.REGIMES))}, got {regime!r}")
+    opts = RunOptions.build(VALIDATION_OPTIONS if options is None else options, **overrides)
+    T0, W = opts.resolve(params)
+    opts = opts.replace(transient=T0, window=W)
+    if reduced_method is None:
+        reduced_method = REDUCED_METHOD if opts.method == "cvode" else opts.method
+    red_opts = opts if reduced_method == opts.method else opts.replace(method=reduced_method, dt=None,
+                                                                       cvode_max_order=None)
+    # a run continued from a Run/State (or given t0) starts at that time, not at 0
+    t_start = opts.t0 if opts.t0 is not None else float(getattr(opts.initial, "t_end", 0.0))
+    t_end = t_start + T0 + W
     t_eval = np.linspace(t_end - _FIT_PERIODS * TWO_PI, t_end, _FIT_PERIODS * _FIT_SAMPLES + 1)
-    opts = dict(transient=T0, window=W, rtol=rtol, atol=atol, method=method, initial=initial, progress=progress,
-                t_eval=t_eval)
-    full = simulate(params, **opts)
-    red = simulate_reduced(params, **opts)
-    ana = {src: harmonic.solve(params, regime, source=src) for src in harmonic.SOURCES}
-    red2 = simulate_reduced(params, form="second-order", **opts)
+    full = simulate(params, opts, t_eval=t_eval)
+    reds = {m: simulate_reduced(params, m, red_opts, t_eval=t_eval) for m in REDUCED_FORMS}
+    red = reds[REDUCED_FORMS[0]]
+    closed = {src: harmonic.solve(params, regime, source=src) for src in harmonic.SOURCES}
     cls = {"full": classify(full).to_dict(), "reduced": classify(red).to_dict()}
     flagged = []
     for which in ("full", "reduced"):
@@ -293,89 +443,41 @@ def validate(params: Params, regime: str, *, name: str = "custom", transient=Non
 
     rows, per_n = [], {}
     for w in ("w_Omega", "w_Gamma", "w_F"):
-        fv, fe, rv = getattr(full, w), getattr(full, w + "_err"), getattr(red, w)
-        av = {src: np.asarray(getattr(a, w), dtype=float) for src, a in ana.items()}
-        sym = w.replace("w_", "")
-        rows.append({"quantity": f"w_1^{sym}", "full": float(fv[0]), "full_err": float(fe[0]),
-                     "reduced": float(rv[0]), "analytic": float(av["paper"][0]), "derived": float(av["derived"][0]),
-                     "reduction_err": _rel(rv[0], fv[0]), "hb_err": _rel(av["paper"][0], rv[0]),
-                     "hb_err_derived": _rel(av["derived"][0], rv[0]), "total_err": _rel(av["paper"][0], fv[0]),
-                     "total_err_derived": _rel(av["derived"][0], fv[0]), "note": "relative"})
-        rmax, rrms, _ = _vector_errors(rv[1:], fv[1:])
-        h = {src: _vector_errors(a[1:], rv[1:]) for src, a in av.items()}
-        tot = {src: _vector_errors(a[1:], fv[1:]) for src, a in av.items()}
-        rows.append({"quantity": f"w_n^{sym} max", "full": float(np.max(np.abs(fv[1:]))),
-                     "full_err": float(np.max(fe[1:])), "reduced": float(np.max(np.abs(rv[1:]))),
-                     "analytic": float(np.max(np.abs(av["paper"][1:]))),
-                     "derived": float(np.max(np.abs(av["derived"][1:]))), "reduction_err": rmax,
-                     "hb_err": h["paper"][0], "hb_err_derived": h["derived"][0], "total_err": tot["paper"][0],
-                     "total_err_derived": tot["derived"][0], "note": "max_n |err_n| / RMS_n"})
-        rows.append({"quantity": f"w_n^{sym} rms", "full": float(np.sqrt(np.mean(fv[1:] ** 2))), "full_err": None,
-                     "reduced": float(np.sqrt(np.mean(rv[1:] ** 2))),
-                     "analytic": float(np.sqrt(np.mean(av["paper"][1:] ** 2))),
-                     "derived": float(np.sqrt(np.mean(av["derived"][1:] ** 2))), "reduction_err": rrms,
-                     "hb_err": h["paper"][1], "hb_err_derived": h["derived"][1], "total_err": tot["paper"][1],
-                     "total_err_derived": tot["derived"][1], "note": "RMS_n err_n / RMS_n"})
+        fv, fe = getattr(full, w), getattr(full, w + "_err")
+        rv = {m: np.asarray(getattr(run, w), dtype=float) for m, run in reds.items()}
+        cv = {src: np.asarray(getattr(sol, w), dtype=float) for src, sol in closed.items()}
+        sym = w[2:]
+        rows.append(_scalar_row(f"w_1^{sym}", float(fv[0]), float(fe[0]), {m: float(a[0]) for m, a in rv.items()},
+                                {s: float(a[0]) for s, a in cv.items()}))
+        rows += _vector_rows(f"w_n^{sym}", fv[1:], fe[1:], {m: a[1:] for m, a in rv.items()},
+                             {s: a[1:] for s, a in cv.items()})
         if w == "w_Omega":
             # The exact sum rule sum_{n>=2} w_n^Omega = 0 (an average of a total derivative) which the
             # closed forms break at O(sigma^2): the error left once their Omega-set mean is removed.
-            h0 = {src: _vector_errors(a[1:] - a[1:].mean(), rv[1:]) for src, a in av.items()}
-            rows.append({"quantity": "w_n^Omega max, sum rule", "full": float(np.sum(fv[1:])), "full_err": None,
-                         "reduced": float(np.sum(rv[1:])), "analytic": float(np.sum(av["paper"][1:])),
-                         "derived": float(np.sum(av["derived"][1:])), "reduction_err": None,
-                         "hb_err": h0["paper"][0], "hb_err_derived": h0["derived"][0],
-                         "total_err": _vector_errors(av["paper"][1:] - av["paper"][1:].mean(), fv[1:])[0],
-                         "total_err_derived": _vector_errors(av["derived"][1:] - av["derived"][1:].mean(), fv[1:])[0],
-                         "note": "values: sum_n w_n^Omega; errors: max_n |err_n| / RMS_n with the mean removed"})
-        per_n.update({f"{w}_full": fv, f"{w}_full_err": fe, f"{w}_reduced": rv, f"{w}_analytic": av["paper"],
-                      f"{w}_derived": av["derived"]})
+            centred = {s: a[1:] - a[1:].mean() for s, a in cv.items()}
+            rows.append(Row("w_n^Omega max, sum rule", float(np.sum(fv[1:])), None,
+                            {m: float(np.sum(a[1:])) for m, a in rv.items()},
+                            {s: float(np.sum(a[1:])) for s, a in cv.items()}, {m: None for m in rv},
+                            {s: _vector_errors(c, rv[reduced_form_of(s)][1:])[0] for s, c in centred.items()},
+                            {s: _vector_errors(c, fv[1:])[0] for s, c in centred.items()},
+                            "values: sum_n w_n^Omega; errors: max_n |err_n| / RMS_n with the mean removed"))
+        per_n.update({f"{w}_full": fv, f"{w}_full_err": fe})
+        per_n.update({f"{w}_reduced_{_tag(m)}": a for m, a in rv.items()})
+        per_n.update({f"{w}_{_tag(s)}": a for s, a in cv.items()})
     per_n["gamma"] = params.gamma
 
-    mf, mr = measure_amplitudes(full, regime), measure_amplitudes(red, regime)
-    names = _ANALYTIC_NAMES[regime]
-    for key, aname in names.items():
-        if key == "eps":
-            continue
-        a, d = float(ana["paper"].quantities[aname]), float(ana["derived"].quantities[aname])
-        rows.append({"quantity": key, "full": mf[key], "full_err": None, "reduced": mr[key], "analytic": a,
-                     "derived": d, "reduction_err": _rel(mr[key], mf[key]), "hb_err": _rel(a, mr[key]),
-                     "hb_err_derived": _rel(d, mr[key]), "total_err": _rel(a, mf[key]),
-                     "total_err_derived": _rel(d, mf[key]), "note": "relative"})
-    ea = {src: np.abs(np.asarray(a.quantities[names["eps"]], dtype=float)) for src, a in ana.items()}
-    ef, er = np.abs(mf["eps"]), np.abs(mr["eps"])
-    rmax, _, _ = _vector_errors(er, ef)
-    rows.append({"quantity": "|eps_n| max", "full": float(ef.max()), "full_err": None, "reduced": float(er.max()),
-                 "analytic": float(ea["paper"].max()), "derived": float(ea["derived"].max()), "reduction_err": rmax,
-                 "hb_err": _vector_errors(ea["paper"], er)[0], "hb_err_derived": _vector_errors(ea["derived"], er)[0],
-                 "total_err": _vector_errors(ea["paper"], ef)[0], "total_err_derived": _vector_errors(ea["derived"], ef)[0],
-                 "note": "max_n |err_n| / RMS_n"})
-    per_n.update({"eps_full": ef, "eps_reduced": er, "eps_analytic": ea["paper"], "eps_derived": ea["derived"]})
-
-    runs = {"full": full, "reduced two-body": red, "reduced second-order": red2}
-    meas = {"full": mf, "reduced two-body": mr, "reduced second-order": measure_amplitudes(red2, regime)}
-    vals = {}
-    for w in ("w_Omega", "w_Gamma", "w_F"):
-        sym = w.replace("w_", "")
-        got = {**{key: np.asarray(getattr(run, w), dtype=float) for key, run in runs.items()},
-               **{src: np.asarray(getattr(ana[src], w), dtype=float) for src in _EXTRA_SOURCES}}
-        vals[f"w_1^{sym}"] = {"kind": "scalar", "value": float, **{key: v[0] for key, v in got.items()}}
-        vals[f"w_n^{sym} max"] = {"kind": "max", "value": lambda a: float(np.max(np.abs(a))),
-                                  **{key: v[1:] for key, v in got.items()}}
-        vals[f"w_n^{sym} rms"] = {"kind": "rms", "value": lambda a: float(np.sqrt(np.mean(a ** 2))),
-                                  **{key: v[1:] for key, v in got.items()}}
-        if w == "w_Omega":
-            vals["w_n^Omega max, sum rule"] = {"kind": "sum rule", "value": lambda a: float(np.sum(a)),
-                                               **{key: v[1:] for key, v in got.items()}}
-        per_n.update({f"{w}_reduced_second_order": got["reduced second-order"],
-                      **{f"{w}_{src.replace('-', '_')}": got[src] for src in _EXTRA_SOURCES}})
-    for key, aname in names.items():
+    mf = measure_amplitudes(full, regime)
+    mr = {m: measure_amplitudes(run, regime) for m, run in reds.items()}
+    names = _CLOSED_NAMES[regime]
+    for key, cname in names.items():
         if key != "eps":
-            vals[key] = {"kind": "scalar", "value": float, **{m: meas[m][key] for m in meas},
-                         **{src: float(ana[src].quantities[aname]) for src in _EXTRA_SOURCES}}
-    vals["|eps_n| max"] = {"kind": "max", "value": lambda a: float(np.max(a)),
-                           **{m: np.abs(meas[m]["eps"]) for m in meas},
-                           **{src: np.abs(np.asarray(ana[src].quantities[names["eps"]], dtype=float))
-                              for src in _EXTRA_SOURCES}}
-    _extra_columns(rows, vals)
+            rows.append(_scalar_row(key, mf[key], None, {m: v[key] for m, v in mr.items()},
+                                    {s: float(sol.quantities.get(cname, math.nan)) for s, sol in closed.items()}))
+    ce = {s: np.abs(np.asarray(sol.quantities[names["eps"]], dtype=float)) for s, sol in closed.items()}
+    ef, er = np.abs(mf["eps"]), {m: np.abs(v["eps"]) for m, v in mr.items()}
+    rows += _vector_rows("|eps_n|", ef, None, er, ce)
+    per_n["eps_full"] = ef
+    per_n.update({f"eps_reduced_{_tag(m)}": a for m, a in er.items()})
+    per_n.update({f"eps_{_tag(s)}": a for s, a in ce.items()})
     return Validation(name=name, regime=regime, params=params, rows=rows, per_n=per_n, classification=cls,
-                      conditions=conditions, flagged=flagged, runs={"full": full, "reduced": red, "reduced_second_order": red2, **ana})
+                      conditions=conditions, flagged=flagged, runs={"full": full, **reds, **closed})

@@ -76,12 +76,12 @@ def test_threaded_run_is_bitwise_the_serial_run():
     """A whole run (transient, window with accumulators, dense-output samples) is bitwise equal."""
     N = 9001
     p = _params(N)
-    t_eval = np.linspace(0.5, 5.5, 6)
+    t_eval = np.linspace(0.5, 14.0, 6)
     runs = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)     # sub-windows far shorter than 12 periods
         for threaded in (False, True):
-            runs.append(full.simulate(p, transient=2.0, window=4.0, n_sub=2, threaded=threaded, t_eval=t_eval))
+            runs.append(full.simulate(p, transient=2.0, window=2 * TWO_PI, n_sub=2, threaded=threaded, t_eval=t_eval))
     a, b = runs
     assert a.stats["nfev"] == b.stats["nfev"] and a.stats["nsteps"] == b.stats["nsteps"]
     for name in ("w_Omega", "w_Gamma", "w_F", "frequency", "w_Omega_err", "state", "theta", "dtheta"):
@@ -101,11 +101,11 @@ def test_peak_memory_is_O_N_and_within_the_estimate(method, n_sub, n_t):
     far below a stored 16-stage copy of the window state (16 x (10N + 2) doubles = 1280 B/osc alone)."""
     N = 20000
     p = _params(N)
-    t_eval = np.linspace(0.1, 0.5, n_t) if n_t else None
-    kw = dict(transient=0.2, window=0.4, n_sub=n_sub, threaded=False, method=method)
+    t_eval = np.linspace(0.1, 0.2 + n_sub * TWO_PI, n_t) if n_t else None
+    kw = {"transient": 0.2, "window": n_sub * TWO_PI, "n_sub": n_sub, "threaded": False, "method": method}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        full.simulate(p, **{**kw, "transient": 0.05, "window": 0.1})      # compile outside the trace
+        full.simulate(_params(100), **kw)      # compile outside the trace
         tracemalloc.start()
         try:
             full.simulate(p, t_eval=t_eval, **kw)
@@ -119,12 +119,12 @@ def test_peak_memory_is_O_N_and_within_the_estimate(method, n_sub, n_t):
 
 
 def test_a_run_that_does_not_fit_is_refused_before_allocating(monkeypatch):
-    monkeypatch.setattr(integrate, "_available_bytes", lambda: 100 * 2**20)
+    monkeypatch.setattr(h._io, "available_memory", lambda: 100 * 2**20)
     with pytest.raises(ValueError, match=r"N=1000000 does not fit in memory: a dop853 run needs about 1\.4\d GiB"):
         integrate.check_memory(10**6)
     p = _params(50000)
     with pytest.raises(ValueError, match="bytes per oscillator"):
-        full.simulate(p, transient=1.0, window=1.0)
+        full.simulate(p, transient=1.0, window=8 * TWO_PI)
     assert integrate.check_memory(1000, available=10 * 2**30) == integrate.memory_estimate(1000)
     with pytest.raises(ValueError, match="method"):
         integrate.memory_estimate(100, "euler")
