@@ -164,14 +164,15 @@ def _after_stage(s, hh, y, K, kacc0, ystage, ynew, fbuf, n_dyn, n, threaded):
 
 
 @numba.njit(cache=True)
-def _err_block(y, ynew, K, fbuf, rtol, atol, lo, hi):
-    """K[12] <- fbuf (with accumulators), then the 5th- and 3rd-order error sums over [lo, hi)."""
+def _err_block(y, ynew, K, fbuf, rtol, atol, n_err, lo, hi):
+    """K[12] <- fbuf over [lo, hi) (with unstored accumulators), then the 5th- and 3rd-order error
+    sums over [lo, min(hi, n_err))."""
     if fbuf.shape[0] != K.shape[1]:
         for i in range(lo, hi):
             K[N_STAGES, i] = fbuf[i]
     err5 = 0.0
     err3 = 0.0
-    for i in range(lo, hi):
+    for i in range(lo, min(hi, n_err)):
         sc = atol + rtol * max(abs(y[i]), abs(ynew[i]))
         e5 = 0.0
         e3 = 0.0
@@ -184,22 +185,22 @@ def _err_block(y, ynew, K, fbuf, rtol, atol, lo, hi):
 
 
 @numba.njit(cache=True)
-def _err_serial(y, ynew, K, fbuf, rtol, atol, n):
+def _err_serial(y, ynew, K, fbuf, rtol, atol, n_err, n):
     err5 = 0.0
     err3 = 0.0
     for b in range(_nb(n)):
-        e5, e3 = _err_block(y, ynew, K, fbuf, rtol, atol, b * _BLOCK, min(n, (b + 1) * _BLOCK))
+        e5, e3 = _err_block(y, ynew, K, fbuf, rtol, atol, n_err, b * _BLOCK, min(n, (b + 1) * _BLOCK))
         err5 += e5
         err3 += e3
     return err5, err3
 
 
 @numba.njit(cache=True, parallel=True)
-def _err_threaded(y, ynew, K, fbuf, rtol, atol, n):
+def _err_threaded(y, ynew, K, fbuf, rtol, atol, n_err, n):
     nb = _nb(n)
     part = np.empty((nb, 2))
     for b in numba.prange(nb):
-        e5, e3 = _err_block(y, ynew, K, fbuf, rtol, atol, b * _BLOCK, min(n, (b + 1) * _BLOCK))
+        e5, e3 = _err_block(y, ynew, K, fbuf, rtol, atol, n_err, b * _BLOCK, min(n, (b + 1) * _BLOCK))
         part[b, 0] = e5
         part[b, 1] = e3
     err5 = 0.0
@@ -290,14 +291,16 @@ def dop853_initial_step(fun, args, t, y, f0, rtol, atol, n_err, y1, f1):
 
 
 @numba.njit(cache=True, inline="always")
-def dop853_chunk(fun, args, t, y, state, t_stop, samples, i_sample, sample_out, n_out, rtol, atol, max_steps,
-                 max_chunk, K, kacc0, ystage, ynew, fbuf, F, stats, threaded):
+def dop853_chunk(fun, args, t, y, state, t_stop, samples, i_sample, sample_out, n_out, rtol, atol, n_err,
+                 max_steps, max_chunk, K, kacc0, ystage, ynew, fbuf, F, stats, threaded):
     """Advance y (in place) from t towards t_stop with DOP853; see the module docstring.
 
-    y : float64[n] -- the state: n_dyn = K.shape[1] dynamical components (the error norm's), then
-        n - n_dyn accumulators, whose derivatives must not depend on the accumulators.
+    y : float64[n] -- the state: the first n_err components (the dynamics) enter the error norm; the
+        rest are accumulators, whose derivatives must not depend on the accumulators. The stages of
+        the first n_dyn = K.shape[1] >= n_err, n_out components are stored (dense output needs them);
+        those of the components beyond n_dyn are never stored.
     state : float64[2] -- [h, facold] carried between calls (h <= 0: choose the initial step).
-    K : float64[16, n_dyn] -- stages of the dynamical components; K[0] must hold f(t, y)[:n_dyn] on
+    K : float64[16, n_dyn] -- stages of the stored components; K[0] must hold f(t, y)[:n_dyn] on
         entry (FSAL) and holds it on exit.
     kacc0 : float64[n - n_dyn] -- f(t, y)[n_dyn:] (the accumulators' FSAL stage), in and out.
     ystage : float64[n_dyn]; ynew, fbuf : float64[n]; F : float64[7, n_out] -- work arrays.
@@ -312,7 +315,6 @@ def dop853_chunk(fun, args, t, y, state, t_stop, samples, i_sample, sample_out, 
     """
     n = y.shape[0]
     n_dyn = K.shape[1]
-    n_err = n_dyn
     acc_state = n > n_dyn
     h = state[0]
     facold = state[1]
@@ -364,9 +366,9 @@ def dop853_chunk(fun, args, t, y, state, t_stop, samples, i_sample, sample_out, 
         stats[2] += N_STAGES
         # error estimate over the dynamical states
         if threaded:
-            err5, err3 = _err_threaded(y, ynew, K, fbuf, rtol, atol, n_err)
+            err5, err3 = _err_threaded(y, ynew, K, fbuf, rtol, atol, n_err, n_dyn)
         else:
-            err5, err3 = _err_serial(y, ynew, K, fbuf, rtol, atol, n_err)
+            err5, err3 = _err_serial(y, ynew, K, fbuf, rtol, atol, n_err, n_dyn)
         if not (math.isfinite(err5) and math.isfinite(err3)):
             for i in range(n):
                 if not math.isfinite(ynew[i]):

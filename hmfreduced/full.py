@@ -24,6 +24,7 @@ P^X_n = f^X_n theta_n' and of theta_n').
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numba
@@ -32,7 +33,8 @@ import numpy as np
 from ._steppers import dop853_chunk, rk4_chunk
 from .integrate import Model, Run, run_model
 from .averaging import taper
-from .kernels import BLOCK, _accumulate_block, _mean_field_threaded, _terms_block, accumulate, force_terms
+from .kernels import (BLOCK, _accumulate_block, _mean_field_threaded, _terms_block, accumulate, check_switch,
+                      force_amplitude, force_terms)
 from .options import RunOptions
 from .params import Params
 
@@ -105,24 +107,26 @@ def _rhs_threaded(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_s
 
 @numba.njit(cache=True)
 def kernel(tau, y, ydot, args):
-    """:func:`_rhs` with its arguments packed, args = (gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub)."""
-    gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub = args
-    _rhs(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub)
+    """:func:`_rhs` with its arguments packed, args = (gamma, Kbar, k, F, tau_off, ramp, work, acc, tau0,
+    sub_len, n_sub); the force amplitude is F(tau) of :func:`~hmfreduced.kernels.force_amplitude`."""
+    gamma, Kbar, k, F, tau_off, ramp, work, acc, tau0, sub_len, n_sub = args
+    _rhs(tau, y, ydot, gamma, Kbar, k, force_amplitude(tau, F, tau_off, ramp), work, acc, tau0, sub_len, n_sub)
 
 
 @numba.njit(cache=True)
 def kernel_threaded(tau, y, ydot, args):
     """:func:`kernel` on numba's threads (same args, bitwise the same ydot); used for N >= THREADED_MIN_N."""
-    gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub = args
-    _rhs_threaded(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub)
+    gamma, Kbar, k, F, tau_off, ramp, work, acc, tau0, sub_len, n_sub = args
+    _rhs_threaded(tau, y, ydot, gamma, Kbar, k, force_amplitude(tau, F, tau_off, ramp), work, acc, tau0, sub_len,
+                  n_sub)
 
 
 # The compiled loops specialised to this module's kernel (cached on disk; see hmfreduced._steppers).
 @numba.njit(cache=True)
-def _dop853_chunk(args, t, y, state, t_stop, samples, i_sample, sample_out, n_out, rtol, atol, max_steps,
+def _dop853_chunk(args, t, y, state, t_stop, samples, i_sample, sample_out, n_out, rtol, atol, n_err, max_steps,
                   max_chunk, K, kacc0, ystage, ynew, fbuf, F, stats, threaded):
     return dop853_chunk(kernel, args, t, y, state, t_stop, samples, i_sample, sample_out, n_out, rtol, atol,
-                        max_steps, max_chunk, K, kacc0, ystage, ynew, fbuf, F, stats, threaded)
+                        n_err, max_steps, max_chunk, K, kacc0, ystage, ynew, fbuf, F, stats, threaded)
 
 
 @numba.njit(cache=True)
@@ -133,10 +137,10 @@ def _rk4_chunk(args, t, y, dt, t_stop, samples, i_sample, sample_out, n_out, max
 
 
 @numba.njit(cache=True)
-def _dop853_chunk_threaded(args, t, y, state, t_stop, samples, i_sample, sample_out, n_out, rtol, atol, max_steps,
-                           max_chunk, K, kacc0, ystage, ynew, fbuf, F, stats, threaded):
+def _dop853_chunk_threaded(args, t, y, state, t_stop, samples, i_sample, sample_out, n_out, rtol, atol, n_err,
+                           max_steps, max_chunk, K, kacc0, ystage, ynew, fbuf, F, stats, threaded):
     return dop853_chunk(kernel_threaded, args, t, y, state, t_stop, samples, i_sample, sample_out, n_out, rtol,
-                        atol, max_steps, max_chunk, K, kacc0, ystage, ynew, fbuf, F, stats, threaded)
+                        atol, n_err, max_steps, max_chunk, K, kacc0, ystage, ynew, fbuf, F, stats, threaded)
 
 
 @numba.njit(cache=True)
@@ -215,21 +219,26 @@ def initial_state(params: Params, initial="rest") -> np.ndarray:
     return y0
 
 
-def model(params: Params, threaded: bool | None = None) -> Model:
+def model(params: Params, threaded: bool | None = None, *, tau_off: float = math.inf,
+          ramp: float = 0.0) -> Model:
     """The full model as a :class:`~hmfreduced.integrate.Model` for :func:`run_model`.
 
     ``threaded``: use the threaded kernel and stepper loops (bitwise the same results); None chooses
-    by size (:func:`use_threads`).
+    by size (:func:`use_threads`). ``tau_off``, ``ramp``: the force is switched off at tau_off,
+    abruptly or over a ramp (:func:`~hmfreduced.kernels.force_amplitude`); the default is a
+    constant force.
     """
     N = params.N
     threaded = use_threads(N, threaded)
     gamma, Kbar, k, F = params.gamma, float(params.Kbar), float(params.k), float(params.F)
+    tau_off, ramp = check_switch(tau_off, ramp)
 
     def make_args(acc: bool, tau0: float = 0.0, sub_len: float = 1.0, n_sub: int = 1):
-        return (gamma, Kbar, k, F, np.empty((5, N)), bool(acc), float(tau0), float(sub_len), int(n_sub))
+        return (gamma, Kbar, k, F, tau_off, ramp, np.empty((5, N)), bool(acc), float(tau0), float(sub_len),
+                int(n_sub))
 
     return Model(
-        name="full",
+        name="full" + _switch_name(tau_off, ramp),
         params=params,
         n_state=2 * N,
         kernel=kernel_threaded if threaded else kernel,
@@ -240,6 +249,11 @@ def model(params: Params, threaded: bool | None = None) -> Model:
         initial=lambda initial: initial_state(params, initial),
         steppers=STEPPERS_THREADED if threaded else STEPPERS,
     )
+
+
+def _switch_name(tau_off: float, ramp: float) -> str:
+    """Model-name suffix of a switched force (names key checkpoints, so they must differ)."""
+    return "" if tau_off == math.inf else f" (F off at tau={tau_off:.17g}, ramp {ramp:.17g})"
 
 
 def simulate(params: Params, options: RunOptions | None = None, *, t_eval=None, threaded: bool | None = None,

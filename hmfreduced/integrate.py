@@ -557,9 +557,9 @@ def _stale_cache_guard(chunk, *args):
 
 class _Dop853(_Compiled):
     def _alloc(self, n, h0):
-        n_dyn = self.model.n_state
-        # stages of the dynamical states only: the accumulators' B-weighted stage sum is formed on
-        # the fly (_steppers.dop853_chunk), so their 16 stage vectors are never stored
+        # stages of the dynamical states (and of any component sampled densely) only: the other
+        # accumulators' B-weighted stage sum is formed on the fly (_steppers.dop853_chunk)
+        n_dyn = max(self.model.n_state, self.n_out)
         self.K = np.zeros((_steppers.N_STAGES_EXTENDED, n_dyn))
         self.kacc0 = np.zeros(n - n_dyn)
         self.ystage, self.ynew, self.fbuf = np.empty(n_dyn), np.empty(n), np.empty(n)
@@ -573,8 +573,8 @@ class _Dop853(_Compiled):
     def _chunk(self, t_stop, samples, i_s, s_out, base):
         o = self.options
         rest = (self.args, self.t, self.y, self.hstate, t_stop, samples, i_s, s_out, self.n_out, o.rtol, o.atol,
-                base + o.max_steps, self.max_chunk, self.K, self.kacc0, self.ystage, self.ynew, self.fbuf, self.F,
-                self.stats, bool(self.model.threaded))
+                self.model.n_state, base + o.max_steps, self.max_chunk, self.K, self.kacc0, self.ystage, self.ynew,
+                self.fbuf, self.F, self.stats, bool(self.model.threaded))
         own = (self.model.steppers or {}).get("dop853")
         status, t, i_s, _ = own(*rest) if own is not None else _steppers.dop853_chunk(self.model.kernel, *rest)
         return status, t, i_s
