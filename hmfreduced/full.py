@@ -32,11 +32,18 @@ import numpy as np
 
 from ._steppers import dop853_chunk, rk4_chunk
 from .integrate import Model, Run, run_model
-from .kernels import accumulate, check_switch, force_amplitude, force_terms
+from .averaging import taper
+from .kernels import (BLOCK, _accumulate_block, _mean_field_threaded, _terms_block, accumulate, check_switch,
+                      force_amplitude, force_terms)
 from .options import RunOptions
 from .params import Params
 
-__all__ = ["ForceTerms", "forces", "rhs", "kernel", "order_parameter", "model", "simulate", "initial_state"]
+__all__ = ["ForceTerms", "forces", "rhs", "kernel", "kernel_threaded", "use_threads", "THREADED_MIN_N",
+           "order_parameter", "model", "simulate", "initial_state"]
+
+#: Smallest N for which :func:`model` uses the threaded kernels and stepper loops by default
+#: (measured on 2 cores by bench/size_bench.py, bench/README.md "Size scaling").
+THREADED_MIN_N = 20_000
 
 
 class ForceTerms(NamedTuple):
@@ -45,6 +52,14 @@ class ForceTerms(NamedTuple):
     Omega: np.ndarray
     Gamma: np.ndarray
     F: np.ndarray
+
+
+@numba.njit(cache=True)
+def _derivative_block(p, fO, fG, fF, ydot, lo, hi):
+    N = p.shape[0]
+    for n in range(lo, hi):
+        ydot[n] = p[n]
+        ydot[N + n] = fO[n] + fG[n] + fF[n]
 
 
 @numba.njit(cache=True)
@@ -57,11 +72,37 @@ def _rhs(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub):
     fG = work[1]
     fF = work[2]
     force_terms(tau, theta, p, gamma, Kbar, k, F, fO, fG, fF, work[3], work[4])
-    for n in range(N):
-        ydot[n] = p[n]
-        ydot[N + n] = fO[n] + fG[n] + fF[n]
+    _derivative_block(p, fO, fG, fF, ydot, 0, N)
     if acc:
         accumulate(tau, p, fO, fG, fF, ydot, 2 * N, tau0, sub_len, n_sub)
+
+
+@numba.njit(cache=True, parallel=True)
+def _rhs_threaded(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub):
+    """:func:`_rhs` on numba's threads, bitwise the same result (see :mod:`hmfreduced.kernels`): the
+    mean field, then one parallel loop over blocks of oscillators for forces, derivatives and
+    accumulators (the same block functions as the serial kernels)."""
+    N = gamma.shape[0]
+    theta = y[:N]
+    p = y[N:2 * N]
+    fO = work[0]
+    fG = work[1]
+    fF = work[2]
+    sn = work[3]
+    cn = work[4]
+    C, S = _mean_field_threaded(theta, sn, cn)
+    gs = taper(tau, tau0, sub_len, n_sub) if acc else 0.0
+    gw = taper(tau, tau0, sub_len * n_sub, 1) if acc else 0.0
+    for b in numba.prange((N + BLOCK - 1) // BLOCK):
+        lo = b * BLOCK
+        hi = min(N, (b + 1) * BLOCK)
+        _terms_block(tau, theta, p, gamma, Kbar, k, F, C, S, fO, fG, fF, sn, cn, lo, hi)
+        _derivative_block(p, fO, fG, fF, ydot, lo, hi)
+        if acc:
+            _accumulate_block(gs, gw, p, fO, fG, fF, ydot, 2 * N, lo, hi)
+    if acc:
+        ydot[2 * N + 4 * N] = gs
+        ydot[2 * N + 4 * N + 1 + 4 * N] = gw
 
 
 @numba.njit(cache=True)
@@ -71,12 +112,21 @@ def kernel(tau, y, ydot, args):
     gamma, Kbar, k, F, tau_off, ramp, work, acc, tau0, sub_len, n_sub = args
     _rhs(tau, y, ydot, gamma, Kbar, k, force_amplitude(tau, F, tau_off, ramp), work, acc, tau0, sub_len, n_sub)
 
+
+@numba.njit(cache=True)
+def kernel_threaded(tau, y, ydot, args):
+    """:func:`kernel` on numba's threads (same args, bitwise the same ydot); used for N >= THREADED_MIN_N."""
+    gamma, Kbar, k, F, tau_off, ramp, work, acc, tau0, sub_len, n_sub = args
+    _rhs_threaded(tau, y, ydot, gamma, Kbar, k, force_amplitude(tau, F, tau_off, ramp), work, acc, tau0, sub_len,
+                  n_sub)
+
+
 # The compiled loops specialised to this module's kernel (cached on disk; see hmfreduced._steppers).
 @numba.njit(cache=True)
 def _dop853_chunk(args, t, y, state, t_stop, samples, i_sample, sample_out, n_out, rtol, atol, n_err, max_steps,
-                  max_chunk, K, ystage, ynew, F, stats):
-    return dop853_chunk(kernel, args, t, y, state, t_stop, samples, i_sample, sample_out, n_out, rtol, atol, n_err,
-                        max_steps, max_chunk, K, ystage, ynew, F, stats)
+                  max_chunk, K, kacc0, ystage, ynew, fbuf, F, stats, threaded):
+    return dop853_chunk(kernel, args, t, y, state, t_stop, samples, i_sample, sample_out, n_out, rtol, atol,
+                        n_err, max_steps, max_chunk, K, kacc0, ystage, ynew, fbuf, F, stats, threaded)
 
 
 @numba.njit(cache=True)
@@ -86,8 +136,30 @@ def _rk4_chunk(args, t, y, dt, t_stop, samples, i_sample, sample_out, n_out, max
                      ystage, stats)
 
 
-STEPPERS = {"dop853": _dop853_chunk, "rk4": _rk4_chunk}
+@numba.njit(cache=True)
+def _dop853_chunk_threaded(args, t, y, state, t_stop, samples, i_sample, sample_out, n_out, rtol, atol, n_err,
+                           max_steps, max_chunk, K, kacc0, ystage, ynew, fbuf, F, stats, threaded):
+    return dop853_chunk(kernel_threaded, args, t, y, state, t_stop, samples, i_sample, sample_out, n_out, rtol,
+                        atol, n_err, max_steps, max_chunk, K, kacc0, ystage, ynew, fbuf, F, stats, threaded)
 
+
+@numba.njit(cache=True)
+def _rk4_chunk_threaded(args, t, y, dt, t_stop, samples, i_sample, sample_out, n_out, max_chunk, k1, k2, k3, k4,
+                        ystage, stats):
+    return rk4_chunk(kernel_threaded, args, t, y, dt, t_stop, samples, i_sample, sample_out, n_out, max_chunk, k1,
+                     k2, k3, k4, ystage, stats)
+
+
+STEPPERS = {"dop853": _dop853_chunk, "rk4": _rk4_chunk}
+STEPPERS_THREADED = {"dop853": _dop853_chunk_threaded, "rk4": _rk4_chunk_threaded}
+
+
+def use_threads(N: int, threaded: bool | None = None) -> bool:
+    """Whether runs of N oscillators use the threaded kernels: ``threaded`` if given, else
+    N >= :data:`THREADED_MIN_N` and numba has more than one thread."""
+    if threaded is not None:
+        return bool(threaded)
+    return N >= THREADED_MIN_N and numba.get_num_threads() > 1
 
 
 def forces(tau: float, y: np.ndarray, params: Params) -> ForceTerms:
@@ -147,13 +219,17 @@ def initial_state(params: Params, initial="rest") -> np.ndarray:
     return y0
 
 
-def model(params: Params, *, tau_off: float = math.inf, ramp: float = 0.0) -> Model:
+def model(params: Params, threaded: bool | None = None, *, tau_off: float = math.inf,
+          ramp: float = 0.0) -> Model:
     """The full model as a :class:`~hmfreduced.integrate.Model` for :func:`run_model`.
 
-    ``tau_off``, ``ramp``: the force is switched off at tau_off, abruptly or over a ramp
-    (:func:`~hmfreduced.kernels.force_amplitude`); the default is a constant force.
+    ``threaded``: use the threaded kernel and stepper loops (bitwise the same results); None chooses
+    by size (:func:`use_threads`). ``tau_off``, ``ramp``: the force is switched off at tau_off,
+    abruptly or over a ramp (:func:`~hmfreduced.kernels.force_amplitude`); the default is a
+    constant force.
     """
     N = params.N
+    threaded = use_threads(N, threaded)
     gamma, Kbar, k, F = params.gamma, float(params.Kbar), float(params.k), float(params.F)
     tau_off, ramp = check_switch(tau_off, ramp)
 
@@ -165,12 +241,13 @@ def model(params: Params, *, tau_off: float = math.inf, ramp: float = 0.0) -> Mo
         name="full" + _switch_name(tau_off, ramp),
         params=params,
         n_state=2 * N,
-        kernel=kernel,
+        kernel=kernel_threaded if threaded else kernel,
         make_args=make_args,
+        threaded=threaded,
         phases=lambda y: y[..., :N],
         velocities=lambda y: y[..., N:2 * N],
         initial=lambda initial: initial_state(params, initial),
-        steppers=STEPPERS,
+        steppers=STEPPERS_THREADED if threaded else STEPPERS,
     )
 
 
@@ -179,7 +256,8 @@ def _switch_name(tau_off: float, ramp: float) -> str:
     return "" if tau_off == math.inf else f" (F off at tau={tau_off:.17g}, ramp {ramp:.17g})"
 
 
-def simulate(params: Params, options: RunOptions | None = None, *, t_eval=None, **overrides) -> Run:
+def simulate(params: Params, options: RunOptions | None = None, *, t_eval=None, threaded: bool | None = None,
+             **overrides) -> Run:
     """Integrate the full model, Eqs. (mot1)/(motn), and return the stationary rates.
 
     ``options`` is a :class:`~hmfreduced.options.RunOptions` (defaults if omitted); keyword overrides
@@ -187,8 +265,10 @@ def simulate(params: Params, options: RunOptions | None = None, *, t_eval=None, 
     'rk4'), ``rtol``, ``atol``, ``dt``, ``initial``, ``t0``, ``max_steps``, ``cvode_max_order``,
     ``progress``, ``checkpoint``). ``initial=run`` continues a previous :class:`Run` (or a saved
     :class:`~hmfreduced.integrate.State`) at its end time, with the force's phase continuous.
-    ``t_eval`` asks for trajectory samples. See :func:`hmfreduced.integrate.run_model`.
+    ``t_eval`` asks for trajectory samples. ``threaded`` (None: by size, :func:`use_threads`) runs the
+    kernels and the stepper's loops on numba's threads, with bitwise the same results.
+    See :func:`hmfreduced.integrate.run_model`.
     """
     if not isinstance(params, Params):
         raise TypeError(f"params must be a hmfreduced.Params, got {type(params).__name__}")
-    return run_model(model(params), options, t_eval=t_eval, **overrides)
+    return run_model(model(params, threaded), options, t_eval=t_eval, **overrides)

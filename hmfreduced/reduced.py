@@ -134,9 +134,9 @@ def kernel(tau, y, ydot, args):
 # The compiled loops specialised to this module's kernel (cached on disk; see hmfreduced._steppers).
 @numba.njit(cache=True)
 def _dop853_chunk(args, t, y, state, t_stop, samples, i_sample, sample_out, n_out, rtol, atol, n_err, max_steps,
-                  max_chunk, K, ystage, ynew, F, stats):
-    return dop853_chunk(kernel, args, t, y, state, t_stop, samples, i_sample, sample_out, n_out, rtol, atol, n_err,
-                        max_steps, max_chunk, K, ystage, ynew, F, stats)
+                  max_chunk, K, kacc0, ystage, ynew, fbuf, F, stats, threaded):
+    return dop853_chunk(kernel, args, t, y, state, t_stop, samples, i_sample, sample_out, n_out, rtol, atol,
+                        n_err, max_steps, max_chunk, K, kacc0, ystage, ynew, fbuf, F, stats, threaded)
 
 
 @numba.njit(cache=True)

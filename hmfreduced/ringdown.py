@@ -179,9 +179,9 @@ def _reduced_ledger(tau, y, ydot, args):
 # full.py and reduced.py do for their kernels, see hmfreduced._steppers).
 @numba.njit(cache=True)
 def _full_dop853(args, t, y, state, t_stop, samples, i_sample, sample_out, n_out, rtol, atol, n_err, max_steps,
-                 max_chunk, K, ystage, ynew, F, stats):
+                 max_chunk, K, kacc0, ystage, ynew, fbuf, F, stats, threaded):
     return dop853_chunk(_full_ledger, args, t, y, state, t_stop, samples, i_sample, sample_out, n_out, rtol, atol,
-                        n_err, max_steps, max_chunk, K, ystage, ynew, F, stats)
+                        n_err, max_steps, max_chunk, K, kacc0, ystage, ynew, fbuf, F, stats, threaded)
 
 
 @numba.njit(cache=True)
@@ -192,9 +192,9 @@ def _full_rk4(args, t, y, dt, t_stop, samples, i_sample, sample_out, n_out, max_
 
 @numba.njit(cache=True)
 def _reduced_dop853(args, t, y, state, t_stop, samples, i_sample, sample_out, n_out, rtol, atol, n_err, max_steps,
-                    max_chunk, K, ystage, ynew, F, stats):
+                    max_chunk, K, kacc0, ystage, ynew, fbuf, F, stats, threaded):
     return dop853_chunk(_reduced_ledger, args, t, y, state, t_stop, samples, i_sample, sample_out, n_out, rtol, atol,
-                        n_err, max_steps, max_chunk, K, ystage, ynew, F, stats)
+                        n_err, max_steps, max_chunk, K, kacc0, ystage, ynew, fbuf, F, stats, threaded)
 
 
 @numba.njit(cache=True)
