@@ -8,6 +8,10 @@ Phys. Rev. E 102 (2020).
 
 __version__ = "0.1.0"
 
+from . import _numba_cache  # noqa: E402
+
+_numba_cache.refresh()  # before any compiled function is loaded (see its docstring)
+
 from .full import forces, order_parameter, simulate  # noqa: E402
 from .integrate import Run, SolverError, State, default_transient, default_window, load_state, save_state  # noqa: E402
 from .options import RunOptions  # noqa: E402

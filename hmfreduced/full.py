@@ -31,10 +31,18 @@ import numba
 import numpy as np
 
 from ._steppers import dop853_chunk, rk4_chunk
-from .integrate import Model, Run, run_model
 from .averaging import taper
-from .kernels import (BLOCK, _accumulate_block, _mean_field_threaded, _terms_block, accumulate, check_switch,
-                      force_amplitude, force_terms)
+from .integrate import Model, Run, run_model
+from .kernels import (
+    BLOCK,
+    _accumulate_block,
+    _mean_field_threaded,
+    _terms_block,
+    accumulate,
+    check_switch,
+    force_amplitude,
+    force_terms,
+)
 from .options import RunOptions
 from .params import Params
 

@@ -46,8 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import _steppers
-from . import _io
+from . import _io, _steppers
 from ._io import atomic_write, json_default
 from .averaging import TERMS, accumulator_size, window_statistics
 from .options import METHODS, MIN_PERIODS_PER_SUB, RunOptions, default_transient, default_window
