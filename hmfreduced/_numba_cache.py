@@ -11,6 +11,8 @@ once and caches again. A read-only installation is left alone.
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import hashlib
 from pathlib import Path
 
@@ -34,10 +36,55 @@ def refresh() -> None:
             return
     except OSError:
         pass
+    with lock():
+        try:
+            if stamp.read_text() == digest:      # another process refreshed it meanwhile
+                return
+        except OSError:
+            pass
+        try:
+            cache.mkdir(exist_ok=True)
+            for f in list(cache.glob("*.nbi")) + list(cache.glob("*.nbc")):
+                f.unlink(missing_ok=True)
+            stamp.write_text(digest)
+        except OSError:
+            pass
+
+
+# Several processes (the figure pipeline's workers, an atlas's dask workers, the test suite) may
+# compile the same function at once, and numba's cache is not safe for that: two processes that both
+# save a new entry of one function can pair one's index with the other's machine code (seen here: a
+# segmentation fault in a worker). Compiling, loading and saving therefore happen under a file lock,
+# once per function and argument types in each process; later calls take no lock.
+_SEEN: set = set()
+
+
+@contextlib.contextmanager
+def lock():
+    """An exclusive lock on the package's numba cache (a no-op where the cache folder is not writable)."""
+    path = Path(__file__).resolve().parent / "__pycache__" / "hmfreduced-numba.lock"
     try:
-        cache.mkdir(exist_ok=True)
-        for f in list(cache.glob("*.nbi")) + list(cache.glob("*.nbc")):
-            f.unlink(missing_ok=True)
-        stamp.write_text(digest)
+        path.parent.mkdir(exist_ok=True)
+        fh = open(path, "a")
     except OSError:
-        pass
+        yield
+        return
+    try:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        yield
+    finally:
+        fcntl.flock(fh, fcntl.LOCK_UN)
+        fh.close()
+
+
+def call(fn, *args):
+    """``fn(*args)`` for a numba dispatcher; its first call with these argument types holds :func:`lock`."""
+    import numba
+
+    key = (id(fn), tuple(numba.typeof(a) for a in args))
+    if key in _SEEN:
+        return fn(*args)
+    with lock():
+        out = fn(*args)
+    _SEEN.add(key)
+    return out

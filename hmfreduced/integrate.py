@@ -46,7 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import _io, _steppers
+from . import _io, _numba_cache, _steppers
 from ._io import atomic_write, json_default
 from .averaging import TERMS, accumulator_size, window_statistics
 from .options import METHODS, MIN_PERIODS_PER_SUB, RunOptions, default_transient, default_window
@@ -564,7 +564,7 @@ class _Dop853(_Compiled):
         self.ystage, self.ynew, self.fbuf = np.empty(n_dyn), np.empty(n), np.empty(n)
         self.F = np.empty((7, self.n_out))
         self.hstate = np.array([float(h0), 1e-4])
-        self.model.kernel(self.t, self.y, self.fbuf, self.args)
+        _numba_cache.call(self.model.kernel, self.t, self.y, self.fbuf, self.args)
         self.K[0] = self.fbuf[:n_dyn]
         self.kacc0[:] = self.fbuf[n_dyn:]
         self.stats[2] += 1
@@ -575,7 +575,8 @@ class _Dop853(_Compiled):
                 self.model.n_state, base + o.max_steps, self.max_chunk, self.K, self.kacc0, self.ystage, self.ynew,
                 self.fbuf, self.F, self.stats, bool(self.model.threaded))
         own = (self.model.steppers or {}).get("dop853")
-        status, t, i_s, _ = own(*rest) if own is not None else _steppers.dop853_chunk(self.model.kernel, *rest)
+        status, t, i_s, _ = (_numba_cache.call(own, *rest) if own is not None
+                             else _numba_cache.call(_steppers.dop853_chunk, self.model.kernel, *rest))
         return status, t, i_s
 
     def advice(self, status):
@@ -597,7 +598,8 @@ class _Rk4(_Compiled):
         rest = (self.args, self.t, self.y, self.options.dt, t_stop, samples, i_s, s_out, self.n_out, self.max_chunk,
                 k1, k2, k3, k4, ys, self.stats)
         own = (self.model.steppers or {}).get("rk4")
-        status, t, i_s, _ = own(*rest) if own is not None else _steppers.rk4_chunk(self.model.kernel, *rest)
+        status, t, i_s, _ = (_numba_cache.call(own, *rest) if own is not None
+                             else _numba_cache.call(_steppers.rk4_chunk, self.model.kernel, *rest))
         return status, t, i_s
 
     def advice(self, status):

@@ -286,12 +286,27 @@ def _compute_all(todo: dict, quick: bool, workers: _Workers, say) -> dict:
     out = {}
     t0 = time.perf_counter()
     futures = {workers.submit(_compute, case, quick, mode): (kind, path) for kind, (case, mode, path) in todo.items()}
-    for i, fut in enumerate(cf.as_completed(futures), 1):
-        kind, path = futures[fut]
-        out[kind] = fut.result()
-        _store(path, out[kind])
-        say(f"  [{i}/{len(futures)}] {kind}: computed ({time.perf_counter() - t0:.1f} s)")
+    bar = _bar(len(futures), "panels", "panel")
+    try:
+        for i, fut in enumerate(cf.as_completed(futures), 1):
+            kind, path = futures[fut]
+            out[kind] = fut.result()
+            _store(path, out[kind])
+            if bar is not None:
+                bar.update(1)
+            say(f"  [{i}/{len(futures)}] {kind}: computed ({time.perf_counter() - t0:.1f} s)")
+    finally:
+        if bar is not None:
+            bar.close()
     return out
+
+
+def _bar(total: int, desc: str, unit: str):
+    """A tqdm bar with an ETA on stderr when it is a terminal (else None: the one-line logs remain)."""
+    if not sys.stderr.isatty():
+        return None
+    from tqdm import tqdm
+    return tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, leave=False)
 
 
 def panels(names=PANELS, *, quick: bool = False, workers=DEFAULT_WORKERS, progress=print) -> dict:

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -330,6 +331,10 @@ def sweep_history(base: Params, axis: str, values, *, directions=DIRECTIONS, opt
         raise ValueError(f"directions must be a non-empty sequence of {', '.join(DIRECTIONS)}, got {directions!r}")
     fixed = dict(fixed or {})
     out, prev = {}, opts.initial
+    bar = None
+    if sys.stderr.isatty():
+        from tqdm import tqdm
+        bar = tqdm(total=len(dirs) * len(values), desc=f"sweep {axis}", unit="point", file=sys.stderr, leave=False)
     for d in dirs:
         order = range(values.size) if d == "up" else range(values.size - 1, -1, -1)
         recs = [None] * values.size
@@ -340,9 +345,13 @@ def sweep_history(base: Params, axis: str, values, *, directions=DIRECTIONS, opt
             recs[i] = rec
             if run is not None:
                 prev = run
+            if bar is not None:
+                bar.update(1)
             if progress is not None:
                 progress(d, float(values[i]), rec)
         out[d] = recs
+    if bar is not None:
+        bar.close()
     return out
 
 
