@@ -388,54 +388,78 @@ def atlas(base: Params, x, y, *, out, starts=DEFAULT_STARTS, sweep_axis: str = "
     spec = _spec(base, (xn, xv), (yn, yv), starts, sname, initial, opts)
     key = _key(spec)
     out = Path(out)
-    say = on_event or (lambda line: None)
-    exists = out.exists()
-    if exists:
-        try:
-            old = open_atlas(out).attrs.get("atlas_key")
-        except ValueError:
-            old = None
-        if old != key:
-            raise ValueError(f"{out} exists and holds another atlas (other arguments); give another --out, or the "
-                             f"same arguments to resume")
-        status = _Writer(out).status()
-    else:
-        status = np.zeros((len(yv), len(xv), len(starts)), "i1")
-    jobs = _jobs(spec, key, status, starts, (xn, xv), (yn, yv), sname)
-    n_points = int(sum(len(j["cells"]) for j in jobs))
-    engine_objs, bar = [], None
+    lock = _lock_store(out)
     try:
-        # connect first: an unreachable scheduler is refused before anything is written
-        c = None
-        if jobs and client != "serial":
-            c, engine_objs = _connect(client, scheduler, workers)
-        if not exists:
-            _create(out, _template(base, (xn, xv), (yn, yv), starts, spec, key, opts), yn, xn)
-        w = _Writer(out)
-        say(f"atlas {yn} x {xn} x start: {n_points} of {status.size} points to run in {len(jobs)} tasks")
+        say = on_event or (lambda line: None)
+        exists = out.exists()
+        if exists:
+            try:
+                old = open_atlas(out).attrs.get("atlas_key")
+            except ValueError:
+                old = None
+            if old != key:
+                raise ValueError(f"{out} exists and holds another atlas (other arguments); give another --out, or the "
+                                 f"same arguments to resume")
+            status = _Writer(out).status()
+        else:
+            status = np.zeros((len(yv), len(xv), len(starts)), "i1")
+        jobs = _jobs(spec, key, status, starts, (xn, xv), (yn, yv), sname)
+        n_points = int(sum(len(j["cells"]) for j in jobs))
+        engine_objs, bar = [], None
         try:
-            if jobs:
-                if progress and sys.stderr.isatty():
-                    from tqdm import tqdm
-                    bar = tqdm(total=n_points, unit="point", desc="atlas", file=sys.stderr)
-                stream = _Serial().run(jobs) if c is None else _run_distributed(c, jobs)
-                for job, result, error in stream:
-                    _store(w, job, result, error, starts)
-                    if bar is not None:
-                        bar.update(len(job["cells"]))
-                    say(f"stored {job['label']}: " + (error if error is not None else
-                                                       "cancelled, not stored" if result is None else
-                                                       _describe(job, result)))
+            # connect first: an unreachable scheduler is refused before anything is written
+            c = None
+            if jobs and client != "serial":
+                c, engine_objs = _connect(client, scheduler, workers)
+            if not exists:
+                _create(out, _template(base, (xn, xv), (yn, yv), starts, spec, key, opts), yn, xn)
+            w = _Writer(out)
+            say(f"atlas {yn} x {xn} x start: {n_points} of {status.size} points to run in {len(jobs)} tasks")
+            try:
+                if jobs:
+                    if progress and sys.stderr.isatty():
+                        from tqdm import tqdm
+                        bar = tqdm(total=n_points, unit="point", desc="atlas", file=sys.stderr)
+                    stream = _Serial().run(jobs) if c is None else _run_distributed(c, jobs)
+                    for job, result, error in stream:
+                        _store(w, job, result, error, starts)
+                        if bar is not None:
+                            bar.update(len(job["cells"]))
+                        say(f"stored {job['label']}: " + (error if error is not None else
+                                                           "cancelled, not stored" if result is None else
+                                                           _describe(job, result)))
+            finally:
+                co, reached = summarize(w.regimes(), w.status())
+                w.g["coexist"][...] = co
+                w.g["regimes_reached"][...] = reached
         finally:
-            co, reached = summarize(w.regimes(), w.status())
-            w.g["coexist"][...] = co
-            w.g["regimes_reached"][...] = reached
+            if bar is not None:
+                bar.close()
+            for o in engine_objs:
+                o.close()
+        return xr.open_zarr(out).load()
     finally:
-        if bar is not None:
-            bar.close()
-        for o in engine_objs:
-            o.close()
-    return xr.open_zarr(out).load()
+        lock.close()      # releases the lock
+
+
+def _lock_store(out: Path):
+    """An exclusive lock on ``out`` (a sibling file ``out.lock``), held for the whole run: a second
+    atlas on the same store is refused instead of duplicating work and losing updates."""
+    import fcntl
+
+    path = out.with_name(out.name + ".lock")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fh = open(path, "a")
+    except OSError as exc:
+        raise ValueError(f"cannot create the lock file {path}: {exc.strerror}") from None
+    try:
+        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        fh.close()
+        raise ValueError(f"another process is writing {out} (it holds {path}); wait for it to finish, or give "
+                         f"another --out") from None
+    return fh
 
 
 def _jobs(spec, key, status, starts, x, y, sname):

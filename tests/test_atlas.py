@@ -216,3 +216,22 @@ def test_cli_on_a_given_scheduler(serial, cluster, tmp_path):
     ds = xr.open_zarr(out).load()
     ref = serial[1].sel(start=["rest", "corotating", "up", "down"])
     assert_bitwise_equal(ds.drop_attrs(), ref.drop_attrs())
+
+
+def test_a_second_writer_of_one_store_is_refused(tmp_path, capsys):
+    """Two atlas runs on one --out would duplicate work and lose updates: the second is refused (exit 2)
+    while the first holds the store's lock; once it is released the same command runs."""
+    import fcntl
+
+    out = tmp_path / "a.zarr"
+    lock = open(out.with_name(out.name + ".lock"), "a")
+    fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)       # what a running atlas holds
+    try:
+        assert main(["atlas", *SMALL, "--x", "F=0.4:30:2", "--y", "Kbar=0.1:1:1", "--starts", "rest",
+                     "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert "another process is writing" in err and err.count("\n") == 1, err
+        assert not out.exists()
+    finally:
+        fcntl.flock(lock, fcntl.LOCK_UN)
+        lock.close()
