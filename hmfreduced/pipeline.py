@@ -495,9 +495,14 @@ def run_all(*, quick: bool = False, outdir=None, check_derivations: bool = True,
         written.append(summary)
         if not quick:
             # the studies beyond the paper's panels: drawn from their committed data (recomputed only
-            # when it is missing: the ring-down takes ~10 min, the atlas ~30 min on 2 cores)
-            written += ringdown_figure(figdir, recompute=False, say=say)
-            written += atlas_figures(summary.parent / "atlas", say=say)
+            # when it is missing: the ring-down takes ~10 min, the atlas ~30 min on 2 cores), and not
+            # redrawn when their data and drawing code are those they were drawn from
+            written += _unless_current(figdir / "ringdown.json", [figdir / "ringdown.png", figdir / "ringdown.pdf"],
+                                       lambda: ringdown_figure(figdir, recompute=False, say=say), say)
+            adir = summary.parent / "atlas"
+            written += _unless_current(adir / ATLAS_DATA, [adir / "regime_map.png", adir / "validity_map.png",
+                                                           adir / "hysteresis_F_Kbar0.1_N100.png"],
+                                       lambda: atlas_figures(adir, say=say), say, extra=[adir / SWEEP_DATA])
     wall = time.perf_counter() - t0
     say(f"done: {len(written)} files in {wall:.1f} s")
     return {"files": [str(p) for p in written], "wall_time": wall}
@@ -589,4 +594,29 @@ def atlas_figures(atlas_dir, *, say=None) -> list:
         say(f"  atlas: hysteresis figure drawn from {sw}")
     else:
         say(f"  atlas: {sw} is missing; compute it with the `hmfreduced sweep` command of docs/findings.md")
+    return out
+
+
+def _unless_current(data: Path, outputs: list, draw, say, extra=()) -> list:
+    """Run ``draw()`` unless every output exists and a digest of the data files and of the drawing
+    code equals the one recorded when they were drawn (``<first output>.digest``)."""
+    from . import atlas, plotting
+
+    h = hashlib.sha256()
+    for f in [data, *extra, Path(plotting.__file__), Path(atlas.__file__), plotting.STYLE]:
+        try:
+            h.update(Path(f).read_bytes())
+        except OSError:
+            h.update(b"missing")
+    digest = h.hexdigest()
+    stamp = Path(outputs[0]).with_suffix(".digest")
+    try:
+        if all(Path(o).exists() for o in outputs) and stamp.read_text().strip() == digest:
+            say(f"  {Path(outputs[0]).stem}: current (drawn from the same data and code)")
+            return [Path(o) for o in outputs]
+    except OSError:
+        pass
+    out = draw()
+    if data.exists():
+        atomic_write_text(stamp, digest + "\n")
     return out
