@@ -53,8 +53,8 @@ from ._generated import regime2 as _g2
 from ._io import finite_tree
 from .params import Params
 
-__all__ = ["REGIMES", "SOURCES", "RATE_KINDS", "HarmonicSolution", "solve", "regime_1a", "regime_1b", "regime_2",
-           "conditions", "summary", "MUCH_LESS", "LESS", "SMALL"]
+__all__ = ["closed_form", "check_domain", "DOMAIN", "REGIMES", "SOURCES", "RATE_KINDS", "HarmonicSolution", "solve",
+           "regime_1a", "regime_1b", "regime_2", "conditions", "summary", "MUCH_LESS", "LESS", "SMALL"]
 
 # the regimes with closed forms: those of the numerical classification except "other"
 REGIMES = tuple(r for r in _regimes.REGIMES if r != "other")
@@ -168,6 +168,29 @@ class HarmonicSolution:
 
 #: Parameters each regime's closed forms divide by: they are defined only where these are > 0.
 DOMAIN = {"1a": ("K", "F"), "1b": ("F",), "2": ("K",)}
+
+
+def closed_form(regime: str, name: str, *, source: str = "paper"):
+    """The closed form ``name`` of ``regime`` and ``source`` as a vectorised function of plain arrays.
+
+    ``f = closed_form("1b", "A")`` takes keyword arguments among N, Kbar, k, F, gamma1, gamma_mean
+    (numbers or arrays that broadcast together: a grid of parameters in, an array out) and, for the
+    per-oscillator forms and those that average over the Omega-set, gamma_n (the Omega-set's damping,
+    shape (N-1,)); ``inspect.signature(f)`` lists what it takes. ``name`` is a quantity of
+    ``solve(...).quantities`` ("A", "nu", "eta_mean", "a1", "r", "eps_amp", ...) or a rate
+    "w1_Omega", "wn_Gamma", ... (oscillator 1, the Omega-set). The functions are the SymPy-generated
+    code of :mod:`hmfreduced._generated` (derivations/REPORT.md lists each formula); outside a
+    regime's domain (:data:`DOMAIN`) they return inf or nan.
+    """
+    _check_regime(regime)
+    _check_source(source)
+    try:
+        fn, _ = _function(_MODULES[regime], source, name)
+    except KeyError:
+        known = sorted({q for q, _ in _QUANTITIES[regime]} | {f"w1_{k}" for k in RATE_KINDS} |
+                       {f"wn_{k}" for k in RATE_KINDS})
+        raise ValueError(f"regime {regime} has no closed form {name!r}; known: {', '.join(known)}") from None
+    return fn
 
 
 def check_domain(params: Params, regime: str) -> None:

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from ._io import check_memory
+from .options import check_number
 
 __all__ = ["Params", "draw_gamma", "nondimensionalize"]
 
@@ -35,19 +36,8 @@ _MIN_USE_BYTES_PER_OSCILLATOR = 40 * 8
 
 
 def _check_finite(name: str, value: float, *, positive: bool = False, nonnegative: bool = False) -> float:
-    if isinstance(value, (bool, np.bool_)):
-        raise ValueError(f"{name} must be a real number, got {value!r}")
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a real number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {v}")
-    if positive and not v > 0:
-        raise ValueError(f"{name} must be > 0, got {v}")
-    if nonnegative and v < 0:
-        raise ValueError(f"{name} must be >= 0, got {v}")
-    return v
+    """The package's one number validator (:func:`hmfreduced.options.check_number`)."""
+    return check_number(name, value, positive=positive, nonnegative=nonnegative)
 
 
 def _check_N(N: Any) -> int:

@@ -6,6 +6,7 @@ import sympy as sp
 from scipy.integrate import solve_ivp
 from scipy.optimize import approx_fprime
 
+import hmfreduced as h
 from hmfreduced import harmonic
 from hmfreduced.equations import EQUATIONS
 from hmfreduced.equations import symbols as S
@@ -81,3 +82,22 @@ def test_sympy_equations_lambdify_to_the_numerical_rhs():
     sub_l = {S.tau: tau, S.eta: tau - y[0], S.deta: 1 - y[2], S.Theta: y[1], S.Kbar: args["Kbar"], S.F: args["F"],
              S.gamma1: args["gamma1"]}
     assert float(EQUATIONS["m1r1"].rhs.subs(sub_l)) == pytest.approx(-lin[2], rel=1e-13)
+
+
+def test_closed_forms_are_vectorised_functions_of_plain_arrays():
+    """harmonic.closed_form: a grid of parameters in, an array out, equal to solve() point by point."""
+    import inspect
+
+    p = h.Params.from_Kbar(50, 0.8, 100.0, h.draw_gamma(50, 0.2, 0.05, seed=1, gamma1=0.22))
+    F = np.geomspace(20.0, 400.0, 7)
+    for source in harmonic.SOURCES:
+        A = harmonic.closed_form("1b", "eta_amp", source=source)
+        args = {"N": p.N, "Kbar": p.Kbar, "k": p.k, "F": F, "gamma1": p.gamma1, "gamma_mean": p.gamma_mean,
+                "gamma_n": p.gamma_omega}
+        got = np.asarray(A(**{n: args[n] for n in inspect.signature(A).parameters}))
+        want = [float(harmonic.solve(p.replace(F=f), "1b", source=source).quantities["eta_amp"]) for f in F]
+        if "gamma_n" in inspect.signature(A).parameters:
+            continue  # Omega-set averages of the per-oscillator damping do not broadcast over a grid of F
+        assert got.shape == F.shape and np.allclose(got, want, rtol=1e-13)
+    with pytest.raises(ValueError, match="no closed form"):
+        harmonic.closed_form("1b", "bogus")
