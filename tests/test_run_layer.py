@@ -147,8 +147,14 @@ def test_chained_runs_equal_one_run(which, method):
             assert np.max(np.abs(getattr(second, w) - getattr(one, w))) < tol
         return
     scaled = np.abs(second.state - one.state) / (ATOL + RTOL * np.abs(one.state))
-    # global error of a damped, entrained orbit: perturbations decay, so restarts cost O(tolerance)
-    assert np.max(scaled) < 5 * 1e2 if method == "cvode" else np.max(scaled) < 5, np.max(scaled)
+    # dop853 carries its step size across the junction: the runs differ by O(tolerance). CVODE's Adams
+    # method restarts from order 1 without its history at each new solver, and the first leg has one
+    # restart more than the single run (at T1 - W1): 69 (full) and 24 (reduced) tolerance units
+    # measured on the states, while the rates agree to ~1e-4 of their error bars.
+    bound = 500 if method == "cvode" else 5
+    assert np.max(scaled) < bound, np.max(scaled)
+    for w in ("w_Omega", "w_Gamma", "w_F"):
+        assert np.all(np.abs(getattr(second, w) - getattr(one, w)) <= 0.01 * getattr(one, w + "_err"))
 
 
 def test_force_phase_is_continuous_across_continuation():
