@@ -153,11 +153,14 @@ def json_default(o):
 
 
 def finite_tree(v):
-    """A JSON-ready copy of nested dicts/lists/arrays with every non-finite float as None (JSON has no NaN)."""
+    """A JSON-ready copy of nested dicts/lists/arrays with every non-finite float as None (JSON has no NaN);
+    a complex number becomes [real, imag]."""
     if isinstance(v, dict):
         return {str(k): finite_tree(x) for k, x in v.items()}
     if isinstance(v, (list, tuple, np.ndarray)):
         return [finite_tree(x) for x in (v.tolist() if isinstance(v, np.ndarray) else v)]
+    if isinstance(v, (complex, np.complexfloating)):
+        return [finite_tree(float(v.real)), finite_tree(float(v.imag))]
     if isinstance(v, (float, np.floating)):
         return float(v) if np.isfinite(v) else None
     if isinstance(v, np.generic):

@@ -47,7 +47,7 @@ from pathlib import Path
 import numpy as np
 
 from . import _io, _numba_cache, _steppers
-from ._io import atomic_write, json_default
+from ._io import atomic_write, finite_tree, json_default
 from .averaging import TERMS, accumulator_size, window_statistics
 from .options import METHODS, MIN_PERIODS_PER_SUB, RunOptions, default_transient, default_window
 
@@ -251,7 +251,7 @@ class Run:
             "balance": self.balance,
             "stats": self.stats,
         }
-        return _json_safe(d)
+        return finite_tree(d)
 
     def to_xarray(self):
         """The trajectory samples as an ``xarray.Dataset`` on a ``tau`` coordinate.
@@ -324,21 +324,6 @@ class Run:
         s = self.stats
         lines.append(f"solver: {s['nsteps']} steps, {s['nfev']} rhs evaluations, {s['wall_time']:.2f} s")
         return "\n".join(lines)
-
-
-def _json_safe(o):
-    """Nested dict/list/array -> plain JSON types, NaN and inf -> None."""
-    if isinstance(o, dict):
-        return {str(k): _json_safe(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_json_safe(v) for v in o]
-    if isinstance(o, np.ndarray):
-        return _json_safe(o.tolist())
-    if isinstance(o, np.generic):
-        o = o.item()
-    if isinstance(o, float) and not math.isfinite(o):
-        return None
-    return o
 
 
 # --------------------------------------------------------------------------- saved states

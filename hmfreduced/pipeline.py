@@ -549,11 +549,11 @@ def ringdown_figure(outdir, *, quick: bool = False, recompute: bool = True, verb
     if data is None:
         say("  ringdown: computing the ring-down runs (full, reduced, closed forms) ...")
         data = [rdm.figure_data(reg, case) for reg, case in rdm.figure_cases(quick)]
-        atomic_write_text(data_file, json.dumps(rdm._json_safe(data), allow_nan=False) + "\n")
+        atomic_write_text(data_file, json.dumps(finite_tree(data), allow_nan=False) + "\n")
         if verbose:
             for d in data:
                 print(d["table"])
-        data = [plotting.ringdown_arrays(json.loads(json.dumps(rdm._json_safe(d)))) for d in data]
+        data = [plotting.ringdown_arrays(json.loads(json.dumps(finite_tree(d)))) for d in data]
     with plotting.plt.style.context(plotting.STYLE):
         paths = plotting.draw_ringdown(data, base)
     return [*paths, data_file]

@@ -58,6 +58,7 @@ import numba
 import numpy as np
 
 from ._generated import ringdown as g
+from ._io import finite_tree
 from ._steppers import dop853_chunk, rk4_chunk
 from .averaging import BUMP_NORM
 from .full import kernel as _full_kernel
@@ -738,30 +739,11 @@ class RingdownComparison:
 
     def to_dict(self) -> dict:
         """JSON-safe dictionary (NaN and inf -> None)."""
-        return _json_safe({"name": self.name, "regime": self.regime, "params": self.params.to_dict(),
+        return finite_tree({"name": self.name, "regime": self.regime, "params": self.params.to_dict(),
                       "tau_off": self.tau_off, "ramp": self.ramp, "rows": self.rows,
                       "classification": self.classification, "closed": self.closed, "flagged": self.flagged,
                       "ledger": {m: {"max_abs_residual": float(np.max(np.abs(r.ledger_residual))),
                                      "E0": float(r.E[0])} for m, r in self.runs.items()}})
-
-
-def _json_safe(v):
-    """Nested dicts, lists, arrays and numpy scalars as plain JSON types; NaN and inf -> None."""
-    if isinstance(v, dict):
-        return {str(k): _json_safe(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_json_safe(x) for x in v]
-    if isinstance(v, np.ndarray):
-        return _json_safe(v.tolist())
-    if isinstance(v, (complex, np.complexfloating)):
-        return [_json_safe(float(v.real)), _json_safe(float(v.imag))]
-    if isinstance(v, (bool, np.bool_)):
-        return bool(v)
-    if isinstance(v, (int, np.integer)):
-        return int(v)
-    if isinstance(v, (float, np.floating)):
-        return float(v) if math.isfinite(v) else None
-    return v
 
 
 def _rel(a, b):
