@@ -142,14 +142,33 @@ def _after_stage_block(s, hh, y, K, kacc0, ystage, ynew, fbuf, n_dyn, lo, hi):
                 ynew[i] = y[i] + hh * ynew[i]
 
 
+# The dynamical blocks and the accumulator blocks share one parallel loop (each loop costs a thread
+# wake-up), interleaved in proportion. numba schedules a prange statically, in equal contiguous
+# chunks of iterations, and a dynamical block (s + 1 stage vectors read per component) costs several
+# accumulator blocks (one): all the dynamical blocks first gave one thread most of the work (1.4x
+# instead of 1.8x on 2 threads at N = 1e5). Iteration b is dynamical block floor(b nd / (nd + na))
+# when that floor steps up at b, else accumulator block b - floor(b nd / (nd + na)), so every
+# contiguous chunk holds the two kinds in the proportion nd : na.
+@numba.njit(cache=True)
+def _interleaved(b, nd, na):
+    """(is_dynamical, block index) of iteration b of the proportional interleave of nd and na blocks."""
+    tot = nd + na
+    k0 = (b * nd) // tot
+    if ((b + 1) * nd) // tot > k0:
+        return True, k0
+    return False, b - k0
+
+
 @numba.njit(cache=True, parallel=True)
 def _after_stage_threaded(s, hh, y, K, kacc0, ystage, ynew, fbuf, n_dyn, n):
     nd = _nb(n_dyn)
-    for b in numba.prange(nd + _nb(n - n_dyn)):
-        if b < nd:
-            lo, hi = b * _BLOCK, min(n_dyn, (b + 1) * _BLOCK)
+    na = _nb(n - n_dyn)
+    for b in numba.prange(nd + na):
+        dyn, q = _interleaved(b, nd, na)
+        if dyn:
+            lo, hi = q * _BLOCK, min(n_dyn, (q + 1) * _BLOCK)
         else:
-            lo, hi = n_dyn + (b - nd) * _BLOCK, min(n, n_dyn + (b - nd + 1) * _BLOCK)
+            lo, hi = n_dyn + q * _BLOCK, min(n, n_dyn + (q + 1) * _BLOCK)
         _after_stage_block(s, hh, y, K, kacc0, ystage, ynew, fbuf, n_dyn, lo, hi)
 
 
@@ -252,11 +271,13 @@ def _accept_block(y, ynew, K, fbuf, kacc0, n_dyn, fsal_acc, lo, hi):
 @numba.njit(cache=True, parallel=True)
 def _accept_threaded(y, ynew, K, fbuf, kacc0, n_dyn, fsal_acc, n):
     nd = _nb(n_dyn)
-    for b in numba.prange(nd + _nb(n - n_dyn)):
-        if b < nd:
-            lo, hi = b * _BLOCK, min(n_dyn, (b + 1) * _BLOCK)
+    na = _nb(n - n_dyn)
+    for b in numba.prange(nd + na):              # interleaved for balance, as in _after_stage_threaded
+        dyn, q = _interleaved(b, nd, na)
+        if dyn:
+            lo, hi = q * _BLOCK, min(n_dyn, (q + 1) * _BLOCK)
         else:
-            lo, hi = n_dyn + (b - nd) * _BLOCK, min(n, n_dyn + (b - nd + 1) * _BLOCK)
+            lo, hi = n_dyn + q * _BLOCK, min(n, n_dyn + (q + 1) * _BLOCK)
         _accept_block(y, ynew, K, fbuf, kacc0, n_dyn, fsal_acc, lo, hi)
 
 

@@ -30,11 +30,16 @@ from __future__ import annotations
 import math
 import os
 
-# numba's OpenMP threading layer (loaded at the first threaded call) spins at barriers by default.
-# On a shared machine with more runnable processes than cores the spinning threads take the cores
-# the working threads need: a threaded N = 30001 run took 29 s instead of 1.4 s serial with load 12
-# on 2 cores, and 2.0 s with passive waiting (bench/README.md, "Size scaling"). A user's setting wins.
-os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+# How numba's OpenMP threads (libgomp, loaded at the first threaded call) wait between parallel
+# loops. libgomp's default spins ~3 ms before sleeping: with more runnable processes than cores the
+# spinning threads took the cores the working threads needed (N = 30001, 1 + 1 tau: 29 s threaded
+# vs 1.4 s serial at load 12 on 2 cores). Passive waiting (no spin) avoids that but makes every
+# parallel loop pay a thread wake-up (~60 us here against ~2 us when spinning; a DOP853 step has
+# ~40 loops), which held the speed-up at N = 1e5 to 1.4x on 2 free cores. A short spin, 10^4
+# iterations (~0.1 ms by libgomp's estimate), gets 1.7-1.8x there and costs little at load 5
+# (bench/README.md, "Size scaling"). A user's OMP_WAIT_POLICY or GOMP_SPINCOUNT wins.
+if "OMP_WAIT_POLICY" not in os.environ and "GOMP_SPINCOUNT" not in os.environ:
+    os.environ["GOMP_SPINCOUNT"] = "10000"
 
 import numba  # noqa: E402
 import numpy as np  # noqa: E402

@@ -150,3 +150,17 @@ def test_draw_gamma_truncation():
     assert g.mean() == pytest.approx(0.2, abs=3 * 0.05 / math.sqrt(N))
     with pytest.raises(ValueError, match="truncate"):
         h.draw_gamma(10, 0.2, 0.05, truncate=0.0)
+
+
+@pytest.mark.parametrize("nd, na", [(0, 1), (1, 0), (1, 1), (3, 3), (25, 98), (98, 25), (7, 1), (1, 40), (13, 17)])
+def test_interleave_covers_every_block_once_in_proportion(nd, na):
+    """The threaded DOP853 loops' interleave of dynamical and accumulator blocks visits each block once,
+    in increasing order per kind, and any contiguous half holds the two kinds in proportion (+- 1)."""
+    from hmfreduced._steppers import _interleaved
+
+    seq = [_interleaved(b, nd, na) for b in range(nd + na)]
+    assert [q for dyn, q in seq if dyn] == list(range(nd))
+    assert [q for dyn, q in seq if not dyn] == list(range(na))
+    half = (nd + na) // 2
+    n_dyn_first_half = sum(dyn for dyn, _ in seq[:half])
+    assert abs(n_dyn_first_half - nd * half / (nd + na)) <= 1
