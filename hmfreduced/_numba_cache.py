@@ -78,9 +78,20 @@ def lock():
 
 
 def call(fn, *args):
-    """``fn(*args)`` for a numba dispatcher; its first call with these argument types holds :func:`lock`."""
+    """``fn(*args)`` for a numba dispatcher; its first call with these argument types holds :func:`lock`.
+
+    The first call in a process also starts numba's threading layer. The cached stepper wrappers are
+    plain (not ``parallel=True``) functions whose code includes the threaded loops, and numba starts
+    the layer only when it compiles or calls a parallel function itself: a wrapper loaded from the
+    disk cache in a fresh process then ran with the layer unset and crashed (a segmentation fault in
+    the figure pipeline's workers, reproducible with a cache written by two processes at once).
+    ``numba.get_num_threads()`` starts it (public API; cheap: libgomp makes its threads at the first
+    parallel loop).
+    """
     import numba
 
+    if not _SEEN:
+        numba.get_num_threads()
     key = (id(fn), tuple(numba.typeof(a) for a in args))
     if key in _SEEN:
         return fn(*args)

@@ -1,0 +1,37 @@
+"""numba's on-disk cache across processes.
+
+The figure pipeline's two worker processes compile the stepper wrappers at the same time from an
+empty cache; the next process that loaded those entries crashed with a segmentation fault (numba's
+threading layer was not started: the wrappers are plain functions whose code holds the threaded
+loops, and numba starts the layer only for parallel functions it compiles or calls itself). Seen
+every time with `hmfreduced figures --quick` run twice from an empty cache, before
+``hmfreduced._numba_cache.call`` started the layer. The test runs that sequence on a private copy of
+the package, so its cache is empty and no other test's processes share it.
+"""
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _figures(pkg: Path, out: Path, tmp: Path):
+    env = dict(os.environ, PYTHONPATH=str(pkg), HMFREDUCED_CACHE=str(tmp / "panels"))
+    return subprocess.run([sys.executable, "-X", "faulthandler", "-m", "hmfreduced", "figures", "--quick",
+                           "--no-check", "--outdir", str(out)], cwd=tmp, env=env, capture_output=True, text=True,
+                          timeout=600)
+
+
+def test_cache_written_by_two_workers_at_once_loads_in_new_processes(tmp_path):
+    pkg = tmp_path / "pkg"
+    shutil.copytree(ROOT / "hmfreduced", pkg / "hmfreduced", ignore=shutil.ignore_patterns("__pycache__"))
+    cold = _figures(pkg, tmp_path / "out", tmp_path)
+    assert cold.returncode == 0, cold.stderr[-2000:]
+    assert list((pkg / "hmfreduced" / "__pycache__").glob("*.nbi")), "nothing was cached"
+    shutil.rmtree(tmp_path / "panels")          # recompute the panels: load every compiled loop from disk
+    warm = _figures(pkg, tmp_path / "out", tmp_path)
+    assert warm.returncode == 0, warm.stderr[-2000:]
+    assert "computed" in warm.stderr
