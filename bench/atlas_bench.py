@@ -2,7 +2,8 @@
 
 Run from the repository root::
 
-    .venv/bin/python bench/atlas_bench.py              # N = 100, 4 x 2 grid from rest, 2 rounds
+    .venv/bin/python bench/atlas_bench.py              # N = 100, 6 x 4 grid from rest, 2 rounds (~4 min)
+    .venv/bin/python bench/atlas_bench.py --grid 4 2   # the 8-point grid of the first measurements
     .venv/bin/python bench/atlas_bench.py --quick      # N = 20, short windows, 1 round
 
 Each configuration (1 worker, 2 workers) runs the same atlas (``hmfreduced.atlas.atlas``, default run
@@ -49,7 +50,7 @@ def one(n_workers, base, x, y, opts, tmp):
     from distributed import Client, LocalCluster
 
     with LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR) as lc, Client(lc) as client:
+                      dashboard_address="127.0.0.1:0", silence_logs=logging.CRITICAL) as lc, Client(lc) as client:
         warm = client.run(_warm, base.N)
         out = Path(tempfile.mkdtemp(dir=tmp)) / "a.zarr"
         load0 = os.getloadavg()[0]
@@ -68,17 +69,23 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--rounds", type=int, default=None)
     ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--grid", type=int, nargs=2, metavar=("NF", "NKBAR"), default=None,
+                    help="points along F (1..300, log) and Kbar (0.8..30, log); default 6 4 (4 2 with --quick)")
     a = ap.parse_args(argv)
     case = CASES["fig3A"]
+    if a.grid is not None and min(a.grid) < 1:
+        ap.error("--grid needs two integers >= 1")
     if a.quick:
         base = h.Params.from_Kbar(20, 0.8, 100.0, h.draw_gamma(20, 0.2, 0.05, seed=1, gamma1=0.22))
         opts = h.RunOptions(transient=100.0, window=4 * 16 * 2 * np.pi, n_sub=4)
-        x, y = ("F", np.geomspace(0.3, 100, 4)), ("Kbar", np.array([0.8, 30.0]))
+        nf, nk = a.grid or (4, 2)
+        x, y = ("F", np.geomspace(0.3, 100, nf)), ("Kbar", np.geomspace(0.8, 30.0, nk))
         rounds = a.rounds or 1
     else:
         base = case.params()
         opts = h.RunOptions()
-        x, y = ("F", np.geomspace(1.0, 300, 4)), ("Kbar", np.array([0.8, 30.0]))
+        nf, nk = a.grid or (6, 4)
+        x, y = ("F", np.geomspace(1.0, 300, nf)), ("Kbar", np.geomspace(0.8, 30.0, nk))
         rounds = a.rounds or 2
     out = a.out or Path(__file__).with_name("atlas-results-quick.json" if a.quick else "atlas-results.json")
     tmp = tempfile.mkdtemp(prefix="atlas-bench-")

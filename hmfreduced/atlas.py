@@ -437,7 +437,7 @@ def atlas(base: Params, x, y, *, out, starts=DEFAULT_STARTS, sweep_axis: str = "
                 bar.close()
             for o in engine_objs:
                 o.close()
-        return xr.open_zarr(out).load()
+        return xr.open_zarr(out, chunks=None).load()     # without dask: the same data, ~3x faster to load
     finally:
         lock.close()      # releases the lock
 
@@ -492,9 +492,30 @@ def _jobs(spec, key, status, starts, x, y, sname):
                              "spec": {"base": base, "axis": along[0], "values": [float(v) for v in along[1]],
                                       "fixed": {other[0]: float(other[1][m])}, "options": spec["options"],
                                       "initial": spec["initial"]}, "along_x": sname == xn})
-    # long tasks (sweeps) first, so that the workers finish together
+    # longest first, so that the workers finish together (a short task is what fills the last gap):
+    # the sweeps (a whole history each), then the points by their estimated cost
+    points = [jb for jb in jobs if jb["fn"] is run_point]
+    for rank, jb in enumerate(sorted(points, key=lambda jb: _cost_estimate(base, jb["spec"]))):
+        jb["priority"] = rank
+    for jb in jobs:
+        if jb["fn"] is run_sweep_line:
+            jb["priority"] = len(points) + 10
     jobs.sort(key=lambda jb: -jb.get("priority", 0))
     return jobs
+
+
+def _cost_estimate(base: dict, spec: dict) -> float:
+    """Rough relative cost of a point, only to order the tasks (longest first; a wrong guess costs time,
+    never a result): N x the integrated span x the steps per unit tau, which grow with the coupling
+    and the force roughly as (1 + Kbar)^0.25 (1 + F)^0.15 (fitted by eye to the step counts of the
+    N = 100 atlas of docs/findings.md section 9: 5.6e3 steps at F = Kbar = 0.1, 3.2e4 at Kbar = 100,
+    1.8e4 at F = 300)."""
+    try:
+        p = point_params(Params.from_dict(base), **spec["values"])
+        T0, W = RunOptions(**spec["options"]).resolve(p)
+    except (ValueError, TypeError):
+        return 0.0                      # fails fast when it runs
+    return p.N * (T0 + W) * (1.0 + abs(p.Kbar)) ** 0.25 * (1.0 + abs(p.F)) ** 0.15
 
 
 def _store(w: _Writer, job, result, error, starts):
