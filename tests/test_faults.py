@@ -59,7 +59,7 @@ def test_sigint_stops_promptly_with_130_and_one_line(method, N, tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
-            proc.wait()
+            proc.communicate()                  # reaps it and closes the pipes
     assert proc.returncode == 130, err
     assert elapsed < 5.0, f"took {elapsed:.1f} s to stop"
     lines = err.strip().splitlines()
