@@ -21,8 +21,10 @@ stored: each stage's accumulator derivative is added, weighted by b_j, to a runn
 floating-point operations in the same order as summing stored stages, so bitwise the same result).
 That keeps 16 stage vectors of the 2N dynamical states instead of 16 of the whole 10N + 2 state.
 
-With ``threaded=True`` the element-wise loops of a step run on numba's threads; the error norm's sum
-is cut into fixed blocks in both paths, so threaded and serial steps are bitwise identical.
+With ``threaded=True`` the element-wise loops of a step run on numba's threads, their blocks handed
+out dynamically (:func:`hmfreduced.kernels.fetch_add`); the error norm's sum is cut into fixed
+blocks in both paths and the block sums are added in block order, so threaded and serial steps are
+bitwise identical.
 
 Caching: numba keys a compiled function by its argument types, and the type of a dispatcher
 argument is the dispatcher's identity, different in every process, so a loop called with the kernel
@@ -43,6 +45,8 @@ import math
 import numba
 import numpy as np
 from scipy.integrate._ivp import dop853_coefficients as _c
+
+from .kernels import fetch_add, lanes
 
 __all__ = ["dop853_chunk", "dop853_initial_step", "rk4_chunk", "N_STAGES_EXTENDED", "STATUS_TEXT"]
 
@@ -89,10 +93,19 @@ def _stage_block(y, K, s, hh, ystage, lo, hi):
         ystage[i] = y[i] + hh * acc
 
 
+# The threaded loops hand their blocks out dynamically (kernels.fetch_add: a shared counter, taken
+# atomically by each lane), not in numba's static equal shares: on shared cores one thread is often
+# slower, and with static shares the other waited for it at every loop's end.
 @numba.njit(cache=True, parallel=True)
 def _stage_threaded(y, K, s, hh, ystage, n):
-    for b in numba.prange(_nb(n)):
-        _stage_block(y, K, s, hh, ystage, b * _BLOCK, min(n, (b + 1) * _BLOCK))
+    nb = _nb(n)
+    ctr = np.zeros(1, np.int64)
+    for _lane in numba.prange(lanes(nb)):
+        while True:
+            b = fetch_add(ctr, 0)
+            if b >= nb:
+                break
+            _stage_block(y, K, s, hh, ystage, b * _BLOCK, min(n, (b + 1) * _BLOCK))
 
 
 @numba.njit(cache=True)
@@ -142,34 +155,29 @@ def _after_stage_block(s, hh, y, K, kacc0, ystage, ynew, fbuf, n_dyn, lo, hi):
                 ynew[i] = y[i] + hh * ynew[i]
 
 
-# The dynamical blocks and the accumulator blocks share one parallel loop (each loop costs a thread
-# wake-up), interleaved in proportion. numba schedules a prange statically, in equal contiguous
-# chunks of iterations, and a dynamical block (s + 1 stage vectors read per component) costs several
-# accumulator blocks (one): all the dynamical blocks first gave one thread most of the work (1.4x
-# instead of 1.8x on 2 threads at N = 1e5). Iteration b is dynamical block floor(b nd / (nd + na))
-# when that floor steps up at b, else accumulator block b - floor(b nd / (nd + na)), so every
-# contiguous chunk holds the two kinds in the proportion nd : na.
+# The dynamical blocks (s + 1 stage vectors read per component) cost several accumulator blocks (one
+# vector): they go first, so that the cheap ones fill the end. (With numba's static schedule one
+# loop over both kinds gave one thread all the dynamical work: 1.4x instead of 1.8x at N = 1e5.)
 @numba.njit(cache=True)
-def _interleaved(b, nd, na):
-    """(is_dynamical, block index) of iteration b of the proportional interleave of nd and na blocks."""
-    tot = nd + na
-    k0 = (b * nd) // tot
-    if ((b + 1) * nd) // tot > k0:
-        return True, k0
-    return False, b - k0
+def _block_range(b, nd, n_dyn, n):
+    """[lo, hi) of block b of the dynamical components (b < nd) then of the accumulators."""
+    if b < nd:
+        return b * _BLOCK, min(n_dyn, (b + 1) * _BLOCK)
+    return n_dyn + (b - nd) * _BLOCK, min(n, n_dyn + (b - nd + 1) * _BLOCK)
 
 
 @numba.njit(cache=True, parallel=True)
 def _after_stage_threaded(s, hh, y, K, kacc0, ystage, ynew, fbuf, n_dyn, n):
     nd = _nb(n_dyn)
-    na = _nb(n - n_dyn)
-    for b in numba.prange(nd + na):
-        dyn, q = _interleaved(b, nd, na)
-        if dyn:
-            lo, hi = q * _BLOCK, min(n_dyn, (q + 1) * _BLOCK)
-        else:
-            lo, hi = n_dyn + q * _BLOCK, min(n, n_dyn + (q + 1) * _BLOCK)
-        _after_stage_block(s, hh, y, K, kacc0, ystage, ynew, fbuf, n_dyn, lo, hi)
+    nb = nd + _nb(n - n_dyn)
+    ctr = np.zeros(1, np.int64)
+    for _lane in numba.prange(lanes(nb)):
+        while True:
+            b = fetch_add(ctr, 0)
+            if b >= nb:
+                break
+            lo, hi = _block_range(b, nd, n_dyn, n)
+            _after_stage_block(s, hh, y, K, kacc0, ystage, ynew, fbuf, n_dyn, lo, hi)
 
 
 @numba.njit(cache=True)
@@ -218,10 +226,15 @@ def _err_serial(y, ynew, K, fbuf, rtol, atol, n_err, n):
 def _err_threaded(y, ynew, K, fbuf, rtol, atol, n_err, n):
     nb = _nb(n)
     part = np.empty((nb, 2))
-    for b in numba.prange(nb):
-        e5, e3 = _err_block(y, ynew, K, fbuf, rtol, atol, n_err, b * _BLOCK, min(n, (b + 1) * _BLOCK))
-        part[b, 0] = e5
-        part[b, 1] = e3
+    ctr = np.zeros(1, np.int64)
+    for _lane in numba.prange(lanes(nb)):
+        while True:
+            b = fetch_add(ctr, 0)
+            if b >= nb:
+                break
+            e5, e3 = _err_block(y, ynew, K, fbuf, rtol, atol, n_err, b * _BLOCK, min(n, (b + 1) * _BLOCK))
+            part[b, 0] = e5
+            part[b, 1] = e3
     err5 = 0.0
     err3 = 0.0
     for b in range(nb):      # block sums in block order, as in _err_serial
@@ -246,8 +259,14 @@ def _dense_block(y, ynew, K, hh, F, lo, hi):
 
 @numba.njit(cache=True, parallel=True)
 def _dense_threaded(y, ynew, K, hh, F, n):
-    for b in numba.prange(_nb(n)):
-        _dense_block(y, ynew, K, hh, F, b * _BLOCK, min(n, (b + 1) * _BLOCK))
+    nb = _nb(n)
+    ctr = np.zeros(1, np.int64)
+    for _lane in numba.prange(lanes(nb)):
+        while True:
+            b = fetch_add(ctr, 0)
+            if b >= nb:
+                break
+            _dense_block(y, ynew, K, hh, F, b * _BLOCK, min(n, (b + 1) * _BLOCK))
 
 
 @numba.njit(cache=True)
@@ -271,14 +290,15 @@ def _accept_block(y, ynew, K, fbuf, kacc0, n_dyn, fsal_acc, lo, hi):
 @numba.njit(cache=True, parallel=True)
 def _accept_threaded(y, ynew, K, fbuf, kacc0, n_dyn, fsal_acc, n):
     nd = _nb(n_dyn)
-    na = _nb(n - n_dyn)
-    for b in numba.prange(nd + na):              # interleaved for balance, as in _after_stage_threaded
-        dyn, q = _interleaved(b, nd, na)
-        if dyn:
-            lo, hi = q * _BLOCK, min(n_dyn, (q + 1) * _BLOCK)
-        else:
-            lo, hi = n_dyn + q * _BLOCK, min(n, n_dyn + (q + 1) * _BLOCK)
-        _accept_block(y, ynew, K, fbuf, kacc0, n_dyn, fsal_acc, lo, hi)
+    nb = nd + _nb(n - n_dyn)
+    ctr = np.zeros(1, np.int64)
+    for _lane in numba.prange(lanes(nb)):
+        while True:
+            b = fetch_add(ctr, 0)
+            if b >= nb:
+                break
+            lo, hi = _block_range(b, nd, n_dyn, n)
+            _accept_block(y, ynew, K, fbuf, kacc0, n_dyn, fsal_acc, lo, hi)
 
 
 @numba.njit(cache=True, inline="always")

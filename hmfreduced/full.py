@@ -40,8 +40,10 @@ from .kernels import (
     _terms_block,
     accumulate,
     check_switch,
+    fetch_add,
     force_amplitude,
     force_terms,
+    lanes,
 )
 from .options import RunOptions
 from .params import Params
@@ -101,13 +103,19 @@ def _rhs_threaded(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_s
     C, S = _mean_field_threaded(theta, sn, cn)
     gs = taper(tau, tau0, sub_len, n_sub) if acc else 0.0
     gw = taper(tau, tau0, sub_len * n_sub, 1) if acc else 0.0
-    for b in numba.prange((N + BLOCK - 1) // BLOCK):
-        lo = b * BLOCK
-        hi = min(N, (b + 1) * BLOCK)
-        _terms_block(tau, theta, p, gamma, Kbar, k, F, C, S, fO, fG, fF, sn, cn, lo, hi)
-        _derivative_block(p, fO, fG, fF, ydot, lo, hi)
-        if acc:
-            _accumulate_block(gs, gw, p, fO, fG, fF, ydot, 2 * N, lo, hi)
+    nb = (N + BLOCK - 1) // BLOCK
+    ctr = np.zeros(1, np.int64)
+    for _lane in numba.prange(lanes(nb)):      # blocks handed out dynamically (hmfreduced.kernels)
+        while True:
+            b = fetch_add(ctr, 0)
+            if b >= nb:
+                break
+            lo = b * BLOCK
+            hi = min(N, (b + 1) * BLOCK)
+            _terms_block(tau, theta, p, gamma, Kbar, k, F, C, S, fO, fG, fF, sn, cn, lo, hi)
+            _derivative_block(p, fO, fG, fF, ydot, lo, hi)
+            if acc:
+                _accumulate_block(gs, gw, p, fO, fG, fF, ydot, 2 * N, lo, hi)
     if acc:
         ydot[2 * N + 4 * N] = gs
         ydot[2 * N + 4 * N + 1 + 4 * N] = gw

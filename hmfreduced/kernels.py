@@ -43,11 +43,14 @@ if "OMP_WAIT_POLICY" not in os.environ and "GOMP_SPINCOUNT" not in os.environ:
 
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
+from numba import types  # noqa: E402
+from numba.core import cgutils  # noqa: E402
+from numba.extending import intrinsic  # noqa: E402
 
 from .averaging import taper
 
 __all__ = ["force_terms", "accumulate", "force_terms_threaded", "accumulate_threaded", "MEAN_FIELD_BLOCK",
-           "BLOCK", "force_amplitude", "check_switch"]
+           "BLOCK", "LANES", "fetch_add", "lanes", "force_amplitude", "check_switch"]
 
 #: Oscillators per block of the mean-field sums (and of the threaded loops). 4096 values of sin and
 #: cos (64 KB) fit in L2; at N = 10^6 this gives 245 blocks, enough to balance any thread count.
@@ -59,6 +62,42 @@ BLOCK = 8192
 @numba.njit(cache=True)
 def _n_blocks(n, block):
     return (n + block - 1) // block
+
+
+# ------------------------------------------------------------- dynamic scheduling of the blocks
+# numba's prange is scheduled statically: each thread gets an equal contiguous share of the
+# iterations, decided before the loop starts. On shared cores one thread is often slower (its vCPU
+# descheduled or slowed by the host), and the other then waits at the loop's end: at N = 1e5 runs
+# reached 1.4-1.8x on 2 threads with both threads busy all along. The threaded loops therefore hand
+# out their blocks dynamically: ``LANES`` lanes (prange iterations, at least one per thread) each
+# take the next block from a shared counter, incremented atomically, until none is left. Which
+# thread computes a block never changes what is computed, and every reduction is stored per block
+# and summed in block order afterwards, so the results stay bitwise those of the serial loops.
+#: prange iterations of a dynamically scheduled loop (>= any thread count used here)
+LANES = 64
+
+
+@intrinsic
+def fetch_add(typingctx, counter, index):
+    """Atomically ``old = counter[index]; counter[index] += 1; return old`` (int64 array)."""
+    if not (isinstance(counter, types.Array) and counter.dtype == types.int64 and isinstance(index, types.Integer)):
+        return None
+
+    def codegen(context, builder, signature, args):
+        aryty, idxty = signature.args
+        ary, idx = args
+        a = context.make_array(aryty)(context, builder, ary)
+        idx = context.cast(builder, idx, idxty, types.intp)
+        ptr = cgutils.get_item_pointer(context, builder, aryty, a, [idx])
+        return builder.atomic_rmw("add", ptr, context.get_constant(types.int64, 1), "monotonic")
+
+    return types.int64(counter, index), codegen
+
+
+@numba.njit(cache=True)
+def lanes(nb):
+    """Lanes of a dynamically scheduled loop over nb blocks."""
+    return min(nb, LANES)
 
 
 @numba.njit(cache=True)
@@ -112,10 +151,15 @@ def _mean_field_threaded(theta, sn, cn):
     cn[0] = np.cos(theta[0])
     nb = _n_blocks(N - 1, MEAN_FIELD_BLOCK)
     part = np.empty((nb, 2))
-    for b in numba.prange(nb):
-        c, s = _sincos_block(theta, sn, cn, 1 + b * MEAN_FIELD_BLOCK, min(N, 1 + (b + 1) * MEAN_FIELD_BLOCK))
-        part[b, 0] = c
-        part[b, 1] = s
+    ctr = np.zeros(1, np.int64)
+    for _lane in numba.prange(lanes(nb)):
+        while True:
+            b = fetch_add(ctr, 0)
+            if b >= nb:
+                break
+            c, s = _sincos_block(theta, sn, cn, 1 + b * MEAN_FIELD_BLOCK, min(N, 1 + (b + 1) * MEAN_FIELD_BLOCK))
+            part[b, 0] = c
+            part[b, 1] = s
     C = 0.0
     S = 0.0
     for b in range(nb):
@@ -140,8 +184,13 @@ def force_terms_threaded(tau, theta, p, gamma, Kbar, k, F, fO, fG, fF, sn, cn):
     N = theta.shape[0]
     C, S = _mean_field_threaded(theta, sn, cn)
     nb = _n_blocks(N, BLOCK)
-    for b in numba.prange(nb):
-        _terms_block(tau, theta, p, gamma, Kbar, k, F, C, S, fO, fG, fF, sn, cn, b * BLOCK, min(N, (b + 1) * BLOCK))
+    ctr = np.zeros(1, np.int64)
+    for _lane in numba.prange(lanes(nb)):
+        while True:
+            b = fetch_add(ctr, 0)
+            if b >= nb:
+                break
+            _terms_block(tau, theta, p, gamma, Kbar, k, F, C, S, fO, fG, fF, sn, cn, b * BLOCK, min(N, (b + 1) * BLOCK))
 
 
 @numba.njit(cache=True)
@@ -188,8 +237,13 @@ def accumulate_threaded(tau, p, fO, fG, fF, ydot, offset, tau0, sub_len, n_sub):
     gs = taper(tau, tau0, sub_len, n_sub)
     gw = taper(tau, tau0, sub_len * n_sub, 1)
     nb = _n_blocks(N, BLOCK)
-    for b in numba.prange(nb):
-        _accumulate_block(gs, gw, p, fO, fG, fF, ydot, offset, b * BLOCK, min(N, (b + 1) * BLOCK))
+    ctr = np.zeros(1, np.int64)
+    for _lane in numba.prange(lanes(nb)):
+        while True:
+            b = fetch_add(ctr, 0)
+            if b >= nb:
+                break
+            _accumulate_block(gs, gw, p, fO, fG, fF, ydot, offset, b * BLOCK, min(N, (b + 1) * BLOCK))
     ydot[offset + 4 * N] = gs
     ydot[offset + B + 4 * N] = gw
 

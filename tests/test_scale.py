@@ -4,6 +4,7 @@ import math
 import tracemalloc
 import warnings
 
+import numba
 import numpy as np
 import pytest
 
@@ -152,15 +153,36 @@ def test_draw_gamma_truncation():
         h.draw_gamma(10, 0.2, 0.05, truncate=0.0)
 
 
-@pytest.mark.parametrize("nd, na", [(0, 1), (1, 0), (1, 1), (3, 3), (25, 98), (98, 25), (7, 1), (1, 40), (13, 17)])
-def test_interleave_covers_every_block_once_in_proportion(nd, na):
-    """The threaded DOP853 loops' interleave of dynamical and accumulator blocks visits each block once,
-    in increasing order per kind, and any contiguous half holds the two kinds in proportion (+- 1)."""
-    from hmfreduced._steppers import _interleaved
+@numba.njit(parallel=True)
+def _count_visits(nb, visits):
+    ctr = np.zeros(1, np.int64)
+    for _lane in numba.prange(kernels.lanes(nb)):
+        while True:
+            b = kernels.fetch_add(ctr, 0)
+            if b >= nb:
+                break
+            visits[b] += 1
+    return ctr          # the array: numba folds a read of ctr[0] here to the 0 it was created with
 
-    seq = [_interleaved(b, nd, na) for b in range(nd + na)]
-    assert [q for dyn, q in seq if dyn] == list(range(nd))
-    assert [q for dyn, q in seq if not dyn] == list(range(na))
-    half = (nd + na) // 2
-    n_dyn_first_half = sum(dyn for dyn, _ in seq[:half])
-    assert abs(n_dyn_first_half - nd * half / (nd + na)) <= 1
+
+@pytest.mark.parametrize("nb", [1, 2, 3, 63, 64, 65, 1000])
+def test_dynamic_schedule_visits_every_block_once(nb):
+    """The threaded loops' scheduler (kernels.fetch_add over kernels.lanes lanes) hands out each block
+    exactly once, whatever the thread timing (repeated to catch races)."""
+    for _ in range(20):
+        visits = np.zeros(nb, np.int64)
+        final = _count_visits(nb, visits)[0]
+        assert np.all(visits == 1)
+        assert final == nb + kernels.lanes(nb)        # every lane's last fetch found the blocks used up
+
+
+@pytest.mark.parametrize("n_dyn, n", [(1, 1), (8192, 8193), (18002, 90012), (3, 70000), (20000, 20000)])
+def test_block_ranges_tile_the_state(n_dyn, n):
+    from hmfreduced._steppers import _BLOCK, _block_range, _nb
+
+    nd = _nb(n_dyn)
+    nb = nd + _nb(n - n_dyn)
+    ranges = [_block_range(b, nd, n_dyn, n) for b in range(nb)]
+    assert [lo for lo, _ in ranges] == [0] + [hi for _, hi in ranges[:-1]]      # contiguous
+    assert ranges[-1][1] == n and all(0 < hi - lo <= _BLOCK for lo, hi in ranges)
+    assert all(hi <= n_dyn for lo, hi in ranges[:nd]) and all(lo >= n_dyn for lo, hi in ranges[nd:])
