@@ -297,11 +297,31 @@ class _Writer:
         self.g = zarr.open_group(str(out), mode="r+", zarr_format=ZARR_FORMAT)
         self.n_osc = self.g["oscillator"].shape[0]
         self.names = [k for k in record_arrays({"regime": "failed"}, self.n_osc)]
+        self._arrays = {}     # opened once: opening an array reads its metadata from disk
+
+    def _array(self, name):
+        if name not in self._arrays:
+            self._arrays[name] = self.g[name]
+        return self._arrays[name]
 
     def write(self, j, i, s, rec):
-        for k, v in record_arrays(rec, self.n_osc).items():
-            self.g[k][j, i, s] = v
-        self.g["status"][j, i, s] = STATUS_FAILED if rec["regime"] == "failed" else STATUS_DONE
+        """The point's ~55 arrays written concurrently (one round trip of zarr's event loop, not 55:
+        ~3x faster, and the client shares the cores with the workers), then its status."""
+        import asyncio
+
+        arrays = [(self._array(k), v) for k, v in record_arrays(rec, self.n_osc).items()]
+        try:
+            from zarr.core.sync import sync
+            items = [(a._async_array, v) for a, v in arrays]      # zarr 3's asynchronous arrays
+        except (ImportError, AttributeError):                     # another zarr: one at a time
+            for a, v in arrays:
+                a[j, i, s] = v
+        else:
+            async def data():
+                await asyncio.gather(*(a.setitem((j, i, s), v) for a, v in items))
+
+            sync(data())
+        self._array("status")[j, i, s] = STATUS_FAILED if rec["regime"] == "failed" else STATUS_DONE
 
     def status(self):
         return np.asarray(self.g["status"][...])

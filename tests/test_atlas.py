@@ -81,6 +81,38 @@ def test_store_holds_everything(serial):
     assert np.array_equal(down["t_start"].isel(F=-1).values, up["t_end"].isel(F=-1).values)
 
 
+def test_a_written_point_reads_back_exactly(tmp_path):
+    """The writer's concurrent writes of a point's arrays store what record_arrays gives, at that cell
+    only (every other cell keeps what it held)."""
+    import shutil
+
+    from hmfreduced.atlas import _Writer, record_arrays, run_point
+
+    out = tmp_path / "a.zarr"
+    atlas(base(), X, Y, out=out, starts=("rest",), options=OPTS, client="serial")
+    fresh = tmp_path / "b.zarr"
+    shutil.copytree(out, fresh)
+    rec = run_point({"base": base().to_dict(), "values": {X[0]: float(X[1][0]), Y[0]: float(Y[1][0])},
+                     "options": {k: v for k, v in OPTS.to_dict().items() if k not in ("initial", "progress", "checkpoint")},
+                     "initial": "corotating"})
+    w = _Writer(fresh)
+    j, i = len(Y[1]) - 1, len(X[1]) - 1
+    w.write(j, i, 0, rec)
+    before, after = xr.open_zarr(out, chunks=None), xr.open_zarr(fresh, chunks=None)
+    for k, v in record_arrays(rec, w.n_osc).items():
+        got = np.asarray(after[k].values[j, i, 0])
+        want = np.asarray(v, dtype=got.dtype) if got.dtype.kind != "O" else np.asarray(v, dtype=object)
+        if got.dtype.kind == "f":
+            assert got.tobytes() == want.tobytes(), k
+        else:
+            assert [str(a) for a in np.ravel(got)] == [str(a) for a in np.ravel(want)], k
+        mask = np.ones(after[k].shape[:3], bool)
+        mask[j, i, 0] = False
+        a, b = np.asarray(after[k].values)[mask], np.asarray(before[k].values)[mask]
+        same = a.tobytes() == b.tobytes() if a.dtype.kind == "f" else [str(x) for x in a.ravel()] == [str(x) for x in b.ravel()]
+        assert same, k
+
+
 def test_coexistence_and_necessary_condition_of_1a(serial):
     """At Kbar = 1 (k = 0.33 > <gamma>) and F = 30 the corotating start locks everything (1a); from rest the
     ensemble does not reach 1a: coexisting states. <gamma> < k is necessary for 1a in the full model (a locked Omega-set
