@@ -1,4 +1,5 @@
 """The findings of docs/findings.md at the paper's N = 100 (slow: ~2 minutes; `make test-slow`)."""
+import numpy as np
 import pytest
 
 from hmfreduced.pipeline import SUBSTITUTES
@@ -39,11 +40,16 @@ def test_captions_reach_their_regime_and_oscillator_1_holds(panels, name):
 
 @pytest.mark.parametrize("name", ["fig3A", "fig3B", "fig3C", "fig4A", "fig4B", "fig4C"])
 def test_omega_set_offset_breaks_the_sum_rule(panels, name):
-    """(w1b)/(w2) err on w_n^Omega mostly by a common offset: removing it shrinks the HB error >= 3x."""
+    """(w1b)/(w2) err on w_n^Omega mostly by a common offset: removing it shrinks the HB error >= 3x.
+    The full model keeps the exact sum rule sum_{n>=2} w_n^Omega = 0 within the sum of its own error
+    bars (which include the window's leakage and the integration floor). A bound relative to the rates
+    themselves, as before, failed at fig4A, whose w_n^Omega are ~1e-8: 1.4e-15 against 1.4e-15."""
     v = panels[name]
     raw = row(v, "w_n^Omega max").truncation_err["paper"]
     fixed = row(v, "w_n^Omega max, sum rule").truncation_err["paper"]
-    assert abs(row(v, "w_n^Omega max, sum rule").full) < 1e-9 * row(v, "w_n^Omega max").full * 100
+    err_bars = np.asarray(v.per_n["w_Omega_full_err"])[1:]
+    assert np.all(err_bars > 0)
+    assert abs(row(v, "w_n^Omega max, sum rule").full) <= np.sum(err_bars)
     assert fixed < raw / 3
 
 
