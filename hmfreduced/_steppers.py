@@ -46,7 +46,7 @@ import numba
 import numpy as np
 from scipy.integrate._ivp import dop853_coefficients as _c
 
-from .kernels import fetch_add, lanes
+from .kernels import BLOCK, _n_blocks, fetch_add, lanes
 
 __all__ = ["dop853_chunk", "dop853_initial_step", "rk4_chunk", "N_STAGES_EXTENDED", "STATUS_TEXT"]
 
@@ -70,14 +70,15 @@ STATUS_TEXT = {0: "reached the output time", 1: "chunk done", -1: "too many step
                -2: "step size underflow", -3: "non-finite state or derivative"}
 
 
-# Components per block of the threaded loops, and of the error norm's sums (which are cut into
-# these blocks in the serial loop too, so that serial and threaded steps are bitwise identical).
-_BLOCK = 8192
+# Components per block of the threaded loops (the kernels' BLOCK), and of the error norm's sums
+# (which are cut into these blocks in the serial loop too, so that serial and threaded steps are
+# bitwise identical).
+_BLOCK = BLOCK
 
 
 @numba.njit(cache=True)
 def _nb(n):
-    return (n + _BLOCK - 1) // _BLOCK
+    return _n_blocks(n, _BLOCK)
 
 
 # ----------------------------------------------------------------- element-wise pieces of a step

@@ -507,7 +507,7 @@ def _jobs(spec, key, status, starts, x, y, sname):
                 j, i = (m, n) if sname == xn else (n, m)
                 cells += [(j, i, si) for si in sweep_idx]
             if any(todo[c] for c in cells):
-                jobs.append({"fn": run_sweep_line, "key": f"atlas-{key[:16]}-sweep-{m}", "priority": 10,
+                jobs.append({"fn": run_sweep_line, "key": f"atlas-{key[:16]}-sweep-{m}",
                              "label": f"sweep along {along[0]} at {other[0]}={other[1][m]:.4g}", "cells": cells,
                              "spec": {"base": base, "axis": along[0], "values": [float(v) for v in along[1]],
                                       "fixed": {other[0]: float(other[1][m])}, "options": spec["options"],
@@ -519,8 +519,8 @@ def _jobs(spec, key, status, starts, x, y, sname):
         jb["priority"] = rank
     for jb in jobs:
         if jb["fn"] is run_sweep_line:
-            jb["priority"] = len(points) + 10
-    jobs.sort(key=lambda jb: -jb.get("priority", 0))
+            jb["priority"] = len(points)          # above every point
+    jobs.sort(key=lambda jb: -jb["priority"])
     return jobs
 
 
