@@ -28,11 +28,12 @@ points not stored or stored as failed; an existing store made with other argumen
 ``xr.open_zarr(out)`` gives everything.
 
 Engine: dask.distributed. Tasks are the pure functions :func:`run_point` and :func:`run_sweep_line`
-of plain arguments, submitted as ``client.submit(f, spec, key=..., retries=1)`` and gathered with
-``distributed.as_completed``. Without a scheduler address the command starts a ``LocalCluster``
-(one single-threaded worker process per core, on 127.0.0.1). A worker that dies mid-task has its
-task rescheduled by the scheduler (or retried); a task that still fails is stored as failed with
-its reason and rerun by the next invocation.
+of plain arguments, all submitted as ``client.submit(f, spec, key=..., retries=1)`` before the store
+is created (so that the workers start at once) and gathered with ``distributed.as_completed``.
+Without a scheduler address the command starts a ``LocalCluster`` (one single-threaded worker
+process per core, on 127.0.0.1). A worker that dies mid-task has its task rescheduled by the
+scheduler (or retried); a task that still fails is stored as failed with its reason and rerun by
+the next invocation.
 """
 
 from __future__ import annotations
@@ -142,36 +143,56 @@ def _connect(client, scheduler, workers):
 class _Serial:
     """Runs the tasks in this process, in submission order (the reference of the distributed runs)."""
 
-    def run(self, jobs):
-        for job in jobs:
+    def submit(self, jobs):
+        self.jobs = list(jobs)
+        return self
+
+    def run(self):
+        for job in self.jobs:
             fn, spec = job["fn"], job["spec"]
             try:
                 yield job, fn(spec), None
             except Exception as exc:  # recorded as failed, exactly as a task error on a cluster
                 yield job, None, f"{type(exc).__name__}: {exc}"
 
+    def cancel(self):
+        self.jobs = []
 
-def _run_distributed(client, jobs):
-    from distributed import as_completed
 
-    futs = {}
-    for job in jobs:
-        f = client.submit(job["fn"], job["spec"], key=job["key"], retries=1, pure=False,
-                          priority=job.get("priority", 0))
-        futs[f] = job
-    try:
-        for fut in as_completed(list(futs)):
-            job = futs.pop(fut)
-            if fut.status == "finished":
-                yield job, fut.result(), None
-            elif fut.status == "error":
-                exc = fut.exception()
-                yield job, None, f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
-            else:  # cancelled (e.g. the scheduler went away): left not run, for the next invocation
-                yield job, None, None
-    finally:
-        for fut in futs:
+class _Distributed:
+    """The tasks on a dask.distributed cluster: submitted at once (``submit``, so that they run while the
+    client still prepares the store), gathered as they complete (``run``); ``cancel`` drops what is left."""
+
+    def __init__(self, client):
+        self.client, self.futs = client, {}
+
+    def submit(self, jobs):
+        for job in jobs:
+            f = self.client.submit(job["fn"], job["spec"], key=job["key"], retries=1, pure=False,
+                                   priority=job.get("priority", 0))
+            self.futs[f] = job
+        return self
+
+    def run(self):
+        from distributed import as_completed
+
+        try:
+            for fut in as_completed(list(self.futs)):
+                job = self.futs.pop(fut)
+                if fut.status == "finished":
+                    yield job, fut.result(), None
+                elif fut.status == "error":
+                    exc = fut.exception()
+                    yield job, None, f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
+                else:  # cancelled (e.g. the scheduler went away): left not run, for the next invocation
+                    yield job, None, None
+        finally:
+            self.cancel()
+
+    def cancel(self):
+        for fut in self.futs:
             fut.cancel()
+        self.futs = {}
 
 
 # --------------------------------------------------------------------------- the store
@@ -255,10 +276,13 @@ def _template(base, x, y, starts, spec, key, opts):
 
 
 def _encoding(ds, yn, xn):
+    """One chunk per grid point (a point's write touches only its own chunk files), uncompressed: the
+    chunks hold 1-200 numbers, which no compressor shrinks, and the codec costs the client ~15 % of a
+    point's write and ~30 % of the final load (measured)."""
     enc = {}
     for k, v in ds.data_vars.items():
         if v.dims[:2] == (yn, xn):
-            enc[k] = {"chunks": tuple(1 if d in (yn, xn) else ds.sizes[d] for d in v.dims)}
+            enc[k] = {"chunks": tuple(1 if d in (yn, xn) else ds.sizes[d] for d in v.dims), "compressors": None}
     return enc
 
 
@@ -425,12 +449,12 @@ def atlas(base: Params, x, y, *, out, starts=DEFAULT_STARTS, sweep_axis: str = "
             status = np.zeros((len(yv), len(xv), len(starts)), "i1")
         jobs = _jobs(spec, key, status, starts, (xn, xv), (yn, yv), sname)
         n_points = int(sum(len(j["cells"]) for j in jobs))
-        engine_objs, bar = [], None
+        engine_objs, bar, engine = [], None, _Serial().submit(jobs)
         try:
             # connect first: an unreachable scheduler is refused before anything is written
-            c = None
             if jobs and client != "serial":
                 c, engine_objs = _connect(client, scheduler, workers)
+                engine = _Distributed(c).submit(jobs)   # the workers start while the store is created
             if not exists:
                 _create(out, _template(base, (xn, xv), (yn, yv), starts, spec, key, opts), yn, xn)
             w = _Writer(out)
@@ -440,8 +464,7 @@ def atlas(base: Params, x, y, *, out, starts=DEFAULT_STARTS, sweep_axis: str = "
                     if progress and sys.stderr.isatty():
                         from tqdm import tqdm
                         bar = tqdm(total=n_points, unit="point", desc="atlas", file=sys.stderr)
-                    stream = _Serial().run(jobs) if c is None else _run_distributed(c, jobs)
-                    for job, result, error in stream:
+                    for job, result, error in engine.run():
                         _store(w, job, result, error, starts)
                         if bar is not None:
                             bar.update(len(job["cells"]))
@@ -453,6 +476,7 @@ def atlas(base: Params, x, y, *, out, starts=DEFAULT_STARTS, sweep_axis: str = "
                 w.g["coexist"][...] = co
                 w.g["regimes_reached"][...] = reached
         finally:
+            engine.cancel()     # what did not run (an interruption, or the store could not be made)
             if bar is not None:
                 bar.close()
             for o in engine_objs:

@@ -191,6 +191,32 @@ def test_worker_killed_mid_task_loses_no_point(serial, cluster, tmp_path):
                          skip={"coexist", "regimes_reached"})
 
 
+def test_tasks_are_cancelled_when_the_store_cannot_be_made(cluster, tmp_path, monkeypatch):
+    """The tasks go to the cluster before the store is created (the workers start at once); if the
+    store then cannot be made, none of them is left running or queued on the user's cluster."""
+    import hmfreduced.atlas as atlas_mod
+
+    lc, client = cluster
+
+    def no_space(*args, **kwargs):
+        deadline = time.monotonic() + 30
+        while not any(ws.processing for ws in lc.scheduler.workers.values()) and time.monotonic() < deadline:
+            time.sleep(0.01)                      # the workers have started on the submitted tasks
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(atlas_mod, "_create", no_space)
+    # the traceback is kept, as an interactive session keeps it (sys.last_traceback): it holds the
+    # atlas's frame, so dropping the futures by garbage collection would not release the tasks
+    with pytest.raises(OSError, match="No space") as excinfo:
+        atlas(base(), X, Y, out=tmp_path / "c.zarr", starts=("rest", "up", "down"), options=OPTS, client=client)
+    deadline = time.monotonic() + 10
+    while any(k.startswith("atlas-") for k in lc.scheduler.tasks) and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert not [k for k in lc.scheduler.tasks if k.startswith("atlas-")], "tasks left on the cluster"
+    assert excinfo.tb is not None
+    assert not (tmp_path / "c.zarr").exists()
+
+
 def test_failed_points_are_stored_with_reason_and_retried(tmp_path):
     out = tmp_path / "f.zarr"
     tight = OPTS.replace(max_steps=5)
