@@ -2,16 +2,20 @@
 
 Run from the repository root::
 
-    .venv/bin/python bench/atlas_bench.py              # N = 100, 6 x 4 grid from rest, 2 rounds (~4 min)
+    .venv/bin/python bench/atlas_bench.py              # N = 100, 6 x 4 grid from rest, 2 rounds (~6 min)
+    .venv/bin/python bench/atlas_bench.py --rounds 3 --dask-defaults   # also dask's default settings (~11 min)
     .venv/bin/python bench/atlas_bench.py --grid 4 2   # the 8-point grid of the first measurements
     .venv/bin/python bench/atlas_bench.py --quick      # N = 20, short windows, 1 round
 
 Each configuration (1 worker, 2 workers) runs the same atlas (``hmfreduced.atlas.atlas``, default run
 settings unless --quick: DOP853 rtol 1e-10, transient 60/min(gamma), window 8 x 32 periods) into a
-fresh store, on a LocalCluster of single-threaded worker processes that are warmed first (one short
-run per worker, so that the per-process compilation of the integration loop is not timed; it is
-reported separately). The configurations alternate (1, 2, 1, 2, ...) so that a change of the load
-on shared cores affects both; the medians and the load average are reported. Output: JSON
+fresh store, on the LocalCluster of single-threaded worker processes that ``hmfreduced atlas``
+starts (``atlas.local_cluster``; ``--dask-defaults`` adds the same with dask's default settings),
+warmed first (one short run per worker, so that the per-process compilation of the integration
+loop is not timed; it is reported separately). The configurations alternate (1, 2, 1, 2, ...) so that a change of the load
+on shared cores affects both; the medians and the load average are reported. Each round also runs
+the same tasks in 1 and 2 plain processes (no dask, no store; ``--no-ceiling`` skips it): what two
+cores give this workload at all, the ceiling of the atlas's speed-up. Output: JSON
 (``--out``) and a markdown table on stdout.
 """
 
@@ -34,7 +38,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import hmfreduced as h  # noqa: E402
-from hmfreduced.atlas import atlas  # noqa: E402
+from hmfreduced.atlas import atlas, local_cluster  # noqa: E402
 from hmfreduced.validate import CASES  # noqa: E402
 
 
@@ -46,11 +50,58 @@ def _warm(N):
     return time.perf_counter() - t
 
 
-def one(n_workers, base, x, y, opts, tmp):
+def _plain_jobs(base, x, y, opts):
+    """The atlas's tasks (the same specs, longest first), as ``atlas`` makes them for a new store."""
+    from hmfreduced import atlas as A
+    o = h.RunOptions.build(opts, initial="rest", progress=False, checkpoint=None, t0=None)
+    spec = A._spec(base, x, y, ("rest",), x[0], "rest", o)
+    return A._jobs(spec, A._key(spec), np.zeros((len(y[1]), len(x[1]), 1), "i1"), ("rest",), x, y, x[0])
+
+
+def _plain_task(job):
+    t = time.perf_counter()
+    job["fn"](job["spec"])
+    return time.perf_counter() - t
+
+
+def plain(n_procs, base, x, y, opts):
+    """The machine's ceiling: the same tasks in ``n_procs`` plain worker processes (no dask, no store),
+    handed out one at a time longest first, with the environment dask gives its workers (one BLAS
+    thread). The ratio of the 1- and 2-process times is what two cores give this workload at all."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    jobs = _plain_jobs(base, x, y, opts)
+    env = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+    old = {k: os.environ.get(k) for k in env}
+    os.environ.update(env)
+    try:
+        with ProcessPoolExecutor(n_procs, mp_context=mp.get_context("spawn")) as ex:
+            list(ex.map(_warm, [base.N] * n_procs))
+            t0 = time.perf_counter()
+            futs = [ex.submit(_plain_task, jb) for jb in jobs]
+            tasks = [f.result() for f in futs]
+            wall = time.perf_counter() - t0
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+    return {"procs": n_procs, "points": len(jobs), "wall_s": wall, "sum_task_wall_s": float(sum(tasks))}
+
+
+def one(n_workers, base, x, y, opts, tmp, dask_defaults=False):
+    """The atlas on the LocalCluster that ``hmfreduced atlas`` starts (``atlas.local_cluster``), or on
+    one with dask's default settings (``dask_defaults``)."""
     from distributed import Client, LocalCluster
 
-    with LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address="127.0.0.1:0", silence_logs=logging.CRITICAL) as lc, Client(lc) as client:
+    if dask_defaults:
+        cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                               dashboard_address="127.0.0.1:0", silence_logs=logging.CRITICAL)
+    else:
+        cluster = local_cluster(n_workers, silence_logs=logging.CRITICAL)
+    with cluster as lc, Client(lc) as client:
         warm = client.run(_warm, base.N)
         out = Path(tempfile.mkdtemp(dir=tmp)) / "a.zarr"
         load0 = os.getloadavg()[0]
@@ -59,7 +110,8 @@ def one(n_workers, base, x, y, opts, tmp):
         wall = time.perf_counter() - t0
         load1 = os.getloadavg()[0]
     n = int(ds["status"].size)
-    return {"workers": n_workers, "points": n, "wall_s": wall, "points_per_hour_per_worker": n / wall * 3600 / n_workers,
+    return {"workers": n_workers, "dask_defaults": dask_defaults, "points": n, "wall_s": wall,
+            "points_per_hour_per_worker": n / wall * 3600 / n_workers,
             "sum_point_wall_s": float(np.nansum(ds["wall_time"].values)), "warmup_s": sorted(warm.values()),
             "client_cpu_s": time.process_time() - c0, "load_avg": [load0, load1]}
 
@@ -69,6 +121,10 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--rounds", type=int, default=None)
     ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--dask-defaults", action="store_true",
+                    help="also run each round on LocalClusters with dask's default settings (profiler, 20 ms tick, ...)")
+    ap.add_argument("--no-ceiling", action="store_true",
+                    help="skip the plain-process (no dask) reference of each round")
     ap.add_argument("--grid", type=int, nargs=2, metavar=("NF", "NKBAR"), default=None,
                     help="points along F (1..300, log) and Kbar (0.8..30, log); default 6 4 (4 2 with --quick)")
     a = ap.parse_args(argv)
@@ -89,29 +145,61 @@ def main(argv=None):
         rounds = a.rounds or 2
     out = a.out or Path(__file__).with_name("atlas-results-quick.json" if a.quick else "atlas-results.json")
     tmp = tempfile.mkdtemp(prefix="atlas-bench-")
-    res = []
+    res, ref, dflt = [], [], []
     try:
         for r in range(rounds):
             for n in (1, 2):
                 print(f"round {r + 1}/{rounds}: {n} worker(s) ...", file=sys.stderr, flush=True)
                 res.append(one(n, base, x, y, opts, tmp))
                 print(f"  {res[-1]['wall_s']:.1f} s, load {res[-1]['load_avg']}", file=sys.stderr, flush=True)
+            if a.dask_defaults:
+                for n in (1, 2):
+                    print(f"round {r + 1}/{rounds}: {n} worker(s), dask's default settings ...", file=sys.stderr, flush=True)
+                    dflt.append(one(n, base, x, y, opts, tmp, dask_defaults=True))
+                    print(f"  {dflt[-1]['wall_s']:.1f} s", file=sys.stderr, flush=True)
+            if not a.no_ceiling:
+                for n in (1, 2):
+                    print(f"round {r + 1}/{rounds}: {n} plain process(es), no dask ...", file=sys.stderr, flush=True)
+                    ref.append(plain(n, base, x, y, opts))
+                    print(f"  {ref[-1]['wall_s']:.1f} s", file=sys.stderr, flush=True)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     med = {n: statistics.median(q["wall_s"] for q in res if q["workers"] == n) for n in (1, 2)}
+    per_round = [res[2 * r]["wall_s"] / res[2 * r + 1]["wall_s"] for r in range(rounds)]
+    defaults = None
+    if dflt:
+        dmed = {n: statistics.median(q["wall_s"] for q in dflt if q["workers"] == n) for n in (1, 2)}
+        defaults = {"median_wall_s": dmed, "speedup_1_to_2": dmed[1] / dmed[2],
+                    "per_round": [dflt[2 * r]["wall_s"] / dflt[2 * r + 1]["wall_s"] for r in range(rounds)], "runs": dflt}
+    ceiling = None
+    if ref:
+        rmed = {n: statistics.median(q["wall_s"] for q in ref if q["procs"] == n) for n in (1, 2)}
+        ceiling = {"median_wall_s": rmed, "speedup_1_to_2": rmed[1] / rmed[2],
+                   "per_round": [ref[2 * r]["wall_s"] / ref[2 * r + 1]["wall_s"] for r in range(rounds)], "runs": ref}
     npts = res[0]["points"]
     summary = {"N": base.N, "grid": [x[0], list(map(float, x[1])), y[0], list(map(float, y[1]))], "points": npts,
                "run_options": opts.to_dict(), "median_wall_s": med,
                "points_per_hour_per_worker": {n: npts / med[n] * 3600 / n for n in (1, 2)},
-               "speedup_1_to_2": med[1] / med[2], "runs": res,
+               "speedup_1_to_2": med[1] / med[2], "speedup_per_round": per_round, "runs": res,
+               "plain_processes": ceiling, "dask_defaults": defaults,
                "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
                            "processor": platform.processor()}}
     out.write_text(json.dumps(summary, indent=1, default=str))
     print("| workers | points | median wall (s) | points / hour / worker |\n|---:|---:|---:|---:|")
     for n in (1, 2):
         print(f"| {n} | {npts} | {med[n]:.1f} | {summary['points_per_hour_per_worker'][n]:.0f} |")
-    print(f"\nspeed-up 1 -> 2 workers: {summary['speedup_1_to_2']:.2f}x (load averages: "
-          f"{[q['load_avg'] for q in res]}); results in {out}")
+    print(f"\nspeed-up 1 -> 2 workers: {summary['speedup_1_to_2']:.2f}x (rounds: "
+          f"{', '.join(f'{v:.2f}x' for v in per_round)}; load averages: {[q['load_avg'] for q in res]})")
+    if ceiling:
+        print(f"the same tasks in 1 and 2 plain processes (no dask, no store): {ceiling['median_wall_s'][1]:.1f} s and "
+              f"{ceiling['median_wall_s'][2]:.1f} s, {ceiling['speedup_1_to_2']:.2f}x (rounds: "
+              f"{', '.join(f'{v:.2f}x' for v in ceiling['per_round'])}): the atlas reaches "
+              f"{summary['speedup_1_to_2'] / ceiling['speedup_1_to_2']:.0%} of what two cores give this workload")
+    if defaults:
+        print(f"on LocalClusters with dask's default settings: {defaults['median_wall_s'][1]:.1f} s and "
+              f"{defaults['median_wall_s'][2]:.1f} s, {defaults['speedup_1_to_2']:.2f}x (rounds: "
+              f"{', '.join(f'{v:.2f}x' for v in defaults['per_round'])})")
+    print(f"results in {out}")
 
 
 if __name__ == "__main__":

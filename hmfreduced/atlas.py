@@ -121,7 +121,7 @@ def _connect(client, scheduler, workers):
     """(client, owned objects to close) for an existing client, a scheduler address or a new LocalCluster."""
     if client is not None:
         return client, []
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     if scheduler is not None:
         try:
@@ -134,10 +134,37 @@ def _connect(client, scheduler, workers):
     n = _cores() if not workers else int(workers)
     if n < 1:
         raise ValueError(f"workers must be >= 1, got {n}")
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                           dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+    cluster = local_cluster(n)
     c = Client(cluster)
     return c, [c, cluster]
+
+
+# The settings of the LocalCluster the atlas starts itself: its tasks are seconds of compiled code, so
+# the monitors that dask runs between them at 10-100 ms intervals (the workers' statistical profiler,
+# the event-loop tick, the nannies' memory monitor, the system monitor) only take CPU from them: an idle
+# cluster of 2 workers used 13 % of a core with dask's defaults, 2 % with these (bench/README.md).
+# The memory limit is still enforced, checked every second instead of every 0.1 s.
+LOCAL_CLUSTER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+}
+
+
+def local_cluster(n_workers: int, silence_logs=logging.ERROR):
+    """The ``distributed.LocalCluster`` of ``n_workers`` single-threaded worker processes on 127.0.0.1
+    that the atlas starts when it is given no client or scheduler (:data:`LOCAL_CLUSTER_CONFIG`)."""
+    import dask
+    from distributed import LocalCluster
+
+    # set while the scheduler and the nannies start (they read it then), and given to the nannies for
+    # every worker process they start: a nanny otherwise restarts a killed worker with the settings of
+    # the moment (its copy of dask's configuration shares the nested dictionaries that the context restores)
+    with dask.config.set(LOCAL_CLUSTER_CONFIG):
+        return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                            dashboard_address="127.0.0.1:0", silence_logs=silence_logs,
+                            config=dict(LOCAL_CLUSTER_CONFIG))
 
 
 class _Serial:

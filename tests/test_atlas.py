@@ -57,10 +57,11 @@ def serial(tmp_path_factory):
 def cluster():
     import logging
 
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                      silence_logs=logging.CRITICAL) as lc, Client(lc) as client:
+    from hmfreduced.atlas import local_cluster
+
+    with local_cluster(2, silence_logs=logging.CRITICAL) as lc, Client(lc) as client:   # what the command starts
         yield lc, client
 
 
@@ -159,6 +160,13 @@ def test_resume_after_interruption_loses_nothing(serial, tmp_path):
     assert lines == ["atlas Kbar x F x start: 0 of 8 points to run in 0 tasks"]
 
 
+def _worker_settings():
+    import dask
+    from dask.utils import parse_timedelta
+    return (dask.config.get("distributed.worker.profile.enabled"),
+            parse_timedelta(dask.config.get("distributed.worker.memory.monitor-interval")))
+
+
 def test_worker_killed_mid_task_loses_no_point(serial, cluster, tmp_path):
     """A worker process is killed (SIGKILL) while it runs a task; the scheduler reschedules the task on
     the other worker (the nanny restarts the killed one) and every point is stored as a serial run stores it."""
@@ -187,6 +195,11 @@ def test_worker_killed_mid_task_loses_no_point(serial, cluster, tmp_path):
         t.join()
     assert killed and killed["keys"], "no worker was busy while the atlas ran"
     assert np.all(ds["status"].values == STATUS_DONE)
+    # the worker the nanny started again has the cluster's settings (no profiler, 1 s monitors)
+    client.wait_for_workers(2, timeout=60)
+    settings = client.run(_worker_settings)
+    assert len(settings) == 2 and set(settings) != set(pids)
+    assert all(v == (False, 1.0) for v in settings.values()), settings
     assert_bitwise_equal(ds.drop_attrs(), serial[1].sel(start=list(starts)).drop_attrs(),
                          skip={"coexist", "regimes_reached"})
 
