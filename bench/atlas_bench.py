@@ -15,7 +15,7 @@ warmed first (one short run per worker, so that the per-process compilation of t
 loop is not timed; it is reported separately). The configurations alternate (1, 2, 1, 2, ...) so that a change of the load
 on shared cores affects both; the medians and the load average are reported. Each round also runs
 the same tasks in 1 and 2 plain processes (no dask, no store; ``--no-ceiling`` skips it): what two
-cores give this workload at all, the ceiling of the atlas's speed-up. Output: JSON
+cores give this workload without an engine, the reference for the atlas's speed-up. Output: JSON
 (``--out``) and a markdown table on stdout.
 """
 
@@ -65,9 +65,9 @@ def _plain_task(job):
 
 
 def plain(n_procs, base, x, y, opts):
-    """The machine's ceiling: the same tasks in ``n_procs`` plain worker processes (no dask, no store),
-    handed out one at a time longest first, with the environment dask gives its workers (one BLAS
-    thread). The ratio of the 1- and 2-process times is what two cores give this workload at all."""
+    """The reference: the same tasks in ``n_procs`` plain worker processes (no dask, no store), handed
+    out one at a time longest first, with the environment dask gives its workers (one BLAS thread).
+    The ratio of the 1- and 2-process times is what two cores give this workload without an engine."""
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
@@ -193,8 +193,8 @@ def main(argv=None):
     if ceiling:
         print(f"the same tasks in 1 and 2 plain processes (no dask, no store): {ceiling['median_wall_s'][1]:.1f} s and "
               f"{ceiling['median_wall_s'][2]:.1f} s, {ceiling['speedup_1_to_2']:.2f}x (rounds: "
-              f"{', '.join(f'{v:.2f}x' for v in ceiling['per_round'])}): the atlas reaches "
-              f"{summary['speedup_1_to_2'] / ceiling['speedup_1_to_2']:.0%} of what two cores give this workload")
+              f"{', '.join(f'{v:.2f}x' for v in ceiling['per_round'])}); the atlas's speed-up is "
+              f"{summary['speedup_1_to_2'] / ceiling['speedup_1_to_2']:.0%} of it (above 100 %: the noise of both)")
     if defaults:
         print(f"on LocalClusters with dask's default settings: {defaults['median_wall_s'][1]:.1f} s and "
               f"{defaults['median_wall_s'][2]:.1f} s, {defaults['speedup_1_to_2']:.2f}x (rounds: "
