@@ -152,6 +152,24 @@ LOCAL_CLUSTER_CONFIG = {
 }
 
 
+def _close(objs, hurry: bool) -> None:
+    """Close the client and the cluster the atlas started. ``hurry`` (an interruption or an error):
+    the nannies stop their workers at once (0.5 s for a worker to stop, then killed) instead of
+    waiting 4 s for the tasks in flight, whose results would be dropped anyway."""
+    for o in objs:
+        if hurry and hasattr(o, "workers") and hasattr(o, "sync"):      # a LocalCluster
+            try:
+                o.sync(_stop_nannies, list(o.workers.values()))
+            except Exception:   # noqa: BLE001 -- the ordinary close below still runs
+                pass
+        o.close()
+
+
+async def _stop_nannies(nannies):
+    import asyncio
+    await asyncio.gather(*(n.close(timeout=0.5, reason="atlas-stopped") for n in nannies), return_exceptions=True)
+
+
 def local_cluster(n_workers: int, silence_logs=logging.ERROR):
     """The ``distributed.LocalCluster`` of ``n_workers`` single-threaded worker processes on 127.0.0.1
     that the atlas starts when it is given no client or scheduler (:data:`LOCAL_CLUSTER_CONFIG`)."""
@@ -506,8 +524,7 @@ def atlas(base: Params, x, y, *, out, starts=DEFAULT_STARTS, sweep_axis: str = "
             engine.cancel()     # what did not run (an interruption, or the store could not be made)
             if bar is not None:
                 bar.close()
-            for o in engine_objs:
-                o.close()
+            _close(engine_objs, hurry=sys.exc_info()[0] is not None)
         return xr.open_zarr(out, chunks=None).load()     # without dask: the same data, ~3x faster to load
     finally:
         lock.close()      # releases the lock

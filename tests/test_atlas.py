@@ -306,3 +306,47 @@ def test_a_second_writer_of_one_store_is_refused(tmp_path, capsys):
     finally:
         fcntl.flock(lock, fcntl.LOCK_UN)
         lock.close()
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads the process tree")
+def test_ctrl_c_on_the_command_stops_promptly_and_resumes(tmp_path):
+    """SIGINT to `hmfreduced atlas` on its own LocalCluster while points are in flight: exit 130 with
+    one line, soon (the nannies stop their busy workers at once instead of waiting 4 s for them), no
+    worker process left; the same command then completes the atlas, nothing stored lost."""
+    import psutil
+
+    out = tmp_path / "i.zarr"
+    args = ["--N", "4", "--Kbar", "0.1", "--F", "1", "--method", "cvode", "--transient", "50", "--window", "3000",
+            "--x", "F=0.4:30:4:log", "--y", "Kbar=0.1:1:2:log", "--starts", "up,down", "--workers", "2", "--out", str(out)]
+    proc = subprocess.Popen([sys.executable, "-m", "hmfreduced", "atlas", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        workers = []
+        while len(workers) < 2 or not out.exists():      # the store is made once the tasks are submitted
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline, "the atlas did not start within 120 s"
+            workers = [c for c in psutil.Process(proc.pid).children(recursive=True)
+                       if "multiprocessing" in " ".join(c.cmdline())]
+            time.sleep(0.05)
+        time.sleep(1.0)                                  # the workers are inside their sweeps (several s each)
+        t_sig = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+        elapsed = time.monotonic() - t_sig
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 130, err
+    assert [ln for ln in err.splitlines() if "Warning" not in ln and "simulate(" not in ln] == \
+        ["hmfreduced atlas: interrupted"]
+    assert elapsed < 3.0, f"took {elapsed:.1f} s to stop (dask's default close waits 4 s for busy workers)"
+    assert psutil.wait_procs(workers, timeout=5)[1] == [], "worker processes left running"
+    st = open_atlas(out)["status"].values
+    done_before = int((st == STATUS_DONE).sum())
+    assert done_before < st.size
+    res = run_cli(*args, "--progress")
+    assert res.returncode == 0, res.stderr
+    assert f"{st.size - done_before} of {st.size} points to run" in res.stdout + res.stderr
+    assert np.all(open_atlas(out)["status"].values == STATUS_DONE)
