@@ -5,7 +5,7 @@ Run from the repository root::
     .venv/bin/python bench/atlas_bench.py              # N = 100, 6 x 4 grid from rest, 2 rounds (~6 min)
     .venv/bin/python bench/atlas_bench.py --rounds 3 --dask-defaults   # also dask's default settings (~11 min)
     .venv/bin/python bench/atlas_bench.py --grid 4 2   # the 8-point grid of the first measurements
-    .venv/bin/python bench/atlas_bench.py --quick      # N = 20, short windows, 1 round: checks that it runs (points of ~0.1 s measure dask's latency, not throughput)
+    .venv/bin/python bench/atlas_bench.py --quick      # N = 20, short windows, 1 round: checks that it runs, measures nothing
 
 Each configuration (1 worker, 2 workers) runs the same atlas (``hmfreduced.atlas.atlas``, default run
 settings unless --quick: DOP853 rtol 1e-10, transient 60/min(gamma), window 8 x 32 periods) into a
