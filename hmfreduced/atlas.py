@@ -156,8 +156,10 @@ def _close(objs, hurry: bool) -> None:
     """Close the client and the cluster the atlas started. ``hurry`` (an interruption or an error):
     the nannies stop their workers at once (0.5 s for a worker to stop, then killed) instead of
     waiting 4 s for the tasks in flight, whose results would be dropped anyway."""
+    from distributed import SpecCluster
+
     for o in objs:
-        if hurry and hasattr(o, "workers") and hasattr(o, "sync"):      # a LocalCluster
+        if hurry and isinstance(o, SpecCluster):       # the LocalCluster (never a user's cluster: not in objs)
             try:
                 o.sync(_stop_nannies, list(o.workers.values()))
             except Exception:   # noqa: BLE001 -- the ordinary close below still runs
