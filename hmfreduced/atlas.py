@@ -208,7 +208,8 @@ class _Serial:
 
 class _Distributed:
     """The tasks on a dask.distributed cluster: submitted at once (``submit``, so that they run while the
-    client still prepares the store), gathered as they complete (``run``); ``cancel`` drops what is left."""
+    client still prepares the store), gathered as they complete (``run``); ``cancel`` drops what is left
+    (the atlas calls it on every exit)."""
 
     def __init__(self, client):
         self.client, self.futs = client, {}
@@ -223,18 +224,15 @@ class _Distributed:
     def run(self):
         from distributed import as_completed
 
-        try:
-            for fut in as_completed(list(self.futs)):
-                job = self.futs.pop(fut)
-                if fut.status == "finished":
-                    yield job, fut.result(), None
-                elif fut.status == "error":
-                    exc = fut.exception()
-                    yield job, None, f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
-                else:  # cancelled (e.g. the scheduler went away): left not run, for the next invocation
-                    yield job, None, None
-        finally:
-            self.cancel()
+        for fut in as_completed(list(self.futs)):
+            job = self.futs.pop(fut)
+            if fut.status == "finished":
+                yield job, fut.result(), None
+            elif fut.status == "error":
+                exc = fut.exception()
+                yield job, None, f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
+            else:  # cancelled (e.g. the scheduler went away): left not run, for the next invocation
+                yield job, None, None
 
     def cancel(self):
         for fut in self.futs:

@@ -26,3 +26,26 @@ def _sigint_as_in_a_terminal():
     if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
         signal.signal(signal.SIGINT, signal.default_int_handler)
     yield
+
+
+def interrupt_when_ready(proc, ready, what: str, timeout: float = 120.0, settle: float = 0.0):
+    """SIGINT to the command ``proc`` once ``ready()`` holds (polled; ``settle`` s more), then its
+    (stdout, stderr, seconds from the signal to its exit); killed and reaped if anything fails."""
+    import signal
+    import time
+
+    try:
+        deadline = time.monotonic() + timeout
+        while not ready():
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline, f"{what} within {timeout:g} s"
+            time.sleep(0.05)
+        time.sleep(settle)
+        t_sig = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=30)
+        return out, err, time.monotonic() - t_sig
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()                  # reaps it and closes the pipes

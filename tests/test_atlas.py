@@ -18,6 +18,7 @@ import xarray as xr
 import hmfreduced as h
 from hmfreduced.atlas import STATUS_DONE, atlas, boundary_table, map_table, open_atlas
 from hmfreduced.cli import main
+from tests.conftest import interrupt_when_ready
 
 TWO_PI = 2 * np.pi
 OPTS = h.RunOptions(method="cvode", transient=50.0, window=4 * 12 * TWO_PI, n_sub=4)
@@ -320,24 +321,15 @@ def test_ctrl_c_on_the_command_stops_promptly_and_resumes(tmp_path):
             "--x", "F=0.4:30:4:log", "--y", "Kbar=0.1:1:2:log", "--starts", "up,down", "--workers", "2", "--out", str(out)]
     proc = subprocess.Popen([sys.executable, "-m", "hmfreduced", "atlas", *args], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
-    try:
-        deadline = time.monotonic() + 120
-        workers = []
-        while len(workers) < 2 or not out.exists():      # the store is made once the tasks are submitted
-            assert proc.poll() is None, proc.communicate()
-            assert time.monotonic() < deadline, "the atlas did not start within 120 s"
-            workers = [c for c in psutil.Process(proc.pid).children(recursive=True)
-                       if "multiprocessing" in " ".join(c.cmdline())]
-            time.sleep(0.05)
-        time.sleep(1.0)                                  # the workers are inside their sweeps (several s each)
-        t_sig = time.monotonic()
-        proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=60)
-        elapsed = time.monotonic() - t_sig
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.communicate()
+    workers = []
+
+    def started():                                       # the store is made once the tasks are submitted
+        workers[:] = [c for c in psutil.Process(proc.pid).children(recursive=True)
+                      if "multiprocessing" in " ".join(c.cmdline())]
+        return len(workers) >= 2 and out.exists()
+
+    # settle: the workers are inside their sweeps (several s each)
+    _, err, elapsed = interrupt_when_ready(proc, started, "the atlas's start", settle=1.0)
     assert proc.returncode == 130, err
     assert [ln for ln in err.splitlines() if "Warning" not in ln and "simulate(" not in ln] == \
         ["hmfreduced atlas: interrupted"]

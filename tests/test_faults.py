@@ -12,10 +12,8 @@ import errno
 import json
 import math
 import os
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +22,7 @@ import pytest
 import hmfreduced as h
 from hmfreduced import _io
 from hmfreduced.cli import main
+from tests.conftest import interrupt_when_ready
 
 ROOT = Path(__file__).resolve().parent.parent
 TINY = ["--N", "3", "--Kbar", "0.5", "--F", "2", "--seed", "1", "--transient", str(40 * 2 * math.pi),
@@ -46,20 +45,7 @@ def test_sigint_stops_promptly_with_130_and_one_line(method, N, tmp_path):
     cmd = [sys.executable, "-m", "hmfreduced", "simulate", "--N", str(N), "--Kbar", "0.8", "--F", "100",
            "--transient", "20000", "--window", "4000", "--method", method, "--checkpoint", str(ckpt)]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        deadline = time.monotonic() + 120
-        while not ckpt.exists():
-            assert proc.poll() is None, proc.communicate()
-            assert time.monotonic() < deadline, "no checkpoint within 120 s"
-            time.sleep(0.05)
-        t_sig = time.monotonic()
-        proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=30)
-        elapsed = time.monotonic() - t_sig
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.communicate()                  # reaps it and closes the pipes
+    out, err, elapsed = interrupt_when_ready(proc, ckpt.exists, "a checkpoint")
     assert proc.returncode == 130, err
     assert elapsed < 5.0, f"took {elapsed:.1f} s to stop"
     lines = err.strip().splitlines()
