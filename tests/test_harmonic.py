@@ -117,9 +117,11 @@ def test_fig2_caption_fails_reg1a():
     assert c["<gamma>/k"]["ratio"] == pytest.approx(p.gamma_mean / 0.10101010101, rel=1e-9)
     assert not c["<gamma>/k"]["holds"]
     s = H.regime_1a(p)
-    assert np.isnan(s.Phi) and np.all(np.isfinite(s.w_F))  # (w1a) does not involve Phi
+    # (w1a) does not involve Phi, but no locked state exists: its rates are NaN, with the reason (issue 21)
+    assert np.isnan(s.Phi) and np.all(np.isnan(s.w_F)) and f"<gamma>/k = {p.gamma_mean / p.k:.4g}" in s.reason
     d = H.summary(p, "1a", source="derived")
     assert d["quantities"]["Phi"] is None  # nan -> None in JSON
+    assert d["w_F"][0] is None and "no locked state" in d["reason"]
     json.dumps(d, allow_nan=False)
 
 

@@ -59,8 +59,10 @@ def test_regime_1a_eta_error_falls_with_F():
 
 
 def test_table_json_csv_and_flags():
-    p = h.Params.from_Kbar(N, 0.8, 0.5, np.r_[10.0, 0.2 + 0.01 * Z[1:]])
-    v = validate(p, "1b", **OPTS)                     # regime 2 parameters, asked as 1b
+    # regime 2 parameters, asked as 1b; gamma_1 = 1 (not 10) keeps 1b's necessary condition F + Kbar > gamma_1,
+    # without which its closed forms are NaN (no entrained oscillator 1 can exist)
+    p = h.Params.from_Kbar(N, 0.8, 0.5, np.r_[1.0, 0.2 + 0.01 * Z[1:]])
+    v = validate(p, "1b", **OPTS)
     assert v.flagged and "reached regime '2'" in v.flagged[0]
     text = v.table()
     assert "!!!" in text and "w_1^Omega" in text

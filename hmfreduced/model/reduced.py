@@ -45,6 +45,8 @@ velocities; n_state = 2N + 2. Accumulators follow as in :mod:`hmfreduced.full`.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numba
 import numpy as np
 
@@ -55,7 +57,8 @@ from .full import window_args
 from .kernels import accumulate, blend, force_terms, ramped
 
 __all__ = ["FORMS", "model", "rhs", "to_reduced_state", "two_body_rhs", "two_body_jac", "linearised_rhs",
-           "linearised_jac", "deviation_rhs", "two_body_args"]
+           "linearised_jac", "deviation_rhs", "second_order_rhs", "second_order_jac", "SecondOrderJacobian",
+           "two_body_args"]
 
 FORMS = ("two-body", "linearised", "second-order")
 
@@ -249,14 +252,15 @@ def two_body_rhs(tau, y, Kbar, k, F, gamma1, gamma_mean):
 
 
 def two_body_jac(tau, y, Kbar, k, F, gamma1, gamma_mean):
-    """Jacobian d(two_body_rhs)/dy, shape (4, 4)."""
-    th1, Th = y[0], y[1]
+    """Jacobian d(two_body_rhs)/dy, shape (4, 4) (or (4, 4, m) for ``y`` of shape (4, m))."""
+    th1, Th = np.asarray(y[0], dtype=float), np.asarray(y[1], dtype=float)
     c = np.cos(Th - th1)
     cf = np.cos(tau - th1)
-    return np.array([[0.0, 0.0, 1.0, 0.0],
-                     [0.0, 0.0, 0.0, 1.0],
-                     [-Kbar * c - F * cf, Kbar * c, -gamma1, 0.0],
-                     [k * c, -k * c, 0.0, -gamma_mean]])
+    J = np.zeros((4, 4) + np.broadcast(c, cf).shape)
+    J[0, 2] = J[1, 3] = 1.0
+    J[2, 0], J[2, 1], J[2, 2] = -Kbar * c - F * cf, Kbar * c, -gamma1
+    J[3, 0], J[3, 1], J[3, 3] = k * c, -k * c, -gamma_mean
+    return J
 
 
 def linearised_rhs(tau, y, Kbar, k, F, gamma1, gamma_mean):
@@ -293,6 +297,120 @@ def deviation_rhs(tau, y, Theta_dot, Kbar, gamma_n, gamma_mean):
     V = Theta_dot(tau) if callable(Theta_dot) else Theta_dot
     eps, deps = y[:m], y[m:]
     return np.concatenate([deps, -Kbar * eps - g * deps - (g - gamma_mean) * V])
+
+
+def second_order_rhs(tau, y, Kbar, k, F, gamma1, gamma_n):
+    """The O(sigma_gamma^2) reduction (module docstring): d/dtau of y = [theta_1, Theta, eps_2..eps_N, theta_1',
+    Theta', eps_2'..eps_N'] (2N + 2 states), ``gamma_n`` the Omega-set's damping, shape (N-1,), <gamma> its mean.
+
+    theta_1'' = Kbar R sin(Theta - theta_1) - gamma_1 theta_1' + F sin(tau - theta_1)
+    Theta''   = -<gamma> Theta' - C + k R sin(theta_1 - Theta)
+    eps_n''   = -Kbar eps_n - gamma_n eps_n' - (gamma_n - <gamma>) Theta' + C
+                - k cos(theta_1 - Theta) eps_n - (k/2) sin(theta_1 - Theta) (eps_n^2 - m2)
+
+    with m2 = <eps^2>, R = 1 - m2/2, C = <(gamma_n - <gamma>) eps_n'>. The same equations as the compiled kernel
+    (:func:`rhs` with ``form="second-order"``), as plain arrays: ``y`` may carry trailing axes (shape (2N+2, m)).
+    """
+    g = np.asarray(gamma_n, dtype=float)
+    m = g.shape[0]
+    gmean = float(np.mean(g))
+    dg = (g - gmean).reshape((m,) + (1,) * (np.ndim(y) - 1))
+    y = np.asarray(y, dtype=float)
+    th1, Th, e = y[0], y[1], y[2:m + 2]
+    v1, V, de = y[m + 2], y[m + 3], y[m + 4:]
+    m2 = np.mean(e * e, axis=0)
+    C = np.mean(dg * de, axis=0)
+    R = 1.0 - 0.5 * m2
+    s1, c1 = np.sin(th1 - Th), np.cos(th1 - Th)
+    return np.concatenate([y[m + 2:], [-Kbar * R * s1 - gamma1 * v1 + F * np.sin(tau - th1),
+                                       -gmean * V - C + k * R * s1],
+                           -Kbar * e - g.reshape(dg.shape) * de - dg * V + C - k * c1 * e - 0.5 * k * s1 * (e * e - m2)])
+
+
+class SecondOrderJacobian(NamedTuple):
+    """d(second_order_rhs)/dy in the reduction's structure: each deviation couples to the others only through the
+    moments m2 and C, so the (N-1) x (N-1) deviation blocks are diagonal plus one row repeated in every row.
+
+    Accelerations a = (theta_1'', Theta'', eps_n'') against positions q = (theta_1, Theta, eps_l) and velocities v;
+    "core" is (theta_1, Theta), n and l run over the Omega-set (N-1 deviations); trailing axes are those of ``y``.
+
+    Attributes
+    ----------
+    core_q, core_v : ndarray, shape (2, 2, ...)
+        d a_core / d q_core and d a_core / d v_core.
+    core_eps, core_deps : ndarray, shape (2, N-1, ...) and (2, N-1)
+        d a_core / d eps_l and d a_core / d eps_l'.
+    eps_q, eps_v : ndarray, shape (N-1, 2, ...) and (N-1, 2)
+        d eps_n'' / d q_core and d eps_n'' / d v_core.
+    diag_q, diag_v : ndarray, shape (N-1, ...) and (N-1,)
+        The own parts d eps_n'' / d eps_n and d eps_n'' / d eps_n' (the repeated row excluded).
+    common_q, common_v : ndarray, shape (N-1, ...) and (N-1,)
+        d eps_n'' / d eps_l and d eps_n'' / d eps_l', the same for every n (the m2 and C terms).
+    """
+
+    core_q: np.ndarray
+    core_v: np.ndarray
+    core_eps: np.ndarray
+    core_deps: np.ndarray
+    eps_q: np.ndarray
+    eps_v: np.ndarray
+    diag_q: np.ndarray
+    diag_v: np.ndarray
+    common_q: np.ndarray
+    common_v: np.ndarray
+
+    def dense(self) -> np.ndarray:
+        """The full Jacobian d(second_order_rhs)/dy, shape (2N+2, 2N+2, ...)."""
+        m = self.diag_v.shape[0]
+        n = m + 2
+        tail = self.core_q.shape[2:]
+        J = np.zeros((2 * n, 2 * n) + tail)
+        J[np.arange(n), n + np.arange(n)] = 1.0
+        aq, av = J[n:, :n], J[n:, n:]
+        aq[:2, :2], av[:2, :2] = self.core_q, _expand(self.core_v, tail)
+        aq[:2, 2:], av[:2, 2:] = self.core_eps, _expand(self.core_deps, tail)
+        aq[2:, :2], av[2:, :2] = self.eps_q, _expand(self.eps_v, tail)
+        aq[2:, 2:] = self.common_q[None]
+        av[2:, 2:] = _expand(self.common_v, tail)[None]
+        idx = np.arange(2, n)
+        aq[idx, idx] += self.diag_q
+        av[idx, idx] += _expand(self.diag_v, tail)
+        return J
+
+
+def _expand(a, tail):
+    a = np.asarray(a, dtype=float)
+    return np.broadcast_to(a.reshape(a.shape + (1,) * len(tail)), a.shape + tail)
+
+
+def second_order_jac(tau, y, Kbar, k, F, gamma1, gamma_n) -> SecondOrderJacobian:
+    """Jacobian of :func:`second_order_rhs` in its structure (:class:`SecondOrderJacobian`; ``.dense()`` for the
+    matrix): O(N) numbers per sample instead of (2N + 2)^2."""
+    g = np.asarray(gamma_n, dtype=float)
+    m = g.shape[0]
+    gmean = float(np.mean(g))
+    dg = g - gmean
+    y = np.asarray(y, dtype=float)
+    th1, Th, e = y[0], y[1], y[2:m + 2]
+    m2 = np.mean(e * e, axis=0)
+    R = 1.0 - 0.5 * m2
+    s1, c1 = np.sin(th1 - Th), np.cos(th1 - Th)
+    tail = np.shape(th1)
+    core_q = np.empty((2, 2) + tail)
+    core_q[0, 0] = -Kbar * R * c1 - F * np.cos(tau - th1)
+    core_q[0, 1] = Kbar * R * c1
+    core_q[1, 0] = k * R * c1
+    core_q[1, 1] = -k * R * c1
+    half = 0.5 * k * c1 * (e * e - m2)
+    eps_q = np.stack([k * s1 * e - half, -k * s1 * e + half], axis=1)
+    eps_v = np.zeros((m, 2))
+    eps_v[:, 1] = -dg
+    core_deps = np.zeros((2, m))
+    core_deps[1] = -dg / m
+    return SecondOrderJacobian(
+        core_q=core_q, core_v=np.diag([-gamma1, -gmean]), core_eps=np.stack([Kbar * s1 * e / m, -k * s1 * e / m]),
+        core_deps=core_deps, eps_q=eps_q, eps_v=eps_v, diag_q=-Kbar - k * c1 - k * s1 * e, diag_v=-g,
+        common_q=k * s1 * e / m, common_v=dg / m)
 
 
 def two_body_args(params: Params) -> tuple:

@@ -46,16 +46,17 @@ from typing import Any
 
 import numpy as np
 
-from ._generated import regime1a as _g1a
-from ._generated import regime1b as _g1b
-from ._generated import regime2 as _g2
-from ._io import finite_tree
-from .averaging import KINDS
-from .params import Params
-from .regimes import CLOSED_FORM_REGIMES
+from .._generated import regime1a as _g1a
+from .._generated import regime1b as _g1b
+from .._generated import regime2 as _g2
+from .._io import finite_tree
+from ..averaging import KINDS
+from ..params import Params
+from ..regimes import CLOSED_FORM_REGIMES
 
 __all__ = ["closed_form", "check_domain", "DOMAIN", "REGIMES", "SOURCES", "RATE_KINDS", "HarmonicSolution", "solve",
-           "regime_1a", "regime_1b", "regime_2", "conditions", "summary", "MUCH_LESS", "LESS", "SMALL", "MEASURED"]
+           "regime_1a", "regime_1b", "regime_2", "conditions", "summary", "existence", "follow_reason", "MUCH_LESS",
+           "LESS", "SMALL", "MEASURED"]
 
 # the regimes with closed forms: those of the numerical classification except "other"
 REGIMES = CLOSED_FORM_REGIMES
@@ -137,6 +138,12 @@ class HarmonicSolution:
     status : mapping
         Agreement of each derived quantity with the paper (from the derivation).
     notes : tuple of str
+    reason : str or None
+        Why the regime's steady state does not exist here (a necessary condition fails, :func:`existence`, or the
+        numerical harmonic balance found no solution); then every rate is NaN. Also in :func:`summary`'s JSON.
+    hb : HBSolution or None
+        The numerical harmonic-balance solution (``harmonic.solve(..., harmonics=H)``) with its Fourier
+        coefficients; None for the closed forms.
     """
 
     regime: str
@@ -148,6 +155,8 @@ class HarmonicSolution:
     w_F: np.ndarray
     status: Mapping[str, str] = field(default_factory=dict)
     notes: tuple = ()
+    reason: str | None = None
+    hb: Any = None
 
     def __getattr__(self, name: str):
         q = object.__getattribute__(self, "quantities")
@@ -219,8 +228,9 @@ def solve(params: Params, regime: str, *, source: str = "paper") -> HarmonicSolu
 
     ``source`` is one of SOURCES: the printed formulas ("paper"), the derivation carried consistently
     ("derived"), with the sum rules by construction ("consistent"), or the O(sigma_gamma^2) reduction
-    ("second-order"); see the module docstring. Values are nan where the regime's solution does not exist (e.g. Phi
-    when <gamma> > k): check :func:`conditions`.
+    ("second-order"); see the module docstring. Where a necessary condition of the regime fails
+    (:func:`existence`; in regime 2 also :func:`follow_reason` of its nu) every rate is NaN and ``reason`` says
+    why; quantities without a solution are NaN too (e.g. Phi when <gamma> > k): check :func:`conditions`.
     """
     check_domain(params, regime)
     _check_source(source)
@@ -245,13 +255,48 @@ def solve(params: Params, regime: str, *, source: str = "paper") -> HarmonicSolu
         arr = np.empty(N)
         arr[0] = float(_call(_function(mod, source, f"w1_{kind}")[0], vals))
         arr[1:] = _call(_function(mod, source, f"wn_{kind}")[0], vals)
-        arr.setflags(write=False)
         out[kind] = arr
+    reason = existence(params, regime) or (follow_reason(params, quantities["nu"]) if regime == "2" else None)
+    for arr in out.values():
+        if reason is not None:
+            arr[:] = np.nan
+        arr.setflags(write=False)
     for v in quantities.values():
         if isinstance(v, np.ndarray):
             v.setflags(write=False)
     return HarmonicSolution(regime, source, params, MappingProxyType(quantities), out["Omega"], out["Gamma"],
-                            out["F"], MappingProxyType(dict(mod.STATUS)), tuple(notes))
+                            out["F"], MappingProxyType(dict(mod.STATUS)), tuple(notes), reason)
+
+
+def existence(params: Params, regime: str) -> str | None:
+    """Why ``regime`` has no steady state at ``params``: a necessary condition of the two-body model (m1a)/(mna),
+    Eqs. (13)/(14), fails; None when they hold.
+
+    * 1a (the locked state): sin(theta_1 - Theta) = <gamma>/k <= 1 (reg1a) and sin(eta) = Gamma/F <= 1 (the force
+      must supply the ensemble's friction Gamma at frequency 1, Eq. (eta1a));
+    * 1b (oscillator 1 entrained): the mean of (m1a) at <theta_1'> = 1 needs gamma_1 <= F + Kbar;
+    * 2: none a priori (:func:`follow_reason` checks a solution's nu).
+    """
+    if regime == "1a":
+        if not params.k > params.gamma_mean:
+            ratio = params.gamma_mean / params.k if params.k > 0 else math.inf
+            return f"no locked state: (reg1a) needs sin(theta_1 - Theta) = <gamma>/k <= 1, here <gamma>/k = {ratio:.4g}"
+        if not params.F >= params.Gamma:
+            return (f"no locked state: sin(eta) = Gamma/F <= 1 is needed, here Gamma/F = "
+                    f"{params.Gamma / params.F if params.F > 0 else math.inf:.4g}")
+    if regime == "1b" and not params.F + params.Kbar > params.gamma1:
+        return (f"oscillator 1 cannot be entrained: the mean of (m1a) needs F + Kbar >= gamma_1, here "
+                f"(F + Kbar)/gamma_1 = {(params.F + params.Kbar) / params.gamma1:.4g}")
+    return None
+
+
+def follow_reason(params: Params, nu: float) -> str | None:
+    """Why a regime-2 state precessing at ``nu`` cannot exist: the mean of (mna), Eq. (14), <gamma> <Theta'> =
+    k <sin(theta_1 - Theta)>, needs nu <gamma>/k <= 1 (the Omega-set follows oscillator 1); None when it holds."""
+    if params.k > 0 and math.isfinite(nu) and nu * params.gamma_mean / params.k > 1:
+        return (f"nu <gamma>/k = {nu * params.gamma_mean / params.k:.4g} > 1: the Omega-set cannot follow oscillator 1 "
+                f"(mean of (mna))")
+    return None
 
 
 def regime_1a(params: Params, *, source: str = "paper") -> HarmonicSolution:
@@ -333,13 +378,14 @@ def conditions(params: Params, regime: str, *, source: str = "paper") -> dict:
 
 
 def summary(params: Params, regime: str, *, source: str = "paper") -> dict:
-    """JSON-ready summary: parameters, quantities, the three rates (lists of N floats), balance, conditions.
+    """JSON-ready summary: parameters, ``reason`` (None, or why the regime cannot exist here), quantities, the three
+    rates (lists of N floats), balance, conditions.
 
     Non-finite numbers (a regime whose solution does not exist) become None.
     """
     sol = solve(params, regime, source=source)
     return finite_tree({
-        "regime": regime, "source": source, "params": params.to_dict(),
+        "regime": regime, "source": source, "params": params.to_dict(), "reason": sol.reason,
         "quantities": dict(sol.quantities),
         "w_Omega": sol.w_Omega, "w_Gamma": sol.w_Gamma, "w_F": sol.w_F, "balance": sol.w,
         "conditions": conditions(params, regime, source=source),

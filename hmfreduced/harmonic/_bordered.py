@@ -1,0 +1,167 @@
+"""Linear algebra of the harmonic balance's Jacobians: a dense border around many small blocks.
+
+In the second-order reduction every deviation eps_n couples to the others only through the Omega-set's moments
+m2 = <eps^2> and C = <(gamma_n - <gamma>) eps_n'> (:func:`hmfreduced.model.reduced.second_order_jac`), so the
+harmonic balance's Jacobian, its Hill matrices and the continuation's extended systems all have the form
+
+    A = [[C, R],          C: (c, c) dense "core" (oscillator 1, the mean phase, Omega, a parameter, ...),
+         [L, E]]          R: (c, m nh), L: (m nh, c),
+    E = blockdiag(B_1, ..., B_m) + 1 (x) [W_1 ... W_m]     (every block row n holds the same W_l in column l),
+
+with m deviations of nh harmonic coefficients each. :class:`Bordered` stores the pieces and solves A x = b by
+eliminating the blocks one by one: O(m nh^2 (nh + c) + c^3) operations and O(m nh^2) memory, instead of
+O((m nh)^3) and O((m nh)^2) for the dense matrix. Every piece may carry leading batch axes (one system per shift
+of a Hill problem), and entries may be complex.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["Bordered", "pencil_solve"]
+
+
+@dataclass(frozen=True)
+class Bordered:
+    """A = [[C, R], [L, E]], E = blockdiag(B) + 1 (x) W (module docstring); leading axes ``...`` are batches.
+
+    Attributes
+    ----------
+    C : ndarray, shape (..., c, c)
+    R : ndarray, shape (..., c, m, nh)
+    L : ndarray, shape (..., m, nh, c)
+    B : ndarray, shape (..., m, nh, nh)
+    W : ndarray, shape (..., m, nh, nh)
+    """
+
+    C: np.ndarray
+    R: np.ndarray
+    L: np.ndarray
+    B: np.ndarray
+    W: np.ndarray
+
+    @property
+    def sizes(self) -> tuple[int, int, int]:
+        """(c, m, nh)."""
+        return self.C.shape[-1], self.B.shape[-3], self.B.shape[-1]
+
+    @property
+    def n(self) -> int:
+        c, m, nh = self.sizes
+        return c + m * nh
+
+    def combine(self, *others_and_coefficients) -> Bordered:
+        """``self + sum_i a_i X_i`` for pairs (X_i, a_i) of the same structure; ``a_i`` scalars or batch arrays."""
+        out = {f: getattr(self, f) for f in _FIELDS}
+        for X, a in zip(others_and_coefficients[::2], others_and_coefficients[1::2]):
+            a = np.asarray(a)
+            for f in _FIELDS:
+                v = getattr(X, f)
+                out[f] = out[f] + a.reshape(a.shape + (1,) * v.ndim) * v
+        return Bordered(**out)
+
+    def extend(self, col_c, col_e, row_c, row_e, corner) -> Bordered:
+        """The system bordered by one more unknown and one more equation (a continuation's parameter and its
+        arclength condition): column (col_c (c,), col_e (m, nh)), row (row_c (c,), row_e (m, nh)), corner."""
+        C = np.block([[self.C, np.asarray(col_c)[:, None]], [np.asarray(row_c)[None, :], np.array([[corner]])]])
+        R = np.concatenate([self.R, np.asarray(row_e)[None]], axis=0)
+        L = np.concatenate([self.L, np.asarray(col_e)[:, :, None]], axis=2)
+        return Bordered(C, R, L, self.B, self.W)
+
+    def split(self, x):
+        """(core part (..., c, k), block part (..., m, nh, k)) of columns x of shape (..., n, k)."""
+        c, m, nh = self.sizes
+        return x[..., :c, :], x[..., c:, :].reshape(x.shape[:-2] + (m, nh, x.shape[-1]))
+
+    def join(self, xc, xe):
+        """Inverse of :meth:`split`: columns of shape (..., n, k)."""
+        return np.concatenate([xc, xe.reshape(xe.shape[:-3] + (-1, xe.shape[-1]))], axis=-2)
+
+    def _flat(self):
+        """R as (..., c, m nh) and the common row W as (..., nh, m nh): the sums over the blocks as one product."""
+        c, m, nh = self.sizes
+        batch = self.C.shape[:-2]
+        return (self.R.reshape(batch + (c, m * nh)),
+                np.moveaxis(self.W, -3, -2).reshape(batch + (nh, m * nh)))
+
+    def matvec(self, x):
+        """A @ x for x of shape (n,) or (..., n, k)."""
+        xx = _columns(x)
+        xc, xe = self.split(xx)
+        R, W = self._flat()
+        flat = xx[..., self.sizes[0]:, :]
+        yc = self.C @ xc + R @ flat
+        ye = self.B @ xe + (W @ flat)[..., None, :, :] + self.L @ xc[..., None, :, :]
+        return _uncolumns(self.join(yc, ye), x)
+
+    def solve(self, b):
+        """x with A x = b, for b of shape (n,) or (..., n, k) (module docstring); LinAlgError if singular."""
+        R, W = self._flat()
+        return _uncolumns(_solve(self.C, self.L, self.B, lambda Z: R @ Z, lambda Z: W @ Z, _columns(b)), b)
+
+    def dense(self) -> np.ndarray:
+        """The matrix A, shape (..., n, n) (for tests and small systems)."""
+        c, m, nh = self.sizes
+        batch = self.C.shape[:-2]
+        row = np.moveaxis(self.W, -3, -2).reshape(batch + (1, nh, m * nh))
+        E = np.broadcast_to(row, batch + (m, nh, m * nh)).copy()
+        E = E.reshape(batch + (m * nh, m * nh))
+        for i in range(m):
+            E[..., i * nh:(i + 1) * nh, i * nh:(i + 1) * nh] += self.B[..., i, :, :]
+        top = np.concatenate([self.C, self.R.reshape(batch + (c, m * nh))], axis=-1)
+        bottom = np.concatenate([self.L.reshape(batch + (m * nh, c)), E], axis=-1)
+        return np.concatenate([top, bottom], axis=-2)
+
+
+_FIELDS = ("C", "R", "L", "B", "W")
+
+
+def pencil_solve(M0: Bordered, M1: Bordered, shifts, b, *, quadratic: bool = True):
+    """x_j with (M0 + s_j M1 [+ s_j^2 I]) x_j = b_j for a batch of shifts s_j (shape (s,)) and right-hand sides b
+    (shape (s, n, k)): one structured solve per shift, without forming the shifted border R and common row W."""
+    s = np.asarray(shifts)
+    col = s[:, None, None]
+    blk = s[:, None, None, None]
+    C = M0.C + col * M1.C
+    B = M0.B + blk * M1.B
+    if quadratic:
+        C = C + (col * col) * np.eye(C.shape[-1])
+        B = B + (blk * blk) * np.eye(B.shape[-1])
+    L = M0.L + blk * M1.L
+    (R0, W0), (R1, W1) = M0._flat(), M1._flat()
+    return _solve(C, L, B, lambda Z: R0 @ Z + col * (R1 @ Z), lambda Z: W0 @ Z + col * (W1 @ Z), b)
+
+
+def _solve(C, L, B, Rprod, Wprod, bb):
+    """The elimination of :meth:`Bordered.solve`; Rprod(Z), Wprod(Z) give R @ Z and W @ Z for Z of shape
+    (..., m nh, k)."""
+    c = C.shape[-1]
+    m, nh = B.shape[-3], B.shape[-1]
+    if m == 0:
+        return np.linalg.solve(C, bb)
+    k = bb.shape[-1]
+    bc, be = bb[..., :c, :], bb[..., c:, :].reshape(bb.shape[:-2] + (m, nh, k))
+    eye = np.broadcast_to(np.eye(nh), B.shape)
+    Z = np.linalg.solve(B, np.concatenate([np.broadcast_to(be, B.shape[:-1] + (k,)), np.broadcast_to(L, B.shape[:-1] + (c,)),
+                                           eye], axis=-1))                      # B_l^{-1} [b_l | L_l | I]
+    Zf = Z.reshape(Z.shape[:-3] + (m * nh, Z.shape[-1]))
+    gb, GL, S = np.split(Wprod(Zf), [k, k + c], axis=-1)          # sum_l W_l B_l^{-1} [b_l | L_l | I]
+    hb, HA, K = np.split(Rprod(Zf), [k, k + c], axis=-1)          # sum_l R_l B_l^{-1} [b_l | L_l | I]
+    # y = sum_l W_l x_l solves (I + S) y = gb - GL x_c
+    Yb, YL = np.split(np.linalg.solve(np.eye(nh) + S, np.concatenate([gb, GL], axis=-1)), [k], axis=-1)
+    xc = np.linalg.solve(C - HA + K @ YL, bc - hb + K @ Yb)
+    y = Yb - YL @ xc
+    Zb, ZL, ZI = Z[..., :k], Z[..., k:k + c], Z[..., k + c:]
+    xe = Zb - ZL @ xc[..., None, :, :] - ZI @ y[..., None, :, :]
+    return np.concatenate([xc, xe.reshape(xe.shape[:-3] + (m * nh, k))], axis=-2)
+
+
+def _columns(x):
+    x = np.asarray(x)
+    return x[:, None] if x.ndim == 1 else x
+
+
+def _uncolumns(y, x):
+    return y[..., 0] if np.asarray(x).ndim == 1 else y
