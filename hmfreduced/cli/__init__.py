@@ -1,7 +1,10 @@
 """The ``hmfreduced`` command line.
 
     hmfreduced simulate  [parameters] [run options] [--json] [--save-state F] [--trajectory F.nc --every DT]
-    hmfreduced analytic  [parameters] --regime {1a,1b,2} [--source paper|derived|consistent|second-order] [--json]   closed forms
+    hmfreduced analytic  [parameters] --regime {1a,1b,2} [--source paper|derived|consistent|second-order] [--harmonics H]
+                         [--json]                                     closed forms, or the harmonic balance to H
+    hmfreduced branches  [parameters] --param NAME=lo:hi [--regime R] [--harmonics H] [--out F.nc] [--json]
+                                                                      steady-state branches, stability, folds
     hmfreduced validate  [parameters] [--regime R] [run options] [--json] [--csv F]  full vs reduced vs analytic
     hmfreduced map       [parameters] [run options] --x F=lo:hi:n[:log] --y Kbar=... --out F   a one-start atlas
     hmfreduced sweep     [parameters] [run options] --param F=lo:hi:n[:log] [--directions up,down]   hysteresis
@@ -32,7 +35,7 @@ import warnings
 
 from .._version import __version__
 from ..solve.methods import SolverError
-from . import analytic, atlas, derive, figures, ringdown, simulate, sweep, validate
+from . import analytic, atlas, branches, derive, figures, ringdown, simulate, sweep, validate
 from .common import (
     EXIT_INTERRUPT,
     EXIT_OUTPUT,
@@ -53,7 +56,7 @@ __all__ = ["main", "build_parser", "add_param_options", "params_from_args", "run
            "EXIT_USAGE", "EXIT_SOLVER", "EXIT_OUTPUT", "EXIT_INTERRUPT", "UsageError"]
 
 #: the subcommands, each a module with ``add_parser(subparsers)`` (which sets ``func``) and ``run(args)``
-COMMANDS = (simulate, analytic, validate, figures, derive, sweep, atlas, ringdown)
+COMMANDS = (simulate, analytic, validate, figures, derive, sweep, atlas, ringdown, branches)
 
 
 def build_parser() -> Parser:
