@@ -42,15 +42,15 @@ from . import derive
 from ._io import atomic_write_text, finite_tree, json_default
 from .cases import CASES, SUBSTITUTES, Case
 from .model.full import order_parameter
+from .plotting import bifurcation, maps, style
 from .plotting import figures as plotting
-from .plotting import maps, style
 from .plotting import ringdown as ringdown_plot
 from .regimes import classify
 from .solve.simulate import simulate
 from .studies import ringdown as rdm
 from .studies.validate import COLUMNS_DOC, render, validate
 
-__all__ = ["PANELS", "SUBSTITUTES", "CacheWarning", "panel", "panels", "code_version", "cache_dir",
+__all__ = ["PANELS", "SUBSTITUTES", "CacheWarning", "panel", "panels", "code_version", "cache_dir", "bifurcation_figure",
            "output_paths", "write_validation_summary", "run_all", "script_main"]
 
 TWO_PI = 2 * math.pi
@@ -490,6 +490,10 @@ def run_all(*, quick: bool = False, outdir=None, check_derivations: bool = True,
             written += _unless_current(adir / ATLAS_DATA, [adir / "regime_map.png", adir / "validity_map.png",
                                                            adir / "hysteresis_F_Kbar0.1_N100.png"],
                                        lambda: atlas_figures(adir, say=say), say, extra=[adir / SWEEP_DATA])
+            bdir = summary.parent / "branches"
+            written += _unless_current(bdir / BRANCH_DATA[0][0], [bdir / f"{BIFURCATION}.png", bdir / f"{BIFURCATION}.pdf"],
+                                       lambda: bifurcation_figure(bdir, adir, say=say), say,
+                                       extra=[*_bifurcation_inputs(bdir, adir)[1:], Path(bifurcation.__file__)])
     wall = time.perf_counter() - t0
     say(f"done: {len(written)} files in {wall:.1f} s")
     return {"files": [str(p) for p in written], "wall_time": wall}
@@ -578,6 +582,47 @@ def atlas_figures(atlas_dir, *, say=None) -> list:
     else:
         say(f"  atlas: {sw} is missing; compute it with the `hmfreduced sweep` command of docs/findings.md")
     return out
+
+
+#: the bifurcation diagrams' data (docs/branches, computed by docs/branches/compute.py): (branches, sweep) per column;
+#: the weak-coupling sweep is the atlas's
+BRANCH_DATA = (("branches_F_Kbar0.1_N100.nc", ("atlas", SWEEP_DATA)),
+               ("branches_F_Kbar37.3_N100.nc", ("branches", "sweep_F_Kbar37.3_N100.nc")))
+BIFURCATION = "bifurcation"
+
+
+def _bifurcation_inputs(branch_dir: Path, atlas_dir: Path) -> list:
+    folders = {"atlas": Path(atlas_dir), "branches": Path(branch_dir)}
+    return [p for b, (where, sw) in BRANCH_DATA for p in (Path(branch_dir) / b, folders[where] / sw)]
+
+
+def bifurcation_figure(branch_dir, atlas_dir, *, say=None) -> list:
+    """The bifurcation diagrams (docs/branches/bifurcation.{png,pdf}) from the committed branches and sweeps.
+
+    The data are recomputed by docs/branches/compute.py; a missing branches file is said and nothing drawn, a missing
+    sweep leaves its column without the full model's points.
+    """
+    import xarray as xr
+
+    say = say or (lambda line: print(line, file=sys.stderr, flush=True))
+    files = _bifurcation_inputs(branch_dir, atlas_dir)
+    if not all(f.exists() for f in files[::2]):
+        say(f"  branches: {', '.join(str(f) for f in files[::2] if not f.exists())} missing; compute with "
+            f"docs/branches/compute.py")
+        return []
+    diagrams = []
+    for b, sw in zip(files[::2], files[1::2]):
+        with xr.open_dataset(b) as ds:
+            ds = ds.load()
+        sweep_ds = None
+        if sw.exists():
+            with xr.open_dataset(sw) as d:
+                sweep_ds = d.load()
+        diagrams.append((ds, sweep_ds))
+    out = Path(branch_dir) / BIFURCATION
+    bifurcation.plot_bifurcation(diagrams, out)
+    say(f"  branches: bifurcation diagrams drawn from {', '.join(str(f) for f in files if f.exists())}")
+    return [out.with_suffix(".png"), out.with_suffix(".pdf")]
 
 
 def _unless_current(data: Path, outputs: list, draw, say, extra=()) -> list:

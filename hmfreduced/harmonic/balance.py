@@ -69,9 +69,10 @@ NEWTON_TOL = 1e-12
 NEWTON_MAX_ITER = 40
 # Step halvings of the damped Newton before it gives up (a step 2^-12 of Newton's is no longer a descent).
 _MAX_HALVINGS = 12
-# Samples per period for the rates: the power products hold harmonics up to ~3H, and the trapezoidal rule is exact
-# for harmonics below the number of samples.
-_RATE_SAMPLES = 256
+# Samples per period for the rates (at least 4H + 8): the power products' harmonics fall geometrically, and the
+# trapezoidal rule is exact for harmonics below the number of samples (measured: 32 samples agree with 2048 to 1e-15
+# at H = 3-6).
+_RATE_SAMPLES = 32
 # Float64 numbers held per deviation and harmonic pair (the Jacobian's blocks, the Hill matrices, their
 # factorisations): the memory estimate behind "too large to fit".
 _NUMBERS_PER_BLOCK_ENTRY = 24

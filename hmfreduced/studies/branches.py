@@ -90,7 +90,8 @@ class Branch:
     sols : list of HBSolution
     stab : list of Stability or None
     specials : list of dict
-        {"kind", "value", "precision", "multiplier"} for each located special point.
+        {"kind", "value", "precision", "multiplier", "point"} for each located special point (it lies between the
+        branch's points ``point`` and ``point + 1``).
     stops : tuple of str
         Why the continuation stopped at either end (backward end first).
     z : list of ndarray
@@ -152,42 +153,54 @@ class _Continuation:
         return (self.problem(lam + d).residual(x, jacobian=False) - self.problem(lam - d).residual(x, jacobian=False)) \
             / (2 * d)
 
-    def extended(self, z, t):
-        """(G, arclength-bordered Jacobian) at z, with the row t; the bordered system's unknowns are z."""
+    def extended(self, z, t, g=None):
+        """(G, arclength-bordered Jacobian) at z, with the row t; the bordered system's unknowns are z. ``g``: a
+        G_lambda to use instead of computing it here (the corrector keeps the predictor's: a chord in lambda)."""
         x, lam = self.x_lam(z)
         G, J = self.problem(lam).residual(x)
-        g = self.G_lam(x, lam)
+        g = self.G_lam(x, lam) if g is None else g
         m, nh = J.sizes[1], J.sizes[2]
         tx, tl = self.x_lam(t)
         A = J.extend(g[:self.nc], g[self.nc:].reshape(m, nh), tx[:self.nc], tx[self.nc:].reshape(m, nh), tl)
         return G, A
 
-    def tangent(self, z, t_prev):
-        _, A = self.extended(z, t_prev)
+    def tangent(self, z, t_prev, A=None):
+        """The unit tangent at z oriented by t_prev (``A``: the bordered Jacobian at z with the row t_prev, if known)."""
+        if A is None:
+            _, A = self.extended(z, t_prev)
         b = np.zeros(A.n)
         b[self.nc] = 1.0                               # the bordered row is the last core row
         t = A.solve(b)
         return t / np.linalg.norm(t)
 
     def correct(self, z_pred, t, z_ref, ds):
-        """Newton on G = 0, t . (z - z_ref) = ds from z_pred; (z, converged)."""
+        """Newton on G = 0, t . (z - z_ref) = ds from z_pred; (z, converged, the bordered Jacobian at z or None). An
+        iterate whose parameter leaves the parameters' domain (F < 0, ...) is no convergence: the caller shortens the
+        step."""
+        try:
+            return self._correct(z_pred, t, z_ref, ds)
+        except ValueError:
+            return z_pred, False, None
+
+    def _correct(self, z_pred, t, z_ref, ds):
         z = z_pred.copy()
+        g = self.G_lam(*self.x_lam(z))
         for _ in range(_CORRECTOR_ITER):
-            G, A = self.extended(z, t)
+            G, A = self.extended(z, t, g)
             arc = t @ (z - z_ref) - ds
             r = max(float(np.max(np.abs(G))), abs(arc))
             if not np.isfinite(r):
-                return z, False
+                return z, False, None
             if r <= self.tol:
-                return z, True
+                return z, True, A
             rhs = np.concatenate([G[:self.nc], [arc], G[self.nc:]])
             try:
                 z = z - A.solve(rhs)
             except np.linalg.LinAlgError:
-                return z, False
+                return z, False, None
         x, lam = self.x_lam(z)
         G = self.problem(lam).residual(x, jacobian=False)
-        return z, bool(max(float(np.max(np.abs(G))), abs(t @ (z - z_ref) - ds)) <= self.tol)
+        return z, bool(max(float(np.max(np.abs(G))), abs(t @ (z - z_ref) - ds)) <= self.tol), None
 
     def solution(self, z) -> balance.HBSolution:
         x, lam = self.x_lam(z)
@@ -221,7 +234,7 @@ def _march(cont: _Continuation, z0, t0, lo, hi, ds, ds_max, max_points, with_sta
     stop = f"{max_points} points"
     while len(zs) < max_points:
         z, t = zs[-1], ts[-1]
-        z_new, ok = cont.correct(z + ds * t, t, z, ds)
+        z_new, ok, A = cont.correct(z + ds * t, t, z, ds)
         if not ok:
             ds *= 0.5
             if ds < ds_max * _DS_MIN:
@@ -244,7 +257,7 @@ def _march(cont: _Continuation, z0, t0, lo, hi, ds, ds_max, max_points, with_sta
             stop = f"left the ansatz of regime {cont.regime} beyond {cont.param} = {z[cont.nc]:.6g}: {left}"
             break
         zs.append(z_new)
-        ts.append(cont.tangent(z_new, t))
+        ts.append(cont.tangent(z_new, t, A))
         stabs.append(floquet.stability(sol) if with_stability else None)
         ds = min(ds * _DS_GROW, ds_max)
     return zs, ts, stabs, stop
@@ -268,10 +281,10 @@ def _bisect(cont, z_a, t_a, s_b, f_a, kind):
     prec = math.inf
     for _ in range(_MAX_BISECT):
         mid = 0.5 * (lo + hi)
-        z, ok = cont.correct(z_a + mid * t_a, t_a, z_a, mid)
+        z, ok, A = cont.correct(z_a + mid * t_a, t_a, z_a, mid)
         if not ok:
             break
-        t = cont.tangent(z, t_a)
+        t = cont.tangent(z, t_a, A)
         st = floquet.stability(cont.solution(z)) if kind == "stability" else None
         v = t[nc] if kind == "fold" else _indicator(st)
         if np.sign(v) == np.sign(f_a):
@@ -304,13 +317,14 @@ def _locate(cont, zs, ts, stabs) -> list:
         fold = np.sign(ts[i][nc]) != np.sign(ts[i + 1][nc])
         if fold:
             z, prec, _ = _bisect(cont, zs[i], ts[i], s_b, ts[i][nc], "fold")
-            out.append({"kind": "fold", "value": float(z[nc]), "precision": float(prec), "multiplier": complex(1.0)})
+            out.append({"kind": "fold", "value": float(z[nc]), "precision": float(prec), "multiplier": complex(1.0),
+                        "point": i})
         a, b = _indicator(stabs[i]), _indicator(stabs[i + 1])
         if not fold and np.isfinite(a) and np.isfinite(b) and np.sign(a) != np.sign(b):
             z, prec, st = _bisect(cont, zs[i], ts[i], s_b, a, "stability")
             mu = st.deciding if st is not None else stabs[i + 1].deciding
             out.append({"kind": _kind(cont.regime, complex(mu)), "value": float(z[nc]), "precision": float(prec),
-                        "multiplier": complex(mu)})
+                        "multiplier": complex(mu), "point": i})
     return out
 
 
@@ -414,8 +428,9 @@ def branches(params: Params, param: str, lo: float, hi: float, *, regimes=("1b",
         cont = _Continuation(params, regime, param, H, form)
         for s in starts:
             sol = balance.solve(point_params(params, **{param: float(s)}), regime, H, form=form)
-            if sol.reason is not None:
-                failures.append(f"regime {regime} at {param} = {s:.6g}: {sol.reason}")
+            left = _left_ansatz(sol, H)
+            if left is not None:
+                failures.append(f"regime {regime} at {param} = {s:.6g}: {left}")
                 continue
             z = cont.z_of(sol.x, float(s))
             if any(br.regime == regime and _on_branch(br, cont.nc, float(s), z) for br in found):
@@ -531,6 +546,8 @@ def to_dataset(found, params: Params, param: str, H: int, form: str, notes=()):
         "verdict": (pp, a["verdict"]),
         "special_kind": (("special",), np.array([s["kind"] for _, s in sp], dtype=object)),
         "special_branch": (("special",), np.array([i for i, _ in sp], dtype=int)),
+        "special_point": (("special",), np.array([s["point"] for _, s in sp], dtype=int),
+                          {"long_name": "the special point lies between this point of its branch and the next"}),
         f"special_{param}": (("special",), np.array([s["value"] for _, s in sp], dtype=float)),
         "special_precision": (("special",), np.array([s["precision"] for _, s in sp], dtype=float),
                               {"long_name": f"width of the last bisection bracket in {param}"}),
