@@ -71,11 +71,19 @@ def hill_vs_monodromy(p, regime):
     t_h, c_h, st = timed(lambda: floquet.stability(s), reps=3)
     t_m, c_m, Phi = timed(lambda: monodromy(s))
     mono = np.linalg.eigvals(Phi)
-    mono = mono[np.argsort(-np.abs(mono))][:8]
-    diff = max(float(np.min(np.abs(st.multipliers - z))) for z in mono)
+    # each Hill multiplier against the nearest of the monodromy's: the refined ones and the block estimates apart,
+    # the estimates' differences against their error bars (|mu| T times the exponent's bar)
+    d = np.array([float(np.min(np.abs(mono - z))) for z in st.multipliers])
+    bars = np.abs(st.multipliers) * st.period * st.errors
+    top = mono[np.argsort(-np.abs(mono))]
     return {"regime": regime, "F": p.F, "Kbar": p.Kbar, "hill_seconds": t_h, "hill_cpu": c_h, "monodromy_seconds": t_m,
-            "monodromy_cpu": c_m, "ratio_cpu": c_m / c_h, "max_multiplier_difference_top8": diff,
-            "deciding_hill": abs(st.deciding), "method": st.method}
+            "monodromy_cpu": c_m, "ratio_cpu": c_m / c_h, "method": st.method,
+            "deciding_hill": [st.deciding.real, st.deciding.imag],
+            "deciding_difference": float(np.min(np.abs(top[:3] - st.deciding))),
+            "max_difference_refined": float(d[st.exact].max()),
+            "max_difference_estimates": float(d[~st.exact].max()) if (~st.exact).any() else 0.0,
+            "max_estimate_difference_over_bar": float((d[~st.exact] / bars[~st.exact]).max())
+            if (~st.exact).any() else 0.0}
 
 
 def main(argv=None) -> int:

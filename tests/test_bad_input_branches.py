@@ -40,6 +40,9 @@ BAD = [
     (["branches", *P, "--param", "F=0.3:2.5", "--regime", "2", "--starts", "0.5", "--harmonics", "3"], 3,
      "left the ansatz of regime 2 beyond F = 0.66"),
     (["analytic", "--case", "fig3A", "--harmonics", "0"], 2, ">= 1"),
+    # strong coupling (Kbar = 37.3, F = 20): no precessing locked orbit near the closed form's, Newton gives up
+    (["analytic", "--N", "100", "--Kbar", "37.3", "--F", "20", "--gamma1", "0.22", "--seed", "1", "--regime", "1b",
+      "--harmonics", "3"], 3, "Newton did not converge"),
     (["analytic", "--case", "fig3A", "--harmonics", "65"], 2, "more than"),
 ]
 
@@ -74,3 +77,6 @@ def test_analytic_harmonics(capsys):
     assert d["w_Gamma"][0] == pytest.approx(-0.22, rel=1e-4)
     assert main(["analytic", "--case", "fig3A", "--harmonics", "3"]) == 0
     assert "stability: stable" in capsys.readouterr().out
+    # a necessary condition fails: no solution, said on stdout, exit 0 (nothing went wrong with the numerics)
+    assert main(["analytic", *P[:-4], "--gamma1", "3", "--regime", "1b", "--harmonics", "3"]) == 0
+    assert "no solution: oscillator 1 cannot be entrained" in capsys.readouterr().out

@@ -49,7 +49,18 @@ def add_parser(sub) -> None:
 
 
 def parse_param(text: str) -> tuple[str, float, float]:
-    """'F=0.2:0.9' -> ("F", 0.2, 0.9); UsageError (one line) otherwise."""
+    """Parse ``--param``.
+
+    Parameters
+    ----------
+    text : str
+        NAME=lo:hi, e.g. 'F=0.2:0.9'.
+
+    Returns
+    -------
+    (str, float, float)
+        ("F", 0.2, 0.9); UsageError (one line) otherwise.
+    """
     m = _PARAM_RE.match(text or "")
     if not m:
         raise UsageError(f"--param must be NAME=lo:hi (e.g. F=0.2:0.9), got {text!r}")
@@ -79,8 +90,19 @@ def _starts(text, lo, hi):
 
 
 def report(ds) -> dict:
-    """JSON-ready digest of a branches Dataset: the summary, each branch's range and stops, the special points and
-    the predicted loop edges (:func:`hmfreduced.studies.branches.loop_edges`)."""
+    """JSON-ready digest of a branches Dataset.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        Of :func:`hmfreduced.studies.branches.branches`.
+
+    Returns
+    -------
+    dict
+        The summary, each branch's range and stops, the special points and the predicted loop edges
+        (:func:`hmfreduced.studies.branches.loop_edges`).
+    """
     param = ds.attrs["parameter"]
     brs = []
     for i in range(ds.sizes["branch"]):

@@ -47,8 +47,18 @@ __all__ = ["closed_form", "check_domain", "DOMAIN", "REGIMES", "SOURCES", "RATE_
 
 
 def hb_form(source: str) -> str:
-    """The reduced model whose harmonic balance ``source`` asks for: "second-order" for the O(sigma_gamma^2)
-    reduction, "two-body" (Eqs. (13)-(15)) for every other source."""
+    """The reduced model whose harmonic balance a closed-form source asks for.
+
+    Parameters
+    ----------
+    source : str
+        One of SOURCES.
+
+    Returns
+    -------
+    str
+        "second-order" for the O(sigma_gamma^2) reduction, "two-body" (Eqs. (13)-(15)) for every other source.
+    """
     return "second-order" if source == "second-order" else "two-body"
 
 

@@ -87,7 +87,17 @@ class Bordered:
                 np.moveaxis(self.W, -3, -2).reshape(batch + (nh, m * nh)))
 
     def matvec(self, x):
-        """A @ x for x of shape (n,) or (..., n, k)."""
+        """The product with the matrix.
+
+        Parameters
+        ----------
+        x : ndarray, shape (n,) or (..., n, k)
+
+        Returns
+        -------
+        ndarray
+            A @ x, of the shape of x.
+        """
         xx = _columns(x)
         xc, xe = self.split(xx)
         R, W = self._flat()
@@ -97,7 +107,17 @@ class Bordered:
         return _uncolumns(self.join(yc, ye), x)
 
     def solve(self, b):
-        """x with A x = b, for b of shape (n,) or (..., n, k) (module docstring); LinAlgError if singular."""
+        """Solve A x = b by the block elimination (module docstring).
+
+        Parameters
+        ----------
+        b : ndarray, shape (n,) or (..., n, k)
+
+        Returns
+        -------
+        ndarray
+            x, of the shape of b; LinAlgError if a block or the reduced system is singular.
+        """
         R, W = self._flat()
         return _uncolumns(_solve(self.C, self.L, self.B, lambda Z: R @ Z, lambda Z: W @ Z, _columns(b)), b)
 
@@ -119,8 +139,23 @@ _FIELDS = ("C", "R", "L", "B", "W")
 
 
 def pencil_solve(M0: Bordered, M1: Bordered, shifts, b, *, quadratic: bool = True):
-    """x_j with (M0 + s_j M1 [+ s_j^2 I]) x_j = b_j for a batch of shifts s_j (shape (s,)) and right-hand sides b
-    (shape (s, n, k)): one structured solve per shift, without forming the shifted border R and common row W."""
+    """Solve a batch of shifted systems in the block structure.
+
+    Parameters
+    ----------
+    M0, M1 : Bordered
+        Of the same structure, no batch axes.
+    shifts : array_like, shape (s,)
+    b : ndarray, shape (s, n, k)
+    quadratic : bool
+        Include s_j^2 I (Hill's quadratic problem) or not (a linear pencil).
+
+    Returns
+    -------
+    ndarray, shape (s, n, k)
+        x_j with (M0 + s_j M1 [+ s_j^2 I]) x_j = b_j: one structured solve per shift, without forming the shifted
+        border R and common row W.
+    """
     s = np.asarray(shifts)
     col = s[:, None, None]
     blk = s[:, None, None, None]

@@ -139,12 +139,33 @@ class Basis:
 
 
 def n_samples(H: int) -> int:
-    """Samples per period of the projection: M >= 4H + 4 (module docstring), and at least 32."""
+    """Samples per period of the projection.
+
+    Parameters
+    ----------
+    H : int
+
+    Returns
+    -------
+    int
+        max(32, 4H + 4) (module docstring: the aliasing error is that of harmonic M - H).
+    """
     return max(32, 4 * H + 4)
 
 
 def eval_matrix(H: int, phi) -> np.ndarray:
-    """Fourier basis [1, cos phi, sin phi, ..., cos H phi, sin H phi] at the phases ``phi``: shape (len(phi), 2H+1)."""
+    """The real Fourier basis at the phases ``phi``.
+
+    Parameters
+    ----------
+    H : int
+    phi : array_like, shape (M,)
+
+    Returns
+    -------
+    ndarray, shape (M, 2H+1)
+        [1, cos phi, sin phi, ..., cos H phi, sin H phi].
+    """
     phi = np.atleast_1d(np.asarray(phi, dtype=float))
     E = np.empty((phi.size, 2 * H + 1))
     E[:, 0] = 1.0
@@ -155,7 +176,17 @@ def eval_matrix(H: int, phi) -> np.ndarray:
 
 
 def deriv_matrix(H: int) -> np.ndarray:
-    """d/dphi on the coefficients [c0, a1, b1, ...] (column convention), shape (2H+1, 2H+1)."""
+    """d/dphi on the coefficients [c0, a1, b1, ...].
+
+    Parameters
+    ----------
+    H : int
+
+    Returns
+    -------
+    ndarray, shape (2H+1, 2H+1)
+        D with D c the coefficients of u' for those c of u (column convention).
+    """
     D = np.zeros((2 * H + 1, 2 * H + 1))
     for h in range(1, H + 1):
         D[2 * h - 1, 2 * h] = h       # d/dphi (a cos + b sin) = h b cos - h a sin
@@ -164,8 +195,23 @@ def deriv_matrix(H: int) -> np.ndarray:
 
 
 def states(U, Om: float, phi, regime: str):
-    """Co-rotating positions q, velocities v and d/dphi of the positions dq at the phases ``phi`` of the orbit with
-    coefficients U (rows eta, psi(, eps_n...)) and frequency Om: each of shape (len(U), len(phi))."""
+    """The ansatz q = w phi + u(phi) sampled at the phases ``phi`` (module docstring).
+
+    Parameters
+    ----------
+    U : array_like, shape (n_q, 2H+1)
+        Coefficients of the rows eta, psi (, eps_n ...).
+    Om : float
+        The base frequency (v = Om dq/dphi).
+    phi : array_like, shape (M,)
+    regime : {"1a", "1b", "2"}
+        Sets the windings w.
+
+    Returns
+    -------
+    q, v, dq : ndarray, each shape (n_q, M)
+        Positions, velocities d/dtau and d/dphi of the positions.
+    """
     U = np.asarray(U, dtype=float)
     H = (U.shape[1] - 1) // 2
     phi = np.atleast_1d(np.asarray(phi, dtype=float))
@@ -178,7 +224,18 @@ def states(U, Om: float, phi, regime: str):
 
 
 def amplitude(U, h: int = 1) -> np.ndarray:
-    """Amplitude sqrt(a_h^2 + b_h^2) of harmonic h of each row of coefficients U (..., 2H+1)."""
+    """Amplitude of one harmonic.
+
+    Parameters
+    ----------
+    U : array_like, shape (..., 2H+1)
+    h : int
+
+    Returns
+    -------
+    ndarray, shape (...)
+        sqrt(a_h^2 + b_h^2) of each row (0 beyond H).
+    """
     U = np.asarray(U)
     if 2 * h >= U.shape[-1] + 1:
         return np.zeros(U.shape[:-1])
@@ -223,7 +280,19 @@ def operators(lin: Linearization, basis: Basis, Om: float, dev: Basis | None = N
     exponent lambda: a perturbation e^{lambda tau} p(phi) of the samples obeys (lambda^2 + lambda M1 + M0) p = 0
     (Hill's method, :mod:`hmfreduced.harmonic.floquet`); M0 is also the Jacobian of the residual in the
     coefficients. Core unknowns: the coefficients of eta then psi in ``basis``; blocks: those of each deviation in
-    ``dev`` (default ``basis``; both sampled at the same phases, those of ``lin``)."""
+    ``dev`` (default ``basis``; both sampled at the same phases, those of ``lin``).
+
+    Parameters
+    ----------
+    lin : Linearization
+    basis : Basis
+    Om : float
+    dev : Basis, optional
+
+    Returns
+    -------
+    M0, M1 : Bordered
+    """
     dev = basis if dev is None else dev
     nc, nd, Dc, Dd = basis.nh, dev.nh, basis.D, dev.D
     m = lin.diag_v.shape[0]
@@ -334,8 +403,21 @@ class Problem:
                              j.common_q, j.common_v)
 
     def residual(self, x, *, jacobian: bool = True):
-        """G(x) (flat, ordered as the unknowns: eta, psi, phase condition, deviations) and, with ``jacobian``,
-        dG/dx as a :class:`Bordered`."""
+        """The harmonic-balance residual.
+
+        Parameters
+        ----------
+        x : ndarray
+            Unknowns (the class docstring's layout).
+        jacobian : bool
+
+        Returns
+        -------
+        G : ndarray
+            Residual, ordered as the unknowns: eta, psi, the phase condition (orbits), the deviations.
+        J : Bordered
+            dG/dx (only with ``jacobian``).
+        """
         b = self.basis
         U, Om = self.unpack(x)
         q, v, dq = states(U, Om, b.phi, self.regime)
@@ -365,9 +447,25 @@ class Problem:
 
 # --------------------------------------------------------------------------------- Newton
 def newton(fun, x0, tol: float, max_iter: int = NEWTON_MAX_ITER):
-    """Damped Newton on ``fun(x) -> (G, J)`` with J a :class:`Bordered`; returns (x, converged, iterations, max|G|).
+    """Damped Newton on ``fun(x) -> (G, J)`` with J a :class:`Bordered`.
 
     A step is halved (up to 12 times) until max|G| decreases; it fails on a singular Jacobian or no descent.
+
+    Parameters
+    ----------
+    fun : callable
+    x0 : ndarray
+    tol : float
+        Absolute tolerance on max|G|.
+    max_iter : int
+
+    Returns
+    -------
+    x : ndarray
+    converged : bool
+    iterations : int
+    residual : float
+        max|G| at x.
     """
     x = np.array(x0, dtype=float)
     G, J = fun(x)
@@ -509,7 +607,21 @@ class HBSolution:
 
 
 def deviation_response(params: Params, regime: str, U, Om: float) -> np.ndarray:
-    """Exact per-harmonic solution of (mea), Eq. (15), driven by Theta' = 1 - psi': coefficients (N-1, 2H+1)."""
+    """Exact per-harmonic solution of (mea), Eq. (15), driven by Theta' = 1 - psi'.
+
+    Parameters
+    ----------
+    params : Params
+    regime : {"1a", "1b", "2"}
+    U : array_like, shape (2, 2H+1)
+        Coefficients of eta and psi.
+    Om : float
+
+    Returns
+    -------
+    ndarray, shape (N-1, 2H+1)
+        Coefficients of eps_2..eps_N.
+    """
     H = (np.shape(U)[1] - 1) // 2
     s = -Om * (deriv_matrix(H) @ U[1])                      # Theta' = 1 - Om w - Om u_psi'
     s[0] += 1.0 - Om * _WINDING[regime][1]
@@ -527,7 +639,20 @@ def deviation_response(params: Params, regime: str, U, Om: float) -> np.ndarray:
 
 
 def check_harmonics(H, params: Params | None = None, form: str = "two-body") -> int:
-    """H as an int, or HBError: an integer 1..MAX_HARMONICS whose Newton system fits in memory."""
+    """The number of harmonics, checked.
+
+    Parameters
+    ----------
+    H : int
+    params : Params, optional
+        With it, the memory the harmonic balance of ``form`` needs is checked too.
+    form : {"two-body", "second-order"}
+
+    Returns
+    -------
+    int
+        H; HBError (one line) unless an integer in 1..MAX_HARMONICS whose problem fits in memory.
+    """
     if isinstance(H, bool) or not isinstance(H, (int, np.integer)):
         raise HBError(f"harmonics must be an integer >= 1, got {H!r}")
     H = int(H)
@@ -548,9 +673,21 @@ def check_harmonics(H, params: Params | None = None, form: str = "two-body") -> 
 
 
 def initial_guess(params: Params, regime: str, H: int) -> np.ndarray:
-    """Two-body unknowns (eta, psi(, Omega)) from the closed forms (source "derived", :mod:`.closed`): the mean
-    values and the frequency from the closed forms, the first harmonic's complex amplitude from the linear
-    response whose modulus they give; higher harmonics 0."""
+    """Two-body unknowns from the closed forms (source "derived", :mod:`.closed`): the mean values and the frequency
+    from the closed forms, the first harmonic's complex amplitude from the linear response whose modulus they give;
+    higher harmonics 0.
+
+    Parameters
+    ----------
+    params : Params
+    regime : {"1a", "1b", "2"}
+    H : int
+
+    Returns
+    -------
+    ndarray
+        The two-body :class:`Problem`'s unknowns (eta, psi, and Omega on an orbit).
+    """
     cf = closed.solve(params, regime, source="derived").quantities
     U = np.zeros((2, 2 * H + 1))
     g, g1, Kbar, k, F = params.gamma_mean, params.gamma1, params.Kbar, params.k, params.F
@@ -580,7 +717,21 @@ def initial_guess(params: Params, regime: str, H: int) -> np.ndarray:
 
 
 def ansatz_left(U, Om: float, regime: str, params: Params) -> str | None:
-    """Why a converged solution lies outside its regime's ansatz, or None."""
+    """Why a converged solution lies outside its regime's ansatz.
+
+    Parameters
+    ----------
+    U : ndarray, shape (2, 2H+1)
+    Om : float
+    regime : {"1a", "1b", "2"}
+    params : Params
+
+    Returns
+    -------
+    str or None
+        An orbit's frequency far from 1 (no slow precession), a 1b lag librating by pi or more, a regime-2 nu the
+        Omega-set cannot follow (:func:`hmfreduced.harmonic.closed.follow_reason`); None inside the ansatz.
+    """
     if regime == "1a":
         return None
     if not _OMEGA_MIN < Om < _OMEGA_MAX:
@@ -598,7 +749,21 @@ def ansatz_left(U, Om: float, regime: str, params: Params) -> str | None:
 
 
 def finish(prob: Problem, x, converged: bool, iterations: int, residual: float) -> HBSolution:
-    """The :class:`HBSolution` of unknowns ``x`` of ``prob`` (with the reason it is no steady state, if any)."""
+    """The :class:`HBSolution` of unknowns ``x`` of ``prob``.
+
+    Parameters
+    ----------
+    prob : Problem
+    x : ndarray
+    converged : bool
+    iterations : int
+    residual : float
+
+    Returns
+    -------
+    HBSolution
+        With the reason it is no steady state, if any (Newton failed, or :func:`ansatz_left`).
+    """
     U, Om = prob.unpack(x)
     if not converged:
         reason = f"Newton did not converge in {iterations} iterations (residual {residual:.2g} of the balanced terms)"

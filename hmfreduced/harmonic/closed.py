@@ -270,12 +270,22 @@ def solve(params: Params, regime: str, *, source: str = "paper") -> HarmonicSolu
 
 def existence(params: Params, regime: str) -> str | None:
     """Why ``regime`` has no steady state at ``params``: a necessary condition of the two-body model (m1a)/(mna),
-    Eqs. (13)/(14), fails; None when they hold.
+    Eqs. (13)/(14), fails.
 
     * 1a (the locked state): sin(theta_1 - Theta) = <gamma>/k <= 1 (reg1a) and sin(eta) = Gamma/F <= 1 (the force
       must supply the ensemble's friction Gamma at frequency 1, Eq. (eta1a));
     * 1b (oscillator 1 entrained): the mean of (m1a) at <theta_1'> = 1 needs gamma_1 <= F + Kbar;
     * 2: none a priori (:func:`follow_reason` checks a solution's nu).
+
+    Parameters
+    ----------
+    params : Params
+    regime : {"1a", "1b", "2"}
+
+    Returns
+    -------
+    str or None
+        The reason (one line, with the failing ratio), None when the conditions hold.
     """
     if regime == "1a":
         if not params.k > params.gamma_mean:
@@ -292,7 +302,18 @@ def existence(params: Params, regime: str) -> str | None:
 
 def follow_reason(params: Params, nu: float) -> str | None:
     """Why a regime-2 state precessing at ``nu`` cannot exist: the mean of (mna), Eq. (14), <gamma> <Theta'> =
-    k <sin(theta_1 - Theta)>, needs nu <gamma>/k <= 1 (the Omega-set follows oscillator 1); None when it holds."""
+    k <sin(theta_1 - Theta)>, needs nu <gamma>/k <= 1 (the Omega-set follows oscillator 1).
+
+    Parameters
+    ----------
+    params : Params
+    nu : float
+
+    Returns
+    -------
+    str or None
+        The reason, None when the condition holds.
+    """
     if params.k > 0 and math.isfinite(nu) and nu * params.gamma_mean / params.k > 1:
         return (f"nu <gamma>/k = {nu * params.gamma_mean / params.k:.4g} > 1: the Omega-set cannot follow oscillator 1 "
                 f"(mean of (mna))")

@@ -116,7 +116,19 @@ class Stability:
         return float(abs(self.multipliers[i]) * self.period * self.errors[i])
 
     def to_dict(self, n: int = 8) -> dict:
-        """JSON-ready: verdict, deciding multiplier, the ``n`` largest multipliers, the slow flow's first ``n``."""
+        """JSON-ready summary.
+
+        Parameters
+        ----------
+        n : int
+            Multipliers and slow-flow eigenvalues kept.
+
+        Returns
+        -------
+        dict
+            Verdict, deciding multiplier and its error bar, the ``n`` largest multipliers, the method, the slow flow's
+            first ``n`` eigenvalues and verdict (complex numbers as [re, im]).
+        """
         def c(z):
             return [float(np.real(z)), float(np.imag(z))]
         return {"verdict": self.verdict, "deciding": c(self.deciding), "deciding_error": self.deciding_error,
@@ -126,11 +138,23 @@ class Stability:
 
 # --------------------------------------------------------------------------------- Hill's problem
 def hill_problem(sol: balance.HBSolution, harmonics: int | None = None) -> tuple[Bordered, Bordered, float, int]:
-    """(M0, M1, T, n_vars) of a solution: Hill's matrices (module docstring), the period and the number of variables
-    (2 in the two-body form, N + 1 in the second-order form).
+    """Hill's matrices of a solution (module docstring).
 
     The perturbation of (eta, psi) keeps ``harmonics`` harmonics (default: the solution's H + HILL_EXTRA), that of
     each deviation the solution's H; the fixed point of 1a none (its coefficients are constant: exact).
+
+    Parameters
+    ----------
+    sol : HBSolution
+    harmonics : int, optional
+
+    Returns
+    -------
+    M0, M1 : Bordered
+    T : float
+        The period of the multipliers.
+    n_vars : int
+        2 in the two-body form, N + 1 in the second-order form.
     """
     prob = sol.problem()
     orbit = sol.regime != "1a"

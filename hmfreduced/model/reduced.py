@@ -309,7 +309,19 @@ def second_order_rhs(tau, y, Kbar, k, F, gamma1, gamma_n):
                 - k cos(theta_1 - Theta) eps_n - (k/2) sin(theta_1 - Theta) (eps_n^2 - m2)
 
     with m2 = <eps^2>, R = 1 - m2/2, C = <(gamma_n - <gamma>) eps_n'>. The same equations as the compiled kernel
-    (:func:`rhs` with ``form="second-order"``), as plain arrays: ``y`` may carry trailing axes (shape (2N+2, m)).
+    (:func:`rhs` with ``form="second-order"``), as plain arrays.
+
+    Parameters
+    ----------
+    tau : float or ndarray
+    y : ndarray, shape (2N+2,) or (2N+2, m)
+    Kbar, k, F, gamma1 : float
+    gamma_n : array_like, shape (N-1,)
+
+    Returns
+    -------
+    ndarray
+        dy/dtau, of the shape of y.
     """
     g = np.asarray(gamma_n, dtype=float)
     m = g.shape[0]
@@ -360,7 +372,13 @@ class SecondOrderJacobian(NamedTuple):
     common_v: np.ndarray
 
     def dense(self) -> np.ndarray:
-        """The full Jacobian d(second_order_rhs)/dy, shape (2N+2, 2N+2, ...)."""
+        """The full Jacobian.
+
+        Returns
+        -------
+        ndarray, shape (2N+2, 2N+2, ...)
+            d(second_order_rhs)/dy.
+        """
         m = self.diag_v.shape[0]
         n = m + 2
         tail = self.core_q.shape[2:]
@@ -384,8 +402,18 @@ def _expand(a, tail):
 
 
 def second_order_jac(tau, y, Kbar, k, F, gamma1, gamma_n) -> SecondOrderJacobian:
-    """Jacobian of :func:`second_order_rhs` in its structure (:class:`SecondOrderJacobian`; ``.dense()`` for the
-    matrix): O(N) numbers per sample instead of (2N + 2)^2."""
+    """Jacobian of :func:`second_order_rhs` in its structure: O(N) numbers per sample instead of (2N + 2)^2.
+
+    Parameters
+    ----------
+    tau, y, Kbar, k, F, gamma1, gamma_n
+        As :func:`second_order_rhs`.
+
+    Returns
+    -------
+    SecondOrderJacobian
+        ``.dense()`` gives the matrix.
+    """
     g = np.asarray(gamma_n, dtype=float)
     m = g.shape[0]
     gmean = float(np.mean(g))
