@@ -178,9 +178,10 @@ def _solve(C, L, B, Rprod, Wprod, bb):
         return np.linalg.solve(C, bb)
     k = bb.shape[-1]
     bc, be = bb[..., :c, :], bb[..., c:, :].reshape(bb.shape[:-2] + (m, nh, k))
-    eye = np.broadcast_to(np.eye(nh), B.shape)
-    Z = np.linalg.solve(B, np.concatenate([np.broadcast_to(be, B.shape[:-1] + (k,)), np.broadcast_to(L, B.shape[:-1] + (c,)),
-                                           eye], axis=-1))                      # B_l^{-1} [b_l | L_l | I]
+    # B_l^{-1} [b_l | L_l | I]: the blocks' inverses once, then products (cheaper than a solve with k + c + nh
+    # right-hand sides; the blocks are small and, away from their own eigenvalues, well conditioned)
+    Binv = np.linalg.inv(B)
+    Z = np.concatenate([Binv @ be, Binv @ L, Binv], axis=-1)
     Zf = Z.reshape(Z.shape[:-3] + (m * nh, Z.shape[-1]))
     gb, GL, S = np.split(Wprod(Zf), [k, k + c], axis=-1)          # sum_l W_l B_l^{-1} [b_l | L_l | I]
     hb, HA, K = np.split(Rprod(Zf), [k, k + c], axis=-1)          # sum_l R_l B_l^{-1} [b_l | L_l | I]
