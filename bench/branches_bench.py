@@ -26,14 +26,12 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
 from hmfreduced.cases import CASES  # noqa: E402
 from hmfreduced.harmonic import balance, floquet  # noqa: E402
-from hmfreduced.model.reduced import second_order_jac  # noqa: E402
 from hmfreduced.solve.simulate import simulate  # noqa: E402
 from hmfreduced.studies.branches import continue_branch  # noqa: E402
 
@@ -50,26 +48,10 @@ def timed(fn, reps=1):
     return best, cpu, out
 
 
-def monodromy(sol):
-    """The monodromy matrix of the second-order model's co-rotating variational equations along an HB orbit
-    (DOP853, rtol 1e-10; dense Jacobians of hmfreduced.model.reduced.second_order_jac)."""
-    p, prob = sol.params, sol.problem()
-    n = p.N + 1
-    S = np.concatenate([[-1.0, -1.0], np.ones(n - 2)] * 2)
-    U = np.vstack([sol.U, sol.eps])
-
-    def rhs(tau, y):
-        q, v, _ = balance.states(U, sol.Omega, np.atleast_1d(sol.Omega * tau), sol.regime)
-        A = second_order_jac(tau, prob._lab(q, v, np.atleast_1d(tau)), *prob.args, prob.gamma_n).dense()[..., 0]
-        return ((S[:, None] * A * S[None, :]) @ y.reshape(2 * n, 2 * n)).ravel()
-    r = solve_ivp(rhs, (0, sol.period), np.eye(2 * n).ravel(), method="DOP853", rtol=1e-10, atol=1e-12)
-    return r.y[:, -1].reshape(2 * n, 2 * n)
-
-
 def hill_vs_monodromy(p, regime):
     s = balance.solve(p, regime, 3, form="second-order")
     t_h, c_h, st = timed(lambda: floquet.stability(s), reps=3)
-    t_m, c_m, Phi = timed(lambda: monodromy(s))
+    t_m, c_m, Phi = timed(lambda: floquet.monodromy(s, rtol=1e-10))
     mono = np.linalg.eigvals(Phi)
     # each Hill multiplier against the nearest of the monodromy's: the refined ones and the block estimates apart,
     # the estimates' differences against their error bars (|mu| T times the exponent's bar)

@@ -243,35 +243,15 @@ def test_stability_against_direct_integration(regime, F, verdict):
         assert st.slow_flow_verdict == "unstable"
 
 
-def _monodromy(sol):
-    """DOP853 monodromy of the co-rotating variational equations along the HB orbit, from the model's dense Jacobians
-    (the reference Hill's method is checked against; no Fourier algebra)."""
-    p, prob = sol.params, sol.problem()
-    second = sol.form == "second-order"
-    nq = p.N + 1 if second else 2
-    S = np.concatenate([[-1.0, -1.0], np.ones(nq - 2)] * 2)
-    U = np.vstack([sol.U, sol.eps]) if second else sol.U
-
-    def A(tau):
-        q, v, _ = balance.states(U, sol.Omega, np.atleast_1d(sol.Omega * tau), sol.regime)
-        y = prob._lab(q, v, np.atleast_1d(tau))
-        J = (reduced.second_order_jac(tau, y, *prob.args, prob.gamma_n).dense() if second
-             else reduced.two_body_jac(tau, y, *prob.args, float(p.gamma_mean)))[..., 0]
-        return S[:, None] * J * S[None, :]
-    n = 2 * nq
-    r = solve_ivp(lambda t, y: (A(t) @ y.reshape(n, n)).ravel(), (0, sol.period), np.eye(n).ravel(), method="DOP853",
-                  rtol=1e-11, atol=1e-13)
-    return r.y[:, -1].reshape(n, n)
-
-
 @pytest.mark.parametrize("form,regime,F,H", [("two-body", "2", 0.8, 3), ("two-body", "2", 0.8, 5), ("two-body", "1b", 0.5, 3),
                                              ("second-order", "2", 0.8, 3), ("second-order", "1b", 0.5, 3)])
 def test_hill_equals_the_monodromy_along_the_same_orbit(form, regime, F, H):
     """Every Floquet multiplier of Hill's method (with its physical exponents sorted out, one per family, the
-    period-doubling pair at the strip's edge included) is the monodromy's, to 1e-6."""
+    period-doubling pair at the strip's edge included) is the monodromy's (DOP853 over one period with the models'
+    dense Jacobians: no Fourier algebra), to 1e-6."""
     p = _weak(N=6, F=F)
     s = balance.solve(p, regime, H, form=form)
-    mono = np.linalg.eigvals(_monodromy(s))
+    mono = np.linalg.eigvals(floquet.monodromy(s))
     if form == "two-body":            # the deviations do not act back: their exact multipliers join the 4 x 4 ones
         g = p.gamma_omega.astype(complex)
         lam = np.concatenate([(-g + np.sqrt(g * g - 4 * p.Kbar)) / 2, (-g - np.sqrt(g * g - 4 * p.Kbar)) / 2])

@@ -374,13 +374,13 @@ class Problem:
             parts.append(np.asarray(U[2:], dtype=float).ravel())
         return np.concatenate(parts)
 
-    def _lab(self, q, v, tau):
-        """The lab-frame state [theta_1, Theta, eps, theta_1', Theta', eps'] of co-rotating samples."""
+    def lab_state(self, q, v, tau):
+        """The lab-frame state [theta_1, Theta, eps, theta_1', Theta', eps'] of co-rotating samples (q, v at tau)."""
         return np.vstack([tau - q[0], tau - q[1], q[2:], 1 - v[0], 1 - v[1], v[2:]])
 
     def accelerations(self, q, v, tau):
         """f(q, v): the co-rotating accelerations (eta'', psi''(, eps_n'')) at the samples."""
-        y = self._lab(q, v, tau)
+        y = self.lab_state(q, v, tau)
         if self.m:
             a = second_order_rhs(tau, y, *self.args, self.gamma_n)[self.m + 2:]
         else:
@@ -390,7 +390,7 @@ class Problem:
 
     def linearization(self, q, v, tau) -> Linearization:
         """df/dq, df/dv at the samples (co-rotating: the core's sign flips cancel in the core block)."""
-        y = self._lab(q, v, tau)
+        y = self.lab_state(q, v, tau)
         M = q.shape[1]
         if not self.m:
             J = two_body_jac(tau, y, *self.args, float(self.params.gamma_mean))

@@ -14,7 +14,7 @@ exponents are the eigenvalues of the constant Jacobian (Hill's method with no ha
 
 Cost: the two-body form's problem is small (4 (2H + 1) after linearisation) and solved densely; its deviations'
 exponents are exact, lambda^2 + gamma_n lambda + Kbar = 0 of (mea), Eq. (15), since they do not act back. In the
-second-order form the deviations couple through m2 and C; up to DENSE_LIMIT unknowns the whole problem is solved
+second-order form the deviations couple through m2 and C; up to DENSE_LIMIT unknowns (linearised) the problem is solved
 densely, beyond it in its block structure (:class:`~hmfreduced.harmonic._bordered.Bordered`): every variable's own
 block is solved first (the core and each deviation alone: exponents good to the coupling, ~1e-3 here), then the
 exponents that can decide -- the core's and the REFINE_CANDIDATES rightmost deviations' -- are refined in the coupled
@@ -34,11 +34,14 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.integrate import solve_ivp
 
+from ..model.reduced import second_order_jac, two_body_jac
 from . import balance
 from ._bordered import Bordered, pencil_solve
 
-__all__ = ["Stability", "stability", "hill_problem", "NEUTRAL_TOL", "DENSE_LIMIT", "REFINE_TOL", "REFINE_CANDIDATES"]
+__all__ = ["Stability", "stability", "hill_problem", "monodromy", "NEUTRAL_TOL", "DENSE_LIMIT", "REFINE_TOL",
+           "REFINE_CANDIDATES"]
 
 # Harmonics of the (eta, psi) perturbation beyond the solution's: Hill's exponents converge geometrically in them
 # (~20x per harmonic at Kbar = 0.1); the slowest are those at the strip's edge (negative multipliers, period
@@ -367,6 +370,44 @@ def _structured_eigs(M0: Bordered, M1: Bordered, degree: int, Om: float):
         if not rest.size or np.max(lam[rest].real) + bar < np.max(out[dev[:k]].real) or k >= dev.size:
             return out, err, exact
         k *= 2
+
+
+# --------------------------------------------------------------------------------- the monodromy (reference)
+def monodromy(sol: balance.HBSolution, *, rtol: float = 1e-11) -> np.ndarray:
+    """The monodromy matrix of the co-rotating variational equations along a harmonic-balance orbit, integrated over
+    one period (scipy's DOP853) with the models' dense Jacobians: the reference Hill's method is checked against.
+
+    Slow (dense 2n x 2n products, n = 2 or N + 1): for tests and benchmarks, not for branches.
+
+    Parameters
+    ----------
+    sol : HBSolution
+        An orbit (regime 1b or 2) without a ``reason``.
+    rtol : float
+        DOP853's relative tolerance (atol 1e-13).
+
+    Returns
+    -------
+    ndarray, shape (2n, 2n)
+        Its eigenvalues are the Floquet multipliers of (eta, psi(, eps_n)); in the two-body form the deviations'
+        are apart (they do not act back: :func:`stability` adds their exact ones).
+    """
+    if sol.reason is not None or sol.regime == "1a":
+        raise ValueError("the monodromy needs an orbit of regime 1b or 2 (the fixed point's exponents are exact)")
+    p, prob = sol.params, sol.problem()
+    second = sol.form == "second-order"
+    nq = p.N + 1 if second else 2
+    S = np.concatenate([[-1.0, -1.0], np.ones(nq - 2)] * 2)          # co-rotating signs of eta, psi
+    U = np.vstack([sol.U, sol.eps]) if second else sol.U
+
+    def rhs(tau, y):
+        q, v, _ = balance.states(U, sol.Omega, np.atleast_1d(sol.Omega * tau), sol.regime)
+        lab = prob.lab_state(q, v, np.atleast_1d(tau))
+        J = (second_order_jac(tau, lab, *prob.args, prob.gamma_n).dense() if second
+             else two_body_jac(tau, lab, *prob.args, float(p.gamma_mean)))[..., 0]
+        return ((S[:, None] * J * S[None, :]) @ y.reshape(2 * nq, 2 * nq)).ravel()
+    r = solve_ivp(rhs, (0.0, sol.period), np.eye(2 * nq).ravel(), method="DOP853", rtol=rtol, atol=1e-13)
+    return r.y[:, -1].reshape(2 * nq, 2 * nq)
 
 
 # --------------------------------------------------------------------------------- verdict
