@@ -27,125 +27,160 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from matplotlib.gridspec import GridSpec  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
-from matplotlib.ticker import PercentFormatter  # noqa: E402
 
 from .._io import atomic_write, finite_tree, json_default  # noqa: E402
 from ..studies.compare import tag  # noqa: E402
-from .style import STYLE, save_figure  # noqa: E402
+from . import style  # noqa: E402
+from .style import STYLE  # noqa: E402
 
 __all__ = ["STYLE", "FIGURES", "NEEDS", "draw", "outputs", "figure_1", "figure_rates", "figure_normalised", "save"]
 
 TWO_PI = 2 * math.pi
 # the closed form drawn as lines and used for the residuals: the paper's printed formulas, as in its figures
 LINE_SOURCE = "paper"
-RATES = (("w_Omega", r"\Omega", "C0", "o"), ("w_Gamma", r"\Gamma", "C3", "s"), ("w_F", "F", "C2", "^"))
+RATES = (("w_Omega", r"\Omega", style.RATE_COLORS["Omega"], "o"), ("w_Gamma", r"\Gamma", style.RATE_COLORS["Gamma"], "s"),
+         ("w_F", "F", style.RATE_COLORS["F"], "^"))
 REGIME_NAMES = {"1a": "regime 1a", "1b": "regime 1b", "2": "regime 2"}
 # the panels each figure draws (Fig. 1 takes its three regimes from the panels of Figs. 2, 3A, 4A)
 NEEDS = {"fig1": ("fig2", "fig3A", "fig4A"), "fig2": ("fig2",), "fig3": ("fig3A", "fig3B", "fig3C"),
          "fig4": ("fig4A", "fig4B", "fig4C")}
 _LETTERS = "abcdefghi"
+# the highest value of viridis used for the Omega-set's lines: its last tenth is too pale on white
+_VIRIDIS_TOP = 0.85
 
 
-def _quick_mark(fig, panels) -> None:
+def _quick_title(panels) -> str:
+    """The first line of a quick figure's title (outside the axes): quick output is never the paper's."""
     quick = [p for p in panels if p.get("quick")]
-    if quick:
-        N = quick[0]["shown"]["params"]["N"]
-        fig.text(0.5, 0.5, f"QUICK MODE (N = {N})\nnot the paper's numbers", ha="center", va="center",
-                 color="C3", alpha=0.25, fontsize=20, fontweight="bold", rotation=30, zorder=20)
+    if not quick:
+        return ""
+    return f"QUICK MODE (N = {quick[0]['shown']['params']['N']}): not the paper's numbers"
 
 
-def _params_label(case: dict, params: dict, *, full: bool = False) -> str:
-    """The caption's parameters as mathtext: K or K-bar as the caption quotes it, <gamma>, F."""
-    parts = [rf"$\bar K = {params['Kbar']:g}$" if case.get("Kbar") is not None else rf"$K = {params['K']:g}$",
-             rf"$\langle\gamma\rangle = {params['gamma_mean']:.2g}$"]
-    if full:
-        parts += [rf"$F = {params['F']:g}$", rf"$\gamma_1 = {params['gamma_1']:g}$", rf"$N = {params['N']}$"]
-    return ", ".join(parts)
+def _suptitle(fig, panels, title: str = "") -> None:
+    text = "\n".join(t for t in (_quick_title(panels), title) if t)
+    if text:
+        fig.suptitle(text)
 
 
-def _letter(ax, i: int) -> None:
-    """Panel letter inside the upper-left corner, on a white ground so that it stays legible."""
-    ax.text(0.025, 0.96, f"({_LETTERS[i]})", transform=ax.transAxes, ha="left", va="top", fontweight="bold",
-            zorder=10, bbox=dict(boxstyle="square,pad=0.1", fc="white", ec="none", alpha=0.85))
+def _params_label(case: dict, params: dict) -> str:
+    """The caption's parameters as mathtext: K or K-bar as the caption quotes it, <gamma>."""
+    return ", ".join([rf"$\bar K = {params['Kbar']:g}$" if case.get("Kbar") is not None else rf"$K = {params['K']:g}$",
+                      rf"$\langle\gamma\rangle = {params['gamma_mean']:.2g}$"])
+
+
+def _run_label(params: dict) -> str:
+    """The rest of a caption's parameters as mathtext: F, gamma_1, N."""
+    return rf"$F = {params['F']:g}$, $\gamma_1 = {params['gamma_1']:g}$, $N = {params['N']}$"
 
 
 # --------------------------------------------------------------------------- Fig. 1
+def _fig1_series(p: dict, regime: str) -> dict:
+    """What Fig. 1 draws for one regime: phases against tau, Theta detrended, the deviations eps_n."""
+    shown = p["shown"]
+    tr = shown["trajectory"]
+    t = np.asarray(tr["t"])
+    th = np.asarray(tr["theta"])                 # oscillator 1, then five Omega-set oscillators
+    Theta = np.asarray(tr["Theta"])
+    s = t - t[0]
+    # phases against tau (the schematic): each on the 2 pi branch nearest the force at the start
+    ph = th - t[0]
+    ph -= TWO_PI * np.round(ph[0] / TWO_PI)
+    # the mean field's phase with its mean motion removed: oscillation of amplitude A
+    dTheta = Theta - np.polyval(np.polyfit(s, Theta, 1), s)
+    eps = th[:, 1:] - Theta[:, None]
+    eps -= TWO_PI * np.round(eps.mean(axis=0) / TWO_PI)
+    A = {src: shown_row(shown, "A")["closed"].get(src) if regime != "1a" else 0.0 for src in shown["sources"]}
+    reached = shown["classification"]["full"]["regime"]
+    notes = [] if regime != "1a" else ["(d): the Omega-set is locked to the force, A = 0"]
+    if reached != regime:
+        notes.append(f"the full model reached regime {reached}, not {regime}")
+    return {"case": p["shown_case"]["name"], "reached": reached, "tau": t, "theta_minus_tau0": ph,
+            "Theta_detrended": dTheta, "eps": eps, "indices": tr["indices"], "gamma": np.asarray(tr["gamma"]), "A": A,
+            "notes": notes}
+
+
+def _fig1_column(fig, gs, j: int, regime: str, p: dict, d: dict) -> list:
+    """The three panels of one regime (column j); returns them, top to bottom."""
+    s = d["tau"] - d["tau"][0]
+    ph, eps, g = d["theta_minus_tau0"], d["eps"], d["gamma"]
+    colors = plt.cm.viridis(np.linspace(0.0, _VIRIDIS_TOP, eps.shape[1]))
+    column = []
+    ax = fig.add_subplot(gs[0, j])
+    column.append(ax)
+    ax.plot(s, ph[:, 0], "k-", lw=2.0, label="oscillator 1")
+    ax.plot(s, s, "--", color="0.45", lw=1.0, label="force")
+    for k in range(1, ph.shape[1]):
+        ax.plot(s, ph[:, k], color=colors[k - 1], lw=0.8, label=r"$\Omega$-set" if k == 1 else None)
+    ax.set_title(f"{REGIME_NAMES[regime]}\n{_params_label(p['shown_case'], p['shown']['params'])}"
+                 + ("" if d["reached"] == regime else f" (reached {d['reached']})"))
+    style.panel_letter(ax, _LETTERS[j])
+    if j == 0:
+        ax.set_ylabel(r"$\theta_n - \tau_0$")
+
+    ax = fig.add_subplot(gs[1, j], sharex=column[0])
+    column.append(ax)
+    ax.plot(s, d["Theta_detrended"], "k-", lw=1.0, label=r"mean-field phase $\Theta$")
+    a = d["A"].get(LINE_SOURCE)
+    if a:
+        for sign in (1, -1):
+            ax.axhline(sign * a, color=style.OKABE_ITO["orange"], ls=":", lw=1.2,
+                       label=r"$\pm A$ (closed form, paper)" if sign > 0 else None)
+    else:
+        ax.set_ylim(-1e-3, 1e-3)
+    style.panel_letter(ax, _LETTERS[3 + j])
+    if j == 0:
+        ax.set_ylabel(r"$\Theta - \langle\Theta′\rangle\tau$")
+
+    ax = fig.add_subplot(gs[2, j], sharex=column[0])
+    column.append(ax)
+    for k in range(eps.shape[1]):
+        ax.plot(s, eps[:, k], color=colors[k], lw=0.9, label=rf"$\gamma_n = {g[k + 1]:.3f}$")
+    ax.set_xlabel(r"$\tau - \tau_0$")
+    style.panel_letter(ax, _LETTERS[6 + j])
+    if j == 0:
+        ax.set_ylabel(r"$\epsilon_n = \theta_n - \Theta$")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.3), ncol=2, fontsize=6, handlelength=1.2,
+              columnspacing=0.8)
+    for ax in column[:2]:
+        ax.tick_params(labelbottom=False)
+    return column
+
+
+@style.styled
 def figure_1(panels: dict):
-    """Fig. 1 from the trajectories of the panels fig2 (shown: regime 1a), fig3A (1b) and fig4A (2)."""
+    """Fig. 1 from the trajectories of the panels fig2 (shown: regime 1a), fig3A (1b) and fig4A (2).
+
+    Parameters
+    ----------
+    panels : dict
+        :func:`hmfreduced.pipeline.panels` data with the keys 'fig2', 'fig3A', 'fig4A'.
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+        Page width (7.0 in): columns regimes 1a, 1b, 2; rows the phases against tau, the mean field's
+        oscillation (amplitude A, Eqs. (25) (A1b) and (32) (A2)) and five deviations eps_n.
+    series : dict
+        Per regime, every number drawn, and 'notes' (the caption's remarks).
+    """
     sources = {"1a": panels["fig2"], "1b": panels["fig3A"], "2": panels["fig4A"]}
-    fig = plt.figure(figsize=(7.0, 5.6))
-    gs = GridSpec(3, 3, figure=fig, height_ratios=[1.3, 1, 1], hspace=0.45, wspace=0.42)
-    series = {}
+    fig = style.figure("page", 6.4)
+    gs = fig.add_gridspec(3, 3, height_ratios=[1.3, 1, 1])
+    series, columns = {}, []
     for j, (regime, p) in enumerate(sources.items()):
-        shown = p["shown"]
-        tr = shown["trajectory"]
-        t = np.asarray(tr["t"])
-        th = np.asarray(tr["theta"])                 # oscillator 1, then five Omega-set oscillators
-        Theta = np.asarray(tr["Theta"])
-        g = np.asarray(tr["gamma"])
-        s = t - t[0]
-        # phases against tau (the schematic): each on the 2 pi branch nearest the force at the start
-        ph = th - t[0]
-        ph -= TWO_PI * np.round(ph[0] / TWO_PI)
-        # the mean field's phase with its mean motion removed: oscillation of amplitude A
-        fit = np.polyfit(s, Theta, 1)
-        dTheta = Theta - np.polyval(fit, s)
-        eps = th[:, 1:] - Theta[:, None]
-        eps -= TWO_PI * np.round(eps.mean(axis=0) / TWO_PI)
-        A = {src: shown_row(shown, "A")["closed"].get(src) if regime != "1a" else 0.0 for src in shown["sources"]}
-        reached = shown["classification"]["full"]["regime"]
-        colors = plt.cm.viridis(np.linspace(0.0, 0.9, eps.shape[1]))
-
-        ax = fig.add_subplot(gs[0, j])
-        ax.plot(s, ph[:, 0], "k-", lw=2.4, label="oscillator 1")
-        ax.plot(s, s, "--", color="0.45", lw=1.0, label="force")
-        for k in range(1, th.shape[1]):
-            ax.plot(s, ph[:, k], color=colors[k - 1], lw=0.8, label=r"$\Omega$-set" if k == 1 else None)
-        ax.set_title(f"{REGIME_NAMES[regime]}: {_params_label(p['shown_case'], shown['params'])}"
-                     + ("" if reached == regime else f"\nreached {reached}"))
-        ax.set_xlabel(r"$\tau - \tau_0$")
-        _letter(ax, j)
-        if j == 0:
-            ax.set_ylabel(r"$\theta_n - \tau_0$")
-
-        ax = fig.add_subplot(gs[1, j])
-        ax.plot(s, dTheta, "k-", lw=1.0, label=r"mean-field phase $\Theta$")
-        a = A.get(LINE_SOURCE)
-        if a:
-            for sign in (1, -1):
-                ax.axhline(sign * a, color="C1", ls=":", lw=1.0,
-                           label=r"$\pm A$ (closed form, paper)" if sign > 0 else None)
-        else:
-            ax.text(0.5, 0.85, r"locked: $A = 0$", transform=ax.transAxes, ha="center", fontsize=7)
-            ax.set_ylim(-1e-3, 1e-3)
-        ax.set_xlabel(r"$\tau - \tau_0$")
-        _letter(ax, 3 + j)
-        if j == 0:
-            ax.set_ylabel(r"$\Theta - \langle\dot\Theta\rangle\tau$")
-
-        ax = fig.add_subplot(gs[2, j])
-        for k in range(eps.shape[1]):
-            ax.plot(s, eps[:, k], color=colors[k], lw=0.9, label=rf"$\gamma_n = {g[k + 1]:.3f}$")
-        ax.set_xlabel(r"$\tau - \tau_0$")
-        _letter(ax, 6 + j)
-        if j == 0:
-            ax.set_ylabel(r"$\epsilon_n = \theta_n - \Theta$")
-        ax.legend(loc="upper left", bbox_to_anchor=(0.0, -0.32), ncol=2, fontsize=6, handlelength=1.2,
-                  columnspacing=0.8)
-        series[regime] = {"case": p["shown_case"]["name"], "reached": reached, "tau": t,
-                          "theta_minus_tau0": ph, "Theta_detrended": dTheta, "eps": eps, "indices": tr["indices"],
-                          "gamma": g, "A": A}
-    h, lab = fig.axes[0].get_legend_handles_labels()
-    h2, lab2 = fig.axes[4].get_legend_handles_labels()        # row 2 of regime 1b: Theta and +-A
-    fig.legend(h + h2, lab + lab2, loc="lower center", bbox_to_anchor=(0.5, 0.955), ncol=5)
-    _quick_mark(fig, sources.values())
+        series[regime] = _fig1_series(p, regime)
+        columns.append(_fig1_column(fig, gs, j, regime, p, series[regime]))
+    h, lab = columns[0][0].get_legend_handles_labels()
+    h2, lab2 = columns[1][1].get_legend_handles_labels()        # row 2 of regime 1b: Theta and +-A
+    style.legend_below(fig, h + h2, 5)
+    _suptitle(fig, sources.values())
     return fig, series
 
 
-
 def shown_row(shown: dict, quantity: str) -> dict:
+    """The error-budget row of ``quantity`` in a panel's validation data (KeyError if there is none)."""
     for r in shown["rows"]:
         if r["quantity"] == quantity:
             return r
@@ -153,104 +188,143 @@ def shown_row(shown: dict, quantity: str) -> dict:
 
 
 # --------------------------------------------------------------------------- rate panels
-def _rates_axes(fig, cell, shown: dict, *, scale: float, ylabel: str, symbol: str):
-    """A rate panel with its residual strip in ``cell`` (a GridSpec cell); returns (ax, strip, series)."""
-    sub = cell.subgridspec(2, 1, height_ratios=[3, 1], hspace=0.06)
-    ax = fig.add_subplot(sub[0])
-    strip = fig.add_subplot(sub[1], sharex=ax)
+def _rate_series(shown: dict, scale: float, symbol: str) -> dict:
+    """Every number a rate panel draws: the rates over the Omega-set sorted by gamma_n, scaled, and the residuals."""
     per = shown["per_n"]
     g = np.asarray(per["gamma"], dtype=float)[1:]
     order = np.argsort(g, kind="stable")
     series = {"gamma_n": g[order]}
+
+    def omega_set(key):
+        return np.asarray(per[key], dtype=float)[1:][order]
+    for key, *_ in RATES:
+        name = key.replace("w_", f"{symbol}_")
+        full = omega_set(f"{key}_full")
+        series[f"{name}_full"] = full / scale
+        series[f"{name}_full_err"] = omega_set(f"{key}_full_err") / scale
+        series[f"{name}_reduced"] = omega_set(f"{key}_reduced_two_body") / scale
+        for src in map(tag, shown["sources"]):
+            series[f"{name}_{src}"] = omega_set(f"{key}_{src}") / scale
+        rms = float(np.sqrt(np.mean(full ** 2)))
+        line = omega_set(f"{key}_{LINE_SOURCE}")
+        series[f"resid_{key[2:]}_{LINE_SOURCE}"] = (full - line) / rms if rms > 0 else np.full_like(full, np.nan)
+    return series
+
+
+def _rates_axes(fig, cell, shown: dict, *, scale: float, ylabel: str, symbol: str, labels: bool = True):
+    """A rate panel with its residual strip in ``cell`` (a GridSpec cell); returns (ax, strip, series)."""
+    sub = cell.subgridspec(2, 1, height_ratios=[3, 1], hspace=0.0)
+    ax = fig.add_subplot(sub[0])
+    strip = fig.add_subplot(sub[1], sharex=ax)
+    series = _rate_series(shown, scale, symbol)
+    g = series["gamma_n"]
     for key, sym, color, marker in RATES:
         name = key.replace("w_", f"{symbol}_")
-        full = np.asarray(per[f"{key}_full"], dtype=float)[1:][order]
-        err = np.asarray(per[f"{key}_full_err"], dtype=float)[1:][order]
-        red = np.asarray(per[f"{key}_reduced_two_body"], dtype=float)[1:][order]
-        line = np.asarray(per[f"{key}_{LINE_SOURCE}"], dtype=float)[1:][order]
-        ax.plot(g[order], line / scale, "-", color=color, lw=1.1)
-        ax.plot(g[order], full / scale, marker, color=color, ms=3.2, ls="none")
-        ax.plot(g[order], red / scale, marker, color=color, ms=5.5, mfc="none", mew=0.6, ls="none")
-        rms = float(np.sqrt(np.mean(full ** 2)))
-        resid = (full - line) / rms if rms > 0 else np.full_like(full, np.nan)
-        strip.plot(g[order], resid, marker, color=color, ms=2.6, ls="none")
-        series[f"{name}_full"] = full / scale
-        series[f"{name}_full_err"] = err / scale
-        series[f"{name}_reduced"] = red / scale
-        for src in map(tag, shown["sources"]):
-            series[f"{name}_{src}"] = np.asarray(per[f"{key}_{src}"], dtype=float)[1:][order] / scale
-        series[f"resid_{key[2:]}_{LINE_SOURCE}"] = resid
+        ax.plot(g, series[f"{name}_{LINE_SOURCE}"], "-", color=color, lw=1.1)
+        ax.plot(g, series[f"{name}_full"], marker, color=color, ms=3.0, ls="none")
+        ax.plot(g, series[f"{name}_reduced"], marker, color=color, ms=5.0, mfc="none", mew=0.6, ls="none")
+        strip.plot(g, series[f"resid_{key[2:]}_{LINE_SOURCE}"], marker, color=color, ms=2.4, ls="none")
     ax.axhline(0, color="0.75", lw=0.6, zorder=0)
     strip.axhline(0, color="0.75", lw=0.6, zorder=0)
-    ax.set_ylabel(ylabel)
-    strip.set_ylabel("full − paper\n[% of rms]", fontsize=6.5)
-    strip.yaxis.set_major_formatter(PercentFormatter(xmax=1.0, decimals=None))
+    if labels:
+        ax.set_ylabel(ylabel)
+        strip.set_ylabel("full − paper\n[% of rms]", fontsize=6.5)
+    style.percent_axis(strip.yaxis)
     strip.set_xlabel(r"$\gamma_n$")
     ax.tick_params(labelbottom=False)
     lim = np.nanmax(np.abs(np.concatenate([series[f"resid_{k[2:]}_{LINE_SOURCE}"] for k, *_ in RATES])))
     if np.isfinite(lim) and lim > 0:
-        strip.set_ylim(-1.15 * lim, 1.15 * lim)
+        strip.set_ylim(-1.25 * lim, 1.25 * lim)
     return ax, strip, series
 
 
-def _rate_legend(fig, symbol: str, y: float) -> None:
-    """One legend for the figure, under the last residual strip (off the data)."""
-    handles = []
-    for key, sym, color, marker in RATES:
-        handles.append(Line2D([], [], color=color, marker=marker, ms=3.5, lw=1.1,
-                              label=rf"${symbol}_n^{{{sym}}}$"))
+def _rate_legend(fig, symbol: str, ncol: int) -> None:
+    """One legend for the figure, under every panel (off the data)."""
+    handles = [Line2D([], [], color=color, marker=marker, ms=3.5, lw=1.1, label=rf"${symbol}_n^{{{sym}}}$")
+               for key, sym, color, marker in RATES]
     handles += [Line2D([], [], color="0.3", lw=1.1, label="closed form (paper)"),
-                Line2D([], [], color="0.3", marker="o", ls="none", ms=3.2, label="full model"),
-                Line2D([], [], color="0.3", marker="o", ls="none", ms=5.5, mfc="none", mew=0.6,
+                Line2D([], [], color="0.3", marker="o", ls="none", ms=3.0, label="full model"),
+                Line2D([], [], color="0.3", marker="o", ls="none", ms=5.0, mfc="none", mew=0.6,
                        label="reduced model (first order)")]
-    fig.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, y), ncol=3, handlelength=1.6,
-               columnspacing=1.2)
+    style.legend_below(fig, handles, ncol)
 
 
 def _substitution_note(p: dict) -> str:
     cap = p["caption"]
     reached = cap["classification"]["full"]["regime"]
-    return (f"The caption's parameters ({_params_label(p['case'], cap['params'])}) reach regime {reached}, "
-            f"not {p['regime']}:\n(reg1a) needs " + r"$\langle\gamma\rangle < k = \bar K/(N-1)$"
-            + f"; drawn at {_params_label(p['shown_case'], p['shown']['params'])}.")
+    return (f"The caption's parameters (Kbar = {cap['params']['Kbar']:g}, <gamma> = {cap['params']['gamma_mean']:.2g}) "
+            f"reach regime {reached}, not {p['regime']}: (reg1a) needs <gamma> < k = Kbar/(N-1); drawn at "
+            f"Kbar = {p['shown']['params']['Kbar']:g}, <gamma> = {p['shown']['params']['gamma_mean']:.2g}.")
 
 
+@style.styled
 def figure_rates(panel: dict):
-    """Fig. 2: the rates of regime 1a against gamma_n, with the residual strip."""
+    """Fig. 2: the rates of regime 1a against gamma_n (Eqs. (36) (w1a)), with the residual strip.
+
+    Parameters
+    ----------
+    panel : dict
+        The panel 'fig2' of :func:`hmfreduced.pipeline.panels`.
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+        Column width (3.4 in).
+    data : dict
+        'panel', 'series' (every number drawn) and 'notes' (the caption's remarks: a substitution of the
+        caption's parameters is said there, not in the axes).
+    """
     shown = panel["shown"]
-    fig = plt.figure(figsize=(4.6, 4.0))
-    gs = GridSpec(1, 1, figure=fig)
+    fig = style.figure("column", 3.9)
+    gs = fig.add_gridspec(1, 1)
     ax, strip, series = _rates_axes(fig, gs[0], shown, scale=1.0, ylabel=r"$w_n$", symbol="w")
-    ax.set_title(f"{REGIME_NAMES[panel['regime']]}: {_params_label(panel['shown_case'], shown['params'], full=True)}")
-    _rate_legend(fig, "w", 0.0)
-    if panel["substituted"]:
-        fig.text(0.5, -0.11, _substitution_note(panel), ha="center", va="top", fontsize=7, color="C3")
-    _quick_mark(fig, [panel])
-    return fig, {"panel": panel, "series": series}
+    ax.set_title(f"{REGIME_NAMES[panel['regime']]}: {_params_label(panel['shown_case'], shown['params'])}\n"
+                 f"{_run_label(shown['params'])}")
+    _rate_legend(fig, "w", 2)
+    _suptitle(fig, [panel])
+    notes = [_substitution_note(panel)] if panel["substituted"] else []
+    return fig, {"panel": panel, "series": series, "notes": notes}
 
 
+@style.styled
 def figure_normalised(panels: dict, names: tuple):
-    """Figs. 3, 4: u_n = 2 w_n / A^2 (A from the paper's closed form) against gamma_n, one panel per case."""
-    fig = plt.figure(figsize=(4.6, 9.4))
-    gs = GridSpec(len(names), 1, figure=fig, hspace=0.42)
+    """Figs. 3, 4: u_n = 2 w_n / A^2 (A from the paper's closed form) against gamma_n, one panel per case.
+
+    Parameters
+    ----------
+    panels : dict
+        :func:`hmfreduced.pipeline.panels` data with the keys ``names``.
+    names : tuple of str
+        The cases A, B, C of the figure ('fig3A', ... or 'fig4A', ...).
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+        Page width (7.0 in), the cases side by side: Eqs. (38) (w1b) or (40) (w2) with Eq. (25) (A1b) or (32) (A2).
+    data : dict
+        Per case: 'panel', 'series', 'A', 'A_source' and 'notes'.
+    """
+    fig = style.figure("page", 3.5)
+    gs = fig.add_gridspec(1, len(names))
     data = {}
     for i, name in enumerate(names):
         p = panels[name]
         shown = p["shown"]
         A = shown_row(shown, "A")["closed"][LINE_SOURCE]
-        ax, strip, series = _rates_axes(fig, gs[i], shown, scale=A * A / 2, ylabel=r"$u_n = 2w_n/A^2$", symbol="u")
+        ax, strip, series = _rates_axes(fig, gs[i], shown, scale=A * A / 2, ylabel=r"$u_n = 2w_n/A^2$", symbol="u",
+                                        labels=i == 0)
         reached = shown["classification"]["full"]["regime"]
         title = f"({_LETTERS[i]}) case {name[-1]}: {_params_label(p['shown_case'], shown['params'])}"
+        notes = []
         if reached != p["regime"]:
-            title += f" (full model reached {reached}!)"
+            title += f"\n(full model: regime {reached})"
+            notes.append(f"the full model reached regime {reached}, not {p['regime']}")
         ax.set_title(title, loc="left")
-        data[name] = {"panel": p, "series": series, "A": A, "A_source": LINE_SOURCE}
-    _rate_legend(fig, "u", 0.07)
+        data[name] = {"panel": p, "series": series, "A": A, "A_source": LINE_SOURCE, "notes": notes}
+    _rate_legend(fig, "u", 6)
     first = panels[names[0]]
-    regime = first["regime"]
-    fig.suptitle(f"{REGIME_NAMES[regime]}, $F = {first['shown']['params']['F']:g}$, "
-                 f"$N = {first['shown']['params']['N']}$", y=0.93)
-    _quick_mark(fig, [panels[n] for n in names])
+    _suptitle(fig, [panels[n] for n in names], f"{REGIME_NAMES[first['regime']]}, $F = {first['shown']['params']['F']:g}$, "
+              f"$N = {first['shown']['params']['N']}$")
     return fig, data
 
 
@@ -272,11 +346,7 @@ def save(fig, outdir, stem: str, data: dict, tables: dict | None = None, *, quic
     file atomically."""
     outdir = Path(outdir)
     paths = []
-    for ext in ("png", "pdf"):
-        p = outdir / f"{stem}.{ext}"
-        save_figure(fig, p, close=False)
-        paths.append(p)
-    plt.close(fig)
+    paths += style.save_both(fig, outdir / stem)
     text = json.dumps(finite_tree({"quick": quick, "inputs": inputs, **data}), default=json_default, indent=1,
                       allow_nan=False)
     p = outdir / f"{stem}.json"
@@ -323,5 +393,4 @@ def draw(stem: str, panels: dict, outdir, *, inputs: str | None = None) -> list[
     if stem not in FIGURES:
         raise ValueError(f"unknown figure {stem!r}; known: {', '.join(FIGURES)}")
     quick = any(panels[n].get("quick") for n in NEEDS[stem])
-    with plt.style.context(STYLE):
-        return FIGURES[stem](panels, outdir, quick=quick, inputs=inputs)
+    return FIGURES[stem](panels, outdir, quick=quick, inputs=inputs)

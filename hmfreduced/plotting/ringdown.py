@@ -1,6 +1,13 @@
 """The ring-down figure: energies, libration amplitude and backbone, full vs reduced vs closed forms.
 
-Drawn from the figure data of :func:`hmfreduced.studies.ringdown.figure_data` (as committed in figures/ringdown.json).
+Drawn from the figure data of :func:`hmfreduced.studies.ringdown.figure_data` (as committed in figures/ringdown.json),
+in the package's style (:mod:`.style`): page width, one column per case; the top row the energy E and the kinetic
+energies of oscillator 1 and of the Omega-set (log scale), the middle row the libration amplitude a of
+phi = theta_1 - Theta against time with the slow flow J = J0 exp(-gamma_phi tau), the bottom row the libration
+frequency against a with the backbone pi sqrt(K)/(2 K(sin^2(a/2))) and its damped form. Symbols: the full model;
+thin lines: the reduced model; dashed: the closed forms. A case whose relative mode is overdamped has no
+libration: its two lower panels are replaced by a note (no empty axes). Square roots are written with the
+character √ or a power 1/2, not mathtext's square-root command, whose radical is a STIX glyph (the style's fonts are DejaVu).
 """
 
 from __future__ import annotations
@@ -11,16 +18,36 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
 
-from .style import save_figure  # noqa: E402
+from . import style  # noqa: E402
 
-__all__ = ["ringdown_arrays", "draw_ringdown"]
+__all__ = ["ringdown_arrays", "draw_ringdown", "ringdown_figure"]
+
+#: colours of the quantities drawn (the model is told by the line style: symbols, thin line, dashed)
+COLORS = {"E": style.OKABE_ITO["black"], "E1": style.OKABE_ITO["blue"], "E_Omega": style.OKABE_ITO["orange"],
+          "phi": style.OKABE_ITO["reddish purple"]}
+# every DECIMATE-th energy sample of the full model is drawn as a symbol (the curve has ~800)
+_DECIMATE = 8
+# the energy axis spans this many decades below the largest energy: the late decay stays readable
+_DECADES = 9
+# energies are drawn on a log axis: zero (a model that has no such energy left) is drawn at the floor
+_FLOOR = 1e-300
 
 
 def ringdown_arrays(d):
-    """Lists from the JSON (None for NaN) back to float arrays, recursively."""
+    """Lists from the JSON (None for NaN) back to float arrays, recursively.
+
+    Parameters
+    ----------
+    d : dict, list or scalar
+        One case of figures/ringdown.json.
+
+    Returns
+    -------
+    The same structure with the numeric lists as ``numpy.ndarray`` (the comparison left as it is).
+    """
     if isinstance(d, dict):
         return {k: (ringdown_arrays(v) if k != "comparison" else v) for k, v in d.items()}
     if isinstance(d, list) and d and all(isinstance(x, (int, float)) or x is None for x in d):
@@ -28,63 +55,106 @@ def ringdown_arrays(d):
     return d
 
 
-def draw_ringdown(data: list, out_base: Path) -> list[Path]:
-    """The ring-down figure (one column per case of :func:`hmfreduced.ringdown.figure_cases`)."""
+def _energies(ax, d) -> None:
+    f, r, c = d["full"], d["reduced"], d["closed"]
+    for key in ("E", "E1", "E_Omega"):
+        ax.semilogy(f["tau"][::_DECIMATE], np.maximum(f[key][::_DECIMATE], _FLOOR), "o", ms=2.0, color=COLORS[key])
+        ax.semilogy(r["tau"], np.maximum(r[key], _FLOOR), "-", lw=0.7, color=COLORS[key])
+    ax.semilogy(c["tau"], c["E"], "--", color="k", lw=1.1)
+    if c["rotating"] and np.isfinite(c["tau_c"]):
+        ax.axvline(c["tau_c"], color="0.5", ls=":", lw=1.0)
+    top = max(np.max(f["E"]), np.max(r["E"]))
+    ax.set_ylim(top * 10.0 ** -_DECADES, top * 3)
 
+
+def _libration(a1, a2, d) -> None:
+    f, r, c = d["full"], d["reduced"], d["closed"]
+    a1.semilogy(f["lib_tau"], f["lib_a"], "o", ms=2.0, color=COLORS["phi"])
+    a1.semilogy(r["lib_tau"], r["lib_a"], "-", lw=0.8, color=COLORS["phi"])
+    ok = np.isfinite(c["a"])
+    if ok.any():
+        a1.semilogy(c["tau"][ok], c["a"][ok], "--", color="k", lw=1.1)
+    a2.plot(f["lib_a"], f["lib_omega"], "o", ms=2.0, color=COLORS["phi"])
+    a2.plot(r["lib_a"], r["lib_omega"], "-", lw=0.8, color=COLORS["phi"])
+    a2.plot(c["a_grid"], c["backbone"], "--", color="k", lw=1.1)
+    a2.plot(c["a_grid"], c["backbone_damped"], ":", color="k", lw=1.1)
+    a2.set_xlim(0, math.pi)
+
+
+def _overdamped_note(ax, d) -> None:
+    """The note that replaces the lower panels of a case without libration (an axes without axis: no data)."""
+    roots = np.array([complex(*r) for r in d["comparison"]["closed"]["full"]["roots"]])
+    slow = roots[np.argmax(roots.real)]
+    ax.axis("off")
+    ax.text(0.5, 0.5, "no libration:\nthe relative mode is\noverdamped, "
+            + r"$\gamma_\phi > 2$√$K$" + f"\n(slowest linear decay\nrate {-slow.real:.3g})",
+            ha="center", va="center", transform=ax.transAxes)
+
+
+def _legend(fig) -> None:
+    handles = [Line2D([], [], color=COLORS["E"], lw=1.1, label=r"$E$"),
+               Line2D([], [], color=COLORS["E1"], lw=1.1, label=r"kinetic energy of oscillator 1"),
+               Line2D([], [], color=COLORS["E_Omega"], lw=1.1, label=r"kinetic energy of the $\Omega$-set"),
+               Line2D([], [], color=COLORS["phi"], lw=1.1, label=r"$\phi = \theta_1 - \Theta$: amplitude, frequency"),
+               Line2D([], [], color="0.3", marker="o", ms=2.5, ls="none", label="full model"),
+               Line2D([], [], color="0.3", lw=0.7, label="reduced model"),
+               Line2D([], [], color="k", ls="--", lw=1.1, label="closed form (backbone, slow flow)"),
+               Line2D([], [], color="k", ls=":", lw=1.1, label=r"damped backbone $\times(1 - \gamma_\phi^2/4K)^{1/2}$"),
+               Line2D([], [], color="0.5", ls=":", lw=1.0, label="capture (closed form)")]
+    style.legend_below(fig, handles, 3)
+
+
+@style.styled
+def ringdown_figure(data: list):
+    """The ring-down figure (one column per case of :func:`hmfreduced.studies.ringdown.figure_cases`).
+
+    Parameters
+    ----------
+    data : list of dict
+        The cases of figures/ringdown.json, through :func:`ringdown_arrays`.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Page width (7.0 in).
+    """
     n = len(data)
-    fig, ax = plt.subplots(3, n, figsize=(3.6 * n, 9.0), squeeze=False)
+    fig = style.figure("page", 6.6)
+    gs = fig.add_gridspec(3, n)
     for j, d in enumerate(data):
-        a0, a1, a2 = ax[0, j], ax[1, j], ax[2, j]
-        f, r, c = d["full"], d["reduced"], d["closed"]
-        for key, col, lab in (("E", "k", "E"), ("E1", "C0", "osc. 1 kinetic"), ("E_Omega", "C1", "Omega-set kinetic")):
-            a0.semilogy(f["tau"][::8], np.maximum(f[key][::8], 1e-300), "o", ms=2.5, color=col, label=f"{lab} (full)")
-            a0.semilogy(r["tau"], np.maximum(r[key], 1e-300), "-", lw=0.7, color=col, label=f"{lab} (reduced)")
-        a0.semilogy(c["tau"], c["E"], "--", color="k", lw=1.2, label=f"E closed: {c['E_kind']}")
-        if c["rotating"] and np.isfinite(c["tau_c"]):
-            a0.axvline(c["tau_c"], color="gray", ls=":", lw=1)
-            a0.text(c["tau_c"], a0.get_ylim()[1], " capture", va="top", fontsize=7, color="gray")
-        top = max(np.max(f["E"]), np.max(r["E"]))
-        a0.set_ylim(top * 1e-9, top * 3)
-        a0.set_title(f"{d['name']} (regime {d['regime']})", fontsize=9)
-        a0.set_xlabel("tau - tau_off")
+        a0 = fig.add_subplot(gs[0, j])
+        _energies(a0, d)
+        a0.set_title(f"{d['name']} (regime {d['regime']})")
+        a0.set_xlabel(r"$\tau - \tau_\mathrm{off}$")
+        style.panel_letter(a0, "abcdefgh"[j])
         if j == 0:
             a0.set_ylabel("energy")
+        if len(d["full"]["lib_a"]) == 0:
+            _overdamped_note(fig.add_subplot(gs[1:, j]), d)
+            continue
+        a1, a2 = fig.add_subplot(gs[1, j]), fig.add_subplot(gs[2, j])
+        _libration(a1, a2, d)
+        a1.set_xlabel(r"$\tau - \tau_\mathrm{off}$")
+        a2.set_xlabel(r"amplitude $a$ of $\phi$")
         if j == 0:
-            a0.legend(fontsize=5.5, loc="upper right")
-        if len(f["lib_a"]):
-            a1.semilogy(f["lib_tau"], f["lib_a"], "o", ms=2.5, color="C0", label="full (turning points)")
-            a1.semilogy(r["lib_tau"], r["lib_a"], "-", lw=0.8, color="C3", label="reduced")
-            ok = np.isfinite(c["a"])
-            if ok.any():
-                a1.semilogy(c["tau"][ok], c["a"][ok], "--", color="k", label="slow flow J0 exp(-gamma_phi tau)")
-            else:
-                a1.text(0.5, 0.9, "relative mode overdamped: no slow flow", ha="center", transform=a1.transAxes,
-                        fontsize=7)
-            a1.legend(fontsize=6)
-            a2.plot(f["lib_a"], f["lib_omega"], "o", ms=2.5, color="C0", label="full")
-            a2.plot(r["lib_a"], r["lib_omega"], "-", lw=0.8, color="C3", label="reduced")
-            a2.plot(c["a_grid"], c["backbone"], "--", color="k", label="backbone pi sqrt(K)/(2K(m))")
-            a2.plot(c["a_grid"], c["backbone_damped"], ":", color="k", label="x sqrt(1 - gamma_phi^2/4K)")
-            a2.set_xlim(0, math.pi)
-            a2.legend(fontsize=6)
-        else:
-            roots = np.array([complex(*r) for r in d["comparison"]["closed"]["full"]["roots"]])
-            slow = roots[np.argmax(roots.real)]
-            msg = ("relative mode overdamped (gamma_phi > 2 sqrt(K)):\nno libration. Linear two-body roots\n"
-                   + ", ".join(f"{r.real:.3g}{r.imag:+.3g}i" for r in roots if r.imag >= 0)
-                   + f"\n(slowest decay {-slow.real:.3g})")
-            for a_ in (a1, a2):
-                a_.text(0.5, 0.5, msg, ha="center", va="center", transform=a_.transAxes, fontsize=7)
-        a1.set_xlabel("tau - tau_off")
-        a2.set_xlabel("libration amplitude a of theta_1 - Theta")
-        if j == 0:
-            a1.set_ylabel("amplitude a")
-            a2.set_ylabel("frequency omega")
-    fig.tight_layout()
-    paths = []
-    for ext in ("png", "pdf"):
-        p = out_base.with_suffix(f".{ext}")
-        save_figure(fig, p, dpi=130, close=False)
-        paths.append(p)
-    plt.close(fig)
-    return paths
+            a1.set_ylabel(r"libration amplitude $a$")
+            a2.set_ylabel(r"frequency $\omega$")
+    _legend(fig)
+    return fig
+
+
+def draw_ringdown(data: list, out_base: Path) -> list[Path]:
+    """Draw :func:`ringdown_figure` to ``out_base``.png (300 dpi) and .pdf.
+
+    Parameters
+    ----------
+    data : list of dict
+        As for :func:`ringdown_figure`.
+    out_base : Path
+        The files' path without suffix.
+
+    Returns
+    -------
+    list of Path
+    """
+    return style.save_both(ringdown_figure(data), Path(out_base))

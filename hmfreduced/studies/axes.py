@@ -20,7 +20,7 @@ import numpy as np
 
 from ..params import Params
 
-__all__ = ["AXES", "RAMPABLE", "point_params", "parse_axis", "check_axes", "axis_attrs", "is_log"]
+__all__ = ["AXES", "RAMPABLE", "Axis", "point_params", "parse_axis", "check_axes", "axis_attrs", "is_log", "axis_is_log"]
 
 AXES = ("F", "K", "Kbar", "gamma1", "gamma_mean", "sigma_gamma", "N")
 #: the axes a state can be carried along (N changes the state's size)
@@ -82,8 +82,44 @@ def point_params(base: Params, **values) -> Params:
     return p
 
 
-def parse_axis(text: str) -> tuple[str, np.ndarray]:
-    """'NAME=lo:hi:n[:log]' -> (NAME, n values from lo to hi, evenly or log-spaced); ValueError (one line)."""
+class Axis(tuple):
+    """An axis: the pair (name, values), which unpacks as one, and its spacing ``log`` (True, False, or None:
+    not said). The spacing comes from the axis specification (``NAME=lo:hi:n:log``), so a log axis of two points
+    is drawn as one (two values alone cannot tell)."""
+
+    def __new__(cls, name: str, values, log: bool | None = None):
+        self = super().__new__(cls, (name, values))
+        self.log = log
+        return self
+
+    @property
+    def name(self) -> str:
+        return self[0]
+
+    @property
+    def values(self) -> np.ndarray:
+        return self[1]
+
+
+def parse_axis(text: str) -> Axis:
+    """'NAME=lo:hi:n[:log]' -> (NAME, n values from lo to hi, evenly or log-spaced); ValueError (one line).
+
+    Parameters
+    ----------
+    text : str
+        ``NAME=lo:hi:n`` (evenly spaced) or ``NAME=lo:hi:n:log`` (geometric), NAME in :data:`AXES`.
+
+    Returns
+    -------
+    Axis
+        Unpacks as ``name, values``; ``.log`` is the spacing asked for.
+
+    Examples
+    --------
+    >>> name, values = ax = parse_axis("F=1:100:2:log")
+    >>> name, values.tolist(), ax.log
+    ('F', [1.0, 100.0], True)
+    """
     try:
         name, rng = text.split("=", 1)
         parts = rng.split(":")
@@ -109,7 +145,7 @@ def parse_axis(text: str) -> tuple[str, np.ndarray]:
         values = np.round(values)
         if np.any(values < 2) or np.unique(values).size != values.size:
             raise ValueError(f"axis {text!r}: N values must be distinct integers >= 2, got {values.astype(int).tolist()}")
-    return name, values
+    return Axis(name, values, log)
 
 
 def check_axes(base: Params, axes) -> None:
@@ -140,11 +176,30 @@ def _corners(arrays):
     return [(v,) + rest for v in (arrays[0].min(), arrays[0].max()) for rest in _corners(arrays[1:])]
 
 
-def axis_attrs(axis: str) -> dict:
+def axis_attrs(axis: str, values=None, log: bool | None = None) -> dict:
+    """CF-style attributes of an axis coordinate: long name, units and (given its values) its spacing.
+
+    Parameters
+    ----------
+    axis : str
+        A name of :data:`AXES`.
+    values : array_like, optional
+        The axis's values.
+    log : bool, optional
+        Whether the axis is log-spaced (None: inferred from ``values`` by :func:`is_log`).
+
+    Returns
+    -------
+    dict
+        'long_name', 'units' and, with ``values``, 'spacing' ('log' or 'linear').
+    """
     names = {"F": "force amplitude F", "K": "coupling K", "Kbar": "coupling Kbar = (N-1) K / N",
              "gamma1": "damping gamma_1 of oscillator 1", "gamma_mean": "mean damping <gamma> of the Omega-set",
              "sigma_gamma": "standard deviation sigma_gamma of the Omega-set damping", "N": "number of oscillators N"}
-    return {"long_name": names[axis], "units": "1"}
+    attrs = {"long_name": names[axis], "units": "1"}
+    if values is not None:
+        attrs["spacing"] = "log" if (is_log(values) if log is None else log) else "linear"
+    return attrs
 
 
 def is_log(v) -> bool:
@@ -154,3 +209,15 @@ def is_log(v) -> bool:
         return False
     d = np.diff(np.log(v))
     return bool(np.allclose(d, d[0], rtol=1e-6))
+
+
+def axis_is_log(ds, name: str) -> bool:
+    """Whether the axis ``name`` of a sweep or atlas Dataset is log-spaced: its coordinate's 'spacing' attribute
+    (written from the axis specification), else the atlas's 'x_log'/'y_log', else :func:`is_log` of its values."""
+    spacing = ds[name].attrs.get("spacing")
+    if spacing is not None:
+        return spacing == "log"
+    for which in ("x", "y"):
+        if ds.attrs.get(f"{which}_axis") == name and f"{which}_log" in ds.attrs:
+            return bool(ds.attrs[f"{which}_log"])
+    return is_log(ds[name].values)
