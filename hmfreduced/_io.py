@@ -1,5 +1,8 @@
 """Atomic writes (files and folders) and JSON conversion: the one place where the package writes results.
 
+Also the package's one progress bar (:func:`progress_bar`: ``tqdm.auto``, a widget in a notebook, a bar on a
+terminal, nothing when stderr is a file or a pipe) and its netCDF writer (:func:`write_netcdf`, compressed).
+
 Every result file is written by :func:`atomic_write` (a temporary file in the same folder, renamed into place) and
 every result folder (a zarr store) by :func:`atomic_dir`, so an interruption or a full disk never leaves a partial
 output. Also the guards a command runs *before* its work, so that bad input never costs a computation:
@@ -12,6 +15,7 @@ from __future__ import annotations
 import errno
 import os
 import shutil
+import sys
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
@@ -20,7 +24,14 @@ from typing import IO
 import numpy as np
 
 __all__ = ["atomic_write", "atomic_write_text", "atomic_dir", "json_default", "OutputError", "check_output_path", "write_or_keep",
-           "available_memory", "require_memory", "format_bytes", "finite_tree"]
+           "available_memory", "require_memory", "format_bytes", "finite_tree", "netcdf_bytes", "write_netcdf",
+           "NETCDF_GZIP_LEVEL", "progress_bar"]
+
+#: gzip level of the numeric variables of every netCDF-4 file the package writes (with the shuffle filter). Measured
+#: on a trajectory of 10001 samples x 100 oscillators (simulate --case fig3A --every 0.05): 16.3 MB uncompressed,
+#: 12.9 MB at level 4 in 0.8 s, 12.8 MB at level 9 in 3.7 s, 15.3 MB at level 4 without shuffle. The float64 phases'
+#: low mantissa bits are noise, so lossless compression gains ~20 % on trajectories (far more on sweeps and atlases).
+NETCDF_GZIP_LEVEL = 4
 
 
 def atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) -> None:
@@ -192,3 +203,57 @@ def finite_tree(v):
     if isinstance(v, np.generic):
         return v.item()
     return v
+
+
+def netcdf_bytes(ds) -> bytes:
+    """An ``xarray.Dataset`` as netCDF-4 bytes (h5netcdf), every numeric array compressed (shuffle + gzip).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+
+    Returns
+    -------
+    bytes
+    """
+    enc = {k: {"compression": "gzip", "compression_opts": NETCDF_GZIP_LEVEL, "shuffle": True}
+           for k, v in ds.variables.items() if v.dtype.kind in "fiu" and v.ndim and v.size}
+    return bytes(ds.to_netcdf(engine="h5netcdf", encoding=enc))
+
+
+def write_netcdf(ds, path: str | os.PathLike) -> None:
+    """Write ``ds`` to ``path`` as a compressed netCDF-4 file (:func:`netcdf_bytes`), atomically.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+    path : path
+    """
+    data = netcdf_bytes(ds)
+    atomic_write(path, lambda fh: fh.write(data))
+
+
+def progress_bar(total: float, *, desc: str, unit: str, **kwargs):
+    """The package's progress bar: ``tqdm.auto`` on stderr, tqdm deciding whether to show it (``disable=None``).
+
+    In a Jupyter notebook it is a widget (tqdm.notebook: the kernel's stderr is no terminal, and a notebook
+    shows the bar anyway); on a terminal a text bar; nothing when stderr is a file or a pipe (a log, a batch job).
+    Callers decide whether progress is wanted at all (``RunOptions.progress``) and otherwise make no bar.
+
+    Parameters
+    ----------
+    total : float
+        The bar's total (``update(n)`` advances it).
+    desc, unit : str
+        Its label and unit.
+    **kwargs
+        Passed to ``tqdm`` (``bar_format``, ``leave``, ...).
+
+    Returns
+    -------
+    tqdm.auto.tqdm
+        A bar (a disabled one where tqdm shows none: its ``update`` and ``close`` do nothing).
+    """
+    from tqdm.auto import tqdm  # tqdm.auto picks the notebook widget when imported in a kernel
+
+    return tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, disable=None, **kwargs)

@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from . import derive
-from ._io import atomic_write_text, finite_tree, json_default
+from ._io import atomic_write_text, finite_tree, json_default, progress_bar
 from .cases import CASES, SUBSTITUTES, Case
 from .model.full import order_parameter
 from .plotting import figures as plotting
@@ -296,11 +296,9 @@ def _compute_all(todo: dict, quick: bool, workers: _Workers, say) -> dict:
 
 
 def _bar(total: int, desc: str, unit: str):
-    """A tqdm bar with an ETA on stderr when it is a terminal (else None: the one-line logs remain)."""
-    if not sys.stderr.isatty():
-        return None
-    from tqdm import tqdm
-    return tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, leave=False)
+    """The package's progress bar with an ETA (:func:`hmfreduced._io.progress_bar`: a notebook widget, a terminal
+    bar, nothing on a file or pipe, where the one-line logs remain)."""
+    return progress_bar(total, desc=desc, unit=unit, leave=False)
 
 
 def panels(names=PANELS, *, quick: bool = False, workers=DEFAULT_WORKERS, progress=print) -> dict:
@@ -487,8 +485,8 @@ def run_all(*, quick: bool = False, outdir=None, check_derivations: bool = True,
             written += _unless_current(figdir / "ringdown.json", [figdir / "ringdown.png", figdir / "ringdown.pdf"],
                                        lambda: ringdown_figure(figdir, recompute=False, say=say), say)
             adir = summary.parent / "atlas"
-            written += _unless_current(adir / ATLAS_DATA, [adir / "regime_map.png", adir / "validity_map.png",
-                                                           adir / "hysteresis_F_Kbar0.1_N100.png"],
+            written += _unless_current(adir / ATLAS_DATA, [adir / f"{stem}.{ext}" for stem in ATLAS_FIGURES
+                                                           for ext in ("png", "pdf")],
                                        lambda: atlas_figures(adir, say=say), say, extra=[adir / SWEEP_DATA])
     wall = time.perf_counter() - t0
     say(f"done: {len(written)} files in {wall:.1f} s")
@@ -538,13 +536,13 @@ def ringdown_figure(outdir, *, quick: bool = False, recompute: bool = True, verb
             for d in data:
                 print(d["table"])
         data = [ringdown_plot.ringdown_arrays(json.loads(json.dumps(finite_tree(d)))) for d in data]
-    with ringdown_plot.plt.style.context(style.STYLE):
-        paths = ringdown_plot.draw_ringdown(data, base)
-    return [*paths, data_file]
+    return [*ringdown_plot.draw_ringdown(data, base), data_file]
 
 
 ATLAS_DATA = "atlas_N100.nc"
 SWEEP_DATA = "sweep_F_Kbar0.1_N100.nc"
+#: the figures of docs/atlas, each as .png (300 dpi) and .pdf
+ATLAS_FIGURES = ("regime_map", "validity_map", "hysteresis_F_Kbar0.1_N100")
 
 
 def atlas_figures(atlas_dir, *, say=None) -> list:
@@ -563,17 +561,15 @@ def atlas_figures(atlas_dir, *, say=None) -> list:
     if a.exists():
         with xr.open_dataset(a) as ds:
             ds = ds.load()
-        for fn, name in ((maps.plot_regime_map, "regime_map.png"), (maps.plot_validity_map, "validity_map.png")):
-            fn(ds, atlas_dir / name)
-            out.append(atlas_dir / name)
+        for fn, stem in ((maps.plot_regime_map, ATLAS_FIGURES[0]), (maps.plot_validity_map, ATLAS_FIGURES[1])):
+            out += style.save_both(fn(ds), atlas_dir / stem)
         say(f"  atlas: regime and validity maps drawn from {a}")
     else:
         say(f"  atlas: {a} is missing; compute it with the `hmfreduced atlas` command of docs/findings.md")
     if sw.exists():
         with xr.open_dataset(sw) as ds:
             ds = ds.load()
-        maps.plot_hysteresis(ds, atlas_dir / "hysteresis_F_Kbar0.1_N100.png")
-        out.append(atlas_dir / "hysteresis_F_Kbar0.1_N100.png")
+        out += style.save_both(maps.plot_hysteresis(ds), atlas_dir / ATLAS_FIGURES[2])
         say(f"  atlas: hysteresis figure drawn from {sw}")
     else:
         say(f"  atlas: {sw} is missing; compute it with the `hmfreduced sweep` command of docs/findings.md")

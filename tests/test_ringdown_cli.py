@@ -31,7 +31,7 @@ def test_json_output(capsys):
     out = capsys.readouterr().out
     assert rc == 0
     d = json.loads(out)
-    assert d["regime"] == "2" and d["name"] == "fig4A"
+    assert d["regime"] == "2" and d["name"] == "fig4A at N=12"       # not the paper's panel at another N
     q = {r["quantity"]: r for r in d["rows"]}
     assert 0 < q["share dissipated in osc 1"]["full"] < 1
     assert d["ledger"]["full"]["max_abs_residual"] < 1e-8

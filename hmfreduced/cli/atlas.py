@@ -31,7 +31,8 @@ def add_parser(sub) -> None:
     a.add_argument("--scheduler", help="address of a running dask scheduler (default: start a LocalCluster)")
     a.add_argument("--workers", type=int, help="worker processes of the LocalCluster (default: one per core)")
     a.add_argument("--netcdf", type=Path, help="also write the Dataset as one netCDF-4 file")
-    a.add_argument("--figures", type=Path, help="draw regime_map.png and validity_map.png into this folder")
+    a.add_argument("--figures", type=Path, help="draw regime_map and validity_map (.png, 300 dpi, and .pdf) into this "
+                   "folder")
     a.set_defaults(func=run)
 
     m = sub.add_parser("map", help="the atlas with one start (rest, corotating or the --initial file): "
@@ -77,10 +78,11 @@ def run(args) -> int:
     if args.netcdf is not None:
         save_dataset(ds, args.netcdf)
     if args.figures is not None:
-        from ..plotting.maps import plot_regime_map, plot_validity_map  # matplotlib only for --figures
+        from ..plotting import style  # matplotlib only for --figures
+        from ..plotting.maps import plot_regime_map, plot_validity_map
 
-        plot_regime_map(ds, args.figures / "regime_map.png")
-        plot_validity_map(ds, args.figures / "validity_map.png", start=starts[0])
+        style.save_both(plot_regime_map(ds), args.figures / "regime_map")
+        style.save_both(plot_validity_map(ds, start=starts[0]), args.figures / "validity_map")
     emit(f"data in {args.out}" + (f" and {args.netcdf}" if args.netcdf is not None else ""))
     return 0
 

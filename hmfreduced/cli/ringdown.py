@@ -5,12 +5,14 @@ from __future__ import annotations
 import json
 import sys
 from dataclasses import replace
+from pathlib import Path
 
+from .._io import write_netcdf, write_or_keep
 from ..cases import regime_case
 from ..regimes import CLOSED_FORM_REGIMES
 from ..solve.methods import METHODS
 from ..studies.ringdown import ringdown
-from .common import DEFAULT_N, PARAM_DESTS, add_param_options, emit, given, params_from_args
+from .common import DEFAULT_N, PARAM_DESTS, UsageError, add_param_options, check_outputs, emit, given, params_from_args
 
 NAME = "ringdown"
 
@@ -28,19 +30,34 @@ def add_parser(sub) -> None:
     r.add_argument("--rtol", type=float, default=None, help="relative tolerance (default 1e-10)")
     r.add_argument("--atol", type=float, default=None, help="absolute tolerance (default 1e-12)")
     r.add_argument("--json", action="store_true", help="print one JSON object")
+    r.add_argument("--out", type=Path, help="write both runs (theta, energies, works per oscillator against tau) and "
+                   "the table as netCDF-4 to this file")
     r.set_defaults(func=run)
+
+
+def _panel(regime: str, N: int | None):
+    """The regime's paper panel at N oscillators, and its honest name: the panel's own at its N, else 'fig3A at N=20'
+    (at another N it is not the paper's panel: other k = K/N, other damping draw)."""
+    case = regime_case(regime)
+    N = DEFAULT_N if N is None else N
+    return replace(case, N=N).params(), case.name if N == case.N else f"{case.name} at N={N}"
 
 
 def run(args) -> int:
     if args.case is not None or given(args, [d for d in PARAM_DESTS if d != "N"]):
         params, name = params_from_args(args), (args.case or "custom")
     else:
-        case = replace(regime_case(args.from_regime), N=args.N if args.N is not None else DEFAULT_N)
-        params, name = case.params(), case.name
+        if args.N is not None and args.N < 2:
+            raise UsageError(f"--N must be >= 2 (oscillator 1 plus a non-empty Omega-set), got {args.N}")
+        params, name = _panel(args.from_regime, args.N)
+    check_outputs(("--out", args.out))
     solver = {k: getattr(args, k) for k in ("method", "rtol", "atol") if getattr(args, k) is not None}
     c = ringdown(params, args.from_regime, name=name, ramp=args.ramp, delay=args.delay, duration=args.duration,
                  **solver)
     emit(json.dumps(c.to_dict(), allow_nan=False) if args.json else c.table())
     for msg in c.flagged:
         print(f"hmfreduced ringdown: warning: {msg}", file=sys.stderr)
+    if args.out is not None:
+        ds = c.to_xarray()
+        write_or_keep(args.out, lambda path: write_netcdf(ds, path), "ring-down data")
     return 0

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import OutputError, atomic_write, format_bytes, require_memory, write_or_keep
+from .._io import OutputError, atomic_write, format_bytes, netcdf_bytes, require_memory, write_or_keep
 from ..regimes import classify
 from ..solve.result import State, save_state
 from ..solve.simulate import simulate
@@ -34,7 +34,8 @@ def add_parser(sub) -> None:
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.add_argument("--save-state", type=Path, help="write the end state (tau and the state) to this .npz; "
                    "--initial FILE continues from it")
-    s.add_argument("--trajectory", type=Path, help="write theta, theta', R, Theta as netCDF to this file")
+    s.add_argument("--trajectory", type=Path, help="write theta, theta', R, Theta and the rates as netCDF-4 "
+                   "(compressed, CF labels) to this file")
     s.add_argument("--every", type=float, help="time between trajectory samples (tau)")
     s.set_defaults(func=run)
 
@@ -85,7 +86,7 @@ def run(args) -> int:
         except OutputError as exc:
             failures.append(str(exc))
     if args.trajectory is not None:
-        data = bytes(result.to_xarray().to_netcdf(engine="h5netcdf"))
+        data = netcdf_bytes(result.to_xarray())
         try:
             write_or_keep(args.trajectory, lambda path: atomic_write(path, lambda fh: fh.write(data)), "trajectory")
         except OutputError as exc:

@@ -50,7 +50,7 @@ def sweep_options(args, params, *, state_ok: bool):
 
 def run(args) -> int:
     params = params_from_args(args)
-    axis, values = parse_axis(args.param)
+    axis, values = spec = parse_axis(args.param)
     check_axes(params, [(axis, values)])
     dirs = tuple(d.strip() for d in args.directions.split(","))
     if not dirs or any(d not in ("up", "down") for d in dirs) or len(set(dirs)) != len(dirs):
@@ -62,7 +62,7 @@ def run(args) -> int:
         if args.progress:
             print(f"  {d} {axis}={v:.6g}: {rec['regime']}", file=sys.stderr, flush=True)
 
-    ds = sweep(params, axis, values, directions=dirs, options=opts.replace(initial=initial), progress=say)
+    ds = sweep(params, axis, values, directions=dirs, options=opts.replace(initial=initial), progress=say, log=spec.log)
     if args.out is not None:
         save_dataset(ds, args.out)
     if args.figure is not None:

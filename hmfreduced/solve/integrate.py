@@ -28,7 +28,6 @@ import hashlib
 import json
 import math
 import signal
-import sys
 import threading
 import time
 import warnings
@@ -38,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import atomic_write, json_default
+from .._io import atomic_write, json_default, progress_bar
 from .._version import __version__
 from ..averaging import RATES, TERMS, accumulator_size, window_statistics
 from ..model.contract import WINDOW_OFF, Model, Phase
@@ -175,13 +174,13 @@ def _load_checkpoint(path: Path, key: str, expect: Callable, n_t: int, n_out: in
 
 # --------------------------------------------------------------------------- the runner
 def _reporter(progress, total: float, name: str):
-    """(line callback, bar or None): tqdm on a terminal for progress=True; a callable gets lines."""
+    """(line callback, bar or None): the package's progress bar for progress=True (:func:`hmfreduced._io.progress_bar`:
+    a notebook widget, a terminal bar, nothing on a file or pipe); a callable gets lines."""
     if callable(progress):
         return progress, None
-    if progress and sys.stderr.isatty():
-        from tqdm import tqdm
-        bar = tqdm(total=total, unit="tau", desc=name, leave=False, file=sys.stderr,
-                   bar_format="{desc}: {percentage:3.0f}%|{bar}| tau {n:.0f}/{total:.0f} [{elapsed}<{remaining}]")
+    if progress:
+        bar = progress_bar(total, unit="tau", desc=name, leave=False,
+                           bar_format="{desc}: {percentage:3.0f}%|{bar}| tau {n:.0f}/{total:.0f} [{elapsed}<{remaining}]")
         return (lambda line: None), bar
     return (lambda line: None), None
 

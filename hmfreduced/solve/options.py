@@ -116,8 +116,8 @@ class RunOptions:
     cvode_max_order : int or None
         Maximum Adams order of CVODE (1..12; None: 5; refused with the other methods).
     progress : bool or callable
-        True: a progress bar on stderr (tqdm, only when stderr is a terminal); a callable receives one
-        line per segment.
+        True: a progress bar (:func:`hmfreduced._io.progress_bar`, tqdm.auto: a widget in a Jupyter notebook, a
+        bar on a terminal, nothing when stderr is a file or a pipe); a callable receives one line per segment.
     checkpoint : path or None
         An .npz written atomically after every segment; a rerun with the same arguments resumes.
     """

@@ -9,6 +9,7 @@ and carries what a continuation needs (``t_end``, ``state``, the last step size)
 from __future__ import annotations
 
 import hashlib
+import html
 import json
 import math
 from dataclasses import dataclass, field
@@ -19,12 +20,23 @@ import numpy as np
 from .._io import atomic_write, finite_tree, json_default
 from .._version import __version__
 from ..averaging import RATES, TERMS
+from ..regimes import classify
 from .methods import METHOD_TABLE
 
-__all__ = ["Run", "State", "save_state", "load_state", "STATE_FORMAT"]
+__all__ = ["Run", "State", "save_state", "load_state", "STATE_FORMAT", "PHASES_CONVENTION", "TAU_ATTRS"]
 
 TWO_PI = 2.0 * math.pi
 STATE_FORMAT = "hmfreduced-state-1"
+#: the phases' convention of every labelled output (the attribute 'phases')
+PHASES_CONVENTION = ("unwrapped: theta_n, Theta and eps_n are continuous in tau, never reduced modulo 2 pi "
+                     "(numpy.mod(theta, 2 * numpy.pi) reduces them)")
+#: CF attributes of the time coordinate of every labelled output: tau = omega t is non-dimensional (UDUNITS "1")
+TAU_ATTRS = {"long_name": "non-dimensional time tau = omega t", "units": "1"}
+_TERM_NAMES = {"w_Omega": "stationary w_n^Omega: power from the Omega-set on oscillator n (Eq. (7) (rate))",
+               "w_Gamma": "stationary w_n^Gamma: friction power on oscillator n (Eq. (7) (rate))",
+               "w_F": "stationary w_n^F: power of the force (n = 1) or of oscillator 1 (n >= 2) on oscillator n "
+                      "(Eq. (7) (rate))",
+               "frequency": "mean frequency <theta_n'> over the averaging window"}
 
 
 @dataclass(frozen=True)
@@ -58,6 +70,21 @@ class State:
     params: dict = field(default_factory=dict)
     method: str = ""
     h_last: float = 0.0
+
+    def _headline(self) -> str:
+        N = int(self.theta_final.shape[0])
+        p = self.params
+        made = (f"; made with Kbar={p['Kbar']:.4g}, F={p['F']:.4g}" if {"Kbar", "F"} <= set(p) else "")
+        step = f", {self.method} step {self.h_last:.3g}" if self.method else ""
+        return (f"{self.model} model at tau={self.t_end:.6g}, N={N}, {self.state.shape[0]} state values"
+                f"{made}{step}; oscillator 1 speed {self.dtheta_final[0]:.6g}, "
+                f"Omega-set mean speed {np.mean(self.dtheta_final[1:]):.6g}")
+
+    def __repr__(self) -> str:
+        return f"<State {self._headline()}>"
+
+    def _repr_html_(self) -> str:
+        return f"<p><b>State</b>: {html.escape(self._headline())}</p>"
 
 
 @dataclass(frozen=True)
@@ -168,49 +195,89 @@ class Run:
         return finite_tree(d)
 
     def to_xarray(self):
-        """The trajectory samples as an ``xarray.Dataset`` on a ``tau`` coordinate.
+        """The trajectory samples and the stationary rates as an ``xarray.Dataset``, labelled after the CF conventions.
 
-        Variables: theta, dtheta (tau, oscillator); R, Theta (tau) of Eq. (Z) over the Omega-set
-        (Theta unwrapped); for a reduced model also eps (tau, oscillator), eps_n = theta_n - Theta for
-        the Omega-set (NaN for oscillator 1). Rates per oscillator: w_Omega, w_Gamma, w_F, frequency
-        with their errors. Parameters, settings and the package version are attributes.
+        Returns
+        -------
+        xarray.Dataset
+            On the coordinates ``tau`` (the sample times, tau = omega t, units "1") and ``oscillator`` (1..N):
+            theta, dtheta (tau, oscillator); R, Theta (tau) of Eq. (3) (Z) over the Omega-set; for a reduced model
+            also eps (tau, oscillator), eps_n = theta_n - Theta for the Omega-set (NaN for oscillator 1); the rates
+            of Eq. (7) (rate) w_Omega, w_Gamma, w_F and the frequency per oscillator, each linked to its error by
+            ``ancillary_variables``. Phases are unwrapped (continuous in tau, never reduced modulo 2 pi; attribute
+            ``phases``). Every variable has ``long_name`` and ``units`` (radians "rad" for phases, "1" otherwise:
+            the model is non-dimensional); parameters, settings and the package version are attributes.
+            Written compressed by :func:`hmfreduced._io.write_netcdf` (``simulate --trajectory``).
         """
         import xarray as xr
 
         N = self.params.N
-        tau = xr.DataArray(self.t, dims="tau", attrs={"long_name": "time", "units": "1 (omega t)"})
-        osc = np.arange(1, N + 1)
+        tau = xr.DataArray(self.t, dims="tau", attrs=TAU_ATTRS)
         Z = np.exp(1j * self.theta[:, 1:]).mean(axis=1) if self.t.size else np.zeros(0, complex)
         Theta = np.unwrap(np.angle(Z)) if self.t.size else np.zeros(0)
         if self.t.size:
             Theta = Theta + TWO_PI * np.round((self.theta[:, 1:].mean(axis=1) - Theta).mean() / TWO_PI)
         data = {
-            "theta": (("tau", "oscillator"), self.theta, {"long_name": "phase theta_n", "units": "rad"}),
-            "dtheta": (("tau", "oscillator"), self.dtheta, {"long_name": "velocity theta_n'", "units": "1"}),
-            "R": (("tau",), np.abs(Z), {"long_name": "order parameter R of the Omega-set (Eq. Z)"}),
-            "Theta": (("tau",), Theta, {"long_name": "mean phase Theta of the Omega-set (Eq. Z), unwrapped",
+            "theta": (("tau", "oscillator"), self.theta, {"long_name": "phase theta_n, unwrapped", "units": "rad"}),
+            "dtheta": (("tau", "oscillator"), self.dtheta, {"long_name": "angular velocity theta_n' = d theta_n / d tau",
+                                                            "units": "1"}),
+            "R": (("tau",), np.abs(Z), {"long_name": "order parameter R of the Omega-set (Eq. (3) (Z))", "units": "1"}),
+            "Theta": (("tau",), Theta, {"long_name": "mean phase Theta of the Omega-set (Eq. (3) (Z)), unwrapped",
                                         "units": "rad"}),
         }
         if self.model.startswith("reduced"):
             eps = np.full(self.theta.shape, np.nan)
             if self.t.size:
                 eps[:, 1:] = self.theta[:, 1:] - self.theta[:, 1:].mean(axis=1, keepdims=True)
-            data["eps"] = (("tau", "oscillator"), eps, {"long_name": "deviation eps_n = theta_n - Theta (Eq. mea)",
+            data["eps"] = (("tau", "oscillator"), eps, {"long_name": "deviation eps_n = theta_n - Theta (Eq. (15) (mea))",
                                                         "units": "rad"})
         for name in TERMS:
-            data[name] = (("oscillator",), getattr(self, name), {"long_name": f"stationary {name} (Eq. rate)"})
-            data[name + "_err"] = (("oscillator",), getattr(self, name + "_err"), {"long_name": f"error of {name}"})
-        ds = xr.Dataset(data, coords={"tau": tau, "oscillator": ("oscillator", osc, {"long_name": "oscillator n"}),
+            data[name] = (("oscillator",), getattr(self, name), {"long_name": _TERM_NAMES[name], "units": "1",
+                                                                 "ancillary_variables": f"{name}_err"})
+            data[name + "_err"] = (("oscillator",), getattr(self, name + "_err"),
+                                   {"long_name": f"averaging error of {name} (taper leakage, sub-window scatter, drift; "
+                                    "integration error excluded)", "units": "1"})
+        osc = ("oscillator", np.arange(1, N + 1), {"long_name": "oscillator n (1: the forced one; 2..N: the Omega-set)",
+                                                   "units": "1"})
+        ds = xr.Dataset(data, coords={"tau": tau, "oscillator": osc,
                                       "gamma": ("oscillator", np.asarray(self.params.gamma),
-                                                {"long_name": "damping gamma_n"})})
+                                                {"long_name": "damping gamma_n", "units": "1"})})
         p = self.params
-        ds.attrs.update({"model": self.model, "N": p.N, "K": p.K, "Kbar": p.Kbar, "k": p.k, "F": p.F,
-                         "gamma_mean": p.gamma_mean, "sigma_gamma": p.sigma_gamma,
-                         "settings": json.dumps(self.settings, default=json_default),
-                         "t_start": self.t_start, "t_end": self.t_end,
-                         "hmfreduced_version": __version__,
-                         "title": "hmfreduced trajectory (Sosa & Zanette, PRE 102, 2020, Eqs. mot1/motn)"})
+        ds.attrs.update({"title": "hmfreduced trajectory (Sosa & Zanette, PRE 102, 2020, Eqs. (4)/(5) mot1/motn)",
+                         "Conventions": "CF-1.10", "references": "R. I. Sosa and D. H. Zanette, Phys. Rev. E 102 (2020)",
+                         "model": self.model, "N": p.N, "K": p.K, "Kbar": p.Kbar, "k": p.k, "F": p.F,
+                         "gamma_1": p.gamma1, "gamma_mean": p.gamma_mean, "sigma_gamma": p.sigma_gamma,
+                         "phases": PHASES_CONVENTION, "settings": json.dumps(self.settings, default=json_default),
+                         "t_start": self.t_start, "t_end": self.t_end, "hmfreduced_version": __version__})
         return ds
+
+    def __repr__(self) -> str:
+        return f"<Run {self._headline()}>"
+
+    def _headline(self) -> str:
+        p = self.params
+        return (f"{self.model} model, N={p.N}, Kbar={p.Kbar:.4g}, F={p.F:.4g}, <gamma>={p.gamma_mean:.4g}, "
+                f"regime {classify(self).regime}; tau {self.t_start:.6g} -> {self.t_end:.6g}; "
+                f"{self.t.size} samples")
+
+    def _rate_lines(self) -> list:
+        """(name, value, error) of the rates shown by the reprs: oscillator 1's and the Omega-set's means."""
+        out = [("frequency_1", self.frequency[0], self.frequency_err[0])]
+        for r in RATES:
+            out.append((f"w_1^{r[2:]}", getattr(self, r)[0], getattr(self, r + "_err")[0]))
+        for r in RATES:
+            out.append((f"mean w_n^{r[2:]}", float(np.mean(getattr(self, r)[1:])),
+                        float(np.sqrt(np.mean(getattr(self, r + "_err")[1:] ** 2)))))
+        return out
+
+    def _repr_pretty_(self, p, cycle) -> None:
+        p.text(repr(self) if cycle else self.summary())
+
+    def _repr_html_(self) -> str:
+        rows = "".join(f"<tr><td>{html.escape(n)}</td><td>{v:.8g}</td><td>± {e:.1e}</td></tr>"
+                       for n, v, e in self._rate_lines())
+        return (f"<p><b>Run</b>: {html.escape(self._headline())}</p><table><tr><th>rate</th><th>value</th>"
+                f"<th>averaging error</th></tr>{rows}</table><p>{html.escape(_solver_line(self))}</p>")
 
     def summary(self) -> str:
         """A short readable summary: oscillator 1, Omega-set statistics, balance, solver cost."""
@@ -232,9 +299,13 @@ class Run:
             lines.append(f"  {name:10s}: mean {v[1:].mean(): .6e}, min {v[1:].min(): .6e}, max {v[1:].max(): .6e}")
         lines.append(f"balance |w^Omega + w^Gamma + w^F|: max {np.max(np.abs(self.balance)):.2e} "
                      f"(stationary state: 0 within errors)")
-        s = self.stats
-        lines.append(f"solver: {s['nsteps']} steps, {s['nfev']} rhs evaluations, {s['wall_time']:.2f} s")
+        lines.append(_solver_line(self))
         return "\n".join(lines)
+
+
+def _solver_line(run: Run) -> str:
+    s = run.stats
+    return f"solver: {s['nsteps']} steps, {s['nfev']} rhs evaluations, {s['wall_time']:.2f} s"
 
 
 # --------------------------------------------------------------------------- saved states

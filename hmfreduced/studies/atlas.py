@@ -44,6 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._io import progress_bar
 from ..params import Params
 from ..solve.options import RunOptions
 from . import engine, store
@@ -142,8 +143,10 @@ def atlas(base: Params, x, y, *, out, starts=DEFAULT_STARTS, sweep_axis: str = "
     ----------
     base : Params
         The parameters the axes modify (:func:`hmfreduced.sweep.point_params`).
-    x, y : (str, array_like)
-        Axis names (two different ones of :data:`hmfreduced.sweep.AXES`) and increasing values.
+    x, y : (str, array_like) or Axis
+        Axis names (two different ones of :data:`hmfreduced.sweep.AXES`) and increasing values; an
+        :class:`~hmfreduced.studies.axes.Axis` (:func:`~hmfreduced.studies.axes.parse_axis`) also says whether it
+        is log-spaced, else 3 or more values in geometric progression are taken as log-spaced.
     out : path
         The zarr store. Created if missing; resumed if made with the same arguments; refused otherwise.
     starts : sequence of :data:`STARTS`
@@ -157,7 +160,8 @@ def atlas(base: Params, x, y, *, out, starts=DEFAULT_STARTS, sweep_axis: str = "
         An existing client; 'serial' runs every task in this process (the reference); None connects
         to ``scheduler`` or starts a LocalCluster of ``workers`` processes (default: one per core).
     progress : bool
-        A tqdm bar on stderr (when it is a terminal).
+        A progress bar (:func:`hmfreduced._io.progress_bar`: a notebook widget, a bar on a terminal, nothing when
+        stderr is a file or a pipe).
     on_event : callable, optional
         Receives one line per stored task (and at the start).
 
@@ -186,7 +190,8 @@ def atlas(base: Params, x, y, *, out, starts=DEFAULT_STARTS, sweep_axis: str = "
                 c, objs = engine.connect(client, scheduler, workers)
                 eng = engine.Distributed(c).submit(jobs)   # the workers start while the store is created
             if not exists:
-                store.create(out, store.template(base, (xn, xv), (yn, yv), starts, spec, key, opts), yn, xn)
+                logs = (getattr(x, "log", None), getattr(y, "log", None))
+                store.create(out, store.template(base, (xn, xv), (yn, yv), starts, spec, key, opts, logs=logs), yn, xn)
             _gather(out, eng, jobs, starts, status.size, f"{yn} x {xn} x start", progress, on_event or (lambda line: None))
         finally:
             eng.cancel()     # what did not run (an interruption, or the store could not be made)
@@ -203,9 +208,8 @@ def _gather(out: Path, eng, jobs, starts, n_all: int, label: str, progress: bool
     say(f"atlas {label}: {n_points} of {n_all} points to run in {len(jobs)} tasks")
     bar = None
     try:
-        if jobs and progress and sys.stderr.isatty():
-            from tqdm import tqdm
-            bar = tqdm(total=n_points, unit="point", desc="atlas", file=sys.stderr)
+        if jobs and progress:
+            bar = progress_bar(n_points, unit="point", desc="atlas")
         for job, result, error in eng.run():
             _store(w, job, result, error, starts)
             if bar is not None:

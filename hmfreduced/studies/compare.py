@@ -15,6 +15,7 @@ import csv
 import io
 import json
 import math
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -243,11 +244,22 @@ class Comparison:
         lines.append(self.footer)
         return "\n".join(lines)
 
+    def __repr__(self) -> str:
+        p = self.params
+        first = self.rows[0] if self.rows else None
+        lead = ""
+        if first is not None:
+            errs = ", ".join(f"{s} {_signed_percent(e)}" for s, e in first.total_err.items())
+            lead = f"; {first.quantity} = {_cell(first.full, '.4g')}" + (f" (total error: {errs})" if errs else "")
+        return (f"<{type(self).__name__} {self.name}: {self.title} of regime {self.regime}, N={p.N}, "
+                f"Kbar={p.Kbar:.4g}, F={p.F:.4g}; {len(self.rows)} rows{lead}; {len(self.flagged)} flagged>")
+
     def _repr_html_(self) -> str:
         import html
 
-        head = "".join(f"<p>{html.escape(line)}</p>" for line in self.header() + self.flagged)
-        return head + _markdown_table_html(self.rows)
+        head = "".join(f"<p>{html.escape(line)}</p>" for line in self.header())
+        flags = "".join(f"<p><b>flagged</b>: {html.escape(line)}</p>" for line in self.flagged)
+        return head + flags + _markdown_table_html(self.rows) + f"<p><small>{html.escape(self.footer.strip())}</small></p>"
 
     def __str__(self) -> str:
         return self.table()
@@ -270,16 +282,56 @@ class Comparison:
         return render(self.rows, "csv")
 
     def to_pandas(self):
-        """The rows as a ``pandas.DataFrame`` indexed by quantity (columns as in the CSV)."""
+        """The rows as a ``pandas.DataFrame`` indexed by quantity.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns as in the CSV (:meth:`to_csv`): numbers as float64 in full precision, NaN where missing; the
+            column 'note' as text.
+        """
         import pandas as pd
 
-        return pd.read_csv(io.StringIO(self.to_csv()), index_col="quantity")
+        df = pd.read_csv(io.StringIO(self.to_csv()), index_col="quantity")
+        df["note"] = df["note"].fillna("").astype(str)
+        return df
 
     def to_xarray(self):
-        """The rows as an ``xarray.Dataset`` on a ``quantity`` dimension (one variable per column)."""
+        """The rows as an ``xarray.Dataset`` on a ``quantity`` dimension, one variable per column.
+
+        Returns
+        -------
+        xarray.Dataset
+            Variables named as the CSV's columns (made identifiers: "closed (full state)" -> "closed_full_state"),
+            each with a ``long_name`` (the table's header) and ``units`` "1"; 'full' is linked to its error bar
+            'full_err' by ``ancillary_variables``. The case, regime and parameters are attributes.
+        """
         import xarray as xr
 
-        return xr.Dataset.from_dataframe(self.to_pandas())
+        df = self.to_pandas()
+        headers = {c[0]: c[1] for c in _columns(_keys_of(self.rows, "reduced"), self.sources)}
+        ds = xr.Dataset.from_dataframe(df.rename(columns=_identifier))
+        for col in df.columns:
+            v = ds[_identifier(col)]
+            v.attrs["long_name"] = headers.get(col, col).replace("±", "averaging error of full")
+            if col != "note":
+                v.attrs["units"] = "1"
+        ds["full"].attrs["ancillary_variables"] = "full_err"
+        ds["quantity"].attrs["long_name"] = "the quantity compared"
+        ds.attrs.update({"title": f"hmfreduced {self.title} of regime {self.regime}: {self.name}",
+                         "Conventions": "CF-1.10", "name": self.name, "regime": self.regime,
+                         "params": repr(self.params), "flagged": "; ".join(self.flagged), "errors": self.footer.strip()})
+        return ds
+
+
+def _identifier(name: str) -> str:
+    """A column name as a variable name: runs of other characters than letters, digits and _ become one _."""
+    return re.sub(r"\W+", "_", name).strip("_")
+
+
+def _signed_percent(v) -> str:
+    v = num(v)
+    return "—" if v is None else f"{100 * v:+.2g}%"
 
 
 def _markdown_table_html(rows) -> str:

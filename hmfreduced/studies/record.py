@@ -17,7 +17,7 @@ import math
 import numpy as np
 
 from .. import harmonic
-from .._io import atomic_dir, atomic_write, json_default
+from .._io import atomic_dir, json_default, write_netcdf
 from .._version import __version__
 from ..averaging import KINDS
 from ..params import Params
@@ -29,7 +29,7 @@ from .compare import rel, rms_rel
 from .measure import fit_t_eval, measure_amplitudes
 
 __all__ = ["SCALARS", "ERRORS", "PER_OSCILLATOR", "point_record", "failed_record", "run_with_record", "empty_dataset",
-           "record_arrays", "fill", "dataset_attrs", "save_dataset"]
+           "record_arrays", "fill", "dataset_attrs", "dataset_base", "save_dataset"]
 
 TWO_PI = 2.0 * math.pi
 #: the measured quantities of a record with closed-form errors (the others of harmonic.MEASURED: per oscillator)
@@ -42,12 +42,12 @@ SCALARS = {
     "frequency_omega_spread": "spread (max - min) of the Omega-set's mean frequencies",
     "slips_1": "phase slips of oscillator 1 behind the force over the window",
     "slips_Theta": "phase slips of the Omega-set's mean phase behind the force over the window",
-    "R_min": "minimum order parameter R of the Omega-set at the sub-window boundaries (Eq. Z)",
+    "R_min": "minimum order parameter R of the Omega-set at the sub-window boundaries (Eq. (3) (Z))",
     "R_mean": "mean order parameter R at the sub-window boundaries",
     "max_frequency_err": "largest error bar of the mean frequencies",
-    "w1_Omega": "w_1^Omega, power from the Omega-set to oscillator 1 (Eq. rate)",
-    "w1_Gamma": "w_1^Gamma, friction power of oscillator 1",
-    "w1_F": "w_1^F, power of the force on oscillator 1",
+    "w1_Omega": "w_1^Omega, power from the Omega-set to oscillator 1 (Eq. (7) (rate))",
+    "w1_Gamma": "w_1^Gamma, friction power of oscillator 1 (Eq. (7) (rate))",
+    "w1_F": "w_1^F, power of the force on oscillator 1 (Eq. (7) (rate))",
     "w1_Omega_err": "averaging error of w_1^Omega", "w1_Gamma_err": "averaging error of w_1^Gamma",
     "w1_F_err": "averaging error of w_1^F",
     "wn_Omega_rms": "RMS over the Omega-set of w_n^Omega", "wn_Gamma_rms": "RMS over the Omega-set of w_n^Gamma",
@@ -67,8 +67,14 @@ ERRORS = {
     "err_wn_F": "w_n^F (RMS_n of err_n / RMS_n)",
     "err_A": "A", "err_nu": "nu", "err_a1": "a_1", "err_r": "r", "err_eta": "eta", "err_Phi": "Phi",
 }
-PER_OSCILLATOR = {"w_Omega": "w_n^Omega", "w_Gamma": "w_n^Gamma", "w_F": "w_n^F",
-                  "frequency": "mean frequency <theta_n'>", "gamma": "damping gamma_n"}
+PER_OSCILLATOR = {"w_Omega": "w_n^Omega, power from the Omega-set to oscillator n (Eq. (7) (rate))",
+                  "w_Gamma": "w_n^Gamma, friction power of oscillator n", "w_F": "w_n^F, power of the force "
+                  "(n = 1) or of oscillator 1 (n >= 2) on oscillator n", "frequency": "mean frequency <theta_n'>",
+                  "gamma": "damping gamma_n"}
+#: variable -> its averaging error (CF ancillary_variables)
+ANCILLARY = {f"w1_{k}": f"w1_{k}_err" for k in KINDS}
+
+
 def _wrap(phase: float) -> float:
     """A phase lag reduced to [-pi, pi)."""
     return (phase + math.pi) % TWO_PI - math.pi
@@ -153,20 +159,69 @@ def run_with_record(params: Params, opts: RunOptions):
 
 
 def dataset_attrs(base: Params, options: RunOptions) -> dict:
-    """Parameters, settings and the package version, as Dataset attributes (JSON text for structures)."""
+    """Parameters, settings and the package version, as Dataset attributes (JSON text for structures).
+
+    The base's N damping coefficients are not an attribute (a list of N numbers is no readable attribute): they are
+    the variable ``base_gamma`` of :func:`empty_dataset`; :func:`dataset_base` reads the two back.
+
+    Parameters
+    ----------
+    base : Params
+    options : RunOptions
+
+    Returns
+    -------
+    dict
+    """
     d = options.to_dict()
     d.pop("progress", None)
     d.pop("checkpoint", None)
-    return {"hmfreduced_version": __version__, "base_params": json.dumps(base.to_dict(), default=json_default),
+    bp = {k: v for k, v in base.to_dict().items() if k != "gamma"}
+    return {"hmfreduced_version": __version__, "base_params": json.dumps(bp, default=json_default),
             "run_options": json.dumps(d, default=json_default), "N": base.N, "K": base.K, "Kbar": base.Kbar,
             "F": base.F, "gamma1": base.gamma1, "gamma_mean": base.gamma_mean, "sigma_gamma": base.sigma_gamma,
             "sources": ",".join(harmonic.SOURCES), "MUCH_LESS": harmonic.MUCH_LESS, "LESS": harmonic.LESS,
             "SMALL": harmonic.SMALL,
-            "Conventions": "CF-1.10", "references": "R. I. Sosa and D. H. Zanette, Phys. Rev. E 102 (2020)"}
+            "Conventions": "CF-1.10", "references": "R. I. Sosa and D. H. Zanette, Phys. Rev. E 102 (2020)",
+            "time": "tau = omega t (non-dimensional, Sect. II); every quantity is non-dimensional (units '1')"}
 
 
-def empty_dataset(lead: dict, n_osc: int):
-    """A Dataset of not-yet-run points on the leading dimensions ``lead`` ({name: coordinate values})."""
+def dataset_base(ds) -> Params:
+    """The base parameters of a sweep or atlas Dataset: the 'base_params' attribute, with the damping coefficients
+    of the variable ``base_gamma`` (files written before it existed hold them in the attribute).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+
+    Returns
+    -------
+    Params
+    """
+    d = json.loads(ds.attrs["base_params"])
+    if "gamma" not in d:
+        d["gamma"] = np.asarray(ds["base_gamma"].values, float)[: int(d["N"])].tolist()
+    return Params.from_dict(d)
+
+
+def empty_dataset(lead: dict, n_osc: int, base: Params | None = None):
+    """A Dataset of not-yet-run points on the leading dimensions ``lead`` ({name: coordinate values}).
+
+    Parameters
+    ----------
+    lead : dict
+        {dimension: coordinate values}, the leading dimensions of every point variable.
+    n_osc : int
+        Length of the ``oscillator`` dimension (the largest N of the points).
+    base : Params, optional
+        The base parameters: their damping coefficients become the variable ``base_gamma``.
+
+    Returns
+    -------
+    xarray.Dataset
+        Every variable with CF-style ``long_name`` and ``units`` (non-dimensional: "1"; flags: ``flag_values``
+        and ``flag_meanings``), w_1 rates linked to their errors by ``ancillary_variables``.
+    """
     import xarray as xr
 
     SOURCES = harmonic.SOURCES
@@ -181,20 +236,31 @@ def empty_dataset(lead: dict, n_osc: int):
         "reason": (dims, np.full(shape, "", dtype=object),
                    {"long_name": "the classifier's reason, or why the run failed"}),
         "stationary": (dims, np.full(shape, -1, dtype="i1"),
-                       {"long_name": "stationary over the window (1), not (0), not run (-1)"}),
-        "order": (dims, np.full(shape, np.nan), {"long_name": "position of the point in its history"}),
-        "n_oscillators": (dims, np.full(shape, -1, dtype="i4"), {"long_name": "number of oscillators N of the point"}),
+                       {"long_name": "stationary over the averaging window", "flag_values": np.array([-1, 0, 1], "i1"),
+                        "flag_meanings": "not_run no yes"}),
+        "order": (dims, np.full(shape, np.nan), {"long_name": "position of the point in its history", "units": "1"}),
+        "n_oscillators": (dims, np.full(shape, -1, dtype="i4"), {"long_name": "number of oscillators N of the point",
+                                                                "units": "1"}),
     }
     for k, ln in SCALARS.items():
-        data[k] = (dims, np.full(shape, np.nan), {"long_name": ln, "units": "s" if k == "wall_time" else "1"})
+        attrs = {"long_name": ln, "units": "s" if k == "wall_time" else "1"}
+        if k in ANCILLARY:
+            attrs["ancillary_variables"] = ANCILLARY[k]
+        data[k] = (dims, np.full(shape, np.nan), attrs)
     for k, ln in ERRORS.items():
         data[k] = (dims + ("source",), np.full(shape + (len(SOURCES),), np.nan),
-                   {"long_name": f"relative error of the closed form of {ln} of the regime reached"})
+                   {"long_name": f"relative error of the closed form of {ln} of the regime reached", "units": "1"})
     for k, ln in PER_OSCILLATOR.items():
         data[k] = (dims + ("oscillator",), np.full(shape + (n_osc,), np.nan), {"long_name": ln, "units": "1"})
+    if base is not None:
+        g = np.full(n_osc, np.nan)
+        g[:base.N] = base.gamma
+        data["base_gamma"] = (("oscillator",), g, {"long_name": "damping gamma_n of the base parameters", "units": "1"})
     coords = {name: (name, np.asarray(v)) for name, v in lead.items()}
-    coords["source"] = ("source", np.array(SOURCES, dtype=object), {"long_name": "closed-form source (harmonic.SOURCES)"})
-    coords["oscillator"] = ("oscillator", np.arange(1, n_osc + 1), {"long_name": "oscillator n (1: the forced one)"})
+    coords["source"] = ("source", np.array(SOURCES, dtype=object),
+                        {"long_name": "closed-form source (harmonic.SOURCES): paper = the printed formulas"})
+    coords["oscillator"] = ("oscillator", np.arange(1, n_osc + 1),
+                            {"long_name": "oscillator n (1: the forced one; 2..N: the Omega-set)", "units": "1"})
     return xr.Dataset(data, coords=coords)
 
 
@@ -243,7 +309,4 @@ def save_dataset(ds, path) -> None:
                 out[k] = out[k].astype(object)
         atomic_dir(path, lambda target: out.to_zarr(target, mode="w-", consolidated=True, zarr_format=2))
         return
-    enc = {k: {"compression": "gzip", "compression_opts": 4} for k, v in out.data_vars.items()
-           if v.dtype.kind in "fiu" and v.ndim}
-    data = bytes(out.to_netcdf(engine="h5netcdf", encoding=enc))
-    atomic_write(path, lambda fh: fh.write(data))
+    write_netcdf(out, path)

@@ -50,6 +50,7 @@ The closed forms are those of derivations/ringdown.py (hmfreduced/_generated/rin
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, field
 from dataclasses import replace as _replace
@@ -57,6 +58,7 @@ from dataclasses import replace as _replace
 import numpy as np
 
 from .._generated import ringdown as g
+from .._version import __version__
 from ..averaging import BUMP_NORM
 from ..cases import regime_case
 from ..model import ledger
@@ -68,7 +70,7 @@ from ..regimes import CLOSED_FORM_REGIMES as REGIMES
 from ..regimes import classify
 from ..solve.integrate import Segment, run_segments
 from ..solve.options import RunOptions
-from ..solve.result import Run, State
+from ..solve.result import PHASES_CONVENTION, TAU_ATTRS, Run, State
 from ..solve.simulate import simulate, simulate_reduced
 from .compare import Comparison, Row, rel
 
@@ -153,6 +155,80 @@ class RingDown:
     def at_switch(self) -> int:
         """Index of the first sample at or after tau_off."""
         return int(np.searchsorted(self.t, self.tau_off))
+
+    def _headline(self) -> str:
+        p = self.params
+        off = f"force off at tau={self.tau_off:.6g}" + (f" over {self.ramp:g}" if self.ramp else "") \
+            if math.isfinite(self.tau_off) else "force never off"
+        return (f"{self.model} model, N={p.N}, Kbar={p.Kbar:.4g}, F={p.F:.4g}, <gamma>={p.gamma_mean:.4g}: {off}; "
+                f"tau {self.t0:.6g} -> {self.t_end:.6g}, {self.t.size} samples; E {self.E[0]:.4g} -> {self.E[-1]:.3g}; "
+                f"ledger residual {np.max(np.abs(self.ledger_residual)):.1e}")
+
+    def __repr__(self) -> str:
+        return f"<RingDown {self._headline()}>"
+
+    def _repr_html_(self) -> str:
+        import html
+
+        d = self.dissipated
+        total = d["osc1"][-1] + d["Omega"][-1]
+        share = f"{d['osc1'][-1] / total:.3g}" if total > 0 else "—"
+        return (f"<p><b>RingDown</b>: {html.escape(self._headline())}</p><table>"
+                f"<tr><td>dissipated in oscillator 1</td><td>{d['osc1'][-1]:.6g}</td></tr>"
+                f"<tr><td>dissipated in the Omega-set</td><td>{d['Omega'][-1]:.6g}</td></tr>"
+                f"<tr><td>share of oscillator 1</td><td>{share}</td></tr></table>")
+
+    def to_xarray(self):
+        """The ring-down run as an ``xarray.Dataset``, labelled after the CF conventions.
+
+        Returns
+        -------
+        xarray.Dataset
+            On ``tau`` (tau = omega t, units "1") and ``oscillator`` (1..N): theta, dtheta, the cumulative works
+            W_Omega, W_Gamma, W_F per oscillator, the deviations eps (NaN for oscillator 1); E, E1, E_Omega, V, phi,
+            phidot, Xdot and the ledger residual E - E(t0) - (sum_n W_n^Gamma + W_1^F), linked to E by
+            ``ancillary_variables``. Phases unwrapped; parameters, tau_off, ramp and the solver's work as attributes.
+        """
+        import xarray as xr
+
+        N = self.params.N
+        eps = np.full(self.theta.shape, np.nan)
+        eps[:, 1:] = self.eps
+        energy = ("energy E = sum_n theta_n'^2/2 + Kbar (1 - R cos(theta_1 - Theta)) + (N-1) Kbar (1 - R^2)/2 of the "
+                  "full model" if self.model == "full" else "energy E_red of the reduced model (m1a)/(mna)/(mea)")
+        to = ("tau", "oscillator")
+        data = {"theta": (to, self.theta, {"long_name": "phase theta_n, unwrapped", "units": "rad"}),
+                "dtheta": (to, self.dtheta, {"long_name": "angular velocity theta_n' = d theta_n / d tau", "units": "1"}),
+                "eps": (to, eps, {"long_name": "deviation eps_n = theta_n - Theta of the Omega-set", "units": "rad"}),
+                "E": (("tau",), self.E, {"long_name": energy, "units": "1", "ancillary_variables": "ledger_residual"}),
+                "E1": (("tau",), self.E1, {"long_name": "kinetic energy of oscillator 1", "units": "1"}),
+                "E_Omega": (("tau",), self.E_Omega, {"long_name": "kinetic energy of the Omega-set", "units": "1"}),
+                "V": (("tau",), self.V, {"long_name": "potential energy", "units": "1"}),
+                "phi": (("tau",), self.phi, {"long_name": "relative phase phi = theta_1 - Theta, unwrapped",
+                                            "units": "rad"}),
+                "phidot": (("tau",), self.phidot, {"long_name": "relative velocity phi'", "units": "1"}),
+                "Xdot": (("tau",), self.Xdot, {"long_name": "centre-of-mass velocity (theta_1' + (N-1) Theta')/N",
+                                              "units": "1"}),
+                "ledger_residual": (("tau",), self.ledger_residual,
+                                    {"long_name": "E - E(t0) - (sum_n W_n^Gamma + W_1^F): zero up to the integration "
+                                     "error", "units": "1"})}
+        for kind, what in (("Omega", "the coupling (Omega-set)"), ("Gamma", "friction"),
+                           ("F", "the force (n = 1) or oscillator 1 (n >= 2)")):
+            data[f"W_{kind}"] = (to, self.W[kind], {"long_name": f"cumulative work of {what} on oscillator n since t0",
+                                                    "units": "1"})
+        coords = {"tau": ("tau", self.t, TAU_ATTRS),
+                  "oscillator": ("oscillator", np.arange(1, N + 1),
+                                 {"long_name": "oscillator n (1: the forced one; 2..N: the Omega-set)", "units": "1"}),
+                  "gamma": ("oscillator", np.asarray(self.params.gamma), {"long_name": "damping gamma_n", "units": "1"})}
+        p = self.params
+        ds = xr.Dataset(data, coords=coords)
+        ds.attrs.update({"title": f"hmfreduced ring-down ({self.model} model): the force switched off",
+                         "Conventions": "CF-1.10", "references": "R. I. Sosa and D. H. Zanette, Phys. Rev. E 102 (2020)",
+                         "model": self.model, "N": p.N, "K": p.K, "Kbar": p.Kbar, "F": p.F, "gamma_1": p.gamma1,
+                         "gamma_mean": p.gamma_mean, "sigma_gamma": p.sigma_gamma, "tau_off": self.tau_off,
+                         "ramp": self.ramp, "t0": self.t0, "t_end": self.t_end, "phases": PHASES_CONVENTION,
+                         "stats": json.dumps(self.stats), "hmfreduced_version": __version__})
+        return ds
 
 
 def _check_rd(params, model: str, start) -> None:
@@ -547,7 +623,7 @@ CLOSED_ON_REDUCED = "closed (reduced state)"
 CLOSED_ON_FULL = "closed (full state)"
 
 
-@dataclass
+@dataclass(repr=False)       # the short repr of Comparison, not every field
 class RingdownComparison(Comparison):
     """Full vs reduced vs closed forms for one ring-down: a :class:`~hmfreduced.studies.compare.Comparison`.
 
@@ -569,6 +645,29 @@ class RingdownComparison(Comparison):
         return [f"{self.name}: ring-down from regime {self.regime} -- {self.params!r}",
                 f"  force off at tau={self.tau_off:.6g} (ramp {self.ramp:g}); stationary regime: full "
                 f"{self.classification['full']}, reduced {self.classification['reduced']}"]
+
+    def to_xarray(self):
+        """The error budget's rows and both ring-down runs in one ``xarray.Dataset``.
+
+        Returns
+        -------
+        xarray.Dataset
+            The rows of :meth:`Comparison.to_xarray` (dimension ``quantity``) and the runs' data of
+            :meth:`RingDown.to_xarray` on a ``model`` dimension ('full', 'reduced'); what ``hmfreduced ringdown
+            --out FILE.nc`` writes.
+        """
+        import xarray as xr
+
+        rows = super().to_xarray()
+        names = list(self.runs)
+        runs = xr.concat([self.runs[m].to_xarray() for m in names], dim="model", join="outer",
+                         combine_attrs="drop_conflicts", coords="minimal", compat="override")
+        runs = runs.assign_coords(model=("model", np.array(names, dtype=object),
+                                         {"long_name": "the model of the run: full (mot1)/(motn) or reduced (m1a)/(mna)/(mea)"}))
+        ds = xr.merge([rows, runs], combine_attrs="override")
+        ds.attrs.update({"title": f"hmfreduced ring-down from regime {self.regime}: {self.name}", "tau_off": self.tau_off,
+                         "ramp": self.ramp, "phases": PHASES_CONVENTION})
+        return ds
 
     def extra(self) -> dict:
         return {"tau_off": self.tau_off, "ramp": self.ramp, "closed": self.closed,

@@ -71,14 +71,18 @@ def _conditions_grid(base, xn, xv, yn, yv):
     return names, np.array(thr), np.array(strict), np.stack([ratios[n] for n in names], axis=-1)
 
 
-def template(base, x, y, starts, spec, key, opts):
-    """The complete not-run atlas Dataset (every point status 'not run'), with the a-priori conditions."""
+def template(base, x, y, starts, spec, key, opts, *, logs=(None, None)):
+    """The complete not-run atlas Dataset (every point status 'not run'), with the a-priori conditions.
+
+    ``logs``: whether the x and y axes are log-spaced (None: inferred from 3+ values, :func:`~.axes.is_log`).
+    """
     (xn, xv), (yn, yv) = x, y
+    x_log, y_log = (is_log(v) if lg is None else bool(lg) for v, lg in zip((xv, yv), logs))
     n_osc = max(point_params(base, **{xn: xx, yn: yy}).N for xx in (min(xv), max(xv)) for yy in (min(yv), max(yv)))
     ds = empty_dataset({yn: np.asarray(yv, float), xn: np.asarray(xv, float),
-                        "start": np.array(starts, dtype=object)}, n_osc)
-    ds[xn].attrs.update(axis_attrs(xn))
-    ds[yn].attrs.update(axis_attrs(yn))
+                        "start": np.array(starts, dtype=object)}, n_osc, base)
+    ds[xn].attrs.update(axis_attrs(xn, xv, x_log))
+    ds[yn].attrs.update(axis_attrs(yn, yv, y_log))
     ds["start"].attrs["long_name"] = ("initial condition: rest, corotating, given (the initial array), "
                                       "up/down (branches of an adiabatic sweep along the sweep axis)")
     shape2 = (len(yv), len(xv))
@@ -86,24 +90,36 @@ def template(base, x, y, starts, spec, key, opts):
                     {"long_name": "point status", "flag_values": np.array([0, 1, 2], "i1"),
                      "flag_meanings": "not_run done failed"})
     ds["coexist"] = ((yn, xn), np.full(shape2, -1, "i1"),
-                     {"long_name": "1 where the starts reach different regimes, 0 where they agree, -1 unknown"})
+                     {"long_name": "whether the starts reach different regimes", "flag_values": np.array([-1, 0, 1], "i1"),
+                      "flag_meanings": "unknown agree coexist"})
     ds["regimes_reached"] = ((yn, xn), np.full(shape2, "", dtype=object),
                              {"long_name": "the regimes the starts reached, '/'-separated in the order of start"})
     names, thr, strict, ratios = _conditions_grid(base, xn, xv, yn, yv)
     ds = ds.assign_coords(condition=("condition", np.array(names, dtype=object),
                                      {"long_name": "a-priori condition of harmonic.conditions, 'regime: name'"}))
     ds["cond_threshold"] = (("condition",), thr, {"long_name": "the condition holds when ratio <= threshold "
-                                                  "(< for strict conditions)"})
-    ds["cond_strict"] = (("condition",), strict.astype("i1"), {"long_name": "1: strict inequality"})
-    ds["cond_ratio"] = ((yn, xn, "condition"), ratios, {"long_name": "the condition's ratio (harmonic.conditions)"})
+                                                  "(< for strict conditions)", "units": "1"})
+    ds["cond_strict"] = (("condition",), strict.astype("i1"), {"long_name": "strict inequality", "flag_values":
+                                                               np.array([0, 1], "i1"), "flag_meanings": "no yes"})
+    ds["cond_ratio"] = ((yn, xn, "condition"), ratios, {"long_name": "the condition's ratio (harmonic.conditions)",
+                                                        "units": "1"})
     holds = np.where(strict, ratios < thr, ratios <= thr) & np.isfinite(ratios)
-    ds["cond_holds"] = ((yn, xn, "condition"), holds.astype("i1"), {"long_name": "1 where the condition holds"})
+    ds["cond_holds"] = ((yn, xn, "condition"), holds.astype("i1"), {"long_name": "the condition holds", "flag_values":
+                                                                    np.array([0, 1], "i1"), "flag_meanings": "no yes"})
+    initial = spec["initial"]
+    if not isinstance(initial, str):
+        ds["initial_state"] = (("state",), np.asarray(initial, float),
+                               {"long_name": "initial state of the 'given' start and the sweeps: theta_1..theta_N, "
+                                "then theta_1'..theta_N'", "units": "1"})
     ds.attrs.update(dataset_attrs(base, opts))
+    # the spec's base and initial array are the variables base_gamma / initial_state and the attributes above (a
+    # JSON list of N numbers is no readable attribute); the key is the SHA-256 of the whole spec
+    short = {k: v for k, v in spec.items() if k not in ("base", "initial")}
     ds.attrs.update({"title": f"hmfreduced atlas over ({yn}, {xn}) (Sosa & Zanette, PRE 102, 2020, Eqs. mot1/motn)",
-                     "x_axis": xn, "y_axis": yn, "x_log": int(is_log(xv)), "y_log": int(is_log(yv)),
+                     "x_axis": xn, "y_axis": yn, "x_log": int(x_log), "y_log": int(y_log),
                      "starts": ",".join(starts), "sweep_axis": spec["sweep_axis"],
-                     "initial": json.dumps(spec["initial"]), "atlas_key": key, "atlas_spec": json.dumps(spec),
-                     "MUCH_LESS": harmonic.MUCH_LESS})
+                     "initial": initial if isinstance(initial, str) else "the array initial_state", "atlas_key": key,
+                     "atlas_spec": json.dumps(short), "MUCH_LESS": harmonic.MUCH_LESS})
     return ds
 
 

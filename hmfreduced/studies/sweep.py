@@ -17,10 +17,10 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 
 import numpy as np
 
+from .._io import progress_bar
 from ..params import Params
 from ..solve.options import RunOptions
 from .axes import AXES, axis_attrs, point_params
@@ -54,10 +54,7 @@ def sweep_history(base: Params, axis: str, values, *, directions=DIRECTIONS, opt
         raise ValueError(f"directions must be a non-empty sequence of {', '.join(DIRECTIONS)}, got {directions!r}")
     fixed = dict(fixed or {})
     out, prev = {}, opts.initial
-    bar = None
-    if sys.stderr.isatty():
-        from tqdm import tqdm
-        bar = tqdm(total=len(dirs) * len(values), desc=f"sweep {axis}", unit="point", file=sys.stderr, leave=False)
+    bar = progress_bar(len(dirs) * len(values), desc=f"sweep {axis}", unit="point", leave=False)
     for d in dirs:
         order = range(values.size) if d == "up" else range(values.size - 1, -1, -1)
         recs = [None] * values.size
@@ -68,30 +65,30 @@ def sweep_history(base: Params, axis: str, values, *, directions=DIRECTIONS, opt
             recs[i] = rec
             if run is not None:
                 prev = run
-            if bar is not None:
-                bar.update(1)
+            bar.update(1)
             if progress is not None:
                 progress(d, float(values[i]), rec)
         out[d] = recs
-    if bar is not None:
-        bar.close()
+    bar.close()
     return out
 
 
 def sweep(base: Params, axis: str, values, *, directions=DIRECTIONS, options: RunOptions | None = None,
-          fixed: dict | None = None, progress=None):
+          fixed: dict | None = None, progress=None, log: bool | None = None):
     """An adiabatic sweep as an ``xarray.Dataset`` with dimensions (``direction``, ``axis``) (+ ``oscillator``, ``source``).
 
     See :func:`sweep_history` for the history; :func:`hysteresis` for the branches, switching points
-    and loops (also in ``Dataset.attrs['hysteresis']`` as JSON).
+    and loops (also in ``Dataset.attrs['hysteresis']`` as JSON). ``log``: whether the values are log-spaced
+    (the coordinate's 'spacing' attribute; None: inferred from 3 or more values).
     """
     values = np.asarray(values, dtype=float)
     opts = RunOptions.build(options)
     hist = sweep_history(base, axis, values, directions=directions, options=opts, fixed=fixed, progress=progress)
     dirs = list(hist)
     ds = empty_dataset({"direction": np.array(dirs, dtype=object), axis: values},
-                       max(r.get("N", base.N) for recs in hist.values() for r in recs))
-    ds[axis].attrs.update(axis_attrs(axis))
+                       max(r.get("N", base.N) for recs in hist.values() for r in recs), base)
+    ds[axis].attrs.update(axis_attrs(axis, values, log))
+    ds["direction"].attrs["long_name"] = "sweep direction: up (ascending values) or down, in the order visited"
     for di, d in enumerate(dirs):
         for i, rec in enumerate(hist[d]):
             fill(ds, {"direction": di, axis: i}, rec)

@@ -69,7 +69,7 @@ COLUMNS_DOC = (
 
 
 
-@dataclass
+@dataclass(repr=False)       # the short repr of Comparison, not every field
 class Validation(Comparison):
     """Result of :func:`validate`: the error budget (a :class:`~hmfreduced.studies.compare.Comparison`),
     per-oscillator data and the a-priori conditions.
