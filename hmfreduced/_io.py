@@ -233,12 +233,26 @@ def write_netcdf(ds, path: str | os.PathLike) -> None:
     atomic_write(path, lambda fh: fh.write(data))
 
 
-def progress_bar(total: float, *, desc: str, unit: str, **kwargs):
-    """The package's progress bar: ``tqdm.auto`` on stderr, tqdm deciding whether to show it (``disable=None``).
+class _NoBar:
+    """What :func:`progress_bar` gives where no bar is shown: every call does nothing."""
 
-    In a Jupyter notebook it is a widget (tqdm.notebook: the kernel's stderr is no terminal, and a notebook
-    shows the bar anyway); on a terminal a text bar; nothing when stderr is a file or a pipe (a log, a batch job).
-    Callers decide whether progress is wanted at all (``RunOptions.progress``) and otherwise make no bar.
+    disable = True
+
+    def update(self, n: float = 1) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+def progress_bar(total: float, *, desc: str, unit: str, **kwargs):
+    """The package's progress bar: ``tqdm.auto`` on stderr.
+
+    In a Jupyter notebook it is a widget (tqdm.notebook, which shows it although the kernel's stderr is no
+    terminal); elsewhere a text bar when stderr is a terminal, and nothing when it is a file or a pipe (a log, a
+    batch job), as tqdm decides with ``disable=None``. Where nothing is shown no tqdm is made at all: every tqdm
+    makes a multiprocessing lock (a semaphore, reported as leaked when a command is interrupted) and a monitor
+    thread. Callers decide whether progress is wanted at all (``RunOptions.progress``).
 
     Parameters
     ----------
@@ -251,9 +265,12 @@ def progress_bar(total: float, *, desc: str, unit: str, **kwargs):
 
     Returns
     -------
-    tqdm.auto.tqdm
-        A bar (a disabled one where tqdm shows none: its ``update`` and ``close`` do nothing).
+    tqdm.auto.tqdm or a bar that does nothing
+        Either has ``update(n)``, ``close()`` and ``disable``.
     """
     from tqdm.auto import tqdm  # tqdm.auto picks the notebook widget when imported in a kernel
+    from tqdm.notebook import tqdm as notebook
 
+    if not (issubclass(tqdm, notebook) or sys.stderr.isatty()):
+        return _NoBar()
     return tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, disable=None, **kwargs)

@@ -68,9 +68,46 @@ class Parser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"{self.prog}: error: {' '.join(message.split())}\n")
 
 
+# Library phrases -> the command line's (applied in order by cli_terms): the user meets options, oscillators counted
+# from 1 and plain words, never Python names, zero-based indices or a solver's internal message.
+_PHRASES = (
+    (r" \(flag -?\d+: [^)]*\)", ""),                         # CVODE's own message (its t, mxstep, tout): the advice says it
+    (r" or shorten the output interval", ""),                 # no option sets the solver's output interval
+    (r"methods? '(\w+)', '(\w+)' only", r"--method \1 or \2 only"),
+    (r"^(N|K|Kbar|F|ramp|delay|duration|starts) must\b", r"--\1 must"),
+    (r"start 'given' needs an initial array", "--starts given needs --initial FILE (a text or .npy file of 2N values)"),
+    (r" or None, got", ", got"),
+    (r"\(window ([^ ]+) / n_sub (\d+)\)", r"(--window \1 / --n-sub \2)"),
+    (r"\bgamma\[(\d+)\] = ", lambda m: f"oscillator {int(m.group(1)) + 1} has gamma = "),
+    (r"; known: ", "; choose from "),
+)
+
+
 def cli_terms(message: str) -> str:
-    """A library message in the command line's terms: ``max_steps`` -> ``--max-steps``, one line."""
+    """A library message in the command line's terms: ``max_steps`` -> ``--max-steps``, one line.
+
+    Parameters
+    ----------
+    message : str or Exception
+
+    Returns
+    -------
+    str
+        One line, with the options' flags for their Python names (``n_sub`` -> ``--n-sub``), oscillators counted
+        from 1, and no solver-internal detail.
+
+    Examples
+    --------
+    >>> cli_terms("sub-windows of 1.5 tau (window 3 / n_sub 2) are shorter than one forcing period")
+    'sub-windows of 1.5 tau (--window 3 / --n-sub 2) are shorter than one forcing period'
+    >>> cli_terms("gamma must be > 0 for every oscillator; gamma[1] = -0.1")
+    'gamma must be > 0 for every oscillator; oscillator 2 has gamma = -0.1'
+    """
     message = " ".join(str(message).split())
+    for pattern, repl in _PHRASES:
+        message = re.sub(pattern, repl, message)
+    # a list of names to choose from (axes, cases) is what the user types: its names stay as they are
+    message, sep, choices = message.partition("; choose from ")
     message = re.sub(r"method '(\w+)'", r"--method \1", message)
     message = re.sub(r"\bt_eval points\b", "trajectory samples (a larger --every)", message)
     message = re.sub(r"(?<![-\w])(rtol/atol)\b", "--rtol/--atol", message)
@@ -78,7 +115,7 @@ def cli_terms(message: str) -> str:
         pattern = rf"(?<![-\w'])({re.escape(name)})(?=( must| is| applies| \(now|/|,| or|$))" if " " not in name else \
             rf"^{re.escape(name)}\b"
         message = re.sub(pattern, flag, message)
-    return message
+    return message + sep + choices
 
 
 # --------------------------------------------------------------------------- options
@@ -139,7 +176,7 @@ def flag(dest: str) -> str:
 def case_of(args):
     """The :class:`~hmfreduced.cases.Case` named by ``--case`` (UsageError if unknown)."""
     if args.case not in CASES:
-        raise UsageError(f"unknown case {args.case!r}; known: {', '.join(CASES)}")
+        raise UsageError(f"unknown case {args.case!r}; choose from {', '.join(CASES)}")
     return CASES[args.case]
 
 
@@ -197,7 +234,7 @@ def _load_values(path: Path, what: str, n_expected: int) -> np.ndarray:
         try:
             a = np.load(path, mmap_mode="r", allow_pickle=False)
         except Exception as exc:
-            raise UsageError(f"cannot read {what} file {path} as .npy: {cli_terms(exc)}") from None
+            raise UsageError(f"cannot read {what} file {path}: {_npy_reason(exc)}") from None
         if not isinstance(a, np.ndarray):
             raise UsageError(f"{what} file {path} does not hold one array")
         if a.dtype.kind not in "iuf" or a.dtype.fields is not None:
@@ -218,11 +255,35 @@ def _load_values(path: Path, what: str, n_expected: int) -> np.ndarray:
     except UnicodeDecodeError:
         raise UsageError(f"{what} file {path} is not a text file (use .npy for binary arrays)") from None
     except (UserWarning, Exception) as exc:
-        text = "it holds no numbers" if "no data" in str(exc) else cli_terms(exc)
-        raise UsageError(f"cannot read {what} file {path}: {text}") from None
+        raise UsageError(f"cannot read {what} file {path}: {_text_reason(exc)}") from None
     if a.ndim != 1:
         raise UsageError(f"{what} file {path} holds a table of shape {a.shape}; need one column or one row")
     return a
+
+
+def _npy_reason(exc: Exception) -> str:
+    """Why numpy could not read a .npy file, in plain words (not its format versions or memory-mapping)."""
+    text = str(exc)
+    if "No data left" in text or isinstance(exc, EOFError):
+        return "it is empty or truncated"
+    if "Python objects" in text or "allow_pickle" in text:
+        return "it holds Python objects; need an array of real numbers"
+    return "it is not a valid .npy file"
+
+
+def _text_reason(exc: Exception) -> str:
+    """Why numpy.loadtxt could not read a text file of numbers, in plain words (rows counted from 1)."""
+    text = " ".join(str(exc).split())
+    if "no data" in text.lower():
+        return "it holds no numbers"
+    m = re.search(r"could not convert string (.+) to \w+ at row (\d+), column (\d+)", text)
+    if m:          # numpy counts these rows from 0 and the columns from 1
+        return f"{m.group(1)} (data row {int(m.group(2)) + 1}, column {m.group(3)}) is not a number"
+    m = re.search(r"number of columns changed from (\d+) to (\d+) at row (\d+)", text)
+    if m:          # and these rows from 1
+        return (f"data row {m.group(3)} holds {m.group(2)} value(s), the rows before it {m.group(1)}: need one column "
+                "or one row of numbers")
+    return cli_terms(text)
 
 
 def _initial_from_args(args, N: int):
@@ -230,6 +291,8 @@ def _initial_from_args(args, N: int):
     spec = args.initial
     if spec is None or spec in ("rest", "corotating"):
         return spec
+    if not spec.strip():
+        raise UsageError("--initial is empty: give rest, corotating, a state file or a text/.npy file of 2N values")
     path = Path(spec)
     if path.suffix == ".npz":
         if not path.is_file():

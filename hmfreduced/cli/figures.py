@@ -23,7 +23,7 @@ def run(args) -> int:
         out = Path(args.outdir)
         if out.exists() and not out.is_dir():
             raise UsageError(f"--outdir {out} exists and is not a directory")
-        check_output_path(out / "fig1.png", "--outdir")
+        check_output_path(out / "fig1.png", f"--outdir {out}: the figure")
     from ..pipeline import run_all  # matplotlib and the figure code: only for this command (CLI start-up)
 
     out = run_all(quick=args.quick, outdir=args.outdir, check_derivations=not args.no_check)

@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import math
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -71,9 +72,18 @@ def _initial(spec_initial):
     return spec_initial if isinstance(spec_initial, str) else np.asarray(spec_initial, dtype=float)
 
 
-def run_point(spec: dict) -> dict:
-    """Task: one grid point from one start. ``spec``: {"base": Params.to_dict(), "values": {axis: value},
-    "options": RunOptions fields, "initial": 'rest' | 'corotating' | list of 2N floats}. Returns the record."""
+def _with_warnings(task):
+    """Run ``task()`` recording the warnings it raises: they travel with its result (key "warnings": [(category,
+    message)]) and the client warns them once each (:func:`_rewarn`); a worker process would print each with its
+    Python source line, once per task."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        out = task()
+    out["warnings"] = list(dict.fromkeys((w.category, str(w.message)) for w in caught))
+    return out
+
+
+def _point(spec: dict) -> dict:
     base = Params.from_dict(spec["base"])
     try:
         p = point_params(base, **spec["values"])
@@ -83,12 +93,31 @@ def run_point(spec: dict) -> dict:
     return run_with_record(p, opts)[1]
 
 
+def run_point(spec: dict) -> dict:
+    """Task: one grid point from one start. ``spec``: {"base": Params.to_dict(), "values": {axis: value},
+    "options": RunOptions fields, "initial": 'rest' | 'corotating' | list of 2N floats}. Returns the record, with
+    the warnings of the run under "warnings"."""
+    return _with_warnings(lambda: _point(spec))
+
+
 def run_sweep_line(spec: dict) -> dict:
-    """Task: one adiabatic history along ``spec['axis']`` at ``spec['fixed']``: {"up": [records], "down": [records]}."""
+    """Task: one adiabatic history along ``spec['axis']`` at ``spec['fixed']``: {"up": [records], "down": [records],
+    "warnings": [(category, message)]}."""
     base = Params.from_dict(spec["base"])
     opts = RunOptions(**spec["options"], initial=_initial(spec["initial"]))
-    return sweep_history(base, spec["axis"], spec["values"], directions=("up", "down"), options=opts,
-                         fixed=spec["fixed"])
+    return _with_warnings(lambda: sweep_history(base, spec["axis"], spec["values"], directions=("up", "down"),
+                                                options=opts, fixed=spec["fixed"]))
+
+
+def _rewarn(result, seen: set) -> None:
+    """The warnings a task recorded, warned here where the caller's filters and display apply (one line each on the
+    command line), each message once per atlas (``seen``: those already warned)."""
+    for category, message in (result or {}).get("warnings", ()):
+        if (category, message) in seen:
+            continue
+        seen.add((category, message))
+        warnings.warn(message, category if isinstance(category, type) and issubclass(category, Warning)
+                      else RuntimeWarning, stacklevel=2)
 
 
 
@@ -210,7 +239,9 @@ def _gather(out: Path, eng, jobs, starts, n_all: int, label: str, progress: bool
     try:
         if jobs and progress:
             bar = progress_bar(n_points, unit="point", desc="atlas")
+        warned = set()
         for job, result, error in eng.run():
+            _rewarn(result, warned)
             _store(w, job, result, error, starts)
             if bar is not None:
                 bar.update(len(job["cells"]))
@@ -300,7 +331,7 @@ def _store(w: store.Writer, job, result, error, starts):
 def _describe(job, result) -> str:
     if job["fn"] is run_point:
         return f"{result['regime']}" + (f" ({result['reason']})" if result["regime"] in ("other", "failed") else "")
-    return "; ".join(f"{d}: " + " ".join(r["regime"] for r in recs) for d, recs in result.items())
+    return "; ".join(f"{d}: " + " ".join(r["regime"] for r in recs) for d, recs in result.items() if d != "warnings")
 
 
 # --------------------------------------------------------------------------- reading the atlas
