@@ -2,8 +2,9 @@
 
 Run from the repository root (about 5 min on 2 shared cores)::
 
-    .venv/bin/python bench/finite_size.py            # -> docs/finite_size.json, docs/finite_size.png
+    .venv/bin/python bench/finite_size.py            # -> docs/finite_size.json, docs/finite_size.{png,pdf}
     .venv/bin/python bench/finite_size.py --quick    # N <= 300 only (smoke run), -> bench/build/
+    .venv/bin/python bench/finite_size.py --redraw   # only the figure, from docs/finite_size.json (seconds)
 
 Two sweeps of the full model (default method and run options: DOP853 rtol 1e-10, transient
 60/min(gamma), window 8 x 32 forcing periods):
@@ -76,56 +77,68 @@ def run_point(N, Kbar, initial):
 
 
 def figure(data, path):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    """The finite-size figure written as path.png (300 dpi) and path.pdf."""
+    from hmfreduced.plotting import style
 
-    A = [r for r in data["A"]]
-    B = data["B"]
+    return style.save_both(draw_figure(data), path.with_suffix(""))
+
+
+def draw_figure(data):
+    """The finite-size figure in the package's one style (hmfreduced.plotting.style), page width."""
+    from hmfreduced.plotting import style
+
+    with style.context():
+        return _panels(data, style)
+
+
+def _panels(data, style):
+    A, B = data["A"], data["B"]
     N = np.array([r["N"] for r in A], float)
-    fig, ax = plt.subplots(1, 3, figsize=(13, 3.9))
+    c = style.OKABE_ITO
+    fig = style.figure("page", 3.0)
+    ax = fig.subplots(1, 3)
     a = ax[0]
-    a.loglog(N, [-r["w1_Omega"] for r in A], "o", color="C0", label=r"$-w_1^\Omega$ full model")
-    a.loglog(N, [-r["cf_1b_paper_w1_Omega"] for r in A], "-", color="C0", alpha=0.6, label="(w1b1), paper")
-    a.loglog(N, [-r["cf_1b_derived_w1_Omega"] for r in A], "--", color="C0", alpha=0.6, label="derived")
-    a.loglog(N, [r["w1_F"] for r in A], "s", color="C3", label=r"$w_1^F$ full model")
-    a.loglog(N, [r["cf_1b_paper_w1_F"] for r in A], "-", color="C3", alpha=0.6)
-    a.set_xlabel("N")
+    a.loglog(N, [-r["w1_Omega"] for r in A], "o", color=c["blue"], label=r"$-w_1^\Omega$ full model")
+    a.loglog(N, [-r["cf_1b_paper_w1_Omega"] for r in A], "-", color=c["blue"], label="Eq. (37), paper")
+    a.loglog(N, [-r["cf_1b_derived_w1_Omega"] for r in A], "--", color=c["blue"], label="derived")
+    a.loglog(N, [r["w1_F"] for r in A], "s", color=c["vermillion"], label=r"$w_1^F$ full model")
+    a.loglog(N, [r["cf_1b_paper_w1_F"] for r in A], "-", color=c["vermillion"], label="Eq. (37), paper")
     a.set_ylabel("rate")
-    a.set_title("A: Fig. 3A's case (Kbar = 0.8, F = 100)", fontsize=9)
-    a.legend(fontsize=7)
+    a.set_title(r"(a) Fig. 3A's case: $\bar K = 0.8$, $F = 100$")
     a = ax[1]
-    a.loglog(N, [r["nu"] for r in A], "o", color="C2", label=r"$\nu = \langle\theta_n'\rangle$ full model")
-    a.loglog(N, [r["cf_1b_paper_nu"] for r in A], "-", color="C2", alpha=0.6, label="(nu1b), paper")
-    a.loglog(N, [r["k"] for r in A], ":", color="k", alpha=0.6, label="k = Kbar/(N-1)")
-    a.set_xlabel("N")
-    a.set_title("A: precession frequency of the Omega-set", fontsize=9)
-    a.legend(fontsize=7)
+    a.loglog(N, [r["nu"] for r in A], "o", color=c["bluish green"], label=r"$\nu = \langle\theta_n′\rangle$ full model")
+    a.loglog(N, [r["cf_1b_paper_nu"] for r in A], "-", color=c["bluish green"], label="Eq. (26), paper")
+    a.loglog(N, [r["k"] for r in A], ":", color="k", label=r"$k = \bar K/(N-1)$")
+    a.set_title(r"(b) precession frequency of the $\Omega$-set")
     a = ax[2]
     codes = {"1a": 3, "1b": 2, "2": 1, "other": 0}
-    for init, mk, off in (("rest", "o", -0.08), ("corotating", "^", 0.08)):
+    for init, mk, off, col in (("rest", "o", -0.08, c["blue"]), ("corotating", "^", 0.08, c["orange"])):
         rows = [r for r in B if r["initial"] == init]
-        a.semilogx([r["N"] for r in rows], [codes[r["regime"]] + off for r in rows], mk, label=f"from {init}")
+        a.semilogx([r["N"] for r in rows], [codes[r["regime"]] + off for r in rows], mk, color=col,
+                   label=f"from {init}")
     Nc = 1 + B[0]["Kbar"] / GAMMA_MEAN
-    a.axvline(Nc, color="k", ls=":", label=r"$N_c = 1 + \bar K/\langle\gamma\rangle$ (<gamma> = k)")
+    a.axvline(Nc, color="k", ls=":", label=r"$N_c = 1 + \bar K/\langle\gamma\rangle$")
     a.set_yticks(list(codes.values()), list(codes.keys()))
     a.set_ylim(-0.5, 3.5)
-    a.set_xlabel("N")
-    a.set_title(f"B: regime reached at Kbar = {B[0]['Kbar']:g}, F = 100", fontsize=9)
-    a.legend(fontsize=7, loc="lower left")
-    fig.suptitle("Finite size: full model (DOP853, default options), gamma ~ N(0.2, 0.05) truncated at 3 std, "
-                 "gamma_1 = 0.22", fontsize=9)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=110))
-    plt.close(fig)
+    a.set_title(rf"(c) regime at $\bar K = {B[0]['Kbar']:g}$, $F = 100$")
+    for a in ax:
+        a.set_xlabel(r"$N$")
+        a.legend(loc="upper center", bbox_to_anchor=(0.5, -0.22), ncol=1 if a is not ax[0] else 2, fontsize=6.5)
+    fig.suptitle(r"finite size: full model (DOP853, default options), $\gamma_n$ ~ Normal(0.2, 0.05) "
+                 r"truncated at 3 std, $\gamma_1 = 0.22$")
+    return fig
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="N <= 300 only; writes into bench/build/")
+    ap.add_argument("--redraw", action="store_true", help="only redraw the figure from docs/finite_size.json")
     a = ap.parse_args(argv)
     out_dir = HERE / "build" if a.quick else ROOT / "docs"
+    if a.redraw:
+        print("\n".join(map(str, figure(json.loads((out_dir / "finite_size.json").read_text()),
+                                        out_dir / "finite_size.png"))))
+        return 0
     NA = [n for n in N_A if n <= 300] if a.quick else N_A
     NB = [n for n in N_B if n <= 60] if a.quick else N_B
     t0 = time.perf_counter()
@@ -137,7 +150,7 @@ def main(argv=None):
     atomic_write(out_dir / "finite_size.json",
                  lambda fh: fh.write(json.dumps(data, indent=1, default=json_default).encode()))
     figure(data, out_dir / "finite_size.png")
-    print(f"wrote {out_dir / 'finite_size.json'} and {out_dir / 'finite_size.png'} "
+    print(f"wrote {out_dir / 'finite_size.json'} and {out_dir / 'finite_size.png'} (and .pdf) "
           f"({data['meta']['wall_s']:.0f} s)", file=sys.stderr)
     return 0
 

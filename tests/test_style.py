@@ -1,7 +1,8 @@
 """One figure style for every figure the package draws (hmfreduced.plotting.style), checked on the rendered figures.
 
 Every figure -- Figs. 1-4 from quick panels, the ring-down figure from its committed data, the regime and validity
-maps and the hysteresis figure from the committed atlas and sweep -- is rendered and checked for what the style
+maps and the hysteresis figure from the committed atlas and sweep, the finite-size figure of bench/finite_size.py
+from its committed data -- is rendered and checked for what the style
 promises: a PRE width (3.4 or 7.0 in) at its printed size, a 300 dpi PNG and a vector PDF with only DejaVu fonts
 embedded, text sizes between 5.5 and 9 pt, colour-blind-safe colours, and no text (titles, labels, legends, panel
 letters, notes) over an axes' data area, none outside the figure and none over another. A log axis is drawn
@@ -10,6 +11,7 @@ logarithmic at any number of points.
 
 from __future__ import annotations
 
+import importlib.util
 import itertools
 import json
 import math
@@ -67,6 +69,13 @@ def _sweep_ds():
         return ds.load()
 
 
+def _finite_size():
+    spec = importlib.util.spec_from_file_location("finite_size", ROOT / "bench" / "finite_size.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.draw_figure(json.loads((ROOT / "docs" / "finite_size.json").read_text()))
+
+
 def _ringdown_data():
     return [ringdown_plot.ringdown_arrays(d) for d in json.loads((ROOT / "figures" / "ringdown.json").read_text())]
 
@@ -81,6 +90,7 @@ FIGURES = {
     "regime_map": lambda p: maps.plot_regime_map(_atlas_ds()),
     "validity_map": lambda p: maps.plot_validity_map(_atlas_ds()),
     "hysteresis": lambda p: maps.plot_hysteresis(_sweep_ds()),
+    "finite_size": lambda p: _finite_size(),          # drawn by bench/finite_size.py in the package's style
 }
 NEEDS_PANELS = ("fig1", "fig2", "fig3", "fig4")
 
@@ -255,3 +265,19 @@ def test_two_point_log_sweep_is_drawn_logarithmic(tmp_path, capsys):
     lin = sweep(base, "F", [1.0, 4.0], options=opts, directions=("up",))
     assert lin["F"].attrs["spacing"] == "linear"
     matplotlib.pyplot.close("all")
+
+
+def test_no_empty_axes(drawn):
+    """Every axes that shows its frame shows data (the ring-down's regime-2 column had two empty axes)."""
+    name, fig, _, _ = drawn
+    for ax in fig.axes:
+        if ax.axison and ax.get_visible() and ax.get_label() != "<colorbar>":
+            assert ax.lines or ax.collections or ax.patches or ax.images, f"{name}: an empty axes"
+
+
+def test_small_values_get_an_exponent(drawn):
+    """Tick labels never spell out leading zeros ("-0.00005" on the hysteresis figure): an offset exponent instead."""
+    name, fig, _, _ = drawn
+    for ax in fig.axes:
+        for t in ax.get_xticklabels() + ax.get_yticklabels():
+            assert not re.search(r"0\.000", t.get_text()), f"{name}: tick {t.get_text()!r}"

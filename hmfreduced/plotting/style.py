@@ -69,13 +69,35 @@ _WIDTHS = {"column": COLUMN_WIDTH, "page": PAGE_WIDTH}
 
 
 def context():
-    """The style as a context manager (``with style.context(): ...``): rcParams of ``figures.mplstyle``."""
+    """The style as a context manager: the rcParams of ``figures.mplstyle``.
+
+    Returns
+    -------
+    contextlib.AbstractContextManager
+
+    Examples
+    --------
+    >>> with context():
+    ...     fig = figure("page", 3.0)
+    """
     return plt.style.context(STYLE)
 
 
 def styled(draw):
-    """Decorator: run the drawing function ``draw`` in the style (text sizes and colours are taken when the
-    artists are made, so the whole drawing runs inside :func:`context`)."""
+    """Decorator: run the drawing function ``draw`` in the style.
+
+    Text sizes and colours are taken when the artists are made, so the whole drawing runs inside :func:`context`
+    (the figure functions of :mod:`hmfreduced.plotting` are decorated with it).
+
+    Parameters
+    ----------
+    draw : callable
+
+    Returns
+    -------
+    callable
+        ``draw`` run inside :func:`context`.
+    """
 
     @functools.wraps(draw)
     def in_style(*args, **kwargs):
@@ -103,7 +125,7 @@ def figure(width: str = "column", height: float = 2.6, **kwargs):
     Examples
     --------
     >>> fig = figure("column", 2.0)
-    >>> [round(v, 2) for v in fig.get_size_inches()]
+    >>> [round(float(v), 2) for v in fig.get_size_inches()]
     [3.4, 2.0]
     """
     if width not in _WIDTHS:
@@ -239,7 +261,8 @@ def save_both(fig, base, *, close: bool = True) -> list[Path]:
     ----------
     fig : matplotlib.figure.Figure
     base : path
-        The path without its suffix (any suffix is replaced).
+        The path without the extension: ".png" and ".pdf" are appended (a name such as "sweep_Kbar0.1" keeps its
+        dot).
     close : bool
         Close the figure afterwards.
 
@@ -249,7 +272,7 @@ def save_both(fig, base, *, close: bool = True) -> list[Path]:
         The PNG and the PDF.
     """
     base = Path(base)
-    paths = [save_figure(fig, base.with_suffix(f".{ext}"), close=False) for ext in ("png", "pdf")]
+    paths = [save_figure(fig, base.with_name(f"{base.name}.{ext}"), close=False) for ext in ("png", "pdf")]
     if close:
         plt.close(fig)
     return paths

@@ -23,7 +23,8 @@ from ..averaging import RATES, TERMS
 from ..regimes import classify
 from .methods import METHOD_TABLE
 
-__all__ = ["Run", "State", "save_state", "load_state", "STATE_FORMAT", "PHASES_CONVENTION", "TAU_ATTRS"]
+__all__ = ["Run", "State", "save_state", "load_state", "STATE_FORMAT", "PHASES_CONVENTION", "TAU_ATTRS",
+           "labelled_coords", "labelled_attrs"]
 
 TWO_PI = 2.0 * math.pi
 STATE_FORMAT = "hmfreduced-state-1"
@@ -211,7 +212,6 @@ class Run:
         """
         import xarray as xr
 
-        N = self.params.N
         tau = xr.DataArray(self.t, dims="tau", attrs=TAU_ATTRS)
         Z = np.exp(1j * self.theta[:, 1:]).mean(axis=1) if self.t.size else np.zeros(0, complex)
         Theta = np.unwrap(np.angle(Z)) if self.t.size else np.zeros(0)
@@ -237,18 +237,11 @@ class Run:
             data[name + "_err"] = (("oscillator",), getattr(self, name + "_err"),
                                    {"long_name": f"averaging error of {name} (taper leakage, sub-window scatter, drift; "
                                     "integration error excluded)", "units": "1"})
-        osc = ("oscillator", np.arange(1, N + 1), {"long_name": "oscillator n (1: the forced one; 2..N: the Omega-set)",
-                                                   "units": "1"})
-        ds = xr.Dataset(data, coords={"tau": tau, "oscillator": osc,
-                                      "gamma": ("oscillator", np.asarray(self.params.gamma),
-                                                {"long_name": "damping gamma_n", "units": "1"})})
-        p = self.params
-        ds.attrs.update({"title": "hmfreduced trajectory (Sosa & Zanette, PRE 102, 2020, Eqs. (4)/(5) mot1/motn)",
-                         "Conventions": "CF-1.10", "references": "R. I. Sosa and D. H. Zanette, Phys. Rev. E 102 (2020)",
-                         "model": self.model, "N": p.N, "K": p.K, "Kbar": p.Kbar, "k": p.k, "F": p.F,
-                         "gamma_1": p.gamma1, "gamma_mean": p.gamma_mean, "sigma_gamma": p.sigma_gamma,
-                         "phases": PHASES_CONVENTION, "settings": json.dumps(self.settings, default=json_default),
-                         "t_start": self.t_start, "t_end": self.t_end, "hmfreduced_version": __version__})
+        ds = xr.Dataset(data, coords={"tau": tau, **labelled_coords(self.params)})
+        ds.attrs.update(labelled_attrs(self.params, self.model,
+                                       "hmfreduced trajectory (Sosa & Zanette, PRE 102, 2020, Eqs. (4)/(5) mot1/motn)"))
+        ds.attrs.update({"settings": json.dumps(self.settings, default=json_default), "t_start": self.t_start,
+                         "t_end": self.t_end})
         return ds
 
     def __repr__(self) -> str:
@@ -301,6 +294,43 @@ class Run:
                      f"(stationary state: 0 within errors)")
         lines.append(_solver_line(self))
         return "\n".join(lines)
+
+
+def labelled_coords(params) -> dict:
+    """The ``oscillator`` coordinate (1..N) and the damping ``gamma`` on it, with their CF labels.
+
+    Parameters
+    ----------
+    params : Params
+
+    Returns
+    -------
+    dict
+        {name: (dimension, values, attributes)}, for ``xarray.Dataset(coords=...)``.
+    """
+    return {"oscillator": ("oscillator", np.arange(1, params.N + 1),
+                           {"long_name": "oscillator n (1: the forced one; 2..N: the Omega-set)", "units": "1"}),
+            "gamma": ("oscillator", np.asarray(params.gamma), {"long_name": "damping gamma_n", "units": "1"})}
+
+
+def labelled_attrs(params, model: str, title: str) -> dict:
+    """The attributes of a labelled run: title, conventions, reference, model, parameters, phase convention, version.
+
+    Parameters
+    ----------
+    params : Params
+    model : str
+    title : str
+
+    Returns
+    -------
+    dict
+    """
+    p = params
+    return {"title": title, "Conventions": "CF-1.10",
+            "references": "R. I. Sosa and D. H. Zanette, Phys. Rev. E 102 (2020)", "model": model, "N": p.N, "K": p.K,
+            "Kbar": p.Kbar, "k": p.k, "F": p.F, "gamma_1": p.gamma1, "gamma_mean": p.gamma_mean,
+            "sigma_gamma": p.sigma_gamma, "phases": PHASES_CONVENTION, "hmfreduced_version": __version__}
 
 
 def _solver_line(run: Run) -> str:

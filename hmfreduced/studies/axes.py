@@ -83,9 +83,26 @@ def point_params(base: Params, **values) -> Params:
 
 
 class Axis(tuple):
-    """An axis: the pair (name, values), which unpacks as one, and its spacing ``log`` (True, False, or None:
-    not said). The spacing comes from the axis specification (``NAME=lo:hi:n:log``), so a log axis of two points
-    is drawn as one (two values alone cannot tell)."""
+    """An axis: the pair (name, values), which unpacks as one, and its spacing.
+
+    The spacing comes from the axis specification (``NAME=lo:hi:n:log``), so a log axis of two points is stored
+    and drawn as one (two values alone cannot tell).
+
+    Parameters
+    ----------
+    name : str
+        A name of :data:`AXES`.
+    values : ndarray
+        The axis's values.
+    log : bool or None
+        Log-spaced (True), evenly spaced (False), or not said (None: inferred from 3 or more values).
+
+    Examples
+    --------
+    >>> name, values = Axis("F", [1.0, 100.0], log=True)
+    >>> name, Axis("F", [1.0, 100.0], log=True).log
+    ('F', True)
+    """
 
     def __new__(cls, name: str, values, log: bool | None = None):
         self = super().__new__(cls, (name, values))
@@ -94,10 +111,12 @@ class Axis(tuple):
 
     @property
     def name(self) -> str:
+        """The axis's name."""
         return self[0]
 
     @property
     def values(self) -> np.ndarray:
+        """The axis's values."""
         return self[1]
 
 
@@ -212,8 +231,21 @@ def is_log(v) -> bool:
 
 
 def axis_is_log(ds, name: str) -> bool:
-    """Whether the axis ``name`` of a sweep or atlas Dataset is log-spaced: its coordinate's 'spacing' attribute
-    (written from the axis specification), else the atlas's 'x_log'/'y_log', else :func:`is_log` of its values."""
+    """Whether the axis ``name`` of a sweep or atlas Dataset is log-spaced.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A sweep (:func:`hmfreduced.studies.sweep.sweep`) or an atlas.
+    name : str
+        One of its axes.
+
+    Returns
+    -------
+    bool
+        The coordinate's 'spacing' attribute (written from the axis specification, so a log axis of two points is
+        one), else the atlas's 'x_log'/'y_log' (files written before 'spacing'), else :func:`is_log` of the values.
+    """
     spacing = ds[name].attrs.get("spacing")
     if spacing is not None:
         return spacing == "log"

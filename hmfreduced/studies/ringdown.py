@@ -58,7 +58,6 @@ from dataclasses import replace as _replace
 import numpy as np
 
 from .._generated import ringdown as g
-from .._version import __version__
 from ..averaging import BUMP_NORM
 from ..cases import regime_case
 from ..model import ledger
@@ -70,7 +69,7 @@ from ..regimes import CLOSED_FORM_REGIMES as REGIMES
 from ..regimes import classify
 from ..solve.integrate import Segment, run_segments
 from ..solve.options import RunOptions
-from ..solve.result import PHASES_CONVENTION, TAU_ATTRS, Run, State
+from ..solve.result import PHASES_CONVENTION, TAU_ATTRS, Run, State, labelled_attrs, labelled_coords
 from ..solve.simulate import simulate, simulate_reduced
 from .compare import Comparison, Row, rel
 
@@ -191,7 +190,6 @@ class RingDown:
         """
         import xarray as xr
 
-        N = self.params.N
         eps = np.full(self.theta.shape, np.nan)
         eps[:, 1:] = self.eps
         energy = ("energy E = sum_n theta_n'^2/2 + Kbar (1 - R cos(theta_1 - Theta)) + (N-1) Kbar (1 - R^2)/2 of the "
@@ -216,18 +214,11 @@ class RingDown:
                            ("F", "the force (n = 1) or oscillator 1 (n >= 2)")):
             data[f"W_{kind}"] = (to, self.W[kind], {"long_name": f"cumulative work of {what} on oscillator n since t0",
                                                     "units": "1"})
-        coords = {"tau": ("tau", self.t, TAU_ATTRS),
-                  "oscillator": ("oscillator", np.arange(1, N + 1),
-                                 {"long_name": "oscillator n (1: the forced one; 2..N: the Omega-set)", "units": "1"}),
-                  "gamma": ("oscillator", np.asarray(self.params.gamma), {"long_name": "damping gamma_n", "units": "1"})}
-        p = self.params
-        ds = xr.Dataset(data, coords=coords)
-        ds.attrs.update({"title": f"hmfreduced ring-down ({self.model} model): the force switched off",
-                         "Conventions": "CF-1.10", "references": "R. I. Sosa and D. H. Zanette, Phys. Rev. E 102 (2020)",
-                         "model": self.model, "N": p.N, "K": p.K, "Kbar": p.Kbar, "F": p.F, "gamma_1": p.gamma1,
-                         "gamma_mean": p.gamma_mean, "sigma_gamma": p.sigma_gamma, "tau_off": self.tau_off,
-                         "ramp": self.ramp, "t0": self.t0, "t_end": self.t_end, "phases": PHASES_CONVENTION,
-                         "stats": json.dumps(self.stats), "hmfreduced_version": __version__})
+        ds = xr.Dataset(data, coords={"tau": ("tau", self.t, TAU_ATTRS), **labelled_coords(self.params)})
+        ds.attrs.update(labelled_attrs(self.params, self.model,
+                                       f"hmfreduced ring-down ({self.model} model): the force switched off"))
+        ds.attrs.update({"tau_off": self.tau_off, "ramp": self.ramp, "t0": self.t0, "t_end": self.t_end,
+                         "stats": json.dumps(self.stats)})
         return ds
 
 
