@@ -63,7 +63,7 @@ def _axis_sets_parameter(args, axis, values) -> None:
 
 
 def run(args) -> int:
-    axis, values = parse_axis(args.param)
+    axis, values = spec = parse_axis(args.param)
     if axis not in RAMPABLE:
         raise UsageError(f"--param {axis}: a sweep cannot ramp {axis} (a state cannot be carried from one {axis} to "
                          f"another); sweep one of {', '.join(RAMPABLE)}")
@@ -86,7 +86,7 @@ def run(args) -> int:
             print(f"  {d} {axis}={v:.6g}: {rec['regime']}", file=sys.stderr, flush=True)
 
     ds = sweep(params, axis, values, directions=dirs, options=opts.replace(initial=initial), progress=say,
-               ramp_time=ramp_time, precision=precision)
+               ramp_time=ramp_time, precision=precision, log=spec.log)
     if args.out is not None:
         save_dataset(ds, args.out)
     if args.figure is not None:

@@ -42,10 +42,12 @@ from __future__ import annotations
 
 import math
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
 
+from .._io import progress_bar
 from ..params import Params
 from ..solve.options import RunOptions
 from . import engine, store
@@ -72,9 +74,18 @@ def _initial(spec_initial):
     return spec_initial if isinstance(spec_initial, str) else np.asarray(spec_initial, dtype=float)
 
 
-def run_point(spec: dict) -> dict:
-    """Task: one grid point from one start. ``spec``: {"base": Params.to_dict(), "values": {axis: value},
-    "options": RunOptions fields, "initial": 'rest' | 'corotating' | list of 2N floats}. Returns the record."""
+def _with_warnings(task):
+    """Run ``task()`` recording the warnings it raises: they travel with its result (key "warnings": [(category,
+    message)]) and the client warns them once each (:func:`_rewarn`); a worker process would print each with its
+    Python source line, once per task."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        out = task()
+    out["warnings"] = list(dict.fromkeys((w.category, str(w.message)) for w in caught))
+    return out
+
+
+def _point(spec: dict) -> dict:
     base = Params.from_dict(spec["base"])
     try:
         p = point_params(base, **spec["values"])
@@ -84,13 +95,32 @@ def run_point(spec: dict) -> dict:
     return run_with_record(p, opts)[1]
 
 
+def run_point(spec: dict) -> dict:
+    """Task: one grid point from one start. ``spec``: {"base": Params.to_dict(), "values": {axis: value},
+    "options": RunOptions fields, "initial": 'rest' | 'corotating' | list of 2N floats}. Returns the record, with
+    the warnings of the run under "warnings"."""
+    return _with_warnings(lambda: _point(spec))
+
+
 def run_sweep_line(spec: dict) -> dict:
-    """Task: one quasi-static history along ``spec['axis']`` at ``spec['fixed']``: {"up": [records], "down": [records]}
-    (the same continuation as ``hmfreduced sweep``, without locating the switching points)."""
+    """Task: one quasi-static history along ``spec['axis']`` at ``spec['fixed']`` (the same continuation as
+    ``hmfreduced sweep``, without locating the switching points): {"up": [records], "down": [records],
+    "warnings": [(category, message)]}."""
     base = Params.from_dict(spec["base"])
     opts = RunOptions(**spec["options"], initial=_initial(spec["initial"]))
-    return sweep_history(base, spec["axis"], spec["values"], directions=("up", "down"), options=opts,
-                         fixed=spec["fixed"])
+    return _with_warnings(lambda: sweep_history(base, spec["axis"], spec["values"], directions=("up", "down"),
+                                                options=opts, fixed=spec["fixed"]))
+
+
+def _rewarn(result, seen: set) -> None:
+    """The warnings a task recorded, warned here where the caller's filters and display apply (one line each on the
+    command line), each message once per atlas (``seen``: those already warned)."""
+    for category, message in (result or {}).get("warnings", ()):
+        if (category, message) in seen:
+            continue
+        seen.add((category, message))
+        warnings.warn(message, category if isinstance(category, type) and issubclass(category, Warning)
+                      else RuntimeWarning, stacklevel=2)
 
 
 
@@ -145,8 +175,10 @@ def atlas(base: Params, x, y, *, out, starts=DEFAULT_STARTS, sweep_axis: str = "
     ----------
     base : Params
         The parameters the axes modify (:func:`hmfreduced.sweep.point_params`).
-    x, y : (str, array_like)
-        Axis names (two different ones of :data:`hmfreduced.sweep.AXES`) and increasing values.
+    x, y : (str, array_like) or Axis
+        Axis names (two different ones of :data:`hmfreduced.sweep.AXES`) and increasing values; an
+        :class:`~hmfreduced.studies.axes.Axis` (:func:`~hmfreduced.studies.axes.parse_axis`) also says whether it
+        is log-spaced, else 3 or more values in geometric progression are taken as log-spaced.
     out : path
         The zarr store. Created if missing; resumed if made with the same arguments; refused otherwise.
     starts : sequence of :data:`STARTS`
@@ -160,7 +192,8 @@ def atlas(base: Params, x, y, *, out, starts=DEFAULT_STARTS, sweep_axis: str = "
         An existing client; 'serial' runs every task in this process (the reference); None connects
         to ``scheduler`` or starts a LocalCluster of ``workers`` processes (default: one per core).
     progress : bool
-        A tqdm bar on stderr (when it is a terminal).
+        A progress bar (:func:`hmfreduced._io.progress_bar`: a notebook widget, a bar on a terminal, nothing when
+        stderr is a file or a pipe).
     on_event : callable, optional
         Receives one line per stored task (and at the start).
 
@@ -189,7 +222,8 @@ def atlas(base: Params, x, y, *, out, starts=DEFAULT_STARTS, sweep_axis: str = "
                 c, objs = engine.connect(client, scheduler, workers)
                 eng = engine.Distributed(c).submit(jobs)   # the workers start while the store is created
             if not exists:
-                store.create(out, store.template(base, (xn, xv), (yn, yv), starts, spec, key, opts), yn, xn)
+                logs = (getattr(x, "log", None), getattr(y, "log", None))
+                store.create(out, store.template(base, (xn, xv), (yn, yv), starts, spec, key, opts, logs=logs), yn, xn)
             _gather(out, eng, jobs, starts, status.size, f"{yn} x {xn} x start", progress, on_event or (lambda line: None))
         finally:
             eng.cancel()     # what did not run (an interruption, or the store could not be made)
@@ -206,10 +240,11 @@ def _gather(out: Path, eng, jobs, starts, n_all: int, label: str, progress: bool
     say(f"atlas {label}: {n_points} of {n_all} points to run in {len(jobs)} tasks")
     bar = None
     try:
-        if jobs and progress and sys.stderr.isatty():
-            from tqdm import tqdm
-            bar = tqdm(total=n_points, unit="point", desc="atlas", file=sys.stderr)
+        if jobs and progress:
+            bar = progress_bar(n_points, unit="point", desc="atlas")
+        warned = set()
         for job, result, error in eng.run():
+            _rewarn(result, warned)
             _store(w, job, result, error, starts)
             if bar is not None:
                 bar.update(len(job["cells"]))
@@ -299,7 +334,7 @@ def _store(w: store.Writer, job, result, error, starts):
 def _describe(job, result) -> str:
     if job["fn"] is run_point:
         return f"{result['regime']}" + (f" ({result['reason']})" if result["regime"] in ("other", "failed") else "")
-    return "; ".join(f"{d}: " + " ".join(r["regime"] for r in recs) for d, recs in result.items())
+    return "; ".join(f"{d}: " + " ".join(r["regime"] for r in recs) for d, recs in result.items() if d != "warnings")
 
 
 # --------------------------------------------------------------------------- reading the atlas

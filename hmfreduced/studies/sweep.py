@@ -29,12 +29,12 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 from dataclasses import dataclass
 
 import numpy as np
 
 from .._checks import check_number
+from .._io import progress_bar
 from ..model.contract import Schedule
 from ..model.kernels import ramp_fraction
 from ..params import Params
@@ -130,10 +130,7 @@ def history(base: Params, axis: str, values, dirs, opts: RunOptions, fixed: dict
         into the point saw the state leave its branch (``departure``, nan if it did not).
     """
     visits = [(d, i) for d in dirs for i in (range(values.size) if d == "up" else range(values.size - 1, -1, -1))]
-    bar = None
-    if sys.stderr.isatty():
-        from tqdm import tqdm  # only on a terminal
-        bar = tqdm(total=len(visits), desc=f"sweep {axis}", unit="point", file=sys.stderr, leave=False)
+    bar = progress_bar(len(visits), desc=f"sweep {axis}", unit="point", leave=False)
     points, prev, prev_run = [], None, opts.initial
     try:
         for n, (d, i) in enumerate(visits):
@@ -150,13 +147,11 @@ def history(base: Params, axis: str, values, dirs, opts: RunOptions, fixed: dict
             points.append(pt)
             if run is not None:
                 prev, prev_run = pt, run
-            if bar is not None:
-                bar.update(1)
+            bar.update(1)
             if progress is not None:
                 progress(d, x, rec)
     finally:
-        if bar is not None:
-            bar.close()
+        bar.close()
     return points
 
 
@@ -271,7 +266,7 @@ def _branch_index(points, switches) -> dict:
 # --------------------------------------------------------------------------- the sweep
 def sweep(base: Params, axis: str, values, *, directions=DIRECTIONS, options: RunOptions | None = None,
           fixed: dict | None = None, progress=None, ramp_time: float | None = None, ramp_factor: float = 1.0,
-          precision: float | None = cont.DEFAULT_PRECISION):
+          precision: float | None = cont.DEFAULT_PRECISION, log: bool | None = None):
     """A quasi-static sweep as an ``xarray.Dataset`` with dimensions (``direction``, ``axis``) (+ ``oscillator``,
     ``source``), its switching points located.
 
@@ -281,6 +276,9 @@ def sweep(base: Params, axis: str, values, *, directions=DIRECTIONS, options: Ru
         As :func:`sweep_history`.
     precision : float or None
         Relative precision of the located switching points, in (0, 0.1) (default 1e-3); None: not refined.
+    log : bool or None
+        Whether the values are log-spaced (the coordinate's 'spacing' attribute; None: inferred from 3 or more
+        values).
 
     Returns
     -------
@@ -297,8 +295,9 @@ def sweep(base: Params, axis: str, values, *, directions=DIRECTIONS, options: Ru
     switches = switching_points(base, axis, points, opts, fixed=fixed, precision=precision, ramp_factor=ramp_factor)
     hist = _by_direction(points, dirs, values.size)
     ds = empty_dataset({"direction": np.array(dirs, dtype=object), axis: values},
-                       max(r.get("N", base.N) for recs in hist.values() for r in recs))
-    ds[axis].attrs.update(axis_attrs(axis))
+                       max(r.get("N", base.N) for recs in hist.values() for r in recs), base)
+    ds[axis].attrs.update(axis_attrs(axis, values, log))
+    ds["direction"].attrs["long_name"] = "sweep direction: up (ascending values) or down, in the order visited"
     for di, d in enumerate(dirs):
         for i, rec in enumerate(hist[d]):
             fill(ds, {"direction": di, axis: i}, rec)
