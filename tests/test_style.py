@@ -1,7 +1,8 @@
 """One figure style for every figure the package draws (hmfreduced.plotting.style), checked on the rendered figures.
 
 Every figure -- Figs. 1-4 from quick panels, the ring-down figure from its committed data, the regime and validity
-maps and the hysteresis figure from the committed atlas and sweep, the finite-size figure of bench/finite_size.py
+maps and the hysteresis figure from the committed atlas and sweep, the bifurcation diagrams from the committed
+branches and sweeps, the finite-size figure of bench/finite_size.py
 from its committed data -- is rendered and checked for what the style
 promises: a PRE width (3.4 or 7.0 in) at its printed size, a 300 dpi PNG and a vector PDF with only DejaVu fonts
 embedded, text sizes between 5.5 and 9 pt, colour-blind-safe colours, and no text (titles, labels, legends, panel
@@ -31,8 +32,8 @@ from PIL import Image
 import hmfreduced as h
 from hmfreduced import pipeline
 from hmfreduced.cli import main
+from hmfreduced.plotting import bifurcation, maps, style
 from hmfreduced.plotting import figures as plotting
-from hmfreduced.plotting import maps, style
 from hmfreduced.plotting import ringdown as ringdown_plot
 from hmfreduced.studies.atlas import atlas
 from hmfreduced.studies.axes import parse_axis
@@ -76,6 +77,16 @@ def _finite_size():
     return module.draw_figure(json.loads((ROOT / "docs" / "finite_size.json").read_text()))
 
 
+def _bifurcation():
+    """The bifurcation diagrams from the committed branches and sweeps (as the main job draws them)."""
+    files = pipeline._bifurcation_inputs(ROOT / "docs" / "branches", ROOT / "docs" / "atlas")
+    diagrams = []
+    for b, sw in zip(files[::2], files[1::2]):
+        with xr.open_dataset(b) as ds, xr.open_dataset(sw) as s:
+            diagrams.append((ds.load(), s.load()))
+    return bifurcation.plot_bifurcation(diagrams)
+
+
 def _ringdown_data():
     return [ringdown_plot.ringdown_arrays(d) for d in json.loads((ROOT / "figures" / "ringdown.json").read_text())]
 
@@ -90,6 +101,7 @@ FIGURES = {
     "regime_map": lambda p: maps.plot_regime_map(_atlas_ds()),
     "validity_map": lambda p: maps.plot_validity_map(_atlas_ds()),
     "hysteresis": lambda p: maps.plot_hysteresis(_sweep_ds()),
+    "bifurcation": lambda p: _bifurcation(),
     "finite_size": lambda p: _finite_size(),          # drawn by bench/finite_size.py in the package's style
 }
 NEEDS_PANELS = ("fig1", "fig2", "fig3", "fig4")

@@ -14,30 +14,22 @@ from __future__ import annotations
 
 import json
 import math
-from pathlib import Path
 
-import matplotlib
+import matplotlib.lines as mlines
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.lines as mlines  # noqa: E402
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from .style import REGIME_COLORS, axis_label, figure, legend_below, save_both, styled
 
-from .style import STYLE, save_figure  # noqa: E402
+__all__ = ["plot_bifurcation", "SPECIAL_MARKERS", "ROWS"]
 
-__all__ = ["plot_bifurcation", "REGIME_COLORS", "SPECIAL_MARKERS", "ROWS", "WIDTH"]
-
-#: Okabe-Ito colours of the regimes (colour-blind safe); "other" and failed points grey
-REGIME_COLORS = {"1a": "#009E73", "1b": "#0072B2", "2": "#D55E00", "other": "#999999", "failed": "#000000"}
 #: markers of the special points: fold, period doubling, torus (Neimark-Sacker), Hopf, branch point
 SPECIAL_MARKERS = {"fold": ("D", "fold"), "period-doubling": ("X", "period doubling"), "torus": ("*", "torus"),
                    "hopf": ("P", "Hopf"), "branch point": ("s", "branch point")}
 #: the rows: (branch variable, sweep variable, axis label, log scale)
-ROWS = (("frequency", "frequency_1", r"$\langle\theta_1'\rangle$", True),
-        ("w1_F", "w1_F", r"$w_1^F$", True),
+ROWS = (("frequency", "frequency_1", axis_label("frequency_1"), True),
+        ("w1_F", "w1_F", axis_label("w1_F"), True),
         ("eta_mean", "eta", r"$\eta = \tau - \theta_1$ (locked)", False))
-#: PRE's double-column width (in)
-WIDTH = 7.0
+#: height of one row of axes (in); with the legend the figure fits a PRE page
 _ROW_HEIGHT = 1.9
 
 
@@ -70,7 +62,7 @@ def _draw_branches(axes, ds):
         v = valid[i]
         x = ds[param].values[i][v]
         st = ds.stable.values[i][v]
-        col = REGIME_COLORS.get(str(ds.regime.values[i]), "k")
+        col = REGIME_COLORS.get(str(ds.regime.values[i]), REGIME_COLORS["other"])
         for ax, (var, _, _, _) in zip(axes, ROWS):
             y = rows[var][i][v]
             for xs, ys, s in _segments(x, y, st):
@@ -106,7 +98,7 @@ def _draw_sweep(axes, sw):
                 y = np.where(np.isin(reg, ("1a", "1b")), _wrap(y), np.nan)
             for r in np.unique(reg):
                 m = reg == r
-                col = REGIME_COLORS.get(r, "#999999")
+                col = REGIME_COLORS.get(r, REGIME_COLORS["other"])
                 ax.plot(x[m], y[m], linestyle="none", marker="^" if str(d) == "up" else "v", markersize=4,
                         color=col, markerfacecolor=col if str(d) == "up" else "white", markeredgewidth=0.8, zorder=3)
     hyst = json.loads(sw.attrs.get("hysteresis", "{}")) if "hysteresis" in sw.attrs else {}
@@ -127,6 +119,7 @@ def _title(ds) -> str:
     return r"$\bar K$" + f" = {p['Kbar']:.3g}, N = {p['N']} ({ds.attrs['form']}, H = {ds.attrs['harmonics']})"
 
 
+@styled
 def plot_bifurcation(diagrams, path=None):
     """Bifurcation diagrams, one column per (branches Dataset, sweep Dataset or None).
 
@@ -136,41 +129,37 @@ def plot_bifurcation(diagrams, path=None):
         The branches (:func:`hmfreduced.studies.branches.branches`) and the full model's sweep along the same
         parameter (:func:`hmfreduced.studies.sweep.sweep`), if any.
     path : path, optional
-        Where to write: ``path`` with the suffixes .png (300 dpi) and .pdf.
+        Where to write: ``path`` with the suffixes .png (300 dpi) and .pdf (see
+        :func:`hmfreduced.plotting.style.save_both`).
 
     Returns
     -------
     matplotlib.figure.Figure
     """
     n = len(diagrams)
-    with plt.style.context(STYLE):
-        fig, axes = plt.subplots(len(ROWS), n, figsize=(WIDTH, _ROW_HEIGHT * len(ROWS) + 0.6), squeeze=False,
-                                 sharex="col")
-        for j, (ds, sw) in enumerate(diagrams):
-            col = axes[:, j]
-            _draw_branches(col, ds)
-            if sw is not None:
-                _draw_sweep(col, sw)
-            param = ds.attrs["parameter"]
-            lam = ds[param].values[ds.valid.values]
-            lo, hi = float(np.nanmin(lam)), float(np.nanmax(lam))
-            for ax, (_, _, label, log) in zip(col, ROWS):
-                if log:
-                    ax.set_yscale("log")
-                if j == 0:
-                    ax.set_ylabel(label)
-            if hi / lo > 20:
-                col[-1].set_xscale("log")
-            col[-1].set_xlabel(r"$F$" if param == "F" else param)
-            col[0].set_title(f"({chr(ord('a') + j)}) {_title(ds)}")
-            col[-1].set_ylim(-math.pi, math.pi)
-        fig.legend(handles=_legend(), loc="upper center", ncol=6, bbox_to_anchor=(0.5, 1.0))
-        fig.tight_layout(rect=(0, 0, 1, 0.94))
-        if path is not None:
-            base = Path(path)
-            for suffix, dpi in ((".png", 300), (".pdf", None)):
-                save_figure(fig, base.with_suffix(suffix), dpi=dpi, close=False)
-            plt.close(fig)
+    fig = figure("page", _ROW_HEIGHT * len(ROWS) + 0.9)
+    axes = fig.subplots(len(ROWS), n, squeeze=False, sharex="col")
+    for j, (ds, sw) in enumerate(diagrams):
+        col = axes[:, j]
+        _draw_branches(col, ds)
+        if sw is not None:
+            _draw_sweep(col, sw)
+        param = ds.attrs["parameter"]
+        lam = ds[param].values[ds.valid.values]
+        lo, hi = float(np.nanmin(lam)), float(np.nanmax(lam))
+        for ax, (_, _, label, log) in zip(col, ROWS):
+            if log:
+                ax.set_yscale("log")
+            if j == 0:
+                ax.set_ylabel(label)
+        if hi / lo > 20:
+            col[-1].set_xscale("log")
+        col[-1].set_xlabel(axis_label(param))
+        col[0].set_title(f"({chr(ord('a') + j)}) {_title(ds)}", loc="left")
+        col[-1].set_ylim(-math.pi, math.pi)
+    legend_below(fig, _legend(), ncol=5)
+    if path is not None:
+        save_both(fig, path, close=False)
     return fig
 
 
