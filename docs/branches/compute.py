@@ -12,7 +12,7 @@ At N = 100 with Fig. 3A's damping (``cases.CASES['fig3A']``: <gamma> = 0.196, si
   model's sweep up and down over 13 log-spaced F (``sweep_F_Kbar37.3_N100.nc``, :func:`hmfreduced.studies.sweep.sweep`,
   default run options);
 * ``edges.json``: every branch's folds and stability changes (both reduced models at Kbar = 0.1, the first-order one at
-  Kbar = 37.3), the locking conditions, and the sweeps' switching points: the table of docs/findings-branches.md.
+  Kbar = 37.3), the locking conditions, and the sweeps' switching points: the table of docs/findings.md, Sect. 12.
 
 ``--skip-sweep`` keeps the committed sweep (the branches take ~1 min).
 """
