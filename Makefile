@@ -1,9 +1,10 @@
-# The two commands of the README: `make run` (the main job) and `make test` (lint, then the test suite).
+# The two commands of the README: `make run` (the main job) and `make test` (lint, the test suite, then the
+# documentation built with warnings as errors, so that CI fails on a docstring that does not render).
 # Both first run the idempotent set-up (system SUNDIALS, .venv, editable install, then numba's loops
 # compiled into its disk cache: ~20 s the first time, ~1 s when current; tools/precompile.py).
 PY := .venv/bin/python
 
-.PHONY: setup run test test-slow bench derive
+.PHONY: setup run test test-slow bench derive docs
 
 setup:
 	@bash tools/setup.sh
@@ -15,6 +16,12 @@ run: setup
 test: setup
 	$(PY) -m ruff check .
 	$(PY) -m pytest
+	$(MAKE) docs
+
+# The site in docs/_build/html: API reference, equations, findings, CLI reference, tutorials. The test suite has
+# executed the tutorials into docs/_build/.jupyter_cache, so the build renders them without running them again.
+docs: setup
+	$(PY) -m sphinx -b html -W --keep-going -q docs docs/_build/html
 
 test-slow: setup
 	$(PY) -m pytest -m slow

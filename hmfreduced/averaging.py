@@ -30,12 +30,12 @@ whole window, whose leakage is far smaller (it is as long as all the sub-windows
 leakage falls faster than any power of the length). The reported rate is the whole-window average;
 its error is
 
-    max(|whole - mean of sub-windows|, standard error of the sub-windows, drift between halves)
+    max(``|whole - mean of sub-windows|``, standard error of the sub-windows, drift between halves)
 
 The first term bounds the sub-window leakage (and so, conservatively, the whole window's); the second
 the scatter; the third a residual transient, which makes consecutive sub-windows drift together.
-For the adaptive methods an integration floor INTEGRATION_FLOOR x rtol x (|w^Omega_n| + |w^Gamma_n| +
-|w^F_n|) is added: the power terms are integrated to ~rtol of the powers they are made of, which
+For the adaptive methods an integration floor INTEGRATION_FLOOR x rtol x (``|w^Omega_n| + |w^Gamma_n| +
+|w^F_n|``) is added: the power terms are integrated to ~rtol of the powers they are made of, which
 nearly cancel in a stationary state. Measured against tighter references, the integration error of
 a rate was 0.14 (Fig. 3A, N = 100, rtol 1e-10) to 1.2 (N = 20, rtol 1e-12) times rtol x that
 magnitude; the floor takes 4 (tests/test_error_bars.py: at 64 periods per sub-window the averaging
@@ -120,7 +120,7 @@ def subwindow_statistics(boundary_values: np.ndarray) -> tuple[np.ndarray, np.nd
     mean : ndarray, shape (m,)
         Mean of the sub-window averages (the reported value).
     err : ndarray, shape (m,)
-        max(standard error std(ddof=1)/sqrt(n_sub), |mean(second half) - mean(first half)|);
+        max(standard error std(ddof=1)/sqrt(n_sub), ``|mean(second half) - mean(first half)|``);
         NaN if n_sub < 2.
     """
     b = np.asarray(boundary_values, dtype=float)
@@ -135,7 +135,7 @@ def subwindow_statistics(boundary_values: np.ndarray) -> tuple[np.ndarray, np.nd
 def mean_and_error(sub: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Mean of sub-window averages ``sub`` (shape (n_sub, m)) and its error estimate.
 
-    err = max(standard error std(ddof=1)/sqrt(n_sub), |mean(second half) - mean(first half)|);
+    err = max(standard error std(ddof=1)/sqrt(n_sub), ``|mean(second half) - mean(first half)|``);
     NaN if n_sub < 2.
     """
     n_sub = sub.shape[0]
@@ -163,7 +163,7 @@ def window_statistics(boundary_values: np.ndarray, final_whole: np.ndarray, rtol
     Returns
     -------
     dict with 'value' (m,) the whole-window averages, 'err' (m,) their error estimate, 'sub'
-    (n_sub, m) the sub-window averages, 'sub_mean' (m,), 'leakage' (m,) = |value - sub_mean|,
+    (n_sub, m) the sub-window averages, 'sub_mean' (m,), 'leakage' (m,) = ``|value - sub_mean|``,
     'spread' (m,) = the standard-error/drift estimate of the sub-window mean.
     """
     sub, sub_mean, spread = subwindow_statistics(boundary_values)

@@ -283,7 +283,7 @@ def conditions(params: Params, regime: str, *, source: str = "paper") -> dict:
     small when its modulus is <= SMALL. Common to all regimes: sigma_gamma/<gamma> (small dispersion,
     Sect. III) and k/Kbar = 1/(N-1) (Kbar >> k in (mea)). Regime 1: (reg1) Kbar/F, gamma_1/F; 1a: (reg1a)
     <gamma>/k, Gamma/F, eta, max|eps_n|; 1b: (reg1b) k/<gamma>, A, nu, eta mean and amplitude,
-    max|eps_n| amplitude; 2: F/Kbar, F/gamma_1, a_1, A, nu, |Theta_0| = <gamma> nu/k, max|eps_n|.
+    max|eps_n| amplitude; 2: F/Kbar, F/gamma_1, a_1, A, nu, ``|Theta_0|`` = <gamma> nu/k, max|eps_n|.
     The solution-dependent measures use :func:`solve` with ``source``.
     """
     _check_regime(regime)

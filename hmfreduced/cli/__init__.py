@@ -1,4 +1,4 @@
-"""The ``hmfreduced`` command line.
+"""The ``hmfreduced`` command line::
 
     hmfreduced simulate  [parameters] [run options] [--json] [--save-state F] [--trajectory F.nc --every DT]
     hmfreduced analytic  [parameters] --regime {1a,1b,2} [--source paper|derived|consistent|second-order] [--json]   closed forms

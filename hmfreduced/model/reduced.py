@@ -20,7 +20,7 @@ integrated here in terms of theta_1 = tau - eta.
 
 ``form="second-order"`` keeps what the reduction drops at O(sigma_gamma^2) (derivations/second_order.py):
 the order parameter's deficit R = 1 - m2/2 with m2 = <eps^2>, the friction-velocity correlation
-C = <(gamma_n - <gamma>) eps_n'>, and the coupling of the deviations to oscillator 1 to second order in eps:
+C = <(gamma_n - <gamma>) eps_n'>, and the coupling of the deviations to oscillator 1 to second order in eps::
 
     theta_1'' = Kbar R sin(Theta - theta_1) - gamma_1 theta_1' + F sin(tau - theta_1)
     Theta''   = -<gamma> Theta' - C + k R sin(theta_1 - Theta)

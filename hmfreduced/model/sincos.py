@@ -4,23 +4,23 @@ Why. The right-hand side of Eqs. (4) (mot1) and (5) (motn) takes one sin and one
 per evaluation (the mean field R exp(i Theta) of Eq. (3) (Z), expanded with the angle-difference
 identity, needs sin theta_n and cos theta_n). libm's sin and cos are scalar calls with branches on the
 argument's size; this function is straight-line arithmetic, which LLVM turns into SIMD code when a loop
-calls it (:func:`sincos_array`). The phases theta_n are not wrapped (|theta| grows like tau), so the
+calls it (:func:`sincos_array`). The phases theta_n are not wrapped (``|theta|`` grows like tau), so the
 range reduction must hold for large arguments.
 
-Algorithm, for x with |x| <= :data:`LIMIT`:
+Algorithm, for x with ``|x|`` <= :data:`LIMIT`:
 
 1. k = round(x 2/pi), by adding and subtracting :data:`ROUND_SHIFT` = 1.5 2^52 (round to nearest,
-   ties to even, without a rounding instruction); |k| <= 8276057 < 2^23.
+   ties to even, without a rounding instruction); ``|k|`` <= 8276057 < 2^23.
 2. r = x - k pi/2 as an unevaluated sum r + r_t (Cody-Waite in four pieces, with an error-free sum).
    pi/2 = PIO2_1 + PIO2_2 + PIO2_3 + PIO2_4 + 2e-43: PIO2_1 has 30 significant bits, PIO2_2 is a
    multiple of 2^-53 below 2^-30, PIO2_3 has 30 significant bits, so k PIO2_1, k PIO2_2, k PIO2_3 are
-   exact for |k| <= 2^23, and (x - k PIO2_1) - k PIO2_2 is exact too (a multiple of 2^-53 below 1);
+   exact for ``|k|`` <= 2^23, and (x - k PIO2_1) - k PIO2_2 is exact too (a multiple of 2^-53 below 1);
    subtracting k PIO2_3 is Knuth's TwoSum (exact); only k PIO2_4 (< 1.4e-19) and the sum of the low
-   parts are rounded, and with pi/2's own remainder the error of r + r_t is below 2^-114 + 2^-106 |r|.
+   parts are rounded, and with pi/2's own remainder the error of r + r_t is below 2^-114 + 2^-106 ``|r|``.
    The doubles hardest to reduce (a scan of every k, tests/test_sincos.py) are x = 45.553093477052,
-   the closest to a multiple of pi/2 (|x - 29 pi/2| = 6.2e-19), and x = 7666483.53042661, the
-   smallest |x - k pi/2| / k (2.0e-16 at k = 4880635): r keeps a relative accuracy of 2^-61 there.
-3. Minimax polynomials on |r| <= R_MAX = 0.7854 (pi/4 plus a margin for step 1's rounding), z = r^2:
+   the closest to a multiple of pi/2 (``|x - 29 pi/2|`` = 6.2e-19), and x = 7666483.53042661, the
+   smallest ``|x - k pi/2|`` / k (2.0e-16 at k = 4880635): r keeps a relative accuracy of 2^-61 there.
+3. Minimax polynomials on ``|r|`` <= R_MAX = 0.7854 (pi/4 plus a margin for step 1's rounding), z = r^2:
    sin r = r + (r z S(z) + r_t (1 - z/2)), cos r = w + (((1 - w) - z/2) + (z^2 C(z) - r r_t)) with
    w = 1 - z/2 (the bracket recovers the rounding of w exactly, as in FreeBSD's k_cos.c); S and C have
    six coefficients each (sin of degree 13, cos of degree 14 in r); the polynomials' own relative
@@ -30,7 +30,7 @@ Algorithm, for x with |x| <= :data:`LIMIT`:
 
 Edge cases: sin(+-0) = +-0 (selected, since the sums of step 2 lose the sign of zero), cos(+-0) = 1;
 subnormal and tiny x give sin x = x; nan and +-inf give nan for both (inf - inf in step 2).
-Beyond the limit, |x| > LIMIT = 1.3e7, both results are **nan**, on purpose: there k PIO2_1 is no
+Beyond the limit, ``|x|`` > LIMIT = 1.3e7, both results are **nan**, on purpose: there k PIO2_1 is no
 longer exact and the reduction would lose accuracy silently; a model kernel that sees nan forces
 stops its integration, and a caller whose phases may pass 1.3e7 (tau beyond ~1.3e7 at unit
 frequency) must wrap them first (theta mod 2 pi changes no force).
@@ -67,10 +67,10 @@ import numpy as np
 
 __all__ = ["sincos", "sincos_array", "LIMIT"]
 
-#: Largest |x| handled: k = round(x 2/pi) stays <= 8276057, below the 2^23 up to which k PIO2_1,
+#: Largest ``|x|`` handled: k = round(x 2/pi) stays <= 8276057, below the 2^23 up to which k PIO2_1,
 #: k PIO2_2 and k PIO2_3 are exact. Beyond it both results are nan (module docstring).
 LIMIT = 1.3e7
-#: 1.5 2^52: adding and subtracting it rounds |t| < 2^51 to the nearest integer (ties to even).
+#: 1.5 2^52: adding and subtracting it rounds ``|t|`` < 2^51 to the nearest integer (ties to even).
 ROUND_SHIFT = 6755399441055744.0
 
 # Derived by tools/fit_sincos.py (module docstring); the test re-derives them bit for bit.
@@ -100,7 +100,7 @@ def sincos(x):
     Parameters
     ----------
     x : float
-        The angle; |x| <= :data:`LIMIT` = 1.3e7 (beyond it, and for nan or inf, both results are nan).
+        The angle; ``|x|`` <= :data:`LIMIT` = 1.3e7 (beyond it, and for nan or inf, both results are nan).
 
     Returns
     -------
@@ -150,7 +150,7 @@ def sincos_array(x, s, c):
     Parameters
     ----------
     x : ndarray of float64, shape (n,)
-        Angles, |x| <= :data:`LIMIT` (else nan out).
+        Angles, ``|x|`` <= :data:`LIMIT` (else nan out).
     s, c : ndarray of float64, shape (n,)
         Outputs, overwritten; bitwise the values :func:`sincos` returns for each element.
 

@@ -26,14 +26,14 @@ __all__ = ["Row", "Comparison", "render", "rel", "vector_errors", "rms", "rms_re
 
 
 def rel(a, b) -> float:
-    """(a - b)/|b|: the relative error of a against the reference b; NaN if either is missing or b = 0."""
+    """``(a - b)/|b|``: the relative error of a against the reference b; NaN if either is missing or b = 0."""
     if a is None or b is None or not (math.isfinite(a) and math.isfinite(b)) or b == 0:
         return math.nan
     return float((a - b) / abs(b))
 
 
 def vector_errors(a, b) -> tuple[float, float]:
-    """Per-n error of a vs b over the Omega-set, relative to the RMS of b: (max_n |err_n|, RMS_n err_n).
+    """Per-n error of a vs b over the Omega-set, relative to the RMS of b: (``max_n |err_n|``, RMS_n err_n).
 
     Individual rates cross zero at gamma_n = <gamma>, where a pointwise relative error is meaningless; this
     scale is the size of the reference values.
@@ -76,7 +76,7 @@ class Row:
     ``reduced`` and ``reduction_err`` map each reduced model ('two-body', 'second-order') to a value; ``closed``
     maps each closed form (a source of :data:`hmfreduced.harmonic.SOURCES`, or the ring-down's closed forms fed
     with a model's state) to a value, ``truncation_err`` its error against the reduced model it solves and
-    ``total_err`` against the full model. Errors are relative ((x - ref) / |ref|), or, for per-oscillator rows
+    ``total_err`` against the full model. Errors are relative (``(x - ref) / |ref|``), or, for per-oscillator rows
     (``w_n^...``, ``|eps_n|``), the max or RMS over n of the per-n error relative to the RMS of the reference values
     (``note`` says which). None marks a value that does not exist (e.g. no error bar).
     """
