@@ -11,6 +11,7 @@ second writer. ``xr.open_zarr(out)`` gives everything.
 from __future__ import annotations
 
 import asyncio
+import concurrent.futures
 import hashlib
 import json
 from pathlib import Path
@@ -172,7 +173,7 @@ class Writer:
             status = await self._array("status")
             await status.setitem((j, i, s), STATUS_FAILED if rec["regime"] == "failed" else STATUS_DONE)
 
-        asyncio.run(point())
+        _run(point())
 
     def status(self):
         """The status of every point (ny, nx, n_start)."""
@@ -181,6 +182,17 @@ class Writer:
     def regimes(self):
         """The regime stored at every point (ny, nx, n_start)."""
         return np.asarray(self.g["regime"][...], dtype=object)
+
+
+def _run(coroutine):
+    """``asyncio.run``, also where this thread's event loop is already running (a Jupyter kernel's): there the
+    coroutine runs to completion on a thread of its own, since a running loop cannot be re-entered."""
+    try:
+        asyncio.get_running_loop()
+    except RuntimeError:
+        return asyncio.run(coroutine)
+    with concurrent.futures.ThreadPoolExecutor(max_workers=1) as pool:
+        return pool.submit(asyncio.run, coroutine).result()
 
 
 def summarize(regimes: np.ndarray, status: np.ndarray):
