@@ -92,6 +92,11 @@ nb_execution_show_tb = True
 nb_execution_in_temp = True
 nb_merge_streams = True
 
+# The docstrings write ASCII equations with primes (theta_1''): no typographic quotes.
+smartquotes = False
+# Literal blocks of docstrings are those equations, not code: no syntax colouring (code fences name their language).
+highlight_language = "text"
+
 # --- HTML
 html_theme = "pydata_sphinx_theme"
 html_title = f"hmfreduced {release}"
@@ -108,6 +113,22 @@ def _drop_type_docstrings(app, what, name, obj, options, lines):
             lines.clear()
 
 
+def _indent(line: str) -> int:
+    return len(line) - len(line.lstrip())
+
+
+def _equation_blocks(app, what, name, obj, options, lines):
+    """The package's docstrings set equations as an indented block after a paragraph ending in a colon, one
+    equation a line (hmfreduced.model.reduced); reStructuredText would join the lines of such a block quote into
+    one. The colon is doubled, so that the block is shown as written, line by line."""
+    for i in range(len(lines) - 2):
+        line = lines[i].rstrip()
+        if (line.endswith(":") and not line.endswith("::") and not lines[i + 1].strip() and lines[i + 2].strip()
+                and _indent(lines[i + 2]) > _indent(line)):
+            lines[i] = line + ":"
+
+
 def setup(app):
     # before numpydoc (priority 500) rewrites the lines
     app.connect("autodoc-process-docstring", _drop_type_docstrings, priority=100)
+    app.connect("autodoc-process-docstring", _equation_blocks, priority=100)

@@ -385,7 +385,8 @@ def boundary_markdown(ds, source: str = "paper") -> str:
         if r["constant"]:
             const.append(f"{r['regime']}: {r['condition']} = {r['ratio']:.3g} ({'holds' if r['holds'] else 'fails'})")
             continue
-        out.append(f"| {r['regime']} | {r['condition']} | {r['threshold']:g} | {r['holds']}/{r['n_points']} | "
+        condition = r["condition"].replace("|", r"\|")      # "max|eps_n|": a '|' ends a cell unless escaped
+        out.append(f"| {r['regime']} | {condition} | {r['threshold']:g} | {r['holds']}/{r['n_points']} | "
                    f"{f(r['precision'], '.0%')} | {f(r['recall'], '.0%')} | {f(r['agreement'], '.0%')} | "
                    f"{f(r['relax_10'], '.3g')} | {f(r['relax_1'], '.3g')} |")
     if const:

@@ -177,7 +177,9 @@ def render(rows, fmt: str) -> str:
     if fmt == "markdown":
         lines = ["| " + " | ".join(c[1] for c in cols) + " |",
                  "|" + "|".join("---" if c[3] is None else "---:" for c in cols) + "|"]
-        lines += ["| " + " | ".join(_cell(get(r), spec) for _, _, get, spec in cols) + " |" for r in rows]
+        # a '|' inside a cell (the quantity "|eps_n| max") would end the cell: escaped, as GitHub and MyST read it
+        lines += ["| " + " | ".join(_cell(get(r), spec).replace("|", r"\|") for _, _, get, spec in cols) + " |"
+                  for r in rows]
         return "\n".join(lines)
     if fmt == "text":
         table = [[c[1] for c in cols]] + [[_cell(get(r), spec) for _, _, get, spec in cols] for r in rows]
