@@ -1,6 +1,6 @@
 """The model's equations as SymPy objects, ready for ``sympy.lambdify`` (Sosa & Zanette, Sects. II-III).
 
-    from hmfreduced.equations import EQUATIONS, symbols
+    from hmfreduced.model.equations import EQUATIONS, symbols
     f = sympy.lambdify((symbols.tau, symbols.theta1, symbols.Theta, ...), EQUATIONS["m1a"].rhs)
 
 Each entry is ``sympy.Eq(second derivative, force)`` with the paper's label as key: (mot1), (motn)
