@@ -13,7 +13,8 @@ DOCS = Path(__file__).resolve().parents[1]
 TUTORIALS = DOCS / "tutorials"
 CACHE = DOCS / "_build" / ".jupyter_cache"
 # A tutorial is meant to run in well under a minute at its small N; one cell that takes longer than this is
-# a tutorial that grew, not a slow machine (the slowest cell takes ~10 s here).
+# a tutorial that grew, not a slow machine (the slowest, the atlas cell with its LocalCluster, takes 25-32 s on 2
+# cores busy with other work).
 CELL_TIMEOUT = 60
 
 

@@ -242,9 +242,9 @@ def _rst(eq: Equation) -> list[str]:
     if eq.closed_forms:
         cells = []
         for regime, name in eq.closed_forms:
-            status = _status(regime, name)
-            cells.append(f'``closed_form("{regime}", "{name}")``' + (f" (derivation: {status})" if status else ""))
-        lines += ["The printed formula: " + "; ".join(cells) + ".", ""]
+            status = _status(regime, name) or "not printed in the paper; the derivation's value"
+            cells.append(f'``closed_form("{regime}", "{name}")`` (derivation: {status})')
+        lines += ['Closed forms (source ``"paper"``): ' + "; ".join(cells) + ".", ""]
     if eq.note:
         lines += [eq.note, ""]
     return lines
