@@ -20,7 +20,9 @@ test: setup
 
 # The site in docs/_build/html: API reference, equations, findings, CLI reference, tutorials. The test suite has
 # executed the tutorials into docs/_build/.jupyter_cache, so the build renders them without running them again.
+# The API pages are generated afresh (a page of a module since renamed would fail the build).
 docs: setup
+	rm -rf docs/api/generated
 	$(PY) -m sphinx -b html -W --keep-going -q docs docs/_build/html
 
 test-slow: setup

@@ -19,6 +19,7 @@ DOCS = Path(__file__).resolve().parent
 sys.path.insert(0, str(DOCS / "_ext"))
 sys.path.insert(0, str(DOCS.parent))          # the package of this checkout, also without an installation
 
+import sphinx.ext.autosummary  # noqa: E402
 from notebooks import CACHE, CELL_TIMEOUT  # noqa: E402
 
 import hmfreduced  # noqa: E402
@@ -54,6 +55,13 @@ autodoc_typehints = "none"                 # the numpydoc sections say the types
 numpydoc_show_class_members = False         # members are documented by autodoc, once
 numpydoc_class_members_toctree = False
 numpydoc_xref_param_type = False
+
+# The summary tables end a docstring's first sentence at its first period: "The named force terms of Eqs." The
+# docstrings cite "Eqs. (4)/(5)", "Sect. III", "Fig. 3"; autosummary's own list of abbreviations (no option sets
+# it) gets these too. Cosmetic: if a Sphinx release renames the list, summaries are cut again, nothing fails.
+_CITATION_ABBREVIATIONS = ("Eq.", "Eqs.", "Sect.", "Fig.", "Figs.")
+if hasattr(sphinx.ext.autosummary, "WELL_KNOWN_ABBREVIATIONS"):
+    sphinx.ext.autosummary.WELL_KNOWN_ABBREVIATIONS += _CITATION_ABBREVIATIONS
 
 # A module constant whose repr is longer than this is shown without its value (the CASES table, the record's
 # SCALARS: a screenful each); the docstring says what it holds.
