@@ -36,7 +36,7 @@ def rel(a, b) -> float:
     Returns
     -------
     float
-        (a - b)/|b|; NaN if either is missing or not finite, or b = 0.
+        ``(a - b)/|b|``; NaN if either is missing or not finite, or b = 0.
 
     Examples
     --------
@@ -49,7 +49,7 @@ def rel(a, b) -> float:
 
 
 def vector_errors(a, b) -> tuple[float, float]:
-    """Per-n error of a vs b over the Omega-set, relative to the RMS of b: (max_n |err_n|, RMS_n err_n).
+    """Per-n error of a vs b over the Omega-set, relative to the RMS of b: (``max_n |err_n|``, RMS_n err_n).
 
     Individual rates cross zero at gamma_n = <gamma>, where a pointwise relative error is meaningless; this
     scale is the size of the reference values.
@@ -139,7 +139,7 @@ class Row:
     ``reduced`` and ``reduction_err`` map each reduced model ('two-body', 'second-order') to a value; ``closed``
     maps each closed form (a source of :data:`hmfreduced.harmonic.SOURCES`, or the ring-down's closed forms fed
     with a model's state) to a value, ``truncation_err`` its error against the reduced model it solves and
-    ``total_err`` against the full model. Errors are relative ((x - ref) / |ref|), or, for per-oscillator rows
+    ``total_err`` against the full model. Errors are relative (``(x - ref) / |ref|``), or, for per-oscillator rows
     (``w_n^...``, ``|eps_n|``), the max or RMS over n of the per-n error relative to the RMS of the reference values
     (``note`` says which). None marks a value that does not exist (e.g. no error bar).
     """
@@ -279,7 +279,9 @@ def render(rows, fmt: str) -> str:
     if fmt == "markdown":
         lines = ["| " + " | ".join(c[1] for c in cols) + " |",
                  "|" + "|".join("---" if c[3] is None else "---:" for c in cols) + "|"]
-        lines += ["| " + " | ".join(_cell(get(r), spec) for _, _, get, spec in cols) + " |" for r in rows]
+        # a '|' inside a cell (the quantity "|eps_n| max") would end the cell: escaped, as GitHub and MyST read it
+        lines += ["| " + " | ".join(_cell(get(r), spec).replace("|", r"\|") for _, _, get, spec in cols) + " |"
+                  for r in rows]
         return "\n".join(lines)
     if fmt == "text":
         table = [[c[1] for c in cols]] + [[_cell(get(r), spec) for _, _, get, spec in cols] for r in rows]

@@ -183,7 +183,7 @@ def ramp_time(params: Params, record: dict | None, x_from: float, x_to: float, o
     Returns
     -------
     float
-        T = factor x max(RAMP_MIN_RELAXATIONS, 2 |x_to - x_from| / (RAMP_STEP max(|x_from|, |x_to|))) / lambda,
+        ``T = factor x max(RAMP_MIN_RELAXATIONS, 2 |x_to - x_from| / (RAMP_STEP max(|x_from|, |x_to|))) / lambda``,
         at most factor x RAMP_MAX_TRANSIENTS transients (a transient counted as at least the default's floor of 50
         forcing periods, so that the cap is finite and positive even for a zero transient).
     """
@@ -369,7 +369,7 @@ def locate(base: Params, axis: str, fixed: dict, on: tuple, off: float, options:
     Returns
     -------
     dict
-        'at' (the located value), 'precision' (half-width / |at|), 'bracket' [last value kept, first value left],
+        'at' (the located value), 'precision' (``half-width / |at|``), 'bracket' [last value kept, first value left],
         'probes' (their number), 'tau' (time integrated), 'hold' (the probes' hold), 'confirmed' (the state at the
         bracket's first end stayed for CONFIRM_HOLDS more holds), 'bracketed' (the bracket's second end is off the
         branch: a probe left there; False when even a slow ramp to ``off`` keeps the state on its branch).
