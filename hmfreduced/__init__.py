@@ -19,10 +19,15 @@ from .regimes import classify
 from .solve.methods import SolverError
 from .solve.options import RunOptions, default_transient, default_window
 from .solve.result import Run, State, load_state, save_state
-from .solve.simulate import simulate, simulate_reduced
+from .solve.simulate import simulate_reduced
+
+# simulate(..., stability=k): the run, and with stability the state's Lyapunov exponents (without it: the plain run of
+# hmfreduced.solve.simulate.simulate, unchanged)
+from .studies.stability import StabilityOptions, floquet_1a, lyapunov, simulate
 
 __all__ = [
     "__version__", "Params", "draw_gamma", "nondimensionalize",
     "Run", "RunOptions", "State", "SolverError", "default_transient", "default_window", "save_state", "load_state",
     "simulate", "forces", "order_parameter", "simulate_reduced", "classify",
+    "lyapunov", "floquet_1a", "StabilityOptions",
 ]

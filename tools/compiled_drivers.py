@@ -60,8 +60,11 @@ def {method}_{model}(args, work, y, t, t_stop, limit, samples, i_sample, out):
 THREADED = [
     ("model/_threaded.py", "Threaded drivers of the model kernels' loop bodies (:mod:`hmfreduced.model.kernels`).",
      "import numba\nimport numpy as np\n\nfrom .kernels import full_rhs_body, mean_field_body\n"
-     "from .parallel import fetch_add, lanes\n",
-     [("mean_field_blocks", "mean_field_body"), ("full_rhs_blocks", "full_rhs_body")]),
+     "from .parallel import fetch_add, lanes\n"
+     "from .tangent import state_body, tangent_body, tangent_sums_body\n",
+     [("mean_field_blocks", "mean_field_body"), ("full_rhs_blocks", "full_rhs_body"),
+      ("state_blocks", "state_body"), ("tangent_sums_blocks", "tangent_sums_body"),
+      ("tangent_blocks", "tangent_body")]),
     ("solve/_threaded.py", "Threaded drivers of a DOP853 step's element-wise loops (:mod:`hmfreduced.solve._blocks`).",
      "import numba\nimport numpy as np\n\nfrom ..model.parallel import fetch_add, lanes\n"
      "from ._blocks import accept_body, after_stage_body, dense_body, err_body, stage_body\n",
@@ -76,6 +79,8 @@ KERNELS = {
     "reduced": ("reduced", "kernel"),
     "ledger_full": ("ledger", "full_kernel"),
     "ledger_reduced": ("ledger", "reduced_kernel"),
+    "variational": ("variational", "kernel"),
+    "variational_threaded": ("variational", "kernel_threaded"),
 }
 METHODS = ("dop853", "rk4")
 

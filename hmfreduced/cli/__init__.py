@@ -1,6 +1,7 @@
 """The ``hmfreduced`` command line.
 
     hmfreduced simulate  [parameters] [run options] [--json] [--save-state F] [--trajectory F.nc --every DT]
+                         [--stability [--exponents K] [--reorth-interval T]]   Lyapunov exponents beside the run
     hmfreduced analytic  [parameters] --regime {1a,1b,2} [--source paper|derived|consistent|second-order] [--json]   closed forms
     hmfreduced validate  [parameters] [--regime R] [run options] [--json] [--csv F]  full vs reduced vs analytic
     hmfreduced map       [parameters] [run options] --x F=lo:hi:n[:log] --y Kbar=... --out F   a one-start atlas

@@ -1,4 +1,5 @@
-"""``hmfreduced simulate``: integrate the full model, Eqs. (4)/(5), and print the stationary rates of Eq. (7)."""
+"""``hmfreduced simulate``: integrate the full model, Eqs. (4)/(5), and print the stationary rates of Eq. (7); with
+``--stability`` also the leading Lyapunov exponents of the state (:mod:`hmfreduced.studies.stability`)."""
 
 from __future__ import annotations
 
@@ -9,8 +10,9 @@ import numpy as np
 
 from .._io import OutputError, atomic_write, format_bytes, require_memory, write_or_keep
 from ..regimes import classify
+from ..solve.methods import check_memory
 from ..solve.result import State, save_state
-from ..solve.simulate import simulate
+from ..studies import stability
 from .common import (
     TRAJECTORY_COPIES,
     UsageError,
@@ -36,7 +38,39 @@ def add_parser(sub) -> None:
                    "--initial FILE continues from it")
     s.add_argument("--trajectory", type=Path, help="write theta, theta', R, Theta as netCDF to this file")
     s.add_argument("--every", type=float, help="time between trajectory samples (tau)")
+    g = s.add_argument_group("stability (Lyapunov exponents beside the run)")
+    g.add_argument("--stability", action="store_true", help="also the leading Lyapunov exponents of the state, with "
+                   "error bars and a verdict (stable point, torus, chaotic)")
+    g.add_argument("--exponents", type=int, help=f"number of exponents of --stability, 1..2N (default "
+                   f"{stability.DEFAULT_K})")
+    g.add_argument("--reorth-interval", type=float, help="mean re-orthonormalisation interval of --stability in tau "
+                   "(default 2 pi)")
     s.set_defaults(func=run)
+
+
+# library names of the stability options -> their flags (errors are printed in the command line's terms)
+_STABILITY_FLAGS = {"k (number of Lyapunov exponents)": "--exponents",
+                    "interval (re-orthonormalisation)": "--reorth-interval"}
+
+
+def stability_options(args, params, opts):
+    """The :class:`~hmfreduced.studies.stability.StabilityOptions` of ``--stability`` (None without it), checked
+    against the run before any work; UsageError (one line, in the flags' terms) for bad values."""
+    if not args.stability:
+        for flag, value in (("--exponents", args.exponents), ("--reorth-interval", args.reorth_interval)):
+            if value is not None:
+                raise UsageError(f"{flag} is an option of --stability; give --stability too")
+        return None
+    kw = {"k": args.exponents, "interval": args.reorth_interval}
+    try:
+        st = stability.StabilityOptions(**{k: v for k, v in kw.items() if v is not None})
+        st.check(params.N, opts.method)
+    except ValueError as exc:
+        msg = str(exc)
+        for name, flag in _STABILITY_FLAGS.items():
+            msg = msg.replace(name, flag)
+        raise UsageError(msg) from None
+    return st
 
 
 def trajectory_times(opts, params, every: float) -> np.ndarray:
@@ -64,14 +98,17 @@ def run(args) -> int:
         raise UsageError("--trajectory needs --every DT, the time between samples (in tau)")
     params = params_from_args(args)
     opts, _ = run_options_from_args(args, params)
+    stab = stability_options(args, params, opts)
     check_run_memory(params, opts)
+    if stab is not None:       # the tangent vectors are part of the integrated state
+        check_memory(params.N, opts.method, n_sub=opts.n_sub, n_state=2 * params.N * (stab.k + 1))
     check_outputs(("--save-state", args.save_state), ("--trajectory", args.trajectory),
                   ("--checkpoint", args.checkpoint))
     t_eval = None
     if args.trajectory is not None:
         t_eval = trajectory_times(opts, params, args.every)
         check_run_memory(params, opts, t_eval.size)
-    result = simulate(params, opts, t_eval=t_eval)
+    result = stability.simulate(params, opts, stability=stab, t_eval=t_eval)     # stab None: the plain run
     out = result.to_dict()
     out["regime"] = classify(result).to_dict()
     if args.json:

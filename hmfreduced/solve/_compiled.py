@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numba
 
-from ..model import full, ledger, reduced
+from ..model import full, ledger, reduced, variational
 from .steppers import dop853_chunk, rk4_chunk
 
 
@@ -72,6 +72,30 @@ def rk4_ledger_reduced(args, work, y, t, t_stop, limit, samples, i_sample, out):
     return rk4_chunk(ledger.reduced_kernel, args, work, y, t, t_stop, limit, samples, i_sample, out)
 
 
+@numba.njit(cache=True)
+def dop853_variational(args, work, y, t, t_stop, limit, samples, i_sample, out):
+    """dop853_chunk of :mod:`hmfreduced.solve.steppers` with the kernel variational.kernel."""
+    return dop853_chunk(variational.kernel, args, work, y, t, t_stop, limit, samples, i_sample, out)
+
+
+@numba.njit(cache=True)
+def rk4_variational(args, work, y, t, t_stop, limit, samples, i_sample, out):
+    """rk4_chunk of :mod:`hmfreduced.solve.steppers` with the kernel variational.kernel."""
+    return rk4_chunk(variational.kernel, args, work, y, t, t_stop, limit, samples, i_sample, out)
+
+
+@numba.njit(cache=True)
+def dop853_variational_threaded(args, work, y, t, t_stop, limit, samples, i_sample, out):
+    """dop853_chunk of :mod:`hmfreduced.solve.steppers` with the kernel variational.kernel_threaded."""
+    return dop853_chunk(variational.kernel_threaded, args, work, y, t, t_stop, limit, samples, i_sample, out)
+
+
+@numba.njit(cache=True)
+def rk4_variational_threaded(args, work, y, t, t_stop, limit, samples, i_sample, out):
+    """rk4_chunk of :mod:`hmfreduced.solve.steppers` with the kernel variational.kernel_threaded."""
+    return rk4_chunk(variational.kernel_threaded, args, work, y, t, t_stop, limit, samples, i_sample, out)
+
+
 #: (Model.compiled, method) -> the compiled loop
 STEPPERS = {
     ('full', 'dop853'): dop853_full,
@@ -84,4 +108,8 @@ STEPPERS = {
     ('ledger_full', 'rk4'): rk4_ledger_full,
     ('ledger_reduced', 'dop853'): dop853_ledger_reduced,
     ('ledger_reduced', 'rk4'): rk4_ledger_reduced,
+    ('variational', 'dop853'): dop853_variational,
+    ('variational', 'rk4'): rk4_variational,
+    ('variational_threaded', 'dop853'): dop853_variational_threaded,
+    ('variational_threaded', 'rk4'): rk4_variational_threaded,
 }

@@ -5,8 +5,10 @@ the segment's :class:`~hmfreduced.model.contract.Phase` says (the dynamics, plus
 change of phase starts a new solver (carrying the step size). :func:`run_segments` integrates a plan: progress (a
 tqdm bar or one line per segment), Ctrl-C (KeyboardInterrupt within about a second, any checkpoint left
 consistent), a checkpoint after every segment (a rerun with the same arguments resumes; a corrupt one is recomputed
-with a warning), trajectory samples on the way, the states kept at the segments that ask. It knows nothing of the
-methods beyond the adapter contract of :mod:`hmfreduced.solve.methods`.
+with a warning), trajectory samples on the way, the states kept at the segments that ask, and an optional operation
+on the state between segments (``between``: the re-orthonormalisation of tangent vectors), whose records are
+checkpointed with the rest. It knows nothing of the methods beyond the adapter contract of
+:mod:`hmfreduced.solve.methods`.
 
 :func:`run_model` is the stationary run of the rates of Eq. (7) (rate):
 
@@ -33,7 +35,7 @@ import threading
 import time
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -46,7 +48,8 @@ from .methods import INTERRUPT, METHOD_TABLE, check_memory
 from .options import MIN_PERIODS_PER_SUB, RunOptions
 from .result import Run, State
 
-__all__ = ["Segment", "run_segments", "run_model", "start_state", "SegmentsResult"]
+__all__ = ["Segment", "run_segments", "run_model", "start_state", "SegmentsResult", "stationary_plan",
+           "transient_segments", "check_run", "window_keep", "continued_step", "assemble_run"]
 
 TWO_PI = 2.0 * math.pi
 # A requested dense trajectory above this many bytes is refused (use fewer t_eval points).
@@ -91,6 +94,8 @@ class SegmentsResult:
         The sample times (checked and clipped to the run).
     stats : dict
         'nsteps', 'nrejected', 'nfev', 'wall_time' in all and per segment label; 'h_last' the last step size.
+    records : list of ndarray
+        The records returned by ``between`` (one per call that returned one), in segment order.
     """
 
     seg_done: int
@@ -101,6 +106,7 @@ class SegmentsResult:
     n_samples: int
     stats: dict
     times: np.ndarray = None
+    records: list = field(default_factory=list)
 
 
 # --------------------------------------------------------------------------- Ctrl-C
@@ -132,11 +138,14 @@ def _plan_key(model: Model, settings: dict, t0: float, y0: np.ndarray, segments,
     return hashlib.sha256(blob.encode()).hexdigest()
 
 
+def _stack(rows: list) -> np.ndarray:
+    return np.array(rows, dtype=float).reshape(len(rows), -1) if rows else np.zeros((0, 0))
+
+
 def _save_checkpoint(path: Path, key: str, pr: SegmentsResult) -> None:
-    kept = np.array(pr.kept, dtype=float).reshape(len(pr.kept), -1) if pr.kept else np.zeros((0, 0))
     atomic_write(path, lambda fh: np.savez(
-        fh, key=np.array(key), seg_done=np.array(pr.seg_done), t=np.array(pr.t), y=pr.y, kept=kept,
-        samples=pr.samples[:pr.n_samples], stats=np.array(json.dumps(pr.stats))))
+        fh, key=np.array(key), seg_done=np.array(pr.seg_done), t=np.array(pr.t), y=pr.y, kept=_stack(pr.kept),
+        samples=pr.samples[:pr.n_samples], stats=np.array(json.dumps(pr.stats)), records=_stack(pr.records)))
 
 
 def _load_checkpoint(path: Path, key: str, expect: Callable, n_t: int, n_out: int, name: str, say):
@@ -152,6 +161,7 @@ def _load_checkpoint(path: Path, key: str, expect: Callable, n_t: int, n_out: in
                 return None
             seg, t = int(z["seg_done"]), float(z["t"])
             y, kept, samples = (np.array(z[k], dtype=float) for k in ("y", "kept", "samples"))
+            records = np.array(z["records"], dtype=float) if "records" in z.files else np.zeros((0, 0))
             stats = json.loads(str(z["stats"]))
     except Exception as exc:  # truncated (BadZipFile), flipped bytes (bad CRC), missing members, bad JSON
         warnings.warn(f"checkpoint {path} is unreadable ({type(exc).__name__}: {exc}); recomputing from the start",
@@ -163,14 +173,15 @@ def _load_checkpoint(path: Path, key: str, expect: Callable, n_t: int, n_out: in
         t_want, n_y, n_kept, kept_size = want
         ok = (math.isclose(t, t_want) and y.shape == (n_y,) and kept.shape[0] == n_kept
               and (n_kept == 0 or kept.shape == (n_kept, kept_size)) and samples.ndim == 2 and samples.shape[1] == n_out
-              and samples.shape[0] <= n_t and isinstance(stats, dict) and "nsteps" in stats)
-    if not ok or not (np.all(np.isfinite(y)) and np.all(np.isfinite(kept)) and np.all(np.isfinite(samples))):
+              and samples.shape[0] <= n_t and isinstance(stats, dict) and "nsteps" in stats
+              and records.ndim == 2 and records.shape[0] <= seg)
+    if not ok or not all(np.all(np.isfinite(a)) for a in (y, kept, samples, records)):
         warnings.warn(f"checkpoint {path} holds arrays of the wrong shape or non-finite values; recomputing from "
                       f"the start", RuntimeWarning, stacklevel=4)
         return None
     full = np.empty((n_t, n_out))
     full[:samples.shape[0]] = samples
-    return SegmentsResult(seg, t, y, list(kept), full, samples.shape[0], stats)
+    return SegmentsResult(seg, t, y, list(kept), full, samples.shape[0], stats, records=list(records))
 
 
 # --------------------------------------------------------------------------- the runner
@@ -210,7 +221,7 @@ def _check_samples(t_eval, t0: float, t_end: float, n_out: int) -> np.ndarray:
 
 def run_segments(model: Model, segments, t0: float, y0: np.ndarray, options: RunOptions, *, t_eval=None,
                  n_out: int | None = None, keep: Callable | None = None, keep_initial: bool = False,
-                 settings: dict | None = None, h0: float = 0.0) -> SegmentsResult:
+                 settings: dict | None = None, h0: float = 0.0, between: Callable | None = None) -> SegmentsResult:
     """Integrate ``model`` along a plan of segments (module docstring): the one runner every study uses.
 
     Parameters
@@ -234,6 +245,13 @@ def run_segments(model: Model, segments, t0: float, y0: np.ndarray, options: Run
         The run's settings (part of the checkpoint's key).
     h0 : float
         Step size to start with (0: the method chooses).
+    between : callable, optional
+        ``between(i, t, y) -> (y_new, record)``, called when segment i (counted from 0) ends at t with the state y,
+        before the state is kept and checkpointed: an operation on the state between segments (the QR
+        re-orthonormalisation of tangent vectors). ``y_new`` (None: unchanged) is the state to go on with, and the
+        method restarts there with its last step size; ``record`` (a 1-D array of the same size at every call, or
+        None) is appended to ``SegmentsResult.records``. Records are checkpointed with the state, so ``between``
+        must depend on its arguments only: a resumed run does not repeat the calls before its checkpoint.
 
     Returns
     -------
@@ -266,7 +284,7 @@ def run_segments(model: Model, segments, t0: float, y0: np.ndarray, options: Run
         bar.update(pr.t - t0)
     try:
         with _interrupt_guard():
-            _loop(model, segments, options, t_eval, pr, keep, say, bar, ckpt, key, h0)
+            _loop(model, segments, options, t_eval, pr, keep, say, bar, ckpt, key, h0, between)
     finally:
         if bar is not None:
             bar.close()
@@ -284,13 +302,14 @@ def _expectation(model: Model, segments, t0: float, y0: np.ndarray, keep_initial
     return expect
 
 
-def _loop(model, segments, opts, t_eval, pr, keep, say, bar, ckpt, key, h0):
-    """Integrate segment by segment (a phase change starts a new solver), saving a checkpoint after each."""
+def _loop(model, segments, opts, t_eval, pr, keep, say, bar, ckpt, key, h0, between):
+    """Integrate segment by segment (a phase change, or a state changed by ``between``, starts a new solver), saving
+    a checkpoint after each."""
     n_out = pr.samples.shape[1]
-    driver, phase = None, None
+    driver, phase, restart = None, None, False
     for i in range(pr.seg_done, len(segments)):
         seg = segments[i]
-        if phase != seg.phase or driver is None:
+        if phase != seg.phase or driver is None or restart:
             n_y = model.n_state + model.extra(seg.phase)
             if pr.y.shape[0] < n_y:                       # extra states start at 0 (a window's accumulators)
                 pr.y = np.concatenate([pr.y, np.zeros(n_y - pr.y.shape[0])])
@@ -299,7 +318,7 @@ def _loop(model, segments, opts, t_eval, pr, keep, say, bar, ckpt, key, h0):
             driver = METHOD_TABLE[opts.method](model, seg.phase, opts, n_out)
             driver.start(pr.t, pr.y, h0)
             counted = (driver.nsteps, driver.nrejected, driver.nfev)
-            phase = seg.phase
+            phase, restart = seg.phase, False
         slack = _TIME_EPS * max(1.0, abs(seg.t_end))
         inside = np.minimum(t_eval[(t_eval > pr.t + slack) & (t_eval <= seg.t_end + slack)], seg.t_end)
         c0 = time.perf_counter()
@@ -316,6 +335,12 @@ def _loop(model, segments, opts, t_eval, pr, keep, say, bar, ckpt, key, h0):
         if bar is not None:
             bar.update(seg.t_end - pr.t)
         pr.t, pr.y = seg.t_end, ys[-1]
+        if between is not None:
+            new, record = between(i, pr.t, pr.y)
+            if record is not None:
+                pr.records.append(np.array(record, dtype=float).ravel())
+            if new is not None:
+                pr.y, restart = np.array(new, dtype=float), True
         if seg.keep:
             pr.kept.append(np.array(keep(pr.y), dtype=float))     # a copy, never a view of the whole state
         pr.seg_done = i + 1
@@ -360,8 +385,19 @@ def start_state(model: Model, options: RunOptions) -> tuple[float, np.ndarray]:
     return t0, np.ascontiguousarray(y0, dtype=float)
 
 
-def _continued_step(initial, method) -> float:
-    """The last step size of the run being continued (so that continuing costs no restart), else 0."""
+def continued_step(initial, method: str) -> float:
+    """The last step size of the run being continued (so that continuing costs no restart), else 0.
+
+    Parameters
+    ----------
+    initial : Run, State or any other ``initial``
+    method : str
+
+    Returns
+    -------
+    float
+        The continued run's last step if it used ``method``, else 0 (the method chooses).
+    """
     if isinstance(initial, Run):
         initial = initial.end_state()
     if isinstance(initial, State) and initial.method == method:
@@ -369,23 +405,82 @@ def _continued_step(initial, method) -> float:
     return 0.0
 
 
-def stationary_plan(model: Model, t0: float, transient: float, window: float, n_sub: int) -> tuple:
-    """The segments of a stationary run: the transient (cut at a ramp's ends), then one per sub-window."""
+def check_run(model: Model, opts: RunOptions, window: float, t_eval=None, *, stacklevel: int = 3) -> None:
+    """Before a stationary run allocates anything: refuse it if its arrays do not fit, warn if its sub-windows are
+    short.
+
+    Parameters
+    ----------
+    model : Model
+    opts : RunOptions
+    window : float
+        The resolved window length.
+    t_eval : array_like, optional
+        The trajectory samples asked for.
+    stacklevel : int
+        Of the warning (the user's call).
+    """
+    check_memory(model.params.N, opts.method, n_sub=opts.n_sub, n_state=model.n_state,
+                 n_t=0 if t_eval is None else int(np.size(t_eval)))
+    if window / opts.n_sub < MIN_PERIODS_PER_SUB * TWO_PI:
+        warnings.warn(f"sub-windows of {window / opts.n_sub:.3g} tau hold fewer than {MIN_PERIODS_PER_SUB} forcing "
+                      f"periods: the tapered averages leak up to ~1e-3 of the oscillating power terms (the error bars "
+                      f"include it); use a longer window or fewer sub-windows", RuntimeWarning, stacklevel=stacklevel)
+
+
+def transient_segments(model: Model, t0: float, transient: float, *, keep_end: bool = False) -> tuple:
+    """The segments of a transient: up to 10 for progress reports and checkpoints, cut at a ramp's ends.
+
+    Parameters
+    ----------
+    model : Model
+        Its schedule's ramp ends inside the transient become segment ends (no step crosses them).
+    t0, transient : float
+        Start and length (0: no segment).
+    keep_end : bool
+        Keep the state at the transient's end (t0 + transient).
+
+    Returns
+    -------
+    tuple of Segment
+        Labelled 'transient', in the phase without a window.
+    """
     n_tr = 0 if transient == 0 else max(1, min(_MAX_TRANSIENT_SEGMENTS, int(transient // _TRANSIENT_SEGMENT)))
     ends = [t0 + transient * (i + 1) / n_tr for i in range(n_tr)]
     if n_tr:
         ends[-1] = t0 + transient
+    t1 = t0 + transient
+    ends = sorted(set(ends) | set(model.schedule.cuts(t0, t1)))
+    return tuple(Segment(e, WINDOW_OFF, keep=keep_end and e == t1, label="transient") for e in ends)
+
+
+def stationary_plan(model: Model, t0: float, transient: float, window: float, n_sub: int) -> tuple:
+    """The segments of a stationary run: the transient (:func:`transient_segments`), then one per sub-window.
+
+    Parameters
+    ----------
+    model : Model
+    t0, transient, window : float
+        Start, transient length and window length (the window starts at t0 + transient).
+    n_sub : int
+        Sub-windows of the window.
+
+    Returns
+    -------
+    tuple of Segment
+        The transient's segments, the last one kept, then the sub-windows' (label 'window', kept at their ends), in
+        the phase of the window's accumulators. ValueError if the model's parameter ramp ends inside the window.
+    """
     tau0 = t0 + transient
     if any(c > tau0 for c in model.schedule.cuts(t0, math.inf)):
         raise ValueError(f"the parameter ramp of {model.name} ends at tau={model.schedule.end:.6g}, after the "
                          f"averaging window starts ({tau0:.6g}): give a longer transient")
-    ends = sorted(set(ends) | set(model.schedule.cuts(t0, tau0)))
-    segs = [Segment(e, WINDOW_OFF, keep=(e == tau0), label="transient") for e in ends]
+    segs = transient_segments(model, t0, transient, keep_end=True)
     sub_len = window / n_sub
     phase = Phase((tau0, sub_len, n_sub))
     subs = tau0 + sub_len * np.arange(1, n_sub + 1)
     subs[-1] = tau0 + window
-    return tuple(segs) + tuple(Segment(float(s), phase, keep=True, label="window") for s in subs)
+    return segs + tuple(Segment(float(s), phase, keep=True, label="window") for s in subs)
 
 
 def run_model(model: Model, options: RunOptions | None = None, *, t_eval=None, **overrides) -> Run:
@@ -410,30 +505,58 @@ def run_model(model: Model, options: RunOptions | None = None, *, t_eval=None, *
     """
     opts = RunOptions.build(options, **overrides)
     params = model.params
-    N = params.N
     transient, window = opts.resolve(params)
-    check_memory(N, opts.method, n_sub=opts.n_sub, n_state=model.n_state,
-                 n_t=0 if t_eval is None else int(np.size(t_eval)))      # before the state is allocated
-    if window / opts.n_sub < MIN_PERIODS_PER_SUB * TWO_PI:
-        warnings.warn(f"sub-windows of {window / opts.n_sub:.3g} tau hold fewer than {MIN_PERIODS_PER_SUB} forcing "
-                      f"periods: the tapered averages leak up to ~1e-3 of the oscillating power terms (the error bars "
-                      f"include it); use a longer window or fewer sub-windows", RuntimeWarning, stacklevel=3)
+    check_run(model, opts, window, t_eval, stacklevel=4)
     t0, y0 = start_state(model, opts)
     plan = stationary_plan(model, t0, transient, window, opts.n_sub)
     settings = dict(opts.settings(params), t_start=t0)
-    B = accumulator_size(N) // 2
+    pr = run_segments(model, plan, t0, y0, opts, t_eval=t_eval, keep=window_keep(model), keep_initial=transient == 0,
+                      settings=settings, h0=continued_step(opts.initial, opts.method))
+    return assemble_run(model, plan, t0, pr, settings)
+
+
+def window_keep(model: Model) -> Callable:
+    """The ``keep`` of a stationary run (:func:`run_segments`): what :func:`assemble_run` needs at a window boundary.
+
+    Parameters
+    ----------
+    model : Model
+
+    Returns
+    -------
+    callable
+        ``keep(y)``: the sub-window taper's accumulators (zeros before the window) and the N phases.
+    """
+    B = accumulator_size(model.params.N) // 2
     n_state = model.n_state
 
-    def keep(y):     # the sub-window accumulators and the phases at a window boundary
+    def keep(y):
         acc = y[n_state:n_state + B] if y.shape[0] > n_state else np.zeros(B)
         return np.concatenate([acc, np.asarray(model.phases(y[:n_state]), dtype=float)])
-
-    pr = run_segments(model, plan, t0, y0, opts, t_eval=t_eval, keep=keep, keep_initial=transient == 0,
-                      settings=settings, h0=_continued_step(opts.initial, opts.method))
-    return _assemble(model, plan, t0, pr, settings)
+    return keep
 
 
-def _assemble(model: Model, plan, t0: float, pr: SegmentsResult, settings: dict) -> Run:
+def assemble_run(model: Model, plan, t0: float, pr: SegmentsResult, settings: dict) -> Run:
+    """The :class:`Run` of a stationary plan integrated by :func:`run_segments`: rates, error bars, samples, end state.
+
+    Parameters
+    ----------
+    model : Model
+    plan : sequence of Segment
+        Ending with the averaging window, whose sub-window boundaries are the window's segments with ``keep``
+        (a window may hold more segments than sub-windows).
+    t0 : float
+        Start of the run.
+    pr : SegmentsResult
+        Of ``run_segments(..., keep=...)`` keeping the sub-window accumulators and the phases (:func:`run_model`'s
+        ``keep``) at the window's start and at each sub-window boundary.
+    settings : dict
+        The run's settings (``Run.settings``; 'method' names the method of the integration floor).
+
+    Returns
+    -------
+    Run
+    """
     N, n_state = model.params.N, model.n_state
     B = accumulator_size(N) // 2
     part = {nm: slice(j * N, (j + 1) * N) for j, nm in enumerate(TERMS)}
@@ -452,7 +575,7 @@ def _assemble(model: Model, plan, t0: float, pr: SegmentsResult, settings: dict)
     samples = pr.samples[:pr.n_samples]
     theta = np.asarray(model.phases(samples), dtype=float)
     dtheta = np.asarray(model.velocities(samples), dtype=float)
-    window = [s.t_end for s in plan if s.phase.window is not None]
+    window = [s.t_end for s in plan if s.phase.window is not None and s.keep]
     tau0 = plan[-1].phase.window[0]
     return Run(
         params=model.params, model=model.name,

@@ -95,6 +95,9 @@ class Run:
         Solver statistics: 'nsteps' (accepted), 'nrejected', 'nfev', 'wall_time' (s), and per phase.
     settings : dict
         What the run used (:meth:`RunOptions.settings`) and ``t_start``.
+    stability : Stability or None
+        The state's Lyapunov exponents with error bars and a verdict, when asked for
+        (:func:`hmfreduced.studies.stability.simulate`); None otherwise (the rest of the Run is then as without it).
     """
 
     params: object
@@ -120,6 +123,7 @@ class Run:
     dtheta_final: np.ndarray
     stats: dict
     settings: dict = field(default_factory=dict)
+    stability: object = None
 
     @property
     def y(self) -> np.ndarray:
@@ -165,6 +169,8 @@ class Run:
             "balance": self.balance,
             "stats": self.stats,
         }
+        if self.stability is not None:
+            d["stability"] = self.stability.to_dict()
         return finite_tree(d)
 
     def to_xarray(self):
@@ -234,6 +240,8 @@ class Run:
                      f"(stationary state: 0 within errors)")
         s = self.stats
         lines.append(f"solver: {s['nsteps']} steps, {s['nfev']} rhs evaluations, {s['wall_time']:.2f} s")
+        if self.stability is not None:
+            lines.append(self.stability.summary())
         return "\n".join(lines)
 
 

@@ -7,6 +7,10 @@ of the regime (:func:`hmfreduced.studies.measure.measure_amplitudes`) and the re
 error is the RMS over n of the per-oscillator error relative to the RMS of the numerical rates (individual rates
 cross zero at gamma_n = <gamma>), as in :mod:`hmfreduced.studies.validate`. :func:`empty_dataset`,
 :func:`record_arrays`, :func:`fill` and :func:`save_dataset` put records into xarray Datasets (CF-style attributes).
+
+Optionally (``run_with_record(..., stability=k)``, at the cost of the tangent vectors) a record also holds the state's
+leading Lyapunov exponents with their error bars and the verdict of :mod:`hmfreduced.studies.stability`
+(:data:`STABILITY`, :data:`PER_EXPONENT`); a Dataset holds them when made with ``n_exponents = k``.
 """
 
 from __future__ import annotations
@@ -24,12 +28,13 @@ from ..params import Params
 from ..regimes import CODES, NOT_RUN, classify
 from ..solve.methods import SolverError
 from ..solve.options import RunOptions
-from ..solve.simulate import simulate
+from . import stability as stability_
 from .compare import rel, rms_rel
 from .measure import fit_t_eval, measure_amplitudes
 
 __all__ = ["SCALARS", "ERRORS", "PER_OSCILLATOR", "point_record", "failed_record", "run_with_record", "empty_dataset",
-           "record_arrays", "fill", "dataset_attrs", "save_dataset"]
+           "record_arrays", "fill", "dataset_attrs", "save_dataset", "STABILITY", "PER_EXPONENT", "STABILITY_CODES",
+           "stability_record"]
 
 TWO_PI = 2.0 * math.pi
 #: the measured quantities of a record with closed-form errors (the others of harmonic.MEASURED: per oscillator)
@@ -69,6 +74,16 @@ ERRORS = {
 }
 PER_OSCILLATOR = {"w_Omega": "w_n^Omega", "w_Gamma": "w_n^Gamma", "w_F": "w_n^F",
                   "frequency": "mean frequency <theta_n'>", "gamma": "damping gamma_n"}
+#: stability fields of a record (with ``run_with_record(..., stability=k)``): name -> long name
+STABILITY = {"lambda_max": "largest Lyapunov exponent of the state (1/tau)",
+             "lambda_max_err": "error bar of the largest Lyapunov exponent",
+             "n_zero": "Lyapunov exponents zero within their error bars (dimension of the torus)"}
+#: per-exponent fields (dimension ``exponent``, largest first)
+PER_EXPONENT = {"exponents": "leading Lyapunov exponents (1/tau)", "exponents_err": "their error bars"}
+#: integer codes of the stability verdicts (CF flag values): the index in stability.VERDICTS, -1 not computed
+STABILITY_CODES = {v: i for i, v in enumerate(stability_.VERDICTS)}
+
+
 def _wrap(phase: float) -> float:
     """A phase lag reduced to [-pi, pi)."""
     return (phase + math.pi) % TWO_PI - math.pi
@@ -85,7 +100,8 @@ def point_record(run) -> dict:
     Keys: 'regime', 'reason' (str); the scalars of :data:`SCALARS`; the closed-form errors of
     :data:`ERRORS` as arrays over ``harmonic.SOURCES`` (nan where the regime reached has no such
     quantity, or for 'other'); the per-oscillator arrays of :data:`PER_OSCILLATOR` (shape (N,)); 'N'.
-    The amplitudes need trajectory samples over the last periods (``t_eval=fit_t_eval(t_end)``).
+    The amplitudes need trajectory samples over the last periods (``t_eval=fit_t_eval(t_end)``). A run with
+    ``run.stability`` adds :func:`stability_record`.
     """
     p = run.params
     c = classify(run)
@@ -124,16 +140,30 @@ def point_record(run) -> dict:
             for q, cf in names.items():
                 errs[f"err_{q}"][s] = rel(float(sol.quantities[cf]), rec[q])
     rec.update(errs)
+    if run.stability is not None:
+        rec.update(stability_record(run.stability))
     return rec
 
 
-def run_with_record(params: Params, opts: RunOptions):
+def stability_record(st) -> dict:
+    """The fields of :data:`STABILITY` and :data:`PER_EXPONENT`, and 'stability' (the verdict), of a
+    :class:`~hmfreduced.studies.stability.Stability`."""
+    i = int(np.argmax(st.exponents))
+    return {"stability": st.verdict, "lambda_max": float(st.exponents[i]), "lambda_max_err": float(st.exponents_err[i]),
+            "n_zero": float(st.n_zero), "exponents": np.asarray(st.exponents, float).copy(),
+            "exponents_err": np.asarray(st.exponents_err, float).copy()}
+
+
+def run_with_record(params: Params, opts: RunOptions, *, stability=None):
     """One full-model run with the samples the amplitude fits need, and its record.
 
     Parameters
     ----------
     params : Params
     opts : RunOptions
+    stability : int, StabilityOptions or None
+        Also the state's leading Lyapunov exponents (k of them, or these options;
+        :func:`hmfreduced.studies.stability.simulate`): the record gets :func:`stability_record`. None: a plain run.
 
     Returns
     -------
@@ -146,7 +176,7 @@ def run_with_record(params: Params, opts: RunOptions):
     init = opts.initial
     t0 = opts.t0 if opts.t0 is not None else (float(init.t_end) if hasattr(init, "t_end") else 0.0)
     try:
-        run = simulate(params, opts, t_eval=fit_t_eval(t0 + T + W))
+        run = stability_.simulate(params, opts, stability=stability, t_eval=fit_t_eval(t0 + T + W))
     except (SolverError, ValueError, ArithmeticError) as exc:  # a failed point is recorded, not fatal
         return None, failed_record(params, f"{type(exc).__name__}: {exc}")
     return run, point_record(run)
@@ -165,8 +195,12 @@ def dataset_attrs(base: Params, options: RunOptions) -> dict:
             "Conventions": "CF-1.10", "references": "R. I. Sosa and D. H. Zanette, Phys. Rev. E 102 (2020)"}
 
 
-def empty_dataset(lead: dict, n_osc: int):
-    """A Dataset of not-yet-run points on the leading dimensions ``lead`` ({name: coordinate values})."""
+def empty_dataset(lead: dict, n_osc: int, n_exponents: int = 0):
+    """A Dataset of not-yet-run points on the leading dimensions ``lead`` ({name: coordinate values}).
+
+    With ``n_exponents`` > 0 it also holds the stability fields (:data:`STABILITY`, :data:`PER_EXPONENT` on an
+    ``exponent`` dimension of that size, 'stability' and 'stability_code').
+    """
     import xarray as xr
 
     SOURCES = harmonic.SOURCES
@@ -193,22 +227,33 @@ def empty_dataset(lead: dict, n_osc: int):
     for k, ln in PER_OSCILLATOR.items():
         data[k] = (dims + ("oscillator",), np.full(shape + (n_osc,), np.nan), {"long_name": ln, "units": "1"})
     coords = {name: (name, np.asarray(v)) for name, v in lead.items()}
+    if n_exponents:
+        data.update(_stability_variables(dims, shape, n_exponents))
+        coords["exponent"] = ("exponent", np.arange(1, n_exponents + 1), {"long_name": "Lyapunov exponent i, largest "
+                                                                                     "first"})
     coords["source"] = ("source", np.array(SOURCES, dtype=object), {"long_name": "closed-form source (harmonic.SOURCES)"})
     coords["oscillator"] = ("oscillator", np.arange(1, n_osc + 1), {"long_name": "oscillator n (1: the forced one)"})
     return xr.Dataset(data, coords=coords)
 
 
-def record_arrays(rec: dict, n_osc: int) -> dict:
-    """{variable: value} of one point, as stored (strings, codes, padded per-oscillator arrays)."""
-    out = {"regime": rec["regime"], "reason": rec.get("reason", ""),
-           "regime_code": CODES.get(rec["regime"], -1), "stationary": int(rec.get("stationary", -1)),
-           "order": rec.get("order", math.nan), "n_oscillators": int(rec.get("N", -1))}
-    for k in SCALARS:
-        out[k] = float(rec.get(k, math.nan))
-    for k in ERRORS:
-        out[k] = np.asarray(rec.get(k, np.full(len(harmonic.SOURCES), np.nan)), float)
-    for k in PER_OSCILLATOR:
-        a = np.full(n_osc, np.nan)
+def _stability_variables(dims: tuple, shape: tuple, n_exponents: int) -> dict:
+    flags = np.array([-1, *STABILITY_CODES.values()], "i1")
+    data = {"stability": (dims, np.full(shape, "", dtype=object), {"long_name": "stability verdict ('' not computed)"}),
+            "stability_code": (dims, np.full(shape, -1, dtype="i1"),
+                               {"long_name": "stability verdict code", "flag_values": flags,
+                                "flag_meanings": " ".join(["not_computed"] + [v.replace(" ", "_")
+                                                                               for v in STABILITY_CODES])})}
+    for k, ln in STABILITY.items():
+        data[k] = (dims, np.full(shape, np.nan), {"long_name": ln, "units": "1"})
+    for k, ln in PER_EXPONENT.items():
+        data[k] = (dims + ("exponent",), np.full(shape + (n_exponents,), np.nan), {"long_name": ln, "units": "1"})
+    return data
+
+
+def _padded(rec: dict, names, n: int) -> dict:
+    out = {}
+    for k in names:
+        a = np.full(n, np.nan)
         if k in rec:
             v = np.asarray(rec[k], float)
             a[:v.size] = v
@@ -216,9 +261,28 @@ def record_arrays(rec: dict, n_osc: int) -> dict:
     return out
 
 
+def record_arrays(rec: dict, n_osc: int, n_exponents: int = 0) -> dict:
+    """{variable: value} of one point, as stored (strings, codes, padded per-oscillator arrays; with
+    ``n_exponents`` the stability fields)."""
+    out = {"regime": rec["regime"], "reason": rec.get("reason", ""),
+           "regime_code": CODES.get(rec["regime"], -1), "stationary": int(rec.get("stationary", -1)),
+           "order": rec.get("order", math.nan), "n_oscillators": int(rec.get("N", -1))}
+    for k in SCALARS:
+        out[k] = float(rec.get(k, math.nan))
+    for k in ERRORS:
+        out[k] = np.asarray(rec.get(k, np.full(len(harmonic.SOURCES), np.nan)), float)
+    out.update(_padded(rec, PER_OSCILLATOR, n_osc))
+    if n_exponents:
+        out["stability"] = rec.get("stability", "")
+        out["stability_code"] = STABILITY_CODES.get(out["stability"], -1)
+        out.update({k: float(rec.get(k, math.nan)) for k in STABILITY})
+        out.update(_padded(rec, PER_EXPONENT, n_exponents))
+    return out
+
+
 def fill(ds, index: dict, rec: dict) -> None:
     """Write one point's record into ``ds`` at the integer position ``index`` ({dim: i})."""
-    for k, v in record_arrays(rec, ds.sizes["oscillator"]).items():
+    for k, v in record_arrays(rec, ds.sizes["oscillator"], ds.sizes.get("exponent", 0)).items():
         ds[k][index] = v
 
 

@@ -1,0 +1,208 @@
+"""The full model with its tangent (variational) equations, integrated beside it: the Lyapunov exponents' model.
+
+The full model, Eqs. (4)/(5) (mot1)/(motn),
+
+    theta_1'' = Kbar R sin(Theta - theta_1) - gamma_1 theta_1' + F sin(tau - theta_1)        Eq. (4) (mot1)
+    theta_n'' = Kbar R sin(Theta - theta_n) - gamma_n theta_n' + k sin(theta_1 - theta_n)    Eq. (5) (motn)
+
+with R exp(i Theta) of Eq. (3) (Z), and n_vec tangent vectors v_j' = J(tau, y) v_j, the Jacobian-vector products of
+:mod:`hmfreduced.model.tangent` (O(N) through the mean field, no transcendental function beyond the state's own).
+With a parameter ramp (:class:`~hmfreduced.model.contract.Schedule`) J is taken at the parameters of time tau: the
+ramp moves them in time only, never with the state.
+
+State ordering: y = [theta_1..theta_N, theta_1'..theta_N', v_1, ..., v_n_vec] (n_state = 2N (n_vec + 1)), each v_j =
+(dtheta_1..dtheta_N, dtheta_1'..dtheta_N'); during an averaging window the accumulators of
+:mod:`hmfreduced.averaging` of the state follow, so that one integration gives the rates of Eq. (7) (rate) and the
+exponents. The state's part of the derivative and its accumulators are computed by the same block functions as
+:func:`hmfreduced.model.full.kernel`, so they are bitwise the full model's. The tangent equations are linear: the
+tangent vectors may be scaled freely (the studies scale them so that the adaptive methods' error norm holds them to a
+tolerance of their own).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from ..averaging import accumulator_size
+from ..params import Params
+from . import _threaded, full
+from .contract import CONSTANT, Model, Phase, Schedule
+from .kernels import accumulate_weights, mean_field, mean_field_parts, mean_field_total, ramped
+from .parallel import BLOCK, MEAN_FIELD_BLOCK, n_blocks
+from .tangent import state_body, tangent_body, tangent_sums_body, tangent_totals
+
+__all__ = ["kernel", "kernel_threaded", "model", "jvp", "ERROR_NORMS"]
+
+#: Which components enter the adaptive methods' error norm: the state and the tangent vectors ("all", the default)
+#: or the state alone ("state", :attr:`Model.n_err` = 2N). The state alone is not enough: a locked state (regime 1a)
+#: is a straight line tau -> (tau + phi, 1) whose local error vanishes, so the steps grow until the tangent vectors,
+#: which ring at the modes' frequencies, are integrated with large errors (tests/test_stability.py measures it).
+ERROR_NORMS = ("all", "state")
+
+
+@numba.njit(cache=True)
+def _window_weights(tau, ydot, acc, tau0, sub_len, n_sub, offset, N):
+    """The taper weights (g_s, g_w) at tau, and their own accumulators' derivatives at ``offset`` (with acc)."""
+    if not acc:
+        return 0.0, 0.0
+    gs, gw = accumulate_weights(tau, tau0, sub_len, n_sub)
+    ydot[offset + 4 * N] = gs
+    ydot[offset + 4 * N + 1 + 4 * N] = gw
+    return gs, gw
+
+
+@numba.njit(cache=True)
+def _rhs(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub, n_vec):
+    """The extended state's derivative (module docstring); with acc also the state's accumulators."""
+    N = gamma.shape[0]
+    theta = y[:N]
+    p = y[N:2 * N]
+    sn, cn = work[3], work[4]
+    C, S = mean_field(theta, sn, cn)
+    offset = 2 * N * (n_vec + 1)
+    gs, gw = _window_weights(tau, ydot, acc, tau0, sub_len, n_sub, offset, N)
+    state_body(0, (tau, theta, p, gamma, Kbar, k, F, C, S, work, ydot, acc, gs, gw, N, offset))
+    nm = n_blocks(N - 1, MEAN_FIELD_BLOCK)
+    part = np.empty((n_vec * nm, 2))
+    for b in range(n_vec * nm):
+        tangent_sums_body(b, (sn, cn, y, part, nm))
+    dC, dS = tangent_totals(part, n_vec, nm, N)
+    Fc1 = F * np.cos(tau - theta[0])
+    for j in range(n_vec):
+        tangent_body(j, (gamma, Kbar, k, Fc1, C, S, dC, dS, sn, cn, y, ydot, 1, N))
+
+
+@numba.njit(cache=True)
+def _rhs_threaded(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub, n_vec):
+    """:func:`_rhs` on numba's threads, bitwise the same result: the mean field's blocks; the state's blocks; the
+    tangent sums by (vector, mean-field block), added in block order; the tangent products by (vector, block)."""
+    N = gamma.shape[0]
+    theta = y[:N]
+    p = y[N:2 * N]
+    sn, cn = work[3], work[4]
+    part = mean_field_parts(theta, sn, cn)
+    _threaded.mean_field_blocks(part.shape[0], (theta, sn, cn, part))
+    C, S = mean_field_total(part, N)
+    offset = 2 * N * (n_vec + 1)
+    gs, gw = _window_weights(tau, ydot, acc, tau0, sub_len, n_sub, offset, N)
+    nb = n_blocks(N, BLOCK)
+    _threaded.state_blocks(nb, (tau, theta, p, gamma, Kbar, k, F, C, S, work, ydot, acc, gs, gw, BLOCK, offset))
+    nm = n_blocks(N - 1, MEAN_FIELD_BLOCK)
+    tpart = np.empty((n_vec * nm, 2))
+    _threaded.tangent_sums_blocks(n_vec * nm, (sn, cn, y, tpart, nm))
+    dC, dS = tangent_totals(tpart, n_vec, nm, N)
+    Fc1 = F * np.cos(tau - theta[0])
+    _threaded.tangent_blocks(n_vec * nb, (gamma, Kbar, k, Fc1, C, S, dC, dS, sn, cn, y, ydot, nb, BLOCK))
+
+
+@numba.njit(cache=True)
+def kernel(tau, y, ydot, args):
+    """:func:`_rhs` with packed args = (gamma_a, gamma_b, gamma_t, schedule, work, acc, tau0, sub_len, n_sub, n_vec):
+    those of :func:`hmfreduced.model.full.kernel` and the number of tangent vectors; the parameters at tau from the
+    schedule (:func:`~hmfreduced.model.kernels.ramped`)."""
+    gamma_a, gamma_b, gamma_t, schedule, work, acc, tau0, sub_len, n_sub, n_vec = args
+    _, gamma, Kbar, k, F = ramped(tau, schedule, gamma_a, gamma_b, gamma_t)
+    _rhs(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub, n_vec)
+
+
+@numba.njit(cache=True)
+def kernel_threaded(tau, y, ydot, args):
+    """:func:`kernel` on numba's threads (same args, bitwise the same ydot)."""
+    gamma_a, gamma_b, gamma_t, schedule, work, acc, tau0, sub_len, n_sub, n_vec = args
+    _, gamma, Kbar, k, F = ramped(tau, schedule, gamma_a, gamma_b, gamma_t)
+    _rhs_threaded(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub, n_vec)
+
+
+def model(params: Params, n_vec: int, threaded: bool | None = None, *, schedule: Schedule = CONSTANT,
+          error_norm: str = "all") -> Model:
+    """The full model with ``n_vec`` tangent vectors, as a :class:`~hmfreduced.model.contract.Model`.
+
+    Parameters
+    ----------
+    params : Params
+        The parameters (after the ramp of ``schedule``, if any).
+    n_vec : int
+        Number of tangent vectors, 1 <= n_vec <= 2N.
+    threaded : bool or None
+        The threaded kernel and stepper loops (bitwise the same results); None chooses by size
+        (:func:`hmfreduced.model.full.use_threads`).
+    schedule : Schedule
+        Parameters moving in time, as for :func:`hmfreduced.model.full.model`.
+    error_norm : {'all', 'state'}
+        Components in the adaptive methods' error norm (:data:`ERROR_NORMS`): ``n_err`` = n_state or 2N.
+
+    Returns
+    -------
+    Model
+        State of length 2N (n_vec + 1) (module docstring); ``initial(spec)`` gives the full model's initial state
+        followed by zero tangent vectors (the caller seeds them), or the model's own state if ``spec`` has that size.
+    """
+    if error_norm not in ERROR_NORMS:
+        raise ValueError(f"error_norm must be one of {', '.join(ERROR_NORMS)}, got {error_norm!r}")
+    N = params.N
+    if isinstance(n_vec, bool) or not isinstance(n_vec, (int, np.integer)) or not 1 <= n_vec <= 2 * N:
+        raise ValueError(f"the number of tangent vectors must be an integer in [1, 2N] = [1, {2 * N}], got {n_vec!r}")
+    n_vec = int(n_vec)
+    M = 2 * N
+    base = full.model(params, threaded, schedule=schedule)
+
+    def make_args(phase: Phase):
+        return base.make_args(phase) + (n_vec,)
+
+    def initial(spec):
+        if not isinstance(spec, str) and np.shape(spec) == (M * (n_vec + 1),):
+            return np.array(spec, dtype=float)
+        return np.concatenate([full.initial_state(params, spec), np.zeros(M * n_vec)])
+
+    return Model(
+        name=f"full+tangent[{n_vec}]" + schedule.name(), params=params, n_state=M * (n_vec + 1),
+        kernel=kernel_threaded if base.threaded else kernel, make_args=make_args,
+        extra=lambda phase: 0 if phase.window is None else accumulator_size(N),
+        phases=lambda y: y[..., :N], velocities=lambda y: y[..., N:M], initial=initial,
+        compiled="variational_threaded" if base.threaded else "variational", threaded=base.threaded,
+        schedule=schedule, n_err=None if error_norm == "all" else M)
+
+
+def jvp(tau: float, y, V, params: Params) -> tuple[np.ndarray, np.ndarray]:
+    """The state's derivative and the Jacobian-vector products J(tau, y) V of Eqs. (4)/(5) (mot1)/(motn).
+
+    Parameters
+    ----------
+    tau : float
+    y : array_like, shape (2N,)
+        The state [theta, theta'].
+    V : array_like, shape (2N,) or (2N, m)
+        Tangent vectors (dtheta, dtheta') as columns.
+    params : Params
+
+    Returns
+    -------
+    ydot : ndarray, shape (2N,)
+        d y / d tau (bitwise :func:`hmfreduced.model.full.rhs`).
+    JV : ndarray, shape of V
+        J(tau, y) V.
+
+    Examples
+    --------
+    >>> import numpy as np, hmfreduced as h
+    >>> p = h.Params(N=3, K=1.0, F=2.0, gamma=[0.2, 0.3, 0.4])
+    >>> ydot, Jv = jvp(0.0, np.zeros(6), np.eye(6)[:, 3], p)     # a unit velocity of oscillator 1
+    >>> Jv[:3].tolist(), float(Jv[3])                            # moves theta_1, damped by gamma_1
+    ([1.0, 0.0, 0.0], -0.2)
+    """
+    N = params.N
+    y = np.asarray(y, dtype=float)
+    V = np.asarray(V, dtype=float)
+    if y.shape != (2 * N,):
+        raise ValueError(f"state must have shape (2N,) = ({2 * N},), got {y.shape}")
+    W = V[:, None] if V.ndim == 1 else V
+    if W.ndim != 2 or W.shape[0] != 2 * N or W.shape[1] < 1:
+        raise ValueError(f"tangent vectors must have shape (2N,) or (2N, m) with 2N = {2 * N}, got {V.shape}")
+    m = W.shape[1]
+    ext = np.concatenate([y, np.ascontiguousarray(W.T).ravel()])
+    out = np.empty_like(ext)
+    _rhs(float(tau), ext, out, params.gamma, float(params.Kbar), float(params.k), float(params.F), np.empty((5, N)),
+         False, 0.0, 1.0, 1, m)
+    JV = out[2 * N:].reshape(m, 2 * N).T
+    return out[:2 * N].copy(), (JV[:, 0].copy() if V.ndim == 1 else JV.copy())

@@ -1,0 +1,719 @@
+"""Stability of the full model's states: Lyapunov exponents beside a run, the exact exponents of regime 1a, a verdict.
+
+The full model, Eqs. (4) (mot1)/(5) (motn), in the state y = (theta, p), p = theta':
+
+    theta_1'' = Kbar R sin(Theta - theta_1) - gamma_1 theta_1' + F sin(tau - theta_1)        (mot1)
+    theta_n'' = Kbar R sin(Theta - theta_n) - gamma_n theta_n' + k sin(theta_1 - theta_n)    (motn)
+
+with R exp(i Theta) of Eq. (3) (Z); its tangent equations v' = J(tau, y) v are :mod:`hmfreduced.model.tangent`
+(Jacobian-vector products in O(N) through the mean field), integrated beside the state by
+:mod:`hmfreduced.model.variational`.
+
+**The co-rotating frame.** In phi_n = theta_n - tau, psi_n = p_n - 1 the equations are autonomous (the coupling
+depends on phase differences only, the force term becomes -F sin phi_1). The change of frame is a time-dependent
+translation, so J(tau, y) = J_rot(theta - tau, p): the 2N Lyapunov exponents of the lab-frame equations are those of
+the autonomous co-rotating system. There
+
+* a state locked to the force (regime 1a: theta_n = tau + phi_n*, p_n = 1) is a *fixed point*; its exponents are the
+  real parts of the eigenvalues of the 2N x 2N Jacobian J_rot(phi*, 0) (its Floquet exponents: in the lab frame it is
+  a periodic orbit of period 2 pi, with multipliers exp(2 pi mu)), none of them zero when it is hyperbolic
+  (:func:`floquet_1a`);
+* any other bounded attractor has at least one zero exponent, along the flow. Regimes 1b and 2 are periodic orbits
+  of the co-rotating frame (the Omega-set's, or the whole ensemble's, precession at nu, everything else slaved at
+  1 - nu): one zero. A state with m zero exponents (the rest negative) is an m-torus of the co-rotating frame;
+* a positive exponent is chaos.
+
+**Lyapunov exponents** (:func:`simulate`, :func:`lyapunov`): the leading k by the QR method of Benettin et al. and
+Shimada & Nagashima, beside the run that gives the rates. The run is the plain run's (the same transient, window and
+end time): over the last ``align`` of the transient (default: the whole transient, at most one window) and over the
+window, k tangent vectors (seeded random, or continued from a stability run) are integrated with the state by the
+same compiled kernels and method, in one segment of :func:`~hmfreduced.solve.integrate.run_segments` per
+re-orthonormalisation interval; between segments (its ``between`` hook) they are re-orthonormalised, V = Q R
+(Householder, R_ii > 0), and log R_ii is the growth of the i-th volume direction over the interval. The intervals
+have the mean ``interval`` (one forcing period by default), each drawn within +-50 % of it (:data:`JITTER`), so that
+a periodic growth is sampled at every phase. The product of the R's does not depend on where the
+re-orthonormalisations fall, so the interval only guards against the loss of precision of vectors growing at
+different rates (:data:`MAX_CANCELLATION`, warned).
+
+The tangent vectors are in the adaptive methods' error norm at their own tolerance ``tangent_rtol`` (1e-6 of their
+norm; the state keeps its rtol), by scaling them to atol / tangent_rtol: the equations are linear, and a component
+of that size is weighed by ~atol, i.e. held to tangent_rtol of the vectors' norm. On a locked state the state alone
+is a straight line whose local error vanishes, and the steps then grew until the tangent vectors were integrated
+badly (tests/test_stability.py).
+
+The window is cut into the run's n_sub sub-windows. Each gives lambda_i^b = (sum of log R_ii over its intervals) /
+its length; the reported exponent is their mean, the whole-window estimate. Its error bar is the largest of
+
+* the error of the block estimates (:func:`hmfreduced.averaging.mean_and_error`: standard error, drift between the
+  halves), which covers chaos (nearly independent blocks) and a residual alignment;
+* the *excursion*: the range over the window of the cumulative log growth minus the estimate's straight line,
+  divided by the window. For a fixed point or a torus the growth is lambda t plus a bounded oscillation, and the
+  estimate errs by the oscillation's difference between the window's ends, which this range bounds;
+
+shared by exponents whose error bars overlap (:func:`_shared`: the QR method shares a cluster it has not resolved
+among its members, a complex pair's two exponents swapping their oscillation), plus an integration floor,
+averaging's INTEGRATION_FLOOR x (rtol + tangent_rtol) x steps / window, and a rounding floor. rk4's truncation error
+is not included (it has no tolerance; compare with an adaptive method), as for the rates.
+
+**Verdict** (:func:`verdict`): chaotic if an exponent is positive beyond its error bar; otherwise a stable point if
+every exponent is negative beyond its error bar, else a torus with the number of exponents zero within their error
+bars.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .. import harmonic
+from .._checks import check_int, check_number
+from .._io import finite_tree
+from ..averaging import INTEGRATION_FLOOR, mean_and_error
+from ..model import full, variational
+from ..model.contract import CONSTANT, WINDOW_OFF, Schedule
+from ..model.variational import ERROR_NORMS
+from ..params import Params
+from ..solve.integrate import (
+    Segment,
+    assemble_run,
+    check_run,
+    continued_step,
+    run_segments,
+    start_state,
+    stationary_plan,
+    transient_segments,
+    window_keep,
+)
+from ..solve.methods import METHOD_TABLE, SolverError
+from ..solve.options import MIN_RTOL, RunOptions
+from ..solve.result import Run, State
+from ..solve.simulate import simulate as simulate_plain
+
+__all__ = ["StabilityOptions", "Stability", "Floquet", "simulate", "lyapunov", "floquet_1a", "jacobian", "verdict",
+           "VERDICTS", "DEFAULT_K", "DEFAULT_INTERVAL", "DEFAULT_TANGENT_RTOL", "DENSE_MAX_N"]
+
+TWO_PI = 2.0 * math.pi
+
+#: Leading exponents computed by default (the issue's choice: enough to see the zero exponents of a torus of the
+#: co-rotating frame and the nearest decaying modes).
+DEFAULT_K = 4
+#: Default tolerance of the tangent vectors relative to their norm (the adaptive methods; the state keeps its rtol).
+#: The exponents need far less than the state's 1e-10: a locked state's tangent vectors ring in every mode, and at
+#: 1e-10 they took 2.5-10x the steps of the state alone (bench/README.md).
+DEFAULT_TANGENT_RTOL = 1e-6
+#: Default mean re-orthonormalisation interval: one forcing period. The leading exponents of this model lie within a
+#: few gamma of each other (|lambda| <~ max gamma_n), so over one period the vectors' growth ratios stay far from the
+#: limit of MAX_CANCELLATION; asking for all 2N exponents with a large gamma_n needs a shorter one (warned).
+DEFAULT_INTERVAL = TWO_PI
+#: Default alignment span, in windows, taken from the end of the transient (never longer than it). A random start of
+#: k vectors in 2N dimensions lacks ~(k/2) log(2N/k) e-folds of volume against the leading directions, spent at the
+#: rates of the gaps between exponents. Measured on the exact 1a spectra of bench/lyapunov_coverage.py (complex pairs
+#: ~1e-3 apart), with the transient's own length (see bench/README.md).
+ALIGN_WINDOWS = 1.0
+#: Relative spread of the re-orthonormalisation intervals (uniform in [1 - JITTER/2, 1 + JITTER/2] times the mean).
+#: With a fixed interval of one forcing period, a periodic orbit of the co-rotating frame with period 2 pi/(1 - nu),
+#: nu ~ 3e-5 (regime 1b, Fig. 3A), is sampled at a phase that drifts by 2 pi nu per interval: the flow's norm,
+#: periodic, looked like a steady growth over the window, lambda_1 = 2.2e-7 +- 2.5e-9 for the exact 0. Random
+#: intervals sample the orbit's phases evenly, so the excursion term sees the oscillation.
+JITTER = 1.0
+#: Rounding of the log R_ii, in ulps per re-orthonormalisation (an exponent that is exactly 0 came out as 1e-17 over
+#: 256 intervals of a 1608 window: ~0.1 ulp each).
+ROUNDING_ULPS = 16
+#: A vector's norm may exceed its new orthogonal part (R_ii) by at most exp(MAX_CANCELLATION) within an interval:
+#: e^14 ~ 1e6, the orthogonal part then being as small as the vectors' integration error at tangent_rtol 1e-6
+#: relative to them; beyond it the run warns. Measured (regime 2, N = 6, gamma_1 = 10, all 12 exponents, lambda_12 ~
+#: -10): one forcing period (e^60) gave a wrong lambda_12 and a Liouville sum off by its error bars; an interval of
+#: 0.5 (e^5) the exact sum (tests/test_stability.py).
+MAX_CANCELLATION = 14.0
+#: An exponent is "beyond its error bar" when it differs from zero by more than VERDICT_SIGMAS error bars. The error
+#: bars are built to cover the truth (module docstring), so one is the natural unit.
+VERDICT_SIGMAS = 1.0
+#: Largest N for which :func:`floquet_1a` forms the dense 2N x 2N Jacobian (eigenvalues O(N^3): ~10 s at N = 1000
+#: here; memory 32 N^2 bytes).
+DENSE_MAX_N = 1500
+#: Newton's iteration for the locked state stops when the residual force is below NEWTON_RTOL times the largest force
+#: scale (F, Kbar, Gamma): a few hundred ulps of the terms that balance.
+NEWTON_RTOL = 1e-13
+NEWTON_MAX_ITER = 60
+#: A stability run has one segment per re-orthonormalisation interval (hundreds); a line-by-line progress report
+#: passes on at most one line per this many seconds.
+PROGRESS_SECONDS = 1.0
+
+VERDICTS = ("stable point", "torus", "chaotic")
+
+
+# --------------------------------------------------------------------------- the verdict
+def verdict(exponents, errors, *, sigmas: float = VERDICT_SIGMAS) -> tuple[str, int, str]:
+    """Stable point, torus or chaos from Lyapunov exponents and their error bars.
+
+    Parameters
+    ----------
+    exponents, errors : array_like, shape (k,)
+        Leading exponents (any order) and their error bars (>= 0).
+    sigmas : float
+        How many error bars make "beyond its error bar" (:data:`VERDICT_SIGMAS`).
+
+    Returns
+    -------
+    verdict : str
+        One of :data:`VERDICTS`: "chaotic" if some exponent exceeds +sigmas error bars; else "stable point" if every
+        exponent is below -sigmas error bars; else "torus".
+    n_zero : int
+        How many exponents are zero within sigmas error bars (a torus of the co-rotating frame of that dimension;
+        see the module docstring). If it is k, there may be more zeros beyond the k computed.
+    reason : str
+        One line saying why.
+
+    Examples
+    --------
+    >>> verdict([0.001, -0.2], [0.01, 0.01])[:2]
+    ('torus', 1)
+    """
+    lam = np.asarray(exponents, dtype=float)
+    err = np.asarray(errors, dtype=float)
+    if lam.ndim != 1 or lam.shape != err.shape or lam.size == 0:
+        raise ValueError(f"exponents and errors must be 1-d arrays of the same length, got {lam.shape} and {err.shape}")
+    if not (np.all(np.isfinite(lam)) and np.all(np.isfinite(err)) and np.all(err >= 0)):
+        raise ValueError("exponents must be finite and their errors finite and >= 0")
+    bar = sigmas * err
+    pos = lam > bar
+    n_zero = int((np.abs(lam) <= bar).sum())
+    k = lam.size
+    if pos.any():
+        i = int(np.argmax(np.where(pos, lam - bar, -np.inf)))
+        return "chaotic", n_zero, f"exponent {i + 1} = {lam[i]:.3g} +- {err[i]:.1g} is positive beyond its error bar"
+    if n_zero == 0:
+        return "stable point", 0, (f"all {k} exponents negative beyond their error bars (largest {lam.max():.3g}): "
+                                   f"a fixed point of the co-rotating frame, locked to the force")
+    more = f"; all {k} computed are zero, there may be more (ask for more exponents)" if n_zero == k else ""
+    return "torus", n_zero, (f"{n_zero} exponent{'s' if n_zero > 1 else ''} zero within the error bars, the rest "
+                             f"negative{more}: a {n_zero}-torus of the co-rotating frame"
+                             + (" (a limit cycle)" if n_zero == 1 else "") + " or a symmetry's neutral directions")
+
+
+# --------------------------------------------------------------------------- options and result
+@dataclass(frozen=True)
+class StabilityOptions:
+    """What a stability run computes, validated on construction (one-line ValueError).
+
+    Attributes
+    ----------
+    k : int
+        Number of leading Lyapunov exponents, 1 <= k <= 2N (checked against N by :meth:`check`).
+    interval : float
+        Mean re-orthonormalisation interval (> 0, finite; default one forcing period, :data:`DEFAULT_INTERVAL`);
+        each interval is drawn within +-50 % of it (:data:`JITTER`).
+    align : float or None
+        Span (>= 0) over which the tangent vectors turn towards the leading directions before the window, taken from
+        the end of the transient (never longer than it); None: :data:`ALIGN_WINDOWS` windows.
+    seed : int
+        Seed of the random orthonormal initial tangent vectors and of the intervals.
+    tangent_rtol : float
+        Tolerance of the tangent vectors relative to their norm in the adaptive methods' error control, 1e-15 <=
+        tangent_rtol < 1 (default :data:`DEFAULT_TANGENT_RTOL`; the state keeps ``rtol``).
+    error_norm : {'all', 'state'}
+        Components in the adaptive step-size control (:data:`hmfreduced.model.variational.ERROR_NORMS`); 'state'
+        (dop853 only) exists to show that the state alone does not control the tangent vectors' error.
+    """
+
+    k: int = DEFAULT_K
+    interval: float = DEFAULT_INTERVAL
+    align: float | None = None
+    seed: int = 0
+    tangent_rtol: float = DEFAULT_TANGENT_RTOL
+    error_norm: str = "all"
+
+    def __post_init__(self) -> None:
+        set_ = lambda name, v: object.__setattr__(self, name, v)  # noqa: E731 - frozen dataclass
+        set_("k", check_int("k (number of Lyapunov exponents)", self.k, minimum=1))
+        set_("interval", check_number("interval (re-orthonormalisation)", self.interval, positive=True))
+        if self.align is not None:
+            set_("align", check_number("align", self.align, nonnegative=True))
+        set_("seed", check_int("seed", self.seed, minimum=0))
+        set_("tangent_rtol", check_number("tangent_rtol", self.tangent_rtol, at_least=MIN_RTOL, below=1.0))
+        if self.error_norm not in ERROR_NORMS:
+            raise ValueError(f"error_norm must be one of {', '.join(ERROR_NORMS)}, got {self.error_norm!r}")
+
+    @classmethod
+    def build(cls, stability) -> StabilityOptions:
+        """``stability`` itself if it is a StabilityOptions, else the defaults with k = ``stability``."""
+        return stability if isinstance(stability, cls) else cls(k=stability)
+
+    def check(self, N: int, method: str) -> None:
+        """ValueError (one line) if these options do not fit a run of N oscillators with ``method``."""
+        if self.k > 2 * N:
+            raise ValueError(f"k (number of Lyapunov exponents) must be <= 2N = {2 * N}, got {self.k}")
+        if self.error_norm == "state" and method != "dop853":
+            raise ValueError(f"error_norm 'state' applies to method 'dop853' only, not to method {method!r}")
+
+    def to_dict(self) -> dict:
+        """The options as a JSON-safe dictionary."""
+        return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True)
+class Stability:
+    """Leading Lyapunov exponents of a state of the full model, Eqs. (4)/(5) (mot1)/(motn), with a verdict.
+
+    Attributes
+    ----------
+    k : int
+        Number of exponents.
+    exponents, exponents_err : ndarray, shape (k,)
+        The whole-window estimates (in units of 1/tau, largest first as the QR method orders them) and their error
+        bars (module docstring).
+    sub : ndarray, shape (n_sub, k)
+        The sub-windows' estimates.
+    verdict : str
+        One of :data:`VERDICTS` (:func:`verdict`).
+    n_zero : int
+        Exponents zero within their error bars.
+    reason : str
+    interval : float
+        The mean re-orthonormalisation interval asked for.
+    align : float
+        The alignment span used (the end of the transient, before ``tau0``).
+    tau0, t_end : float
+        The window (the run's averaging window).
+    max_cancellation : float
+        Largest log(|v_i| / R_ii) over the window's intervals (loss of precision, in e-folds).
+    t_qr : ndarray, shape (n_qr + 1,)
+        The start of the tangent vectors and the times of the re-orthonormalisations, up to ``t_end``.
+    log_growth : ndarray, shape (n_qr + 1, k)
+        Cumulative sums of log R_ii at those times (0 at the first): the running estimates are
+        (log_growth[j] - log_growth[i]) / (t_qr[j] - t_qr[i]).
+    stats : dict
+        'nsteps', 'nrejected', 'nfev', 'wall_time' per stage ('transient' without tangent vectors, 'align',
+        'window').
+    settings : dict
+        The options (:class:`StabilityOptions`) and the tangent vectors' scale.
+    """
+
+    k: int
+    exponents: np.ndarray
+    exponents_err: np.ndarray
+    sub: np.ndarray
+    verdict: str
+    n_zero: int
+    reason: str
+    interval: float
+    align: float
+    tau0: float
+    t_end: float
+    max_cancellation: float
+    t_qr: np.ndarray
+    log_growth: np.ndarray
+    stats: dict
+    settings: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        """JSON-safe record: exponents, their errors, the verdict, the sub-window estimates, settings and cost."""
+        return finite_tree({
+            "k": self.k, "exponents": self.exponents, "exponents_err": self.exponents_err, "verdict": self.verdict,
+            "n_zero": self.n_zero, "reason": self.reason, "sub": self.sub, "interval": self.interval,
+            "align": self.align, "tau0": self.tau0, "t_end": self.t_end, "max_cancellation": self.max_cancellation,
+            "stats": self.stats, "settings": self.settings,
+        })
+
+    def summary(self) -> str:
+        """The exponents with their error bars and the verdict, one per line."""
+        lines = [f"Lyapunov exponents (k={self.k}) over tau [{self.tau0:.6g}, {self.t_end:.6g}] in "
+                 f"{self.sub.shape[0]} sub-windows, re-orthonormalised every {self.interval:.4g} (mean), aligned over "
+                 f"{self.align:.4g}:"]
+        for i, (v, e) in enumerate(zip(self.exponents, self.exponents_err)):
+            lines.append(f"  lambda_{i + 1} = {v: .6e} +- {e:.1e}")
+        lines.append(f"stability: {self.verdict} ({self.reason})")
+        return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------- the run
+def simulate(params: Params, options: RunOptions | None = None, *, stability=None, t_eval=None,
+             threaded: bool | None = None, schedule: Schedule = CONSTANT, **overrides) -> Run:
+    """A run of the full model, Eqs. (4)/(5) (mot1)/(motn), with the leading Lyapunov exponents of its state.
+
+    Parameters
+    ----------
+    params : Params
+    options, t_eval, threaded, schedule, **overrides
+        As :func:`hmfreduced.solve.simulate.simulate` (the same run: transient, window, rates of Eq. (7) (rate)).
+    stability : int, StabilityOptions or None
+        The number of exponents k, or the options of :class:`StabilityOptions`; None: a plain run (exactly
+        :func:`hmfreduced.solve.simulate.simulate`).
+
+    Returns
+    -------
+    Run
+        With ``Run.stability`` a :class:`Stability` (exponents over the run's window, error bars, verdict); its state
+        holds the tangent vectors after the phases and velocities, so that ``initial=run`` continues them too.
+
+    Examples
+    --------
+    >>> import hmfreduced as h
+    >>> p = h.Params(N=3, K=0.0, F=0.0, gamma=[0.15, 0.4, 0.9])     # uncoupled: exponents 0 (x3), -gamma_n
+    >>> run = simulate(p, stability=6, initial=[0.1, -0.2, 0.3, 0.5, -1.0, 2.0], transient=0, window=8 * 16 * TWO_PI)
+    >>> run.stability.verdict, run.stability.n_zero
+    ('torus', 3)
+    """
+    if stability is None:
+        return simulate_plain(params, options, t_eval=t_eval, threaded=threaded, schedule=schedule, **overrides)
+    if not isinstance(params, Params):
+        raise ValueError(f"params must be a hmfreduced.Params, got {type(params).__name__}")
+    st = StabilityOptions.build(stability)
+    opts = RunOptions.build(options, **overrides)
+    st.check(params.N, opts.method)
+    tan = variational.model(params, st.k, threaded, schedule=schedule, error_norm=st.error_norm)
+    plain = full.model(params, tan.threaded, schedule=schedule)
+    T, W = opts.resolve(params)
+    check_run(tan, opts, W, t_eval)                 # memory of the extended state, before anything is allocated
+    t0, y0 = start_state(tan, opts)
+    first, second, tau_a = _plans(plain, opts, st, t0, T, W)
+    t_eval = np.zeros(0) if t_eval is None else np.asarray(t_eval, dtype=float).ravel()
+    settings = dict(opts.settings(params), t_start=t0)
+    h0 = continued_step(opts.initial, opts.method)
+    pr1 = None
+    if first:
+        ck = None if opts.checkpoint is None else _sibling(opts.checkpoint, "transient")
+        pr1 = run_segments(plain, first, t0, y0[:2 * params.N], opts.replace(checkpoint=ck),
+                           t_eval=t_eval[t_eval <= tau_a], settings=settings, h0=h0)
+        y0 = np.concatenate([pr1.y[:2 * params.N], np.zeros(y0.size - 2 * params.N)])
+        h0 = float(pr1.stats.get("h_last", 0.0))
+    scale = 1.0 if (st.error_norm == "state" or opts.method == "rk4") else opts.atol / st.tangent_rtol
+    y0[2 * params.N:] = _initial_tangents(y0, params.N, st, scale, carried=not first)
+    pr2 = run_segments(tan, second, tau_a, y0, opts.replace(progress=_throttled(opts.progress)),
+                       t_eval=t_eval[t_eval > tau_a] if first else t_eval, keep=window_keep(tan),
+                       keep_initial=second[0].label == "window",
+                       settings=dict(settings, stability=st.to_dict(), scale=scale), h0=h0,
+                       between=_reorthonormalise(2 * params.N, st.k, scale))
+    stages = _stages(pr1, pr2)
+    _merge_samples(pr1, pr2)
+    run = assemble_run(tan, second, t0, pr2, settings)
+    stab = _exponents(pr2, second, tau_a, W, st, scale, stages, METHOD_TABLE[opts.method].floor_rtol(settings))
+    return dataclasses.replace(run, stability=stab)
+
+
+def lyapunov(params: Params, options: RunOptions | None = None, *, k: int = DEFAULT_K,
+             interval: float = DEFAULT_INTERVAL, align: float | None = None, seed: int = 0,
+             tangent_rtol: float = DEFAULT_TANGENT_RTOL, error_norm: str = "all", threaded: bool | None = None,
+             schedule: Schedule = CONSTANT, **overrides) -> Stability:
+    """The leading k Lyapunov exponents of the state a run reaches, with error bars and a verdict.
+
+    Parameters
+    ----------
+    params : Params
+    options, threaded, schedule, **overrides
+        The run, as :func:`simulate` (its window is the exponents' window; ``initial=run`` continues a run).
+    k, interval, align, seed, tangent_rtol, error_norm
+        :class:`StabilityOptions`.
+
+    Returns
+    -------
+    Stability
+        ``simulate(params, options, stability=...).stability``.
+    """
+    st = StabilityOptions(k=k, interval=interval, align=align, seed=seed, tangent_rtol=tangent_rtol,
+                          error_norm=error_norm)
+    return simulate(params, options, stability=st, threaded=threaded, schedule=schedule, **overrides).stability
+
+
+def _sibling(path, stage: str) -> Path:
+    """The checkpoint of a run's earlier stage, beside the run's own: run.npz -> run.transient.npz."""
+    path = Path(path)
+    return path.with_name(f"{path.stem}.{stage}{path.suffix or '.npz'}")
+
+
+def _intervals(a: float, b: float, mean: float, rng, phase, label: str, cuts=()) -> list:
+    """Segments cutting [a, b] into jittered intervals of mean <= ``mean`` (and at ``cuts``); the last ends at b,
+    kept."""
+    if not b > a:
+        return []
+    n = max(1, math.ceil((b - a) / mean - 1e-9))
+    w = 1.0 + JITTER * (rng.uniform(size=n) - 0.5)
+    ends = a + (b - a) * np.cumsum(w) / w.sum()
+    ends[-1] = b
+    ends = sorted(set(ends.tolist()) | set(cuts))
+    return [Segment(float(e), phase, keep=(e == b), label=label) for e in ends]
+
+
+def _plans(plain, opts: RunOptions, st: StabilityOptions, t0: float, T: float, W: float) -> tuple:
+    """(segments without tangent vectors, segments with them, where those start): the run's plan of
+    :func:`~hmfreduced.solve.integrate.stationary_plan`, its transient's end carrying the alignment and every
+    segment with tangent vectors one re-orthonormalisation interval."""
+    base = stationary_plan(plain, t0, T, W, opts.n_sub)      # refuses a ramp into the window; the sub-windows
+    tau0 = t0 + T
+    A = min(T, ALIGN_WINDOWS * W if st.align is None else st.align)
+    first = transient_segments(plain, t0, T - A) if A < T else ()
+    tau_a = first[-1].t_end if first else t0
+    rng = np.random.default_rng([st.seed, 1])
+    second = _intervals(tau_a, tau0, st.interval, rng, WINDOW_OFF, "align", plain.schedule.cuts(tau_a, tau0))
+    start = tau0
+    for seg in base:
+        if seg.label == "window":
+            second += _intervals(start, seg.t_end, st.interval, rng, seg.phase, "window")
+            start = seg.t_end
+    return first, tuple(second), tau_a
+
+
+def _initial_tangents(y0: np.ndarray, N: int, st: StabilityOptions, scale: float, carried: bool) -> np.ndarray:
+    """The scaled orthonormal tangent vectors to start with: those of the start state if it has them (a continued
+    stability run) and ``carried``, else random ones of ``st.seed``."""
+    M = 2 * N
+    V = y0[M:].reshape(st.k, M).T
+    if carried and np.linalg.matrix_rank(V) == st.k:
+        Q, R = np.linalg.qr(V)
+        Q = Q * np.sign(np.diag(R))
+    else:
+        Q = np.linalg.qr(np.random.default_rng([st.seed, 0]).standard_normal((M, st.k)))[0]
+    return scale * Q.T.ravel()
+
+
+def _reorthonormalise(M: int, k: int, scale: float):
+    """The runner's ``between``: the QR re-orthonormalisation of the k tangent vectors; its record is
+    (log R_11, ..., log R_kk, the loss of precision max_i log(|v_i| / R_ii))."""
+    def between(i, t, y):
+        V = y[M:M * (k + 1)].reshape(k, M).T / scale
+        Q, R = np.linalg.qr(V)
+        d = np.diag(R)
+        if not (np.all(np.isfinite(d)) and np.all(d != 0)):
+            raise SolverError(f"the tangent vectors became degenerate at tau={t:.6g}: shorten the "
+                              f"re-orthonormalisation interval or ask for fewer exponents")
+        y = y.copy()
+        y[M:M * (k + 1)] = scale * (Q * np.sign(d)).T.ravel()
+        growth = np.log(np.abs(d))
+        return y, np.append(growth, np.max(np.log(np.linalg.norm(V, axis=0)) - growth))
+    return between
+
+
+def _throttled(progress):
+    """A line-by-line progress report passing on at most one line per PROGRESS_SECONDS (the first always)."""
+    if not callable(progress):
+        return progress
+    last = [-math.inf]
+
+    def say(line):
+        now = time.monotonic()
+        if now - last[0] >= PROGRESS_SECONDS:
+            last[0] = now
+            progress(line)
+    return say
+
+
+def _stages(pr1, pr2) -> dict:
+    """Solver work per stage (the Stability's), and pr2's statistics rewritten as a plain run's: the alignment and
+    the tangent-free transient are the run's 'transient'."""
+    zero = {"nsteps": 0, "nrejected": 0, "nfev": 0, "wall_time": 0.0}
+    keys = tuple(zero)
+    stages = {"transient": {k: pr1.stats[k] for k in keys} if pr1 is not None else dict(zero),
+              "align": dict(pr2.stats.get("align", zero)), "window": dict(pr2.stats.get("window", zero))}
+    run_stats = {"transient": {k: stages["transient"][k] + stages["align"][k] for k in keys},
+                 "window": stages["window"]}
+    run_stats.update({k: run_stats["transient"][k] + run_stats["window"][k] for k in keys})
+    run_stats["h_last"] = pr2.stats.get("h_last", 0.0)
+    pr2.stats = run_stats
+    return stages
+
+
+def _merge_samples(pr1, pr2) -> None:
+    """pr2's trajectory samples preceded by pr1's (the tangent-free transient's)."""
+    if pr1 is None or pr1.n_samples == 0:
+        return
+    pr2.samples = np.concatenate([pr1.samples[:pr1.n_samples], pr2.samples[:pr2.n_samples]])
+    pr2.times = np.concatenate([pr1.times[:pr1.n_samples], pr2.times[:pr2.n_samples]])
+    pr2.n_samples += pr1.n_samples
+
+
+def _exponents(pr, plan, tau_a: float, W: float, st: StabilityOptions, scale: float, stages: dict,
+               floor_rtol: float) -> Stability:
+    """The Stability of a run from the records of :func:`_reorthonormalise` (module docstring: the error bars)."""
+    k = st.k
+    rec = np.array(pr.records).reshape(len(plan), k + 1)
+    growth, cancel = rec[:, :k], rec[:, k]
+    ends = np.array([s.t_end for s in plan])
+    win = np.array([s.label == "window" for s in plan])
+    bounds = ends[win & np.array([s.keep for s in plan])]
+    tau0 = plan[-1].phase.window[0]
+    sums = np.zeros((bounds.size, k))
+    np.add.at(sums, np.searchsorted(bounds, ends[win]), growth[win])
+    sub = sums / np.diff(np.concatenate([[tau0], bounds]))[:, None]
+    value, spread = mean_and_error(sub)
+    t = np.concatenate([[tau0], ends[win]]) - tau0
+    D = np.vstack([np.zeros(k), np.cumsum(growth[win], axis=0)]) - np.outer(t, value)
+    excursion = (D.max(axis=0) - D.min(axis=0)) / W
+    tol = floor_rtol + (st.tangent_rtol if scale != 1.0 else 0.0)
+    floor = (ROUNDING_ULPS * np.finfo(float).eps * win.sum() + INTEGRATION_FLOOR * tol * stages["window"]["nsteps"]) / W
+    err = _shared(value, np.maximum(spread, excursion)) + floor
+    worst = float(cancel[win].max())
+    if worst > MAX_CANCELLATION:
+        warnings.warn(f"the tangent vectors lost up to {worst / math.log(10):.1f} digits between "
+                      f"re-orthonormalisations: the trailing exponents may be wrong; shorten the "
+                      f"re-orthonormalisation interval (now {st.interval:.4g})", RuntimeWarning, stacklevel=3)
+    name, n_zero, reason = verdict(value, err)
+    return Stability(k=k, exponents=value, exponents_err=err, sub=sub, verdict=name, n_zero=n_zero, reason=reason,
+                     interval=st.interval, align=float(tau0 - tau_a), tau0=float(tau0), t_end=float(ends[-1]),
+                     max_cancellation=worst, t_qr=np.concatenate([[tau_a], ends]),
+                     log_growth=np.vstack([np.zeros(k), np.cumsum(growth, axis=0)]), stats=stages,
+                     settings=dict(st.to_dict(), scale=scale))
+
+
+def _shared(value: np.ndarray, err: np.ndarray) -> np.ndarray:
+    """Exponents whose error bars overlap (chains of them) get the largest error bar among them.
+
+    The QR method shares a cluster of exponents it cannot yet resolve among the cluster's members in ways that change
+    with time (a complex pair's two exponents swap their oscillation; near-degenerate pairs mix), so a member's own
+    block estimates understate its error: the cluster's is that of its worst-determined member.
+    """
+    order = np.argsort(-value, kind="stable")
+    out = err.copy()
+    group = [order[0]]
+    for a, b in zip(order[:-1], order[1:]):
+        if value[a] - value[b] <= err[a] + err[b]:
+            group.append(b)
+        else:
+            out[group] = err[group].max()
+            group = [b]
+    out[group] = err[group].max()
+    return out
+
+
+# --------------------------------------------------------------------------- the Jacobian
+def jacobian(tau: float, y, params: Params) -> np.ndarray:
+    """The dense 2N x 2N Jacobian J(tau, y) of Eqs. (4)/(5) (mot1)/(motn) in y = [theta, theta'].
+
+    The Jacobian-vector products of :func:`hmfreduced.model.variational.jvp` applied to the unit vectors (one owner
+    of the derivatives). O(N^2) memory and work: for the exact spectrum of small systems and tests.
+
+    Parameters
+    ----------
+    tau : float
+    y : array_like, shape (2N,)
+    params : Params
+
+    Returns
+    -------
+    J : ndarray, shape (2N, 2N)
+        [[0, I], [d f / d theta, -diag(gamma)]].
+    """
+    if not isinstance(params, Params):
+        raise ValueError(f"params must be a hmfreduced.Params, got {type(params).__name__}")
+    if params.N > DENSE_MAX_N:
+        raise ValueError(f"the dense Jacobian is formed for N <= {DENSE_MAX_N}, got N={params.N}")
+    return variational.jvp(tau, y, np.eye(2 * params.N), params)[1]
+
+
+# --------------------------------------------------------------------------- regime 1a: exact exponents
+@dataclass(frozen=True)
+class Floquet:
+    """The locked state of regime 1a and its exact exponents.
+
+    Attributes
+    ----------
+    params : Params
+    phi : ndarray, shape (N,)
+        The locked phases in the co-rotating frame: theta_n(tau) = tau + phi[n] (phi[0] = -eta of Eq. (21) (eta1a)
+        at leading order; phi[n] = -Phi + eps_n of Eq. (22) (epsr1a)), each in (-pi, pi].
+    eigenvalues : ndarray, shape (2N,), complex
+        Eigenvalues mu of the co-rotating frame's Jacobian at the locked state (its Floquet exponents; the lab-frame
+        multipliers over one forcing period are exp(2 pi mu)), by decreasing real part.
+    exponents : ndarray, shape (2N,)
+        Their real parts: the Lyapunov spectrum of the locked state (largest first).
+    residual : float
+        max_n |force on n| at phi (zero at the locked state).
+    iterations : int
+        Newton iterations taken.
+    stable : bool
+        All exponents < 0.
+    """
+
+    params: Params
+    phi: np.ndarray
+    eigenvalues: np.ndarray
+    exponents: np.ndarray
+    residual: float
+    iterations: int
+    stable: bool
+
+    def state(self, tau: float = 0.0) -> np.ndarray:
+        """The lab-frame state [theta, theta'] of the locked solution at time tau."""
+        return np.concatenate([tau + self.phi, np.ones(self.params.N)])
+
+    def to_dict(self) -> dict:
+        """JSON-safe record of the locked state and its spectrum."""
+        return finite_tree({"phi": self.phi, "eigenvalues_real": self.eigenvalues.real,
+                            "eigenvalues_imag": self.eigenvalues.imag, "exponents": self.exponents,
+                            "residual": self.residual, "iterations": self.iterations, "stable": self.stable})
+
+
+def _locked_force(phi: np.ndarray, params: Params) -> np.ndarray:
+    """Force on every oscillator of the co-rotating state theta = tau + phi, theta' = 1 (at tau = 0)."""
+    return full.rhs(0.0, np.concatenate([phi, np.ones(params.N)]), params)[params.N:]
+
+
+def _start_phases(params: Params, start) -> np.ndarray:
+    """Co-rotating phases where Newton starts (see :func:`floquet_1a`)."""
+    N = params.N
+    if start is None:
+        sol = harmonic.solve(params, "1a", source="derived")
+        if not (math.isfinite(sol.eta) and math.isfinite(sol.Phi)):
+            raise ValueError(f"regime 1a has no locked state here (needs <gamma> < k and Gamma < F; <gamma>/k = "
+                             f"{params.gamma_mean / params.k:.3g}, Gamma/F = {params.Gamma / params.F:.3g}); "
+                             f"give a start state")
+        return np.concatenate([[-sol.eta], -sol.Phi + np.asarray(sol.eps)])
+    if isinstance(start, (Run, State)):
+        if start.theta_final.shape != (N,):
+            raise ValueError(f"start has {start.theta_final.shape[0]} oscillators, params N={N}")
+        return np.asarray(start.theta_final, dtype=float) - float(start.t_end)
+    phi = np.array(start, dtype=float)
+    if phi.shape != (N,) or not np.all(np.isfinite(phi)):
+        raise ValueError(f"start must be None, a Run, a State or {N} finite co-rotating phases, got shape {phi.shape}")
+    return phi
+
+
+def floquet_1a(params: Params, start=None) -> Floquet:
+    """The locked state of regime 1a by Newton's method, and its exact exponents.
+
+    Parameters
+    ----------
+    params : Params
+        N <= :data:`DENSE_MAX_N` (the spectrum is that of the dense 2N x 2N Jacobian).
+    start : None, Run, State or array_like (N,)
+        Where Newton starts: None, the derived closed form of :func:`hmfreduced.harmonic.solve` (sin eta = Gamma/F,
+        sin(theta_1 - Theta) = <gamma>/k, eps_n with the k-coupling kept); a Run or State, its end phases relative
+        to the force (theta_n - t_end); an array, co-rotating phases phi.
+
+    Returns
+    -------
+    Floquet
+        The locked phases and the eigenvalues of the co-rotating frame's Jacobian, Eqs. (4)/(5) linearised.
+    """
+    if not isinstance(params, Params):
+        raise ValueError(f"params must be a hmfreduced.Params, got {type(params).__name__}")
+    N = params.N
+    if N > DENSE_MAX_N:
+        raise ValueError(f"floquet_1a forms the dense 2N x 2N Jacobian: N must be <= {DENSE_MAX_N}, got {N}")
+    phi = np.angle(np.exp(1j * _start_phases(params, start)))
+    scale = max(params.F, params.Kbar, params.Gamma, 1e-300)
+    G = _locked_force(phi, params)
+    it = 0
+    while np.max(np.abs(G)) > NEWTON_RTOL * scale:
+        if it >= NEWTON_MAX_ITER:
+            raise ValueError(f"Newton's method found no locked state in {NEWTON_MAX_ITER} iterations (residual "
+                             f"{np.max(np.abs(G)):.2g}): the state is not in regime 1a, or give a better start")
+        A = jacobian(0.0, np.concatenate([phi, np.ones(N)]), params)[N:, :N]
+        try:
+            phi = phi - np.linalg.solve(A, G)
+        except np.linalg.LinAlgError:
+            raise ValueError("the locked state's force Jacobian is singular (a symmetry without the force: F = 0?): "
+                             "regime 1a needs F > 0 and K > 0") from None
+        G = _locked_force(phi, params)
+        if not np.all(np.isfinite(G)):
+            raise ValueError("Newton's method diverged: the state is not in regime 1a, or give a better start")
+        it += 1
+    phi = np.angle(np.exp(1j * phi))
+    mu = np.linalg.eigvals(jacobian(0.0, np.concatenate([phi, np.ones(N)]), params))
+    mu = mu[np.lexsort((-mu.imag, -mu.real))]
+    return Floquet(params, phi, mu, mu.real.copy(), float(np.max(np.abs(G))), it, bool(np.all(mu.real < 0)))
