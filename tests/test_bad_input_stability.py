@@ -18,6 +18,7 @@ from hmfreduced.studies import stability
 # A tiny valid system: 3 oscillators (2N = 6), no transient, 2 sub-windows of 12 forcing periods.
 P = ["--N", "3", "--Kbar", "0.5", "--F", "2", "--seed", "1"]
 R = ["--transient", "0", "--window", str(24 * 2 * math.pi), "--n-sub", "2"]
+RS = ["--window", str(24 * 2 * math.pi), "--n-sub", "2"]       # the default transient: long enough to align
 
 # (extra arguments of `simulate`, a word the one-line message must hold)
 BAD = [
@@ -76,14 +77,15 @@ def test_memory_of_the_tangent_vectors_is_checked_first(capsys):
 
 def test_good_stability_options_are_accepted(capsys):
     """The battery's refusals are not blanket ones: the same flags with good values run (exit 0), also repeated."""
-    out, err = _check(["simulate", *P, *R, "--stability", "--stability", "--exponents", "2", "--reorth-interval", "3",
+    out, err = _check(["simulate", *P, *RS, "--stability", "--stability", "--exponents", "2", "--reorth-interval", "3",
                        "--json"], 0, capsys)
     d = json.loads(out, parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
     st = d["stability"]
     assert st["k"] == 2 and len(st["exponents"]) == 2 and st["interval"] == 3.0
     assert st["verdict"] in stability.VERDICTS and err == ""
-    out, _ = _check(["simulate", *P, *R, "--stability", "--exponents", "6"], 0, capsys)
+    out, err = _check(["simulate", *P, *R, "--stability", "--exponents", "6"], 0, capsys)
     assert "lambda_6" in out and "stability:" in out
+    assert err.count("\n") == 1 and "warning: the tangent vectors align over only 0 tau" in err
 
 
 API_BAD = [

@@ -139,7 +139,8 @@ def test_threaded_kernel_is_bitwise_the_serial_one(rng):
 
 def test_threaded_stability_run_is_bitwise_the_serial_one():
     p = _random_params(5, 2)
-    a, b = (stability.simulate(p, stability=3, transient=20.0, window=2 * 12 * TWO_PI, n_sub=2, threaded=t)
+    st = stability.StabilityOptions(k=3, align=20.0)
+    a, b = (stability.simulate(p, stability=st, transient=20.0, window=2 * 12 * TWO_PI, n_sub=2, threaded=t)
             for t in (False, True))
     assert np.array_equal(a.stability.exponents, b.stability.exponents) and np.array_equal(a.state, b.state)
     assert np.array_equal(a.w_Omega, b.w_Omega)
@@ -203,8 +204,8 @@ def test_uncoupled_unforced_exponents(method):
     """K = 0, F = 0: theta_n'' = -gamma_n theta_n', exponents 0 (N times) and -gamma_n; all 2N asked."""
     gamma = np.array([0.15, 0.4, 0.9])
     p = h.Params(N=3, K=0.0, F=0.0, gamma=gamma)
-    r = lyapunov(p, k=6, initial=np.array([0.1, -0.2, 0.3, 0.5, -1.0, 2.0]), transient=0, window=8 * 16 * TWO_PI,
-                 method=method)
+    r = lyapunov(p, k=6, initial=np.array([0.1, -0.2, 0.3, 0.5, -1.0, 2.0]), transient=0, align=0,
+                 window=8 * 16 * TWO_PI, method=method)
     exact = np.concatenate([np.zeros(3), -np.sort(gamma)])
     err = r.exponents_err
     if method == "rk4":
@@ -224,7 +225,7 @@ def test_synchronous_rest_state_exponents():
     are 0 and -gamma (the uniform mode) and Re (-gamma +- sqrt(gamma^2 - 4K))/2, 2(N - 1) times."""
     N, K, g = 4, 2.0, 0.3
     p = h.Params(N=N, K=K, F=0.0, gamma=np.full(N, g))
-    r = lyapunov(p, k=2 * N, initial="rest", transient=0, window=8 * 16 * TWO_PI)
+    r = lyapunov(p, k=2 * N, initial="rest", transient=0, align=0, window=8 * 16 * TWO_PI)
     pair = ((-g + np.sqrt(complex(g * g - 4 * K))) / 2).real
     exact = np.array([0.0] + [pair] * (2 * (N - 1)) + [-g])
     assert np.all(_covered(r.exponents, r.exponents_err, exact)), (r.exponents, r.exponents_err)
@@ -385,7 +386,7 @@ def test_the_stability_run_is_the_plain_run_with_exponents():
     """Same transient, window and end; the rates agree within their error bars; the JSON and the record carry the
     exponents; the run continues (tangent vectors included) from its end."""
     p = _random_params(4, 6, F=40.0, K=1.0)
-    kw = dict(transient=100.0, window=4 * 12 * TWO_PI, n_sub=4)
+    kw = dict(transient=400.0, window=4 * 12 * TWO_PI, n_sub=4)
     plain, run = h.simulate(p, **kw), h.simulate(p, stability=2, **kw)
     assert (run.t_start, run.t_end) == (plain.t_start, plain.t_end)
     assert np.array_equal(run.boundary_t, plain.boundary_t)
@@ -407,13 +408,20 @@ def test_the_stability_run_is_the_plain_run_with_exponents():
 
 
 def test_alignment_is_taken_from_the_transient():
+    """The tangent vectors align over the end of the transient: a default transient shorter than the alignment is
+    lengthened, a given one kept (and the short alignment warned about)."""
     p = _random_params(3, 8)
     W = 2 * 12 * TWO_PI
-    short = lyapunov(p, k=1, transient=50.0, window=W, n_sub=2)
+    with pytest.warns(RuntimeWarning, match="align over only 50 tau"):
+        short = lyapunov(p, k=1, transient=50.0, window=W, n_sub=2)
     assert short.align == pytest.approx(50.0) and short.stats["transient"]["nsteps"] == 0
     long = lyapunov(p, k=1, transient=400.0, window=W, n_sub=2, align=100.0)
     assert long.align == pytest.approx(100.0) and long.stats["transient"]["nsteps"] > 0
     assert long.t_qr[0] == pytest.approx(300.0)
+    W = 2 * 60 * TWO_PI                                         # longer than the default transient, 50 periods
+    assert h.default_transient(p) < W
+    run = h.simulate(p, stability=1, window=W, n_sub=2)
+    assert run.stability.align == pytest.approx(W) and run.settings["transient"] == pytest.approx(W)
 
 
 def test_stability_checkpoint_resumes(tmp_path):

@@ -24,16 +24,16 @@ the autonomous co-rotating system. There
 * a positive exponent is chaos.
 
 **Lyapunov exponents** (:func:`simulate`, :func:`lyapunov`): the leading k by the QR method of Benettin et al. and
-Shimada & Nagashima, beside the run that gives the rates. The run is the plain run's (the same transient, window and
-end time): over the last ``align`` of the transient (default: the whole transient, at most one window) and over the
-window, k tangent vectors (seeded random, or continued from a stability run) are integrated with the state by the
-same compiled kernels and method, in one segment of :func:`~hmfreduced.solve.integrate.run_segments` per
-re-orthonormalisation interval; between segments (its ``between`` hook) they are re-orthonormalised, V = Q R
-(Householder, R_ii > 0), and log R_ii is the growth of the i-th volume direction over the interval. The intervals
-have the mean ``interval`` (one forcing period by default), each drawn within +-50 % of it (:data:`JITTER`), so that
-a periodic growth is sampled at every phase. The product of the R's does not depend on where the
-re-orthonormalisations fall, so the interval only guards against the loss of precision of vectors growing at
-different rates (:data:`MAX_CANCELLATION`, warned).
+Shimada & Nagashima, beside the run that gives the rates: the plain run's transient and window, with k tangent vectors
+(seeded random, or continued from a stability run) integrated with the state by the same compiled kernels and method
+over the last ``align`` of the transient (default one window; a default transient shorter than that is lengthened to
+it, a given one kept and the shorter alignment warned about) and over the window, in one segment of
+:func:`~hmfreduced.solve.integrate.run_segments` per re-orthonormalisation interval; between segments (its
+``between`` hook) they are re-orthonormalised, V = Q R (Householder, R_ii > 0), and log R_ii is the growth of the
+i-th volume direction over the interval. The intervals have the mean ``interval`` (one forcing period by default),
+each drawn within +-50 % of it (:data:`JITTER`), so that a periodic growth is sampled at every phase. The product of
+the R's does not depend on where the re-orthonormalisations fall, so the interval only guards against the loss of
+precision of vectors growing at different rates (:data:`MAX_CANCELLATION`, warned).
 
 The tangent vectors are in the adaptive methods' error norm at their own tolerance ``tangent_rtol`` (1e-6 of their
 norm; the state keeps its rtol), by scaling them to atol / tangent_rtol: the equations are linear, and a component
@@ -53,7 +53,13 @@ its length; the reported exponent is their mean, the whole-window estimate. Its 
 shared by exponents whose error bars overlap (:func:`_shared`: the QR method shares a cluster it has not resolved
 among its members, a complex pair's two exponents swapping their oscillation), plus an integration floor,
 averaging's INTEGRATION_FLOOR x (rtol + tangent_rtol) x steps / window, and a rounding floor. rk4's truncation error
-is not included (it has no tolerance; compare with an adaptive method), as for the rates.
+is not included (it has no tolerance; compare with an adaptive method), as for the rates. The exponents are reported
+in decreasing order (within a cluster the QR method has not resolved, its i-th vector need not carry the i-th largest
+exponent). Measured against the exact exponents of regime 1a (bench/lyapunov_coverage.py: N = 6 (all 12 exponents),
+8 (k = 4), 20 (k = 6), 8 damping draws each, 2-3 seeds: 480 exponents): |error| / error bar at most 0.91 with an
+alignment of 900 tau, 0.76 with 1608 (one default window); with 300, 3 of 480 exceeded their bars (by up to 1.3):
+exponents closer than ~1/align to each other, or to the first uncomputed one, come out mixed, and neither the blocks
+nor the excursion see it (the mixing is steady over the window).
 
 **Verdict** (:func:`verdict`): chaotic if an exponent is positive beyond its error bar; otherwise a stable point if
 every exponent is negative beyond its error bar, else a torus with the number of exponents zero within their error
@@ -111,10 +117,11 @@ DEFAULT_TANGENT_RTOL = 1e-6
 #: few gamma of each other (|lambda| <~ max gamma_n), so over one period the vectors' growth ratios stay far from the
 #: limit of MAX_CANCELLATION; asking for all 2N exponents with a large gamma_n needs a shorter one (warned).
 DEFAULT_INTERVAL = TWO_PI
-#: Default alignment span, in windows, taken from the end of the transient (never longer than it). A random start of
-#: k vectors in 2N dimensions lacks ~(k/2) log(2N/k) e-folds of volume against the leading directions, spent at the
-#: rates of the gaps between exponents. Measured on the exact 1a spectra of bench/lyapunov_coverage.py (complex pairs
-#: ~1e-3 apart), with the transient's own length (see bench/README.md).
+#: Default alignment span, in windows, taken from the end of the transient. A random start of k vectors in 2N
+#: dimensions lacks ~(k/2) log(2N/k) e-folds of volume against the leading directions, spent at the rates of the gaps
+#: between exponents. On the exact 1a spectra of bench/lyapunov_coverage.py (complex pairs 1e-3 - 3e-3 apart) an
+#: alignment of 300 tau left 3 of 480 exponents outside their error bars (by up to 1.3 bars); 900 tau none (at most
+#: 0.91), one window (1608) none (at most 0.76).
 ALIGN_WINDOWS = 1.0
 #: Relative spread of the re-orthonormalisation intervals (uniform in [1 - JITTER/2, 1 + JITTER/2] times the mean).
 #: With a fixed interval of one forcing period, a periodic orbit of the co-rotating frame with period 2 pi/(1 - nu),
@@ -372,7 +379,9 @@ def simulate(params: Params, options: RunOptions | None = None, *, stability=Non
     T, W = opts.resolve(params)
     check_run(tan, opts, W, t_eval)                 # memory of the extended state, before anything is allocated
     t0, y0 = start_state(tan, opts)
-    first, second, tau_a = _plans(plain, opts, st, t0, T, W)
+    carried = _carried_tangents(y0, params.N, st.k)
+    opts, T, A = _alignment(opts, st, T, W, carried is not None)
+    first, second, tau_a = _plans(plain, opts, st, t0, T, W, A)
     t_eval = np.zeros(0) if t_eval is None else np.asarray(t_eval, dtype=float).ravel()
     settings = dict(opts.settings(params), t_start=t0)
     h0 = continued_step(opts.initial, opts.method)
@@ -384,7 +393,7 @@ def simulate(params: Params, options: RunOptions | None = None, *, stability=Non
         y0 = np.concatenate([pr1.y[:2 * params.N], np.zeros(y0.size - 2 * params.N)])
         h0 = float(pr1.stats.get("h_last", 0.0))
     scale = 1.0 if (st.error_norm == "state" or opts.method == "rk4") else opts.atol / st.tangent_rtol
-    y0[2 * params.N:] = _initial_tangents(y0, params.N, st, scale, carried=not first)
+    y0[2 * params.N:] = _initial_tangents(carried, params.N, st, scale)
     pr2 = run_segments(tan, second, tau_a, y0, opts.replace(progress=_throttled(opts.progress)),
                        t_eval=t_eval[t_eval > tau_a] if first else t_eval, keep=window_keep(tan),
                        keep_initial=second[0].label == "window",
@@ -440,13 +449,33 @@ def _intervals(a: float, b: float, mean: float, rng, phase, label: str, cuts=())
     return [Segment(float(e), phase, keep=(e == b), label=label) for e in ends]
 
 
-def _plans(plain, opts: RunOptions, st: StabilityOptions, t0: float, T: float, W: float) -> tuple:
+def _alignment(opts: RunOptions, st: StabilityOptions, T: float, W: float, carried: bool) -> tuple:
+    """(options, transient, alignment span) of a stability run.
+
+    Tangent vectors continued from a stability run go on over the whole transient. Fresh ones align over the last
+    ``st.align`` (default :data:`ALIGN_WINDOWS` windows) of the transient; a default transient shorter than that is
+    lengthened to it, a given one is kept and a shorter alignment warned about.
+    """
+    want = ALIGN_WINDOWS * W if st.align is None else st.align
+    if carried:
+        return opts, T, T
+    if T < want and opts.transient is None:
+        opts = opts.replace(transient=want)
+        T = want
+    if T < want:
+        warnings.warn(f"the tangent vectors align over only {T:.4g} tau (the whole transient), less than the "
+                      f"{want:.4g} asked: exponents closer than about the inverse of that span may come out mixed, "
+                      f"beyond their error bars; give a longer transient or a smaller align", RuntimeWarning,
+                      stacklevel=3)
+    return opts, T, min(T, want)
+
+
+def _plans(plain, opts: RunOptions, st: StabilityOptions, t0: float, T: float, W: float, A: float) -> tuple:
     """(segments without tangent vectors, segments with them, where those start): the run's plan of
-    :func:`~hmfreduced.solve.integrate.stationary_plan`, its transient's end carrying the alignment and every
+    :func:`~hmfreduced.solve.integrate.stationary_plan`, the last A of its transient carrying the alignment and every
     segment with tangent vectors one re-orthonormalisation interval."""
     base = stationary_plan(plain, t0, T, W, opts.n_sub)      # refuses a ramp into the window; the sub-windows
     tau0 = t0 + T
-    A = min(T, ALIGN_WINDOWS * W if st.align is None else st.align)
     first = transient_segments(plain, t0, T - A) if A < T else ()
     tau_a = first[-1].t_end if first else t0
     rng = np.random.default_rng([st.seed, 1])
@@ -459,16 +488,21 @@ def _plans(plain, opts: RunOptions, st: StabilityOptions, t0: float, T: float, W
     return first, tuple(second), tau_a
 
 
-def _initial_tangents(y0: np.ndarray, N: int, st: StabilityOptions, scale: float, carried: bool) -> np.ndarray:
-    """The scaled orthonormal tangent vectors to start with: those of the start state if it has them (a continued
-    stability run) and ``carried``, else random ones of ``st.seed``."""
+def _carried_tangents(y0: np.ndarray, N: int, k: int) -> np.ndarray | None:
+    """The k tangent vectors (columns) of a start state continued from a stability run, or None if it has none."""
     M = 2 * N
-    V = y0[M:].reshape(st.k, M).T
-    if carried and np.linalg.matrix_rank(V) == st.k:
-        Q, R = np.linalg.qr(V)
+    V = y0[M:M * (k + 1)].reshape(k, M).T
+    return V if np.all(np.isfinite(V)) and np.linalg.matrix_rank(V) == k else None
+
+
+def _initial_tangents(carried: np.ndarray | None, N: int, st: StabilityOptions, scale: float) -> np.ndarray:
+    """The scaled orthonormal tangent vectors to start with: the ``carried`` ones orthonormalised, else random ones
+    of ``st.seed``."""
+    if carried is not None:
+        Q, R = np.linalg.qr(carried)
         Q = Q * np.sign(np.diag(R))
     else:
-        Q = np.linalg.qr(np.random.default_rng([st.seed, 0]).standard_normal((M, st.k)))[0]
+        Q = np.linalg.qr(np.random.default_rng([st.seed, 0]).standard_normal((2 * N, st.k)))[0]
     return scale * Q.T.ravel()
 
 
@@ -547,6 +581,11 @@ def _exponents(pr, plan, tau_a: float, W: float, st: StabilityOptions, scale: fl
     tol = floor_rtol + (st.tangent_rtol if scale != 1.0 else 0.0)
     floor = (ROUNDING_ULPS * np.finfo(float).eps * win.sum() + INTEGRATION_FLOOR * tol * stages["window"]["nsteps"]) / W
     err = _shared(value, np.maximum(spread, excursion)) + floor
+    # The spectrum is reported in decreasing order: within a cluster the QR method has not resolved, its i-th vector
+    # need not carry the i-th largest exponent (two complex pairs 3e-3 apart, aligned over 300 tau, kept exchanging
+    # growth over the whole window), while the ordered estimates are estimates of the ordered exponents.
+    order = np.argsort(-value, kind="stable")
+    value, err, sub, growth = value[order], err[order], sub[:, order], growth[:, order]
     worst = float(cancel[win].max())
     if worst > MAX_CANCELLATION:
         warnings.warn(f"the tangent vectors lost up to {worst / math.log(10):.1f} digits between "
