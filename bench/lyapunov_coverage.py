@@ -32,6 +32,8 @@ def main():
     ap.add_argument("--draws", type=int, default=8)
     ap.add_argument("--transient", type=float, default=None, help="default: the library's (aligning over a window)")
     ap.add_argument("--align", type=float, default=None, help="alignment span (default: the transient's, <= window)")
+    ap.add_argument("--interval", type=float, default=None, help="re-orthonormalisation interval (default: the library's)")
+    ap.add_argument("--tangent-rtol", type=float, default=None, help="tangent vectors' tolerance (default: the library's)")
     ap.add_argument("--out", default="bench/results-lyapunov-coverage.json")
     a = ap.parse_args()
     rows, everything = [], []
@@ -41,7 +43,8 @@ def main():
             p = h.Params(N=N, K=float(N), F=10.0 if N <= 6 else 20.0, gamma=h.draw_gamma(N, 0.1, 0.02, seed=draw))
             fl = floquet_1a(p)
             for seed in range(seeds):
-                r = lyapunov(p, k=k, initial=fl.state(0.0) + 1e-3, transient=a.transient, align=a.align, seed=seed)
+                kw = {n: v for n, v in (("interval", a.interval), ("tangent_rtol", a.tangent_rtol)) if v is not None}
+                r = lyapunov(p, k=k, initial=fl.state(0.0) + 1e-3, transient=a.transient, align=a.align, seed=seed, **kw)
                 z = np.abs(r.exponents - fl.exponents[:k]) / r.exponents_err
                 z_all.extend(z)
                 rows.append({"N": N, "k": k, "draw": draw, "seed": seed, "z": z.tolist(),
@@ -58,7 +61,8 @@ def main():
                "covered": float(np.mean(everything <= 1))}
     print(f"all: {summary['n']} exponents, median {summary['median']:.2f}, max {summary['max']:.2f}, covered "
           f"{summary['covered']:.1%}")
-    meta = {"machine": platform.platform(), "transient": a.transient, "align": a.align, "hmfreduced": h.__version__}
+    meta = {"machine": platform.platform(), "transient": a.transient, "align": a.align, "interval": a.interval,
+            "tangent_rtol": a.tangent_rtol, "hmfreduced": h.__version__}
     Path(a.out).write_text(json.dumps({"meta": meta, "summary": summary, "rows": rows}, indent=1))
     print(f"wrote {a.out}")
 

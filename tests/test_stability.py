@@ -194,7 +194,8 @@ def test_a_plain_run_is_unchanged_by_the_stability_api():
     kw = dict(transient=30.0, window=2 * 12 * TWO_PI, n_sub=2)
     a, b = plain_simulate(p, **kw), h.simulate(p, **kw)
     assert b.stability is None and "stability" not in b.to_dict()
-    assert np.array_equal(a.state, b.state) and np.array_equal(a.w_F, b.w_F) and a.summary() == b.summary()
+    assert np.array_equal(a.state, b.state) and np.array_equal(a.w_F, b.w_F)
+    assert a.summary().splitlines()[:-1] == b.summary().splitlines()[:-1]        # all but the wall time
     assert "lambda_max" not in record.point_record(b)
 
 
@@ -205,7 +206,7 @@ def test_uncoupled_unforced_exponents(method):
     gamma = np.array([0.15, 0.4, 0.9])
     p = h.Params(N=3, K=0.0, F=0.0, gamma=gamma)
     r = lyapunov(p, k=6, initial=np.array([0.1, -0.2, 0.3, 0.5, -1.0, 2.0]), transient=0, align=0,
-                 window=8 * 16 * TWO_PI, method=method)
+                 window=8 * 16 * TWO_PI, method=method, interval=1.0)
     exact = np.concatenate([np.zeros(3), -np.sort(gamma)])
     err = r.exponents_err
     if method == "rk4":
@@ -225,7 +226,7 @@ def test_synchronous_rest_state_exponents():
     are 0 and -gamma (the uniform mode) and Re (-gamma +- sqrt(gamma^2 - 4K))/2, 2(N - 1) times."""
     N, K, g = 4, 2.0, 0.3
     p = h.Params(N=N, K=K, F=0.0, gamma=np.full(N, g))
-    r = lyapunov(p, k=2 * N, initial="rest", transient=0, align=0, window=8 * 16 * TWO_PI)
+    r = lyapunov(p, k=2 * N, initial="rest", transient=0, align=0, window=8 * 16 * TWO_PI, interval=TWO_PI)
     pair = ((-g + np.sqrt(complex(g * g - 4 * K))) / 2).real
     exact = np.array([0.0] + [pair] * (2 * (N - 1)) + [-g])
     assert np.all(_covered(r.exponents, r.exponents_err, exact)), (r.exponents, r.exponents_err)
@@ -248,8 +249,8 @@ def test_all_exponents_sum_to_minus_Gamma():
 
 
 def test_too_long_an_interval_is_warned():
-    """The same spectrum re-orthonormalised once per forcing period loses the trailing exponents' precision: the
-    run says so (and the trailing exponent is indeed off)."""
+    """The same spectrum re-orthonormalised at the default interval (four forcing periods) loses the trailing
+    exponents' precision: the run says so (and the trailing exponent is indeed off)."""
     p = _regime2_all_exponents()
     good = lyapunov(p, k=12, interval=0.5)
     with pytest.warns(RuntimeWarning, match="shorten the re-orthonormalisation interval"):
@@ -309,7 +310,7 @@ def test_lyapunov_reproduces_the_exact_1a_exponents():
 def test_refining_interval_and_tolerances_changes_less_than_the_error_bars():
     p = _locked_case()
     base = lyapunov(p, initial="corotating")
-    finer = lyapunov(p, initial="corotating", interval=TWO_PI / 4)
+    finer = lyapunov(p, initial="corotating", interval=TWO_PI)
     tighter = lyapunov(p, initial="corotating", rtol=1e-12, atol=1e-14, tangent_rtol=1e-9)
     assert tighter.stats["window"]["nsteps"] > 1.5 * base.stats["window"]["nsteps"]
     assert finer.t_qr.size > 3.5 * base.t_qr.size

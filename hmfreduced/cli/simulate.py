@@ -44,7 +44,7 @@ def add_parser(sub) -> None:
     g.add_argument("--exponents", type=int, help=f"number of exponents of --stability, 1..2N (default "
                    f"{stability.DEFAULT_K})")
     g.add_argument("--reorth-interval", type=float, help="mean re-orthonormalisation interval of --stability in tau "
-                   "(default 2 pi)")
+                   "(default 8 pi, four forcing periods)")
     s.set_defaults(func=run)
 
 

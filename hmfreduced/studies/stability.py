@@ -30,10 +30,11 @@ over the last ``align`` of the transient (default one window; a default transien
 it, a given one kept and the shorter alignment warned about) and over the window, in one segment of
 :func:`~hmfreduced.solve.integrate.run_segments` per re-orthonormalisation interval; between segments (its
 ``between`` hook) they are re-orthonormalised, V = Q R (Householder, R_ii > 0), and log R_ii is the growth of the
-i-th volume direction over the interval. The intervals have the mean ``interval`` (one forcing period by default),
+i-th volume direction over the interval. The intervals have the mean ``interval`` (four forcing periods by default),
 each drawn within +-50 % of it (:data:`JITTER`), so that a periodic growth is sampled at every phase. The product of
 the R's does not depend on where the re-orthonormalisations fall, so the interval only guards against the loss of
-precision of vectors growing at different rates (:data:`MAX_CANCELLATION`, warned).
+precision of vectors growing or decaying at different rates (:data:`MAX_CANCELLATION`, :data:`MAX_TANGENT_ERROR`,
+warned).
 
 The tangent vectors are in the adaptive methods' error norm at their own tolerance ``tangent_rtol`` (1e-6 of their
 norm; the state keeps its rtol), by scaling them to atol / tangent_rtol: the equations are linear, and a component
@@ -52,7 +53,8 @@ its length; the reported exponent is their mean, the whole-window estimate. Its 
 
 shared by exponents whose error bars overlap (:func:`_shared`: the QR method shares a cluster it has not resolved
 among its members, a complex pair's two exponents swapping their oscillation), plus an integration floor,
-averaging's INTEGRATION_FLOOR x (rtol + tangent_rtol) x steps / window, and a rounding floor. rk4's truncation error
+averaging's INTEGRATION_FLOOR x (rtol + tangent_rtol <e^decay>) x steps / window (the tangent vectors' tolerance
+relative to them degrades as they decay within an interval), and a rounding floor. rk4's truncation error
 is not included (it has no tolerance; compare with an adaptive method), as for the rates. The exponents are reported
 in decreasing order (within a cluster the QR method has not resolved, its i-th vector need not carry the i-th largest
 exponent). Measured against the exact exponents of regime 1a (bench/lyapunov_coverage.py: N = 6 (all 12 exponents),
@@ -113,10 +115,12 @@ DEFAULT_K = 4
 #: The exponents need far less than the state's 1e-10: a locked state's tangent vectors ring in every mode, and at
 #: 1e-10 they took 2.5-10x the steps of the state alone (bench/README.md).
 DEFAULT_TANGENT_RTOL = 1e-6
-#: Default mean re-orthonormalisation interval: one forcing period. The leading exponents of this model lie within a
-#: few gamma of each other (|lambda| <~ max gamma_n), so over one period the vectors' growth ratios stay far from the
-#: limit of MAX_CANCELLATION; asking for all 2N exponents with a large gamma_n needs a shorter one (warned).
-DEFAULT_INTERVAL = TWO_PI
+#: Default mean re-orthonormalisation interval: four forcing periods. Every interval is one segment of the runner,
+#: which restarts the method (about 2-3 ms of Python and dispatch per segment at N = 100, 40-100 % of a plain run's
+#: cost with one period, bench/README.md). The default k = 4 leading exponents lie within ~0.1 of each other and of 0
+#: here, so over 8 pi the vectors grow or decay by a few e-folds at most; asking for many exponents with a large
+#: gamma_n needs a shorter interval (the run warns: MAX_TANGENT_ERROR, MAX_CANCELLATION).
+DEFAULT_INTERVAL = 4 * TWO_PI
 #: Default alignment span, in windows, taken from the end of the transient. A random start of k vectors in 2N
 #: dimensions lacks ~(k/2) log(2N/k) e-folds of volume against the leading directions, spent at the rates of the gaps
 #: between exponents. On the exact 1a spectra of bench/lyapunov_coverage.py (complex pairs 1e-3 - 3e-3 apart) an
@@ -134,10 +138,14 @@ JITTER = 1.0
 ROUNDING_ULPS = 16
 #: A vector's norm may exceed its new orthogonal part (R_ii) by at most exp(MAX_CANCELLATION) within an interval:
 #: e^14 ~ 1e6, the orthogonal part then being as small as the vectors' integration error at tangent_rtol 1e-6
-#: relative to them; beyond it the run warns. Measured (regime 2, N = 6, gamma_1 = 10, all 12 exponents, lambda_12 ~
-#: -10): one forcing period (e^60) gave a wrong lambda_12 and a Liouville sum off by its error bars; an interval of
-#: 0.5 (e^5) the exact sum (tests/test_stability.py).
+#: relative to them; beyond it the run warns.
 MAX_CANCELLATION = 14.0
+#: The tangent vectors are held to an absolute error of ~tangent_rtol of their norm at the interval's start, so a
+#: vector whose orthogonal part decays by e^d within an interval is integrated to ~tangent_rtol e^d of it: the error
+#: bars' integration floor grows with it, and beyond MAX_TANGENT_ERROR the run warns. Measured (regime 2, N = 6,
+#: gamma_1 = 10, all 12 exponents, lambda_12 ~ -10): an interval of 0.5 (decay e^8, 3e-3) gave the exact Liouville
+#: sum; four forcing periods (e^250) a wrong lambda_12 (tests/test_stability.py).
+MAX_TANGENT_ERROR = 1e-2
 #: An exponent is "beyond its error bar" when it differs from zero by more than VERDICT_SIGMAS error bars. The error
 #: bars are built to cover the truth (module docstring), so one is the natural unit.
 VERDICT_SIGMAS = 1.0
@@ -214,7 +222,7 @@ class StabilityOptions:
     k : int
         Number of leading Lyapunov exponents, 1 <= k <= 2N (checked against N by :meth:`check`).
     interval : float
-        Mean re-orthonormalisation interval (> 0, finite; default one forcing period, :data:`DEFAULT_INTERVAL`);
+        Mean re-orthonormalisation interval (> 0, finite; default four forcing periods, :data:`DEFAULT_INTERVAL`);
         each interval is drawn within +-50 % of it (:data:`JITTER`).
     align : float or None
         Span (>= 0) over which the tangent vectors turn towards the leading directions before the window, taken from
@@ -289,7 +297,10 @@ class Stability:
     tau0, t_end : float
         The window (the run's averaging window).
     max_cancellation : float
-        Largest log(|v_i| / R_ii) over the window's intervals (loss of precision, in e-folds).
+        Largest log(|v_i| / R_ii) over the window's intervals (loss of precision to cancellation, in e-folds).
+    max_decay : float
+        Largest decay -log R_ii of a vector's orthogonal part within one of the window's intervals (e-folds; the
+        tangent vectors' relative tolerance degrades by its exponential).
     t_qr : ndarray, shape (n_qr + 1,)
         The start of the tangent vectors and the times of the re-orthonormalisations, up to ``t_end``.
     log_growth : ndarray, shape (n_qr + 1, k)
@@ -314,6 +325,7 @@ class Stability:
     tau0: float
     t_end: float
     max_cancellation: float
+    max_decay: float
     t_qr: np.ndarray
     log_growth: np.ndarray
     stats: dict
@@ -325,7 +337,7 @@ class Stability:
             "k": self.k, "exponents": self.exponents, "exponents_err": self.exponents_err, "verdict": self.verdict,
             "n_zero": self.n_zero, "reason": self.reason, "sub": self.sub, "interval": self.interval,
             "align": self.align, "tau0": self.tau0, "t_end": self.t_end, "max_cancellation": self.max_cancellation,
-            "stats": self.stats, "settings": self.settings,
+            "max_decay": self.max_decay, "stats": self.stats, "settings": self.settings,
         })
 
     def summary(self) -> str:
@@ -508,7 +520,8 @@ def _initial_tangents(carried: np.ndarray | None, N: int, st: StabilityOptions, 
 
 def _reorthonormalise(M: int, k: int, scale: float):
     """The runner's ``between``: the QR re-orthonormalisation of the k tangent vectors; its record is
-    (log R_11, ..., log R_kk, the loss of precision max_i log(|v_i| / R_ii))."""
+    (log R_11, ..., log R_kk, the decay max(0, -min_i log R_ii), the cancellation max_i log(|v_i| / R_ii)), in units
+    of the vectors at the interval's start."""
     def between(i, t, y):
         V = y[M:M * (k + 1)].reshape(k, M).T / scale
         Q, R = np.linalg.qr(V)
@@ -519,7 +532,8 @@ def _reorthonormalise(M: int, k: int, scale: float):
         y = y.copy()
         y[M:M * (k + 1)] = scale * (Q * np.sign(d)).T.ravel()
         growth = np.log(np.abs(d))
-        return y, np.append(growth, np.max(np.log(np.linalg.norm(V, axis=0)) - growth))
+        cancel = np.max(np.log(np.linalg.norm(V, axis=0)) - growth)
+        return y, np.concatenate([growth, [max(0.0, -growth.min()), cancel]])
     return between
 
 
@@ -565,8 +579,8 @@ def _exponents(pr, plan, tau_a: float, W: float, st: StabilityOptions, scale: fl
                floor_rtol: float) -> Stability:
     """The Stability of a run from the records of :func:`_reorthonormalise` (module docstring: the error bars)."""
     k = st.k
-    rec = np.array(pr.records).reshape(len(plan), k + 1)
-    growth, cancel = rec[:, :k], rec[:, k]
+    rec = np.array(pr.records).reshape(len(plan), k + 2)
+    growth, decay, cancel = rec[:, :k], rec[:, k], rec[:, k + 1]
     ends = np.array([s.t_end for s in plan])
     win = np.array([s.label == "window" for s in plan])
     bounds = ends[win & np.array([s.keep for s in plan])]
@@ -578,25 +592,38 @@ def _exponents(pr, plan, tau_a: float, W: float, st: StabilityOptions, scale: fl
     t = np.concatenate([[tau0], ends[win]]) - tau0
     D = np.vstack([np.zeros(k), np.cumsum(growth[win], axis=0)]) - np.outer(t, value)
     excursion = (D.max(axis=0) - D.min(axis=0)) / W
-    tol = floor_rtol + (st.tangent_rtol if scale != 1.0 else 0.0)
-    floor = (ROUNDING_ULPS * np.finfo(float).eps * win.sum() + INTEGRATION_FLOOR * tol * stages["window"]["nsteps"]) / W
+    # integration: the state's rtol per step; the tangent vectors' tolerance per step, relative to them, grows as they
+    # decay within an interval (MAX_TANGENT_ERROR's comment); rounding of the log R_ii
+    steps = stages["window"]["nsteps"]
+    tangent = st.tangent_rtol * steps * np.mean(np.exp(decay[win])) if scale != 1.0 else 0.0
+    floor = (INTEGRATION_FLOOR * (floor_rtol * steps + tangent) + ROUNDING_ULPS * np.finfo(float).eps * win.sum()) / W
     err = _shared(value, np.maximum(spread, excursion)) + floor
     # The spectrum is reported in decreasing order: within a cluster the QR method has not resolved, its i-th vector
     # need not carry the i-th largest exponent (two complex pairs 3e-3 apart, aligned over 300 tau, kept exchanging
     # growth over the whole window), while the ordered estimates are estimates of the ordered exponents.
     order = np.argsort(-value, kind="stable")
     value, err, sub, growth = value[order], err[order], sub[:, order], growth[:, order]
-    worst = float(cancel[win].max())
-    if worst > MAX_CANCELLATION:
-        warnings.warn(f"the tangent vectors lost up to {worst / math.log(10):.1f} digits between "
-                      f"re-orthonormalisations: the trailing exponents may be wrong; shorten the "
-                      f"re-orthonormalisation interval (now {st.interval:.4g})", RuntimeWarning, stacklevel=3)
+    worst, decayed = float(cancel[win].max()), float(decay[win].max())
+    _warn_precision(worst, st.tangent_rtol * math.exp(decayed) if scale != 1.0 else 0.0, st.interval)
     name, n_zero, reason = verdict(value, err)
     return Stability(k=k, exponents=value, exponents_err=err, sub=sub, verdict=name, n_zero=n_zero, reason=reason,
                      interval=st.interval, align=float(tau0 - tau_a), tau0=float(tau0), t_end=float(ends[-1]),
-                     max_cancellation=worst, t_qr=np.concatenate([[tau_a], ends]),
+                     max_cancellation=worst, max_decay=decayed, t_qr=np.concatenate([[tau_a], ends]),
                      log_growth=np.vstack([np.zeros(k), np.cumsum(growth, axis=0)]), stats=stages,
                      settings=dict(st.to_dict(), scale=scale))
+
+
+def _warn_precision(cancellation: float, tangent_error: float, interval: float) -> None:
+    """RuntimeWarning if the tangent vectors lost too much precision within a re-orthonormalisation interval."""
+    lost = []
+    if cancellation > MAX_CANCELLATION:
+        lost.append(f"lost up to {cancellation / math.log(10):.1f} digits to cancellation")
+    if tangent_error > MAX_TANGENT_ERROR:
+        lost.append(f"decayed until integrated to only {tangent_error:.1g} of their size")
+    if lost:
+        warnings.warn(f"the tangent vectors {' and '.join(lost)} between re-orthonormalisations: the trailing "
+                      f"exponents may be wrong; shorten the re-orthonormalisation interval (now {interval:.4g})",
+                      RuntimeWarning, stacklevel=4)
 
 
 def _shared(value: np.ndarray, err: np.ndarray) -> np.ndarray:
