@@ -370,16 +370,33 @@ def test_verdicts_of_the_three_regimes_at_small_N():
         assert (st.verdict, st.n_zero) == (name, n_zero), (regime, st.summary())
 
 
+# the atlas's Kbar and F axes (docs/atlas/atlas_N100.nc: geomspace(0.1, 100, 8), geomspace(0.1, 300, 10))
+ATLAS_KBAR = 0.7196856730011519
+ATLAS_F_LOCKED = 1.442249570307409
+ATLAS_F_CHAOS = 0.5925071727239736
+
+
 @pytest.mark.slow
-def test_verdicts_at_N100_and_the_other_state():
-    """The atlas's cases at N = 100 (damping of Fig. 3A): 1b, 2, and the 'other' state at Kbar = 0.72, F = 1.44
-    (oscillator 1 at ~0.77-0.84 with phase slips), which is chaotic."""
+def test_verdicts_at_N100_and_the_other_states():
+    """Fig. 3A's damping at N = 100: regimes 1b and 2 (Fig. 4A) are limit cycles; two of the atlas's 'other' states
+    (docs/findings-stability.md): at Kbar = 0.72, F = 1.44 a 1:6 locked periodic orbit (one zero exponent, oscillator 1
+    slipping once per six slips of the Omega-set), at F = 0.59 from co-rotating a weakly chaotic regime-2 state."""
     base = case_params("fig3A")
-    for p, name in ((base, "torus"), (case_params("fig4A"), "torus"), (base.replace(Kbar=0.72, F=1.44), "chaotic")):
+    for p in (base, case_params("fig4A")):
         r = lyapunov(p)
-        assert r.verdict == name, r.summary()
-        if name == "chaotic":
-            assert abs(r.exponents[1]) <= r.exponents_err[1]       # the flow's zero exponent beside it
+        assert (r.verdict, r.n_zero) == ("torus", 1), r.summary()
+    p = base.replace(Kbar=ATLAS_KBAR, F=ATLAS_F_LOCKED)
+    locked = h.simulate(p, initial=h.simulate(p, initial="corotating"), stability=4)   # from the atlas's run
+    assert (locked.stability.verdict, locked.stability.n_zero) == ("torus", 1), locked.stability.summary()
+    f1, fO = locked.frequency[0], locked.frequency[1:].mean()
+    assert abs((1 - f1) / (1 - fO) - 1 / 6) < 1e-6
+    p = base.replace(Kbar=ATLAS_KBAR, F=ATLAS_F_CHAOS)
+    st = stability.StabilityOptions(k=4, align=h.default_window())
+    chaos = h.simulate(p, initial=h.simulate(p, initial="corotating"), stability=st, window=8 * h.default_window())
+    st = chaos.stability
+    assert st.verdict == "chaotic" and st.exponents[0] > 3 * st.exponents_err[0], st.summary()
+    assert abs(st.exponents[1]) <= st.exponents_err[1]                 # the flow's zero exponent beside it
+    assert h.classify(chaos).regime == "2"                            # on average, still regime 2
 
 
 # ----------------------------------------------------------------------------- the run, its records

@@ -10,7 +10,8 @@ loop is loaded, not compiled. A change to the compiled modules purges the cache
 
 What is compiled: the full model under DOP853 (serial and threaded), CVODE's right-hand side and
 RK4, the reduced models under DOP853 (what ``validate`` and the figures run), the ring-down's ledger
-loops, each on a problem of 4 oscillators over two forcing periods.
+loops, the full model with tangent vectors under DOP853 (serial and threaded: ``--stability``), each on
+a problem of 4 oscillators over two forcing periods.
 """
 
 from __future__ import annotations
@@ -38,6 +39,8 @@ def main() -> int:
         for method in ("dop853", "cvode", "rk4"):
             h.simulate(p, method=method, t_eval=t_eval, **short)
         h.simulate(p, threaded=True, t_eval=t_eval, **short)
+        for threaded in (False, True):          # the tangent vectors' loops (simulate --stability)
+            h.simulate(p, threaded=threaded, stability=2, **short)
         for form in FORMS:
             run = h.simulate_reduced(p, form, t_eval=t_eval, **short)
         for model in ("full", "reduced"):       # the ring-down's ledger loops (the main job redraws from data)
