@@ -15,7 +15,8 @@ tolerance, 1e-4). Side by side in one process, interleaved repetitions, medians:
 * with ``--whole`` (N <= 1000), the whole default run from rest: ``h.simulate(p)`` against ``h.simulate(p,
   stability=k)`` (its transient lengthened to one window for the alignment when it is shorter): what a user pays.
 
-Ratio = median wall time / the plain run's median; also the steps of the window.
+Ratio = median wall time / the plain run's median; the same of the process's CPU time (steadier on a shared machine);
+also the steps of the window.
 """
 from __future__ import annotations
 
@@ -63,33 +64,37 @@ def whole_jobs(p, init: str, ks) -> dict:
 
 
 def measure(jobs: dict, reps: int) -> dict:
-    """{job: (median s, (min, max), window steps, the last result)}, interleaved repetitions after a warm-up call."""
+    """{job: (median s, (min, max), window steps, the last result, median CPU s)}, interleaved repetitions after a
+    warm-up call. The process's CPU time is kept beside the wall time: on a shared machine the wall time of the same
+    run varies by 3x (other processes take the cores), its CPU time much less."""
     for _, job in jobs.values():             # compile and load caches outside the timings
         job()
-    times, last = {j: [] for j in jobs}, {}
+    times, cpu, last = {j: [] for j in jobs}, {j: [] for j in jobs}, {}
     for _ in range(reps):
         for j, (_, job) in jobs.items():
-            c0 = time.perf_counter()
+            c0, p0 = time.perf_counter(), time.process_time()
             last[j] = job()
             times[j].append(time.perf_counter() - c0)
-    return {j: (float(np.median(t)), (min(t), max(t)), int(last[j].stats["window"]["nsteps"]), last[j])
-            for j, t in times.items()}
+            cpu[j].append(time.process_time() - p0)
+    return {j: (float(np.median(t)), (min(t), max(t)), int(last[j].stats["window"]["nsteps"]), last[j],
+                float(np.median(cpu[j]))) for j, t in times.items()}
 
 
 def report(N: int, name: str, jobs: dict, res: dict, base_job: str, rows: list) -> None:
-    base = res[base_job][0]
+    base, base_cpu = res[base_job][0], res[base_job][4]
     for j, (k, _) in jobs.items():
-        med, (lo, hi), steps, run = res[j]
+        med, (lo, hi), steps, run, cpu = res[j]
         st = run.stability
         row = {"N": N, "case": name, "job": j, "k": k, "median_s": med, "range_s": [lo, hi], "steps": steps,
-               "ratio": med / base, "goal": None if k == 0 else k + 1,
+               "ratio": med / base, "cpu_s": cpu, "cpu_ratio": cpu / base_cpu, "goal": None if k == 0 else k + 1,
                "exponents": None if st is None else st.exponents.tolist(),
                "exponents_err": None if st is None else st.exponents_err.tolist(),
                "tau": run.t_end - run.t_start}
         rows.append(row)
         extra = "" if st is None else f"  max err {st.exponents_err.max():.1e}, lambda_1 {st.exponents[0]:.4g}"
         print(f"N={N:6d} {name:22s} {j:28s} {med:8.3f} s ({lo:.3f}-{hi:.3f})  steps {steps:7d}  ratio "
-              f"{med / base:5.2f}" + ("" if k == 0 else f" (goal <= {k + 1})") + extra, flush=True)
+              f"{med / base:5.2f}, CPU {cpu:.3f} s ratio {cpu / base_cpu:5.2f}" + ("" if k == 0 else f" (goal <= {k + 1})")
+              + extra, flush=True)
 
 
 def main():
