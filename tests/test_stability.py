@@ -238,21 +238,27 @@ def _regime2_all_exponents():
     return h.Params.from_Kbar(6, 0.8, 0.5, g)
 
 
-def test_all_exponents_sum_to_minus_Gamma():
+@pytest.fixture(scope="module")
+def all_exponents_reorthonormalised_often():
+    """All 12 exponents of :func:`_regime2_all_exponents`, re-orthonormalised every 0.5 (shared by two tests)."""
+    return lyapunov(_regime2_all_exponents(), k=12, interval=0.5)
+
+
+def test_all_exponents_sum_to_minus_Gamma(all_exponents_reorthonormalised_often):
     """Liouville: the 2N exponents sum to the mean of tr J = -sum_n gamma_n, in any state. Regime 2 with gamma_1 = 10
     spreads them over [-10, 0]; re-orthonormalised every 0.5 the vectors keep their precision."""
     p = _regime2_all_exponents()
-    r = lyapunov(p, k=12, interval=0.5)
+    r = all_exponents_reorthonormalised_often
     assert r.max_cancellation <= stability.MAX_CANCELLATION
     assert abs(r.exponents.sum() + p.Gamma) <= r.exponents_err.sum()
     assert r.exponents.min() < -9                               # oscillator 1's overdamped mode, ~ -gamma_1
 
 
-def test_too_long_an_interval_is_warned():
+def test_too_long_an_interval_is_warned(all_exponents_reorthonormalised_often):
     """The same spectrum re-orthonormalised at the default interval (four forcing periods) loses the trailing
     exponents' precision: the run says so (and the trailing exponent is indeed off)."""
     p = _regime2_all_exponents()
-    good = lyapunov(p, k=12, interval=0.5)
+    good = all_exponents_reorthonormalised_often
     with pytest.warns(RuntimeWarning, match="shorten the re-orthonormalisation interval"):
         bad = lyapunov(p, k=12)
     assert bad.max_cancellation > stability.MAX_CANCELLATION
