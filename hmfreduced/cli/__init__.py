@@ -1,6 +1,7 @@
 """The ``hmfreduced`` command line::
 
     hmfreduced simulate  [parameters] [run options] [--json] [--save-state F] [--trajectory F.nc --every DT]
+                         [--stability [--exponents K] [--reorth-interval T]]   Lyapunov exponents beside the run
     hmfreduced analytic  [parameters] --regime {1a,1b,2} [--source paper|derived|consistent|second-order] [--harmonics H]
                          [--json]                                     closed forms, or the harmonic balance to H
     hmfreduced branches  [parameters] --param NAME=lo:hi [--regime R] [--harmonics H] [--out F.nc] [--json]
