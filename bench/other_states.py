@@ -1,4 +1,4 @@
-"""What are the atlas's 'other' states? Lyapunov exponents, spectra and phase slips (docs/findings-stability.md).
+"""What are the atlas's 'other' states? Lyapunov exponents, spectra and phase slips (docs/findings.md, Sect. 13).
 
     .venv/bin/python bench/other_states.py [--atlas docs/atlas/atlas_N100.nc] [--k 4] [--span 8192] [--dt 0.25]
                                            [--out bench/results-other-states.json]

@@ -385,7 +385,7 @@ ATLAS_F_CHAOS = 0.5925071727239736
 @pytest.mark.slow
 def test_verdicts_at_N100_and_the_other_states():
     """Fig. 3A's damping at N = 100: regimes 1b and 2 (Fig. 4A) are limit cycles; two of the atlas's 'other' states
-    (docs/findings-stability.md): at Kbar = 0.72, F = 1.44 a 1:6 locked periodic orbit (one zero exponent, oscillator 1
+    (docs/findings.md, Sect. 13): at Kbar = 0.72, F = 1.44 a 1:6 locked periodic orbit (one zero exponent, oscillator 1
     slipping once per six slips of the Omega-set), at F = 0.59 from co-rotating a weakly chaotic regime-2 state."""
     base = case_params("fig3A")
     for p in (base, case_params("fig4A")):
