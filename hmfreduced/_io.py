@@ -17,6 +17,7 @@ import os
 import shutil
 import sys
 import tempfile
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import IO
@@ -342,7 +343,8 @@ def progress_bar(total: float, *, desc: str, unit: str, **kwargs):
     terminal); elsewhere a text bar when stderr is a terminal, and nothing when it is a file or a pipe (a log, a
     batch job), as tqdm decides with ``disable=None``. Where nothing is shown no tqdm is made at all: every tqdm
     makes a multiprocessing lock (a semaphore, reported as leaked when a command is interrupted) and a monitor
-    thread. Callers decide whether progress is wanted at all (``RunOptions.progress``).
+    thread. Callers decide whether progress is wanted at all (``RunOptions.progress``). A notebook kernel without
+    ipywidgets shows no bar.
 
     Parameters
     ----------
@@ -358,7 +360,13 @@ def progress_bar(total: float, *, desc: str, unit: str, **kwargs):
     tqdm.auto.tqdm or a bar that does nothing
         Either has ``update(n)``, ``close()`` and ``disable``.
     """
-    from tqdm.auto import tqdm  # tqdm.auto picks the notebook widget when imported in a kernel
+    from tqdm import TqdmWarning
+
+    with warnings.catch_warnings():
+        # in a kernel without ipywidgets tqdm.auto warns and falls back to the text bar, which is then not shown
+        # (the kernel's stderr is no terminal): no bar, and no warning in the reader's notebook
+        warnings.simplefilter("ignore", TqdmWarning)
+        from tqdm.auto import tqdm  # tqdm.auto picks the notebook widget when imported in a kernel
     from tqdm.notebook import tqdm as notebook
 
     if not (issubclass(tqdm, notebook) or sys.stderr.isatty()):

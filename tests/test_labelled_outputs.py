@@ -64,7 +64,37 @@ def check_labels(ds) -> None:
     if "tau" in ds.coords:
         assert ds["tau"].attrs["units"] == "1" and "omega t" in ds["tau"].attrs["long_name"]
     for k, v in ds.attrs.items():
-        assert len(str(v)) <= MAX_ATTR_CHARS, f"attribute {k}: {len(str(v))} characters"
+        record = _json_record(v)
+        if record is not None:
+            # a structured record the package reads back (a sweep's switching points, its hysteresis summary) may
+            # be long, but holds no per-oscillator list: those belong in variables
+            assert _longest_number_list(record) <= MAX_LIST, f"attribute {k}: a list of numbers in a record"
+        else:
+            assert len(str(v)) <= MAX_ATTR_CHARS, f"attribute {k}: {len(str(v))} characters"
+
+
+# the longest list of numbers a structured attribute may hold (a bracket, an interval: a few numbers)
+MAX_LIST = 8
+
+
+def _json_record(value):
+    """The value as a JSON object or list of objects, or None if it is not one."""
+    try:
+        parsed = json.loads(value) if isinstance(value, str) else None
+    except ValueError:
+        return None
+    if isinstance(parsed, dict) or (isinstance(parsed, list) and parsed and all(isinstance(x, dict) for x in parsed)):
+        return parsed
+    return None
+
+
+def _longest_number_list(obj) -> int:
+    if isinstance(obj, dict):
+        return max((_longest_number_list(v) for v in obj.values()), default=0)
+    if isinstance(obj, list):
+        own = len(obj) if obj and all(isinstance(x, (int, float)) for x in obj) else 0
+        return max([own] + [_longest_number_list(x) for x in obj])
+    return 0
 
 
 # --------------------------------------------------------------------------- trajectories

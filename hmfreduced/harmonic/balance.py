@@ -811,8 +811,10 @@ def solve(params: Params, regime: str, harmonics: int = 3, *, form: str = "two-b
     Examples
     --------
     >>> from hmfreduced.cases import CASES
-    >>> s = solve(CASES["fig3A"].params(), "1b", 3)
-    >>> s.reason is None and abs(s.nu - 1.3e-5) < 1e-6
+    >>> from hmfreduced.harmonic import closed
+    >>> p = CASES["fig3A"].params()
+    >>> s = solve(p, "1b", 3)                  # the paper's one-harmonic nu, Eq. (26) (nu1b), is 1 % off here
+    >>> s.reason is None and abs(s.nu / closed.solve(p, "1b").nu - 1) < 0.02
     True
     """
     H = check_harmonics(harmonics, params if isinstance(params, Params) else None, form)

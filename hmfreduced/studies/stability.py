@@ -375,7 +375,8 @@ def simulate(params: Params, options: RunOptions | None = None, *, stability=Non
     --------
     >>> import hmfreduced as h
     >>> p = h.Params(N=3, K=0.0, F=0.0, gamma=[0.15, 0.4, 0.9])     # uncoupled: exponents 0 (x3), -gamma_n
-    >>> run = simulate(p, stability=6, initial=[0.1, -0.2, 0.3, 0.5, -1.0, 2.0], transient=0, window=8 * 16 * TWO_PI)
+    >>> st = StabilityOptions(k=6, interval=1.0, align=0)   # the -0.9 direction decays fast: re-orthonormalise often
+    >>> run = simulate(p, stability=st, initial=[0.1, -0.2, 0.3, 0.5, -1.0, 2.0], transient=0, window=8 * 16 * TWO_PI)
     >>> run.stability.verdict, run.stability.n_zero
     ('torus', 3)
     """

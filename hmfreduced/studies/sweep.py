@@ -304,7 +304,7 @@ def sweep(base: Params, axis: str, values, *, directions=DIRECTIONS, options: Ru
     branch = _branch_index(points, switches)
     ds["branch"] = (("direction", axis), np.array([[branch[(d, i)] for i in range(values.size)] for d in dirs], "i4"),
                     {"long_name": "branch along the history: the number of switching points met before the point "
-                                  "(-1: failed)"})
+                                  "(-1: failed)", "units": "1"})
     ds.attrs.update(dataset_attrs(base, opts) | {
         "title": f"hmfreduced quasi-static sweep along {axis} (Sosa & Zanette, PRE 102, 2020, Eqs. mot1/motn)",
         "sweep_axis": axis, "directions": ",".join(dirs), "fixed": json.dumps(fixed),
