@@ -10,14 +10,15 @@ Element-wise, on float64 arrays x -> (sin x, cos x) of 1e3, 1e5 and 1e6 elements
 * ``sincos_array``: hmfreduced.model.sincos's vectorised loop.
 
 In context, the mean field of Eq. (3) (Z) as the kernels compute it (hmfreduced/model/kernels.py
-``_mean_field``: blocks of MEAN_FIELD_BLOCK oscillators, each filling sn, cn and returning its sums):
+``mean_field``: blocks of MEAN_FIELD_BLOCK oscillators, each filling sn, cn and returning its sums):
 
-* ``block-libm``: the kernels' own ``_sincos_block`` (np.sin, np.cos);
+* ``block-libm``: the kernels' block as it was before they used sincos (np.sin, np.cos in one loop with the sums);
 * ``block-sincos``: a copy of it calling ``sincos`` in the same single loop. The running sums are an
   ordered floating-point reduction, which LLVM does not vectorise without fast-math, so this loop
   stays scalar (the gain is then branch-free code instead of libm's calls);
 * ``block-sincos-split``: the same block in two passes, ``sincos_array`` on the block's slices
-  (vectorised), then the sums in index order; bitwise the same sums as ``block-sincos``.
+  (vectorised), then the sums in index order; bitwise the same sums as ``block-sincos``. This is what the
+  kernels do now (``kernels._sincos_block``).
 
 Arguments: uniform in [-pi, pi] (libm's fastest path) and in [0, 1e6] (the unwrapped phases of a long
 run). Each sample times enough calls for ~2 ms (at least one); the variants are interleaved within each
@@ -52,7 +53,6 @@ if "--prefer-512" in sys.argv:
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
 
-from hmfreduced.model.kernels import _sincos_block  # noqa: E402
 from hmfreduced.model.parallel import MEAN_FIELD_BLOCK  # noqa: E402
 from hmfreduced.model.sincos import sincos, sincos_array  # noqa: E402
 
@@ -76,8 +76,21 @@ def numpy_ufuncs(x, s, c):
 
 
 @numba.njit(cache=True)
+def _block_libm(theta, sn, cn, lo, hi):
+    """The kernels' block before they used sincos: libm's sin and cos and the sums in one loop."""
+    c = 0.0
+    s = 0.0
+    for n in range(lo, hi):
+        sn[n] = np.sin(theta[n])
+        cn[n] = np.cos(theta[n])
+        c += cn[n]
+        s += sn[n]
+    return c, s
+
+
+@numba.njit(cache=True)
 def _block_sincos(theta, sn, cn, lo, hi):
-    """kernels._sincos_block with sincos: the same loop, the same order of the sums."""
+    """_block_libm with sincos: the same loop, the same order of the sums."""
     c = 0.0
     s = 0.0
     for n in range(lo, hi):
@@ -103,7 +116,7 @@ def _block_sincos_split(theta, sn, cn, lo, hi):
 
 
 def _mean_field_with(block):
-    """kernels._mean_field's loop over blocks (oscillator 1 aside), with the given block function."""
+    """kernels.mean_field's loop over blocks (oscillator 1 aside), with the given block function."""
 
     @numba.njit(cache=False)
     def mean_field(theta, sn, cn):
@@ -126,7 +139,7 @@ VARIANTS = {
     "numba-libm": numba_libm,
     "numpy": numpy_ufuncs,
     "sincos_array": sincos_array,
-    "block-libm": _mean_field_with(_sincos_block),
+    "block-libm": _mean_field_with(_block_libm),
     "block-sincos": _mean_field_with(_block_sincos),
     "block-sincos-split": _mean_field_with(_block_sincos_split),
 }

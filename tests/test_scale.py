@@ -44,18 +44,21 @@ def test_threaded_kernel_is_bitwise_the_serial_kernel(N, acc):
     assert np.array_equal(out[0], out[1])
 
 
-def test_threaded_force_terms_and_accumulators_are_bitwise_serial():
-    """The force terms and the accumulators the threaded right-hand side leaves in its work arrays and ydot
-    (the kernels' blocks on the threaded drivers) are bitwise those of the serial kernels."""
+@pytest.mark.parametrize("extra", ["integrands", "tapered"])
+def test_threaded_window_outputs_are_bitwise_serial(extra):
+    """The derivative, the window's outputs (the integrands Q, 4N + 1 values, or the tapered blocks, 8N + 2) and
+    the sines and cosines the threaded right-hand side leaves in its work array are bitwise the serial ones."""
     N = 9001
     p = _params(N)
     y = _state(N)
+    n = 2 * N + (4 * N + 1 if extra == "integrands" else 8 * N + 2)
     res = []
     for rhs in (full._rhs, full._rhs_threaded):
-        w = np.empty((5, N))
-        ydot = np.zeros(10 * N + 2)
+        w = np.full((2, N), np.nan)
+        ydot = np.full(n, np.nan)
         rhs(2.5, y, ydot, p.gamma, p.Kbar, p.k, p.F, w, True, 1.0, 5.0, 2)
-        res.append(np.concatenate([w[:3].ravel(), ydot]))
+        res.append(np.concatenate([w.ravel(), ydot]))
+    assert np.all(np.isfinite(res[0]))
     assert np.array_equal(res[0], res[1])
 
 
@@ -178,15 +181,33 @@ def test_dynamic_schedule_visits_every_block_once(nb):
         assert final == nb + parallel.lanes(nb)        # every lane's last fetch found the blocks used up
 
 
-@pytest.mark.parametrize("n_dyn, n", [(1, 1), (8192, 8193), (18002, 90012), (3, 70000), (20000, 20000)])
-def test_block_ranges_tile_the_state(n_dyn, n):
-    from hmfreduced.solve._blocks import BLOCK as _BLOCK
-    from hmfreduced.solve._blocks import block_range as _block_range
-    from hmfreduced.solve._blocks import nb as _nb
+@pytest.mark.parametrize("n_dyn, n_q, m", [(1, 0, 0), (8192, 1, 1), (18002, 36005, 2), (3, 70000, 1),
+                                            (20000, 0, 0), (8193, 8193, 2)])
+def test_accepted_step_updates_every_component(n_dyn, n_q, m):
+    """An accepted DOP853 step, serial and threaded: y[:n_dyn] <- ynew, each of the m extra blocks += the step's
+    weighted sum hh sum_j b_j g_k(t_j) Q_j (in stage order), the FSAL row becomes row 0; over every block."""
+    from hmfreduced.solve import _blocks, steppers
 
-    nd = _nb(n_dyn)
-    nb = nd + _nb(n - n_dyn)
-    ranges = [_block_range(b, nd, n_dyn, n) for b in range(nb)]
-    assert [lo for lo, _ in ranges] == [0] + [hi for _, hi in ranges[:-1]]      # contiguous
-    assert ranges[-1][1] == n and all(0 < hi - lo <= _BLOCK for lo, hi in ranges)
-    assert all(hi <= n_dyn for lo, hi in ranges[:nd]) and all(lo >= n_dyn for lo, hi in ranges[nd:])
+    rng = np.random.default_rng(5)
+    out = []
+    for threaded in (False, True):
+        w = steppers.dop853_work(n_dyn, n_q, m, np.zeros(0), 0, rtol=1e-10, atol=1e-12, n_err=n_dyn, max_chunk=1,
+                                 threaded=threaded)
+        rng = np.random.default_rng(5)
+        w.Kw[:] = rng.normal(size=w.Kw.shape)
+        w.g[:] = rng.normal(size=w.g.shape)
+        w.ynew[:] = rng.normal(size=n_dyn)
+        y = rng.normal(size=n_dyn + m * n_q)
+        expect = y.copy()
+        expect[:n_dyn] = w.ynew
+        for k in range(m):
+            s = 0.0
+            for jj, j in enumerate(_blocks.QUAD_STAGES):
+                s = s + (0.3 * _blocks.B[j] * w.g[k, _blocks.WIDE[j]]) * w.Kw[_blocks.WIDE[j], n_dyn:]
+            expect[n_dyn + k * n_q:n_dyn + (k + 1) * n_q] += s
+        fsal = w.Kw[_blocks.FSAL_ROW].copy()
+        steppers._accept(y, w, 0.3)
+        assert np.array_equal(y, expect)
+        assert np.array_equal(w.Kw[0], fsal) and np.array_equal(w.g[:, 0], w.g[:, _blocks.FSAL_ROW])
+        out.append(y)
+    assert np.array_equal(out[0], out[1])

@@ -8,7 +8,11 @@ templates below:
 * ``hmfreduced/model/_threaded.py`` and ``hmfreduced/solve/_threaded.py``: the dynamically scheduled parallel loop
   (:mod:`hmfreduced.model.parallel`), once per loop body;
 * ``hmfreduced/solve/_compiled.py``: the compiled DOP853 and RK4 loops of :mod:`hmfreduced.solve.steppers`
-  specialised to each model's kernel, and the table ``STEPPERS`` that the method adapters look them up in.
+  specialised to each model's kernel, and the table ``STEPPERS`` that the method adapters look them up in;
+* ``hmfreduced/solve/_tableau.py``: DOP853's stage combinations unrolled, one straight loop per stage over the
+  stages whose coefficient is not zero, the coefficients as literals (scipy's tables of Hairer's DOP853), so that
+  LLVM vectorises them and no zero term is read. (A loop over the tableau's row, as before, read every earlier stage
+  and stayed scalar: 6.7 against 1.1 ns per component for stage 11, in cache.)
 
     python tools/compiled_drivers.py           # (re)write them
     python tools/compiled_drivers.py --check   # exit 1 with a unified diff if a checked-in file differs
@@ -20,6 +24,11 @@ import argparse
 import difflib
 import sys
 from pathlib import Path
+
+import numpy as np
+
+# scipy's tables of Hairer's DOP853 coefficients (scipy has no public name for them; solve/_blocks.py uses the same)
+from scipy.integrate._ivp import dop853_coefficients as _dop853
 
 ROOT = Path(__file__).resolve().parents[1]
 PKG = ROOT / "hmfreduced"
@@ -64,9 +73,9 @@ THREADED = [
      [("mean_field_blocks", "mean_field_body"), ("full_rhs_blocks", "full_rhs_body")]),
     ("solve/_threaded.py", "Threaded drivers of a DOP853 step's element-wise loops (:mod:`hmfreduced.solve._blocks`).",
      "import numba\nimport numpy as np\n\nfrom ..model.parallel import fetch_add, lanes\n"
-     "from ._blocks import accept_body, after_stage_body, dense_body, err_body, stage_body\n",
-     [("stage_blocks", "stage_body"), ("after_stage_blocks", "after_stage_body"), ("err_blocks", "err_body"),
-      ("dense_blocks", "dense_body"), ("accept_blocks", "accept_body")]),
+     "from ._blocks import accept_body, dense_body, solution_body, stage_body\n",
+     [("stage_blocks", "stage_body"), ("solution_blocks", "solution_body"), ("dense_blocks", "dense_body"),
+      ("accept_blocks", "accept_body")]),
 ]
 
 #: model key of Model.compiled -> (module under hmfreduced.model, kernel name)
@@ -104,10 +113,148 @@ def compiled_source() -> str:
     return text
 
 
+
+
+# ----------------------------------------------------------------------------- DOP853's tableau, unrolled
+TABLEAU_DOC = """DOP853's stage combinations, one straight loop per stage over its nonzero coefficients.
+
+Used by :mod:`hmfreduced.solve.steppers` through :mod:`hmfreduced.solve._blocks`.
+
+Stages live in two arrays: ``Kw`` (rows of n_dyn + n_q: the stages whose solution weight b_j is not zero and the
+FSAL stage, which hold the quadrature's integrands Q after the dynamical derivatives) and ``Kd`` (rows of n_dyn: the
+others). ``WIDE[j]`` is stage j's row in Kw (-1: none), ``NARROW[j]`` its row in Kd. Each sum runs over the stages
+in increasing order, as a loop over the tableau's row would, skipping the zero coefficients."""
+
+_QUAD_STAGES_M = (1, 2)
+
+
+def _wide_stages(c):
+    """Stages with a nonzero solution weight, then the FSAL stage (the next step's stage 0)."""
+    return [j for j in range(c.N_STAGES) if c.B[j] != 0.0] + [c.N_STAGES]
+
+
+def _rows(c):
+    wide = _wide_stages(c)
+    narrow = [j for j in range(c.N_STAGES_EXTENDED) if j not in wide]
+    return wide, narrow
+
+
+def _k(j, wide, narrow):
+    return f"Kw[{wide.index(j)}, lo:hi]" if j in wide else f"Kd[{narrow.index(j)}, lo:hi]"
+
+
+def _sum(name, coef, js, indent="        "):
+    """Statements ``name = c_a k_a; name = name + c_b k_b; ...``: the stages in increasing order, as a loop over the
+    tableau's row sums them (without its zero terms)."""
+    lines = [f"{indent}{name} = {float(coef[js[0]])!r} * k{js[0]}[i]\n"]
+    lines += [f"{indent}{name} = {name} + {float(coef[j])!r} * k{j}[i]\n" for j in js[1:]]
+    return "".join(lines)
+
+
+def _slices(js, wide, narrow, indent="    "):
+    return "".join(f"{indent}k{j} = {_k(j, wide, narrow)}\n" for j in js)
+
+
+def _stage_functions(c, wide, narrow) -> str:
+    text = ""
+    stages = [s for s in range(1, c.N_STAGES_EXTENDED) if s != c.N_STAGES]
+    for s in stages:
+        js = [j for j in range(s) if c.A[s, j] != 0.0]
+        text += (f"\n\n@numba.njit(cache=True)\ndef _stage_{s}(hh, y, Kw, Kd, ystage, lo, hi):\n"
+                 f'    """ystage = y + hh sum_j a_{s}j k_j over [lo, hi), j in {js}."""\n'
+                 f"    y_ = y[lo:hi]\n    out = ystage[lo:hi]\n" + _slices(js, wide, narrow) +
+                 "    for i in range(hi - lo):\n" + _sum("a", c.A[s], js) + "        out[i] = y_[i] + hh * a\n")
+    text += ("\n\n@numba.njit(cache=True)\ndef stage_argument(s, hh, y, Kw, Kd, ystage, lo, hi):\n"
+             '    """The argument of stage s (1..11, 13..15) over components [lo, hi)."""\n')
+    for i, s in enumerate(stages):
+        text += f"    {'if' if i == 0 else 'elif'} s == {s}:\n        _stage_{s}(hh, y, Kw, Kd, ystage, lo, hi)\n"
+    return text
+
+
+def _solution_function(c, wide, narrow) -> str:
+    n = c.N_STAGES
+    jb = [j for j in range(n) if c.B[j] != 0.0]
+    je = sorted({j for j in range(n + 1) if c.E5[j] != 0.0 or c.E3[j] != 0.0})
+    js = sorted(set(jb) | set(je))
+    e5 = [j for j in je if c.E5[j] != 0.0]
+    e3 = [j for j in je if c.E3[j] != 0.0]
+    return ("\n\n@numba.njit(cache=True)\ndef solution_and_error(hh, y, Kw, Kd, ynew, rtol, atol, lo, hi, e_hi):\n"
+            '    """ynew = y + hh sum_j b_j k_j over [lo, hi); returns the sums of (e5/sc)^2 and (e3/sc)^2 (the 5th- and\n'
+            "    3rd-order error estimates scaled by sc = atol + rtol max(|y|, |ynew|)) over [lo, min(hi, e_hi)).\n"
+            '    """\n'
+            "    m = min(hi, max(lo, e_hi)) - lo\n    y_ = y[lo:hi]\n    out = ynew[lo:hi]\n" +
+            _slices(js, wide, narrow) +
+            "    err5 = 0.0\n    err3 = 0.0\n    for i in range(hi - lo):\n" + _sum("b", c.B, jb) +
+            "        v = y_[i] + hh * b\n        out[i] = v\n" + _sum("e5", c.E5, e5) + _sum("e3", c.E3, e3) +
+            "        sc = atol + rtol * max(abs(y_[i]), abs(v))\n"
+            "        # components past e_hi are outside the norm: a select, so that their values never enter\n"
+            "        q5 = e5 / sc if i < m else 0.0\n        q3 = e3 / sc if i < m else 0.0\n"
+            "        err5 += q5 * q5\n        err3 += q3 * q3\n"
+            "    return err5, err3\n")
+
+
+def _dense_function(c, wide, narrow) -> str:
+    n = c.N_STAGES
+    js = sorted({j for r in range(4) for j in range(c.N_STAGES_EXTENDED) if c.D[r, j] != 0.0} | {0, n})
+    text = ("\n\n@numba.njit(cache=True)\ndef dense_coefficients(hh, y, ynew, Kw, Kd, F, lo, hi):\n"
+            '    """The 7th-order dense output\'s coefficients F (7 rows) of the step over components [lo, hi)."""\n'
+            "    y_ = y[lo:hi]\n    yn = ynew[lo:hi]\n" + _slices(js, wide, narrow) +
+            "".join(f"    F{r} = F[{r}, lo:hi]\n" for r in range(7)) +
+            "    for i in range(hi - lo):\n        dy = yn[i] - y_[i]\n        F0[i] = dy\n"
+            "        F1[i] = hh * k0[i] - dy\n"
+            f"        F2[i] = 2.0 * dy - hh * (k{n}[i] + k0[i])\n")
+    for r in range(4):
+        jd = [j for j in range(c.N_STAGES_EXTENDED) if c.D[r, j] != 0.0]
+        text += _sum("d", c.D[r], jd) + f"        F{3 + r}[i] = hh * d\n"
+    return text
+
+
+def _quadrature_function(c, wide) -> str:
+    jb = [j for j in range(c.N_STAGES) if c.B[j] != 0.0]
+    text = ""
+    for m in _QUAD_STAGES_M:
+        w = np.array([[f"w{k}{jj}" for jj in range(len(jb))] for k in range(m)])
+        text += (f"\n\n@numba.njit(cache=True)\ndef _quadrature_{m}(wq, Kw, n_dyn, acc, lo, hi):\n"
+                 f'    """acc_k += sum_j wq[k, j] Q_j over Q\'s components [lo, hi), k < {m} (j: the stages of nonzero b)."""\n'
+                 "    n_q = Kw.shape[1] - n_dyn\n")
+        for k in range(m):
+            text += "".join(f"    {w[k, jj]} = wq[{k}, {jj}]\n" for jj in range(len(jb)))
+            text += f"    a{k} = acc[{k} * n_q + lo:{k} * n_q + hi]\n"
+        text += "".join(f"    q{j} = Kw[{wide.index(j)}, n_dyn + lo:n_dyn + hi]\n" for j in jb)
+        text += "    for i in range(hi - lo):\n"
+        for k in range(m):
+            text += f"        s = {w[k, 0]} * q{jb[0]}[i]\n"
+            text += "".join(f"        s = s + {w[k, jj]} * q{j}[i]\n" for jj, j in enumerate(jb) if jj > 0)
+            text += f"        a{k}[i] = a{k}[i] + s\n"
+    text += ("\n\n@numba.njit(cache=True)\ndef quadrature(wq, Kw, n_dyn, acc, lo, hi):\n"
+             '    """The step\'s quadrature into the m = wq.shape[0] blocks of acc (1 or 2), over Q\'s components [lo, hi)."""\n'
+             "    if wq.shape[0] == 1:\n        _quadrature_1(wq, Kw, n_dyn, acc, lo, hi)\n"
+             "    else:\n        _quadrature_2(wq, Kw, n_dyn, acc, lo, hi)\n")
+    return text
+
+
+def tableau_source() -> str:
+    c = _dop853
+    wide, narrow = _rows(c)
+    rows_w = tuple(wide.index(j) if j in wide else -1 for j in range(c.N_STAGES_EXTENDED))
+    rows_n = tuple(narrow.index(j) if j in narrow else -1 for j in range(c.N_STAGES_EXTENDED))
+    jb = [j for j in range(c.N_STAGES) if c.B[j] != 0.0]
+    text = HEADER.format(doc=TABLEAU_DOC) + "import numba\nimport numpy as np\n\n"
+    text += f"#: stage j's row in Kw (-1: in Kd)\nWIDE = np.array({list(rows_w)}, dtype=np.int64)\n"
+    text += f"#: stage j's row in Kd (-1: in Kw)\nNARROW = np.array({list(rows_n)}, dtype=np.int64)\n"
+    text += f"#: rows of Kw and of Kd\nN_WIDE = {len(wide)}\nN_NARROW = {len(narrow)}\n"
+    text += ("#: the stages of nonzero solution weight (the quadrature's), in Kw's order\n"
+             f"QUAD_STAGES = np.array({jb}, dtype=np.int64)\n")
+    text += _stage_functions(c, wide, narrow) + _solution_function(c, wide, narrow)
+    text += _dense_function(c, wide, narrow) + _quadrature_function(c, wide)
+    return text
+
+
 def outputs() -> dict:
     """{path: text} of every generated file."""
     out = {PKG / f: threaded_source(doc, imports, drivers) for f, doc, imports, drivers in THREADED}
     out[PKG / "solve/_compiled.py"] = compiled_source()
+    out[PKG / "solve/_tableau.py"] = tableau_source()
     return out
 
 

@@ -128,7 +128,8 @@ class Model:
         Number of dynamical states, whose stages the compiled DOP853 stores (accumulators follow them).
     kernel : numba function
         ``kernel(tau, y, ydot, args)`` filling ydot in place; in a phase with extra states (``extra(phase) > 0``)
-        it also fills their derivatives y[n_state:].
+        it also fills what follows the n_state dynamical derivatives, by the length of ydot (``quadrature``): with
+        ydot of length n_state, the dynamics alone.
     make_args : callable
         ``make_args(phase) -> args``, the kernel's argument tuple on a segment of that :class:`Phase`.
     extra : callable
@@ -148,6 +149,14 @@ class Model:
         How the parameters move in time (constant by default).
     n_err : int or None
         States in the integrators' error norm (None: n_state).
+    quadrature : callable or None
+        ``quadrature(phase) -> (n_q, spec)`` or None: the phase's extra states are extra(phase) / n_q blocks of n_q,
+        block j the integral of g_j(tau) Q(tau, y[:n_state]), where Q is what the kernel writes after the n_state
+        dynamical derivatives when its ydot has length n_state + n_q, and the weights g_j(tau) are
+        :func:`hmfreduced.model.kernels.quadrature_weights` of ``spec`` (an averaging window's two tapers). The
+        compiled DOP853 then stores Q per stage instead of the 2 n_q tapered derivatives. None (the default, and
+        for a phase without extra states): one block of weight 1, Q the extra states' derivative itself. With a
+        ydot of length n_state + extra(phase) every kernel writes the extra states' whole derivative (CVODE, RK4).
     """
 
     name: str
@@ -163,6 +172,7 @@ class Model:
     threaded: bool = False
     schedule: Schedule = CONSTANT
     n_err: int | None = None
+    quadrature: Callable | None = None
 
     def rhs(self, phase: Phase = WINDOW_OFF):
         """A Python callable f(tau, y, ydot) of the kernel in ``phase`` (for solvers that call back into Python)."""

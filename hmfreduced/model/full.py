@@ -29,13 +29,14 @@ from ..params import Params
 from . import _threaded
 from .contract import CONSTANT, Model, Phase, Schedule
 from .kernels import (
-    accumulate_weights,
+    finish_window,
     force_terms,
     full_rhs_block,
     mean_field,
     mean_field_parts,
     mean_field_total,
     ramped,
+    window_outputs,
 )
 from .parallel import BLOCK, n_blocks
 
@@ -57,34 +58,33 @@ class ForceTerms(NamedTuple):
 
 @numba.njit(cache=True)
 def _rhs(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub):
-    """Right-hand side of Eqs. (4)/(5); with acc=True also the accumulators."""
+    """Right-hand side of Eqs. (4)/(5); with acc also what the window needs after ydot[2N] (by ydot's length:
+    :mod:`hmfreduced.model.kernels`). work: (2, N), sin and cos of the phases."""
     N = gamma.shape[0]
     theta = y[:N]
     p = y[N:2 * N]
-    C, S = mean_field(theta, work[3], work[4])
-    gs, gw = accumulate_weights(tau, tau0, sub_len, n_sub) if acc else (0.0, 0.0)
-    full_rhs_block(tau, theta, p, gamma, Kbar, k, F, C, S, work, ydot, acc, gs, gw, 0, N)
-    if acc:
-        ydot[2 * N + 4 * N] = gs
-        ydot[2 * N + 4 * N + 1 + 4 * N] = gw
+    sn, cn = work[0], work[1]
+    C, S = mean_field(theta, sn, cn)
+    qd, gs, gw = window_outputs(tau, ydot, 2 * N, N, acc, tau0, sub_len, n_sub)
+    full_rhs_block(tau, theta, p, gamma, Kbar, k, F, C, S, sn, cn, ydot, qd, gs, gw, 0, N)
+    finish_window(qd, N, gs, gw)
 
 
 @numba.njit(cache=True)
 def _rhs_threaded(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub):
     """:func:`_rhs` on numba's threads, bitwise the same result: the mean field's blocks, then the oscillators'
-    blocks (forces, derivatives, accumulators), each handed out dynamically (:mod:`hmfreduced.model.parallel`)."""
+    blocks (forces, derivatives, window outputs), each handed out dynamically (:mod:`hmfreduced.model.parallel`)."""
     N = gamma.shape[0]
     theta = y[:N]
     p = y[N:2 * N]
-    part = mean_field_parts(theta, work[3], work[4])
-    _threaded.mean_field_blocks(part.shape[0], (theta, work[3], work[4], part))
+    sn, cn = work[0], work[1]
+    part = mean_field_parts(theta, sn, cn)
+    _threaded.mean_field_blocks(part.shape[0], (theta, sn, cn, part))
     C, S = mean_field_total(part, N)
-    gs, gw = accumulate_weights(tau, tau0, sub_len, n_sub) if acc else (0.0, 0.0)
-    _threaded.full_rhs_blocks(n_blocks(N, BLOCK), (tau, theta, p, gamma, Kbar, k, F, C, S, work, ydot, acc, gs, gw,
+    qd, gs, gw = window_outputs(tau, ydot, 2 * N, N, acc, tau0, sub_len, n_sub)
+    _threaded.full_rhs_blocks(n_blocks(N, BLOCK), (tau, theta, p, gamma, Kbar, k, F, C, S, sn, cn, ydot, qd, gs, gw,
                                                    BLOCK))
-    if acc:
-        ydot[2 * N + 4 * N] = gs
-        ydot[2 * N + 4 * N + 1 + 4 * N] = gw
+    finish_window(qd, N, gs, gw)
 
 
 @numba.njit(cache=True)
@@ -176,7 +176,7 @@ def rhs(tau: float, y: np.ndarray, params: Params) -> np.ndarray:
     if y.shape != (2 * N,):
         raise ValueError(f"state must have shape (2N,) = ({2 * N},), got {y.shape}")
     ydot = np.empty(2 * N)
-    _rhs(float(tau), y, ydot, params.gamma, float(params.Kbar), float(params.k), float(params.F), np.empty((5, N)),
+    _rhs(float(tau), y, ydot, params.gamma, float(params.Kbar), float(params.k), float(params.F), np.empty((2, N)),
          False, 0.0, 1.0, 1)
     return ydot
 
@@ -239,6 +239,14 @@ def window_args(phase: Phase) -> tuple[bool, float, float, int]:
     return True, float(tau0), float(sub_len), int(n_sub)
 
 
+def window_quadrature(phase: Phase, N: int):
+    """A window's quadrature (:attr:`~hmfreduced.model.contract.Model.quadrature`): the two tapers of
+    :mod:`hmfreduced.averaging` weighting the integrands Q (4N + 1 values); None without a window."""
+    if phase.window is None:
+        return None
+    return accumulator_size(N) // 2, np.array(phase.window, dtype=float)
+
+
 def model(params: Params, threaded: bool | None = None, *, schedule: Schedule = CONSTANT) -> Model:
     """The full model, Eqs. (4)/(5) (mot1)/(motn), as a :class:`~hmfreduced.model.contract.Model`.
 
@@ -262,7 +270,7 @@ def model(params: Params, threaded: bool | None = None, *, schedule: Schedule = 
 
     def make_args(phase: Phase):
         sched, gamma_a, gamma_b = holds[phase.hold]
-        return (gamma_a, gamma_b, np.empty(N), sched, np.empty((5, N))) + window_args(phase)
+        return (gamma_a, gamma_b, np.empty(N), sched, np.empty((2, N))) + window_args(phase)
 
     return Model(
         name="full" + schedule.name(), params=params, n_state=2 * N,
@@ -270,5 +278,6 @@ def model(params: Params, threaded: bool | None = None, *, schedule: Schedule = 
         extra=lambda phase: 0 if phase.window is None else accumulator_size(N),
         phases=lambda y: y[..., :N], velocities=lambda y: y[..., N:2 * N],
         initial=lambda initial: initial_state(params, initial),
-        compiled="full_threaded" if threaded else "full", threaded=threaded, schedule=schedule)
+        compiled="full_threaded" if threaded else "full", threaded=threaded, schedule=schedule,
+        quadrature=lambda phase: window_quadrature(phase, N))
 

@@ -1,4 +1,4 @@
-"""Compiled kernels shared by every model: the named force terms, their powers, the accumulators, parameter ramps.
+"""Compiled kernels shared by every model: the named force terms, their powers, the window's integrands, ramps.
 
 The force on oscillator n of Eqs. (4)/(5) (mot1)/(motn) is the sum of three named terms, whose powers are the three
 contributions of Eq. (7) (rate), w_n = w_n^Omega + w_n^Gamma + w_n^F:
@@ -9,17 +9,42 @@ contributions of Eq. (7) (rate), w_n = w_n^Omega + w_n^Gamma + w_n^F:
 * ``F``: the drive F sin(tau - theta_1) on oscillator 1; for n >= 2 the coupling to oscillator 1,
   k sin(theta_1 - theta_n), through which the drive reaches the Omega-set.
 
-:func:`force_terms` evaluates them in O(N) (the mean field expanded with the angle-difference identity: one sin and
-one cos per oscillator). The full model's right-hand side, the reduced models' power integrands (on the
-reconstructed phases) and :func:`accumulate` all call it, so the rates come from the same code that drives the
-dynamics. The accumulator layout is :mod:`hmfreduced.averaging`'s.
+The mean field is expanded with the angle-difference identity, Kbar R sin(Theta - theta_n) = Kbar (S cos theta_n -
+C sin theta_n) with C + i S = R exp(i Theta), so one evaluation costs one sin and one cos per oscillator (O(N)). The
+full model's right-hand side, the reduced models' power integrands (on the reconstructed phases), the ledger's
+works and :func:`force_terms` all run :func:`full_rhs_block`, so the rates come from the code that drives the
+dynamics.
 
-Threads. The mean field's sums over the Omega-set are cut into fixed blocks of
+What a kernel writes beside the dynamics (``qd``, the extra states' part of its output), by its length:
+
+* nothing (0): the dynamics alone (a transient; or a DOP853 stage whose quadrature weight is zero);
+* 3N: the three powers P_n^X = f_n^X theta_n' (the ledger's cumulative works, :mod:`hmfreduced.model.ledger`);
+* 4N + 1 (= :func:`integrand_size`): the averaging window's integrands Q = [P^Omega, P^Gamma, P^F, theta', 1], in
+  the layout of :mod:`hmfreduced.averaging`; the integrator weights them with the two tapers itself
+  (:func:`quadrature_weights`; the compiled DOP853 stores Q per stage and sums once per step);
+* 2 (4N + 1) (= :func:`hmfreduced.averaging.accumulator_size`): the accumulators' derivatives g_s Q and g_w Q, for
+  the integrators that integrate them as ordinary states (CVODE, RK4).
+
+How a kernel is written so that LLVM vectorises it (the pattern for every model's kernel, the variational
+equations' included): sin and cos only through :mod:`hmfreduced.model.sincos` (``sincos_array`` on a block's slices,
+``sincos`` for single angles: branch-free, so its loop is SIMD code; libm's calls are not); element loops run over
+slices, ``a = x[lo:hi]`` and ``for i in range(hi - lo)``, because numba keeps a negative-index wrap-around select on
+``x[n]`` when it cannot prove n >= 0, and that defeats or slows the vector loop; loop bodies branch-free (a scalar
+ternary such as oscillator 1's drive, ``f1 if lo + i == 0 else ...``, becomes a vector select); one loop per block
+computes everything its elements need (forces, derivative, integrands), without per-oscillator intermediate arrays;
+reductions (the mean-field sums) in a separate loop in index order, which LLVM keeps scalar (an ordered sum cannot be
+reordered without fast-math: ~0.6 ns per element, a fraction of the sin/cos pass); never ``fastmath`` in a function
+that calls ``sincos`` (reassociation breaks its range reduction). Check the assembly or time it: bench/README.md.
+
+Threads and determinism. The mean field's sums over the Omega-set are cut into fixed blocks of
 :data:`~hmfreduced.model.parallel.MEAN_FIELD_BLOCK` oscillators in the serial kernel too: each block is summed in
 index order, then the block sums in block order, so the summation order does not depend on the number of threads and
 the threaded kernels (:mod:`hmfreduced.model._threaded`, the same block functions on numba's threads) are bitwise the
-serial ones. No fast-math flags are used, so the compiler may not reorder the sums either. The functions ending in
-``_body`` are the loop bodies those drivers run: ``body(b, args)`` for block b.
+serial ones. Only IEEE additions, multiplications and divisions, each correctly rounded (no fast-math, so no
+contraction into fused multiply-adds): the results are bitwise the same on every x86-64 CPU whatever vector width
+LLVM picks (element-wise code; the sums are scalar). What differs across CPUs is the speed only. (libm's sin/cos,
+which the kernels called before, pick FMA or non-FMA code paths by CPU in glibc, so their last bits could differ.)
+The functions ending in ``_body`` are the loop bodies those drivers run: ``body(b, args)`` for block b.
 
 Parameter ramps. A model's parameters may move in time from a start set (a) to its own (b) along the C-infinity step
 s(tau) of :func:`ramp_fraction` over [t_a, t_a + T]: P(tau) = (1 - s) P_a + s P_b, exact at both ends. The ring-down
@@ -33,14 +58,18 @@ import math
 import numba
 import numpy as np
 
-from ..averaging import taper
+from ..averaging import TERMS, taper
 from .parallel import MEAN_FIELD_BLOCK, block_bounds, n_blocks
+from .sincos import sincos, sincos_array
 
-__all__ = ["force_terms", "accumulate", "mean_field", "ramp_fraction", "blend", "ramped", "terms_block",
-           "accumulate_block", "mean_field_body", "full_rhs_body", "SCHEDULE_SIZE"]
+__all__ = ["force_terms", "mean_field", "mean_field_parts", "mean_field_total", "mean_field_body", "ramp_fraction",
+           "blend", "ramped", "full_rhs_block", "full_rhs_body", "integrand_size", "finish_window", "window_outputs",
+           "accumulate_weights", "quadrature_weights", "SCHEDULE_SIZE"]
 
 #: Layout of a schedule array: [t_a, T, Kbar_a, Kbar_b, k_a, k_b, F_a, F_b] (:func:`ramped`).
 SCHEDULE_SIZE = 8
+#: Blocks of N values in the window's integrands (P^Omega, P^Gamma, P^F, theta'), before their constant 1.
+_Q_BLOCKS = len(TERMS)
 
 
 # ------------------------------------------------------------------ parameter ramps
@@ -92,14 +121,15 @@ def ramped(tau, schedule, gamma_a, gamma_b, gamma_t):
 # ------------------------------------------------------------------ the mean field
 @numba.njit(cache=True)
 def _sincos_block(theta, sn, cn, lo, hi):
-    """sn, cn = sin, cos of theta[lo:hi]; returns (sum of cn, sum of sn) over [lo, hi), in index order."""
+    """sn, cn = sin, cos of theta[lo:hi] (vectorised); returns (sum of cn, sum of sn) over [lo, hi), in index order."""
+    sincos_array(theta[lo:hi], sn[lo:hi], cn[lo:hi])
+    c_ = cn[lo:hi]
+    s_ = sn[lo:hi]
     c = 0.0
     s = 0.0
-    for n in range(lo, hi):
-        sn[n] = np.sin(theta[n])
-        cn[n] = np.cos(theta[n])
-        c += cn[n]
-        s += sn[n]
+    for i in range(hi - lo):
+        c += c_[i]
+        s += s_[i]
     return c, s
 
 
@@ -116,8 +146,7 @@ def mean_field_body(b, args):
 @numba.njit(cache=True)
 def mean_field_parts(theta, sn, cn):
     """sin, cos of oscillator 1 into sn[0], cn[0], and the block-sum array for the Omega-set's blocks."""
-    sn[0] = np.sin(theta[0])
-    cn[0] = np.cos(theta[0])
+    sn[0], cn[0] = sincos(theta[0])
     return np.empty((n_blocks(theta.shape[0] - 1, MEAN_FIELD_BLOCK), 2))
 
 
@@ -144,51 +173,124 @@ def mean_field(theta, sn, cn):
     return mean_field_total(part, theta.shape[0])
 
 
-# ------------------------------------------------------------------ force terms and their powers
+# ------------------------------------------------------------------ force terms, derivative, integrands
 @numba.njit(cache=True)
-def terms_block(tau, theta, p, gamma, Kbar, k, F, C, S, fO, fG, fF, sn, cn, lo, hi):
-    """The three force terms of oscillators [lo, hi), given the mean field C, S and sn, cn."""
-    # Kbar R sin(Theta - theta_n) = Kbar (R sin Theta cos theta_n - R cos Theta sin theta_n)
-    for n in range(lo, hi):
-        fO[n] = Kbar * (S * cn[n] - C * sn[n])
-        fG[n] = -gamma[n] * p[n]
-    if lo == 0:
-        fF[0] = F * np.sin(tau - theta[0])
+def integrand_size(N):
+    """Length of the window's integrands Q = [P^Omega, P^Gamma, P^F, theta' (N each), 1]: half the accumulators."""
+    return _Q_BLOCKS * N + 1
+
+
+@numba.njit(cache=True, inline="always")
+def _terms(Kbar, k, C, S, s1, c1, f1, first, s, c, g, v):
+    """The three force terms (f^Omega, f^Gamma, f^F) of one oscillator; ``first``: it is oscillator 1 (drive f1)."""
+    fO = Kbar * (S * c - C * s)
+    fG = -g * v
+    fF = k * (s1 * c - c1 * s)
+    return fO, fG, f1 if first else fF
+
+
+@numba.njit(cache=True)
+def full_rhs_block(tau, theta, p, gamma, Kbar, k, F, C, S, sn, cn, yd, qd, gs, gw, lo, hi):
+    """Eqs. (4)/(5) (mot1)/(motn) for oscillators [lo, hi), given the mean field C, S and sn, cn of every phase.
+
+    yd (length >= 2N) receives [theta', theta''] at [lo, hi) and [N + lo, N + hi); qd the extra states' part by its
+    length (module docstring): nothing, the three powers, the window's integrands Q or the tapered blocks g_s Q,
+    g_w Q (gs, gw: the tapers at tau). The constant entries of Q are :func:`finish_window`'s.
+    """
+    N = theta.shape[0]
+    m = hi - lo
+    nq = qd.shape[0]
+    if nq != 0 and nq != 3 * N and nq != integrand_size(N) and nq != 2 * integrand_size(N):
+        raise ValueError("full_rhs_block: the extra states' output has none of the lengths 0, 3N, 4N + 1, 8N + 2")
     s1 = sn[0]
     c1 = cn[0]
-    for n in range(max(lo, 1), hi):
-        fF[n] = k * (s1 * cn[n] - c1 * sn[n])
+    f1 = F * sincos(tau - theta[0])[0]
+    s_, c_, g_, v_ = sn[lo:hi], cn[lo:hi], gamma[lo:hi], p[lo:hi]
+    d1, d2 = yd[lo:hi], yd[N + lo:N + hi]
+    if nq == 0:
+        for i in range(m):
+            fO, fG, fF = _terms(Kbar, k, C, S, s1, c1, f1, lo + i == 0, s_[i], c_[i], g_[i], v_[i])
+            d1[i] = v_[i]
+            d2[i] = (fO + fG) + fF
+        return
+    qO, qG, qF = qd[lo:hi], qd[N + lo:N + hi], qd[2 * N + lo:2 * N + hi]
+    for i in range(m):
+        v = v_[i]
+        fO, fG, fF = _terms(Kbar, k, C, S, s1, c1, f1, lo + i == 0, s_[i], c_[i], g_[i], v)
+        d1[i] = v
+        d2[i] = (fO + fG) + fF
+        qO[i] = fO * v
+        qG[i] = fG * v
+        qF[i] = fF * v
+    if nq > 3 * N:
+        qd[3 * N + lo:3 * N + hi] = v_
+    if nq == 2 * integrand_size(N):
+        _taper_block(qd, integrand_size(N), gs, gw, lo, hi)
+
+
+@numba.njit(cache=True)
+def _taper_block(qd, B, gs, gw, lo, hi):
+    """The two tapered blocks from the integrands in qd[:B]: qd[B + j] = gw Q_j, then qd[j] = gs Q_j (j in the
+    oscillators' four blocks [lo, hi))."""
+    N = (B - 1) // _Q_BLOCKS
+    for j in range(_Q_BLOCKS):
+        q = qd[j * N + lo:j * N + hi]
+        w = qd[B + j * N + lo:B + j * N + hi]
+        for i in range(hi - lo):
+            w[i] = gw * q[i]
+            q[i] = gs * q[i]
+
+
+@numba.njit(cache=True)
+def full_rhs_body(b, args):
+    """Block b of :func:`full_rhs_block`; args as its arguments but lo, hi, then the block length."""
+    tau, theta, p, gamma, Kbar, k, F, C, S, sn, cn, yd, qd, gs, gw, block = args
+    lo, hi = block_bounds(b, block, 0, theta.shape[0])
+    full_rhs_block(tau, theta, p, gamma, Kbar, k, F, C, S, sn, cn, yd, qd, gs, gw, lo, hi)
+
+
+@numba.njit(cache=True)
+def window_outputs(tau, ydot, offset, N, acc, tau0, sub_len, n_sub):
+    """(qd, gs, gw): the part of ydot after ``offset`` that a window's kernel fills, and the tapers if it is tapered.
+
+    Without acc, or with a ydot of length ``offset`` (a DOP853 stage that needs no integrands), qd is empty.
+    """
+    qd = ydot[offset:] if acc else ydot[offset:offset]
+    if qd.shape[0] == 2 * integrand_size(N):
+        gs, gw = accumulate_weights(tau, tau0, sub_len, n_sub)
+        return qd, gs, gw
+    return qd, 0.0, 0.0
+
+
+@numba.njit(cache=True)
+def finish_window(qd, N, gs, gw):
+    """The constant entries of the window's output: Q's 1, or the tapers themselves in the tapered blocks."""
+    B = integrand_size(N)
+    if qd.shape[0] == B:
+        qd[B - 1] = 1.0
+    elif qd.shape[0] == 2 * B:
+        qd[B - 1] = gs
+        qd[2 * B - 1] = gw
 
 
 @numba.njit(cache=True)
 def force_terms(tau, theta, p, gamma, Kbar, k, F, fO, fG, fF, sn, cn):
     """Fill fO, fG, fF (shape (N,)) with the three force terms; sn, cn are work arrays of shape (N,).
 
-    theta, p : phases and velocities, shape (N,), index 0 = oscillator 1.
+    theta, p : phases and velocities, shape (N,), index 0 = oscillator 1. The terms are the powers of
+    :func:`full_rhs_block` divided by theta' (computed here with theta' = 1).
     """
+    N = theta.shape[0]
     C, S = mean_field(theta, sn, cn)
-    terms_block(tau, theta, p, gamma, Kbar, k, F, C, S, fO, fG, fF, sn, cn, 0, theta.shape[0])
+    q = np.empty(3 * N)
+    full_rhs_block(tau, theta, np.ones(N), gamma, Kbar, k, F, C, S, sn, cn, np.empty(2 * N), q, 0.0, 0.0, 0, N)
+    fO[:] = q[:N]
+    fF[:] = q[2 * N:]
+    for n in range(N):
+        fG[n] = -gamma[n] * p[n]
 
 
-@numba.njit(cache=True)
-def accumulate_block(gs, gw, p, fO, fG, fF, ydot, offset, lo, hi):
-    """Accumulator derivatives of oscillators [lo, hi) for the taper weights gs (sub-window) and gw (whole)."""
-    N = p.shape[0]
-    B = 4 * N + 1
-    for n in range(lo, hi):
-        pO = fO[n] * p[n]
-        pG = fG[n] * p[n]
-        pF = fF[n] * p[n]
-        ydot[offset + n] = gs * pO
-        ydot[offset + N + n] = gs * pG
-        ydot[offset + 2 * N + n] = gs * pF
-        ydot[offset + 3 * N + n] = gs * p[n]
-        ydot[offset + B + n] = gw * pO
-        ydot[offset + B + N + n] = gw * pG
-        ydot[offset + B + 2 * N + n] = gw * pF
-        ydot[offset + B + 3 * N + n] = gw * p[n]
-
-
+# ------------------------------------------------------------------ the tapers
 @numba.njit(cache=True)
 def accumulate_weights(tau, tau0, sub_len, n_sub):
     """(g_s, g_w): the sub-window and the whole-window taper weights at tau (:mod:`hmfreduced.averaging`)."""
@@ -196,38 +298,10 @@ def accumulate_weights(tau, tau0, sub_len, n_sub):
 
 
 @numba.njit(cache=True)
-def accumulate(tau, p, fO, fG, fF, ydot, offset, tau0, sub_len, n_sub):
-    """Accumulator derivatives at ydot[offset:], in the layout of :mod:`hmfreduced.averaging`.
-
-    Two blocks of 4N + 1: g P^Omega, g P^Gamma, g P^F, g theta' (each (N,)) and g itself, first with the sub-window
-    taper g_s (n_sub bumps of length sub_len from tau0), then with the whole-window taper g_w (one bump over
-    [tau0, tau0 + n_sub sub_len]). They depend on the dynamical state only, never on the accumulators (the compiled
-    DOP853 relies on this to skip their stage vectors).
-    """
-    N = p.shape[0]
-    gs, gw = accumulate_weights(tau, tau0, sub_len, n_sub)
-    accumulate_block(gs, gw, p, fO, fG, fF, ydot, offset, 0, N)
-    ydot[offset + 4 * N] = gs
-    ydot[offset + 4 * N + 1 + 4 * N] = gw
-
-
-# ------------------------------------------------------------------ the full model, block by block
-@numba.njit(cache=True)
-def full_rhs_block(tau, theta, p, gamma, Kbar, k, F, C, S, work, ydot, acc, gs, gw, lo, hi):
-    """Eqs. (4)/(5) for oscillators [lo, hi): force terms, d(theta, theta')/dtau and, with acc, the accumulators."""
-    N = theta.shape[0]
-    fO, fG, fF, sn, cn = work[0], work[1], work[2], work[3], work[4]
-    terms_block(tau, theta, p, gamma, Kbar, k, F, C, S, fO, fG, fF, sn, cn, lo, hi)
-    for n in range(lo, hi):
-        ydot[n] = p[n]
-        ydot[N + n] = fO[n] + fG[n] + fF[n]
-    if acc:
-        accumulate_block(gs, gw, p, fO, fG, fF, ydot, 2 * N, lo, hi)
-
-
-@numba.njit(cache=True)
-def full_rhs_body(b, args):
-    """Block b of the full model's right-hand side (:func:`full_rhs_block`); args as its arguments but lo, hi."""
-    tau, theta, p, gamma, Kbar, k, F, C, S, work, ydot, acc, gs, gw, block = args
-    lo, hi = block_bounds(b, block, 0, theta.shape[0])
-    full_rhs_block(tau, theta, p, gamma, Kbar, k, F, C, S, work, ydot, acc, gs, gw, lo, hi)
+def quadrature_weights(t, spec, g, col):
+    """The weights of the extra states' blocks at t into g[:, col]: spec = [tau0, sub_len, n_sub] of a window (the
+    two tapers, :func:`accumulate_weights`), or empty (one block of plain integrals: weight 1)."""
+    if spec.shape[0] == 0:
+        g[0, col] = 1.0
+    else:
+        g[0, col], g[1, col] = accumulate_weights(t, spec[0], spec[1], int(spec[2]))

@@ -22,15 +22,14 @@ extra states beside the dynamics (no dense storage is needed): :func:`model` wra
 
 from __future__ import annotations
 
-import math
-
 import numba
 import numpy as np
 
 from ..params import Params
 from . import full, reduced
 from .contract import CONSTANT, Model, Schedule
-from .kernels import blend, force_terms, ramped
+from .kernels import blend, full_rhs_block, mean_field, ramped
+from .sincos import sincos
 
 __all__ = ["potential", "energy", "reduced_energy", "model", "LEDGER_KINDS"]
 
@@ -110,22 +109,21 @@ def reduced_energy(y, N: int, Kbar: float) -> dict:
 # ------------------------------------------------------------------------------ ledger kernels
 @numba.njit(cache=True)
 def full_kernel(tau, y, ydot, args):
-    """The full model's kernel, then the powers of its three named terms into ydot[2N:5N]."""
-    dyn, gamma_a, gamma_b, gamma_t, sched, work = args
-    full.kernel(tau, y, ydot, dyn)
+    """The full model's right-hand side and, when ydot holds them (length >= 5N), the powers of its three named terms
+    into ydot[2N:5N]: one pass (:func:`hmfreduced.model.kernels.full_rhs_block`). args = (the full kernel's args,)."""
+    gamma_a, gamma_b, gamma_t, sched, work = args[0][:5]
     N = gamma_a.shape[0]
     _, gamma, Kbar, k, F = ramped(tau, sched, gamma_a, gamma_b, gamma_t)
-    force_terms(tau, y[:N], y[N:2 * N], gamma, Kbar, k, F, work[0], work[1], work[2], work[3], work[4])
-    for n in range(N):
-        p = y[N + n]
-        ydot[2 * N + n] = work[0][n] * p
-        ydot[3 * N + n] = work[1][n] * p
-        ydot[4 * N + n] = work[2][n] * p
+    theta, p = y[:N], y[N:2 * N]
+    C, S = mean_field(theta, work[0], work[1])
+    qd = ydot[2 * N:5 * N] if ydot.shape[0] >= 5 * N else ydot[2 * N:2 * N]
+    full_rhs_block(tau, theta, p, gamma, Kbar, k, F, C, S, work[0], work[1], ydot, qd, 0.0, 0.0, 0, N)
 
 
 @numba.njit(cache=True)
 def reduced_kernel(tau, y, ydot, args):
-    """The reduced model's kernel, then its per-oscillator powers (module docstring) into ydot[2N+2:5N+2]."""
+    """The reduced model's kernel, then (when ydot holds them) its per-oscillator powers (module docstring) into
+    ydot[2N+2:5N+2]."""
     dyn, gamma_a, gamma_b, gamma_t, sched, gmean_ab = args
     reduced.kernel(tau, y, ydot, dyn)
     s, gamma, Kbar, k, F = ramped(tau, sched, gamma_a, gamma_b, gamma_t)
@@ -133,17 +131,19 @@ def reduced_kernel(tau, y, ydot, args):
     N = gamma.shape[0]
     M = N + 1
     o = 2 * M
+    if ydot.shape[0] < o + 3 * N:
+        return
     th1, Th, v1, V = y[0], y[1], y[M], y[M + 1]
-    ydot[o] = Kbar * math.sin(Th - th1) * v1
+    ydot[o] = Kbar * sincos(Th - th1)[0] * v1
     ydot[o + N] = -gamma[0] * v1 * v1
-    ydot[o + 2 * N] = F * math.sin(tau - th1) * v1
-    pF = k * math.sin(th1 - Th) * V
-    for n in range(1, N):
-        e = y[1 + n]
-        de = y[M + 1 + n]
-        ydot[o + n] = -Kbar * e * de
-        ydot[o + N + n] = -gmean * V * V - gamma[n] * de * de - (gamma[n] - gmean) * V * de
-        ydot[o + 2 * N + n] = pF
+    ydot[o + 2 * N] = F * sincos(tau - th1)[0] * v1
+    pF = k * sincos(th1 - Th)[0] * V
+    e, de, g = y[2:M], y[M + 2:2 * M], gamma[1:N]
+    wO, wG, wF = ydot[o + 1:o + N], ydot[o + N + 1:o + 2 * N], ydot[o + 2 * N + 1:o + 3 * N]
+    for i in range(N - 1):
+        wO[i] = -Kbar * e[i] * de[i]
+        wG[i] = -gmean * V * V - g[i] * de[i] * de[i] - (g[i] - gmean) * V * de[i]
+        wF[i] = pF
 
 
 def model(params: Params, which: str = "full", *, schedule: Schedule = CONSTANT) -> Model:
@@ -172,11 +172,13 @@ def model(params: Params, which: str = "full", *, schedule: Schedule = CONSTANT)
     else:
         raise ValueError(f"which must be 'full' or 'reduced', got {which!r}")
     start = params if schedule.start is None else schedule.start
-    tail = (np.empty((5, N)),) if which == "full" else (np.array([start.gamma_mean, params.gamma_mean]),)
+    gmean_ab = np.array([start.gamma_mean, params.gamma_mean])
 
     def make_args(phase):
+        if which == "full":
+            return (base.make_args(phase),)
         sched, gamma_a, gamma_b = schedule.arrays(params, phase.hold)
-        return (base.make_args(phase), gamma_a, gamma_b, np.empty(N), sched) + tail
+        return (base.make_args(phase), gamma_a, gamma_b, np.empty(N), sched, gmean_ab)
 
     return Model(name=base.name + " with ledger", params=params, n_state=base.n_state, kernel=kern,
                  make_args=make_args, extra=lambda phase: 3 * N, phases=base.phases,

@@ -32,7 +32,7 @@ exactly (C is the force that keeps the mean of the deviations at zero); dropped:
 third moment <eps^3>, the cubic terms of Kbar R sin(Theta_Z - theta_n)).
 
 The rates are computed exactly as for the full
-model (:func:`hmfreduced.kernels.force_terms` and the same accumulators) on the reconstructed phases
+model (:func:`hmfreduced.model.kernels.full_rhs_block` and the same window outputs) on the reconstructed phases
 theta_n = Theta + epsilon_n - <epsilon>, so reduced and full numerics differ only by their dynamics.
 The mean deviation is removed because Theta is the mean phase <theta> by definition, while (mea)
 keeps sum_n epsilon_n = 0 only to O(sigma_gamma^2): its oscillation at the forcing frequency,
@@ -51,13 +51,77 @@ import numpy as np
 from ..averaging import accumulator_size
 from ..params import Params
 from .contract import CONSTANT, Model, Phase, Schedule
-from .full import window_args
-from .kernels import accumulate, blend, force_terms, ramped
+from .full import window_args, window_quadrature
+from .kernels import blend, finish_window, full_rhs_block, mean_field, ramped, window_outputs
+from .sincos import sincos
 
 __all__ = ["FORMS", "model", "rhs", "to_reduced_state", "two_body_rhs", "two_body_jac", "linearised_rhs",
            "linearised_jac", "deviation_rhs", "two_body_args"]
 
 FORMS = ("two-body", "linearised", "second-order")
+
+
+@numba.njit(cache=True)
+def _deviations(y, ydot, gamma, Kbar, gmean, V, M):
+    """(mea) for the Omega-set's deviations: ydot[M+2:2M] from eps_n, eps_n' (vectorised over slices)."""
+    N = gamma.shape[0]
+    e, de, g, out = y[2:M], y[M + 2:2 * M], gamma[1:N], ydot[M + 2:2 * M]
+    for i in range(N - 1):
+        out[i] = -Kbar * e[i] - g[i] * de[i] - (g[i] - gmean) * V
+
+
+@numba.njit(cache=True)
+def _second_order(tau, y, ydot, gamma, Kbar, k, F, gmean, M):
+    """The O(sigma_gamma^2) reduction (module docstring) into ydot[M:2M]."""
+    N = gamma.shape[0]
+    th1, Th, v1, V = y[0], y[1], y[M], y[M + 1]
+    e, de, g, out = y[2:M], y[M + 2:2 * M], gamma[1:N], ydot[M + 2:2 * M]
+    # O(sigma_gamma^2): the Omega-set moments m2 = <eps^2> (R = 1 - m2/2, <cos eps> = R) and the
+    # friction-velocity correlation C = <(gamma_n - <gamma>) eps_n'>
+    m2 = 0.0
+    C = 0.0
+    for i in range(N - 1):
+        m2 += e[i] * e[i]
+        C += (g[i] - gmean) * de[i]
+    m2 /= N - 1
+    C /= N - 1
+    R = 1.0 - 0.5 * m2
+    s1, c1 = sincos(th1 - Th)
+    ydot[M] = -Kbar * R * s1 - gamma[0] * v1 + F * sincos(tau - th1)[0]
+    ydot[M + 1] = -gmean * V - C + k * R * s1
+    for i in range(N - 1):
+        ei = e[i]
+        out[i] = (-Kbar * ei - g[i] * de[i] - (g[i] - gmean) * V + C - k * c1 * ei - 0.5 * k * s1 * (ei * ei - m2))
+
+
+@numba.njit(cache=True)
+def _window(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub, M):
+    """The window's outputs after ydot[2M] (:mod:`hmfreduced.model.kernels`), computed exactly as for the full model
+    on the reconstructed phases theta_n = Theta + eps_n - <eps> and velocities (module docstring)."""
+    N = gamma.shape[0]
+    qd, gs, gw = window_outputs(tau, ydot, 2 * M, N, acc, tau0, sub_len, n_sub)
+    if qd.shape[0] == 0:
+        return
+    theta, p, sn, cn, yd = work[:N], work[N:2 * N], work[2 * N:3 * N], work[3 * N:4 * N], work[4 * N:6 * N]
+    e, de = y[2:M], y[M + 2:2 * M]
+    # theta_n = Theta + eps_n - <eps>: Theta is the mean phase <theta> by definition, so the
+    # reconstruction keeps sum_n eps_n = 0, which (mea) conserves only to O(sigma_gamma^2)
+    e_mean = 0.0
+    v_mean = 0.0
+    for i in range(N - 1):
+        e_mean += e[i]
+        v_mean += de[i]
+    e_mean /= N - 1
+    v_mean /= N - 1
+    theta[0] = y[0]
+    p[0] = y[M]
+    th, pv, Th, V = theta[1:], p[1:], y[1], y[M + 1]
+    for i in range(N - 1):
+        th[i] = Th + e[i] - e_mean
+        pv[i] = V + de[i] - v_mean
+    C, S = mean_field(theta, sn, cn)
+    full_rhs_block(tau, theta, p, gamma, Kbar, k, F, C, S, sn, cn, yd, qd, gs, gw, 0, N)
+    finish_window(qd, N, gs, gw)
 
 
 @numba.njit(cache=True)
@@ -68,56 +132,20 @@ def _rhs(tau, y, ydot, gamma, Kbar, k, F, gmean, form, work, acc, tau0, sub_len,
     Th = y[1]
     v1 = y[M]
     V = y[M + 1]
-    for i in range(M):
-        ydot[i] = y[M + i]
+    ydot[:M] = y[M:2 * M]
     if form == _SECOND:
-        # O(sigma_gamma^2): the Omega-set moments m2 = <eps^2> (R = 1 - m2/2, <cos eps> = R) and the
-        # friction-velocity correlation C = <(gamma_n - <gamma>) eps_n'>
-        m2 = 0.0
-        C = 0.0
-        for n in range(1, N):
-            m2 += y[1 + n] * y[1 + n]
-            C += (gamma[n] - gmean) * y[M + 1 + n]
-        m2 /= N - 1
-        C /= N - 1
-        R = 1.0 - 0.5 * m2
-        s1 = np.sin(th1 - Th)
-        c1 = np.cos(th1 - Th)
-        ydot[M] = -Kbar * R * s1 - gamma[0] * v1 + F * np.sin(tau - th1)
-        ydot[M + 1] = -gmean * V - C + k * R * s1
-        for n in range(1, N):
-            e = y[1 + n]
-            ydot[M + 1 + n] = (-Kbar * e - gamma[n] * y[M + 1 + n] - (gamma[n] - gmean) * V + C
-                               - k * c1 * e - 0.5 * k * s1 * (e * e - m2))
+        _second_order(tau, y, ydot, gamma, Kbar, k, F, gmean, M)
     else:
         if form == _LINEAR:
             # (m1r1) with eta = tau - theta_1, eta'' = -theta_1'', eta' - 1 = -theta_1'
-            ydot[M] = -Kbar * np.sin(tau - Th) - gamma[0] * v1 + F * (tau - th1)
-            ydot[M + 1] = -gmean * V + k * np.sin(tau - Th)                             # (mnr1)
+            s = sincos(tau - Th)[0]
+            ydot[M] = -Kbar * s - gamma[0] * v1 + F * (tau - th1)
+            ydot[M + 1] = -gmean * V + k * s                                                   # (mnr1)
         else:
-            ydot[M] = Kbar * np.sin(Th - th1) - gamma[0] * v1 + F * np.sin(tau - th1)     # (m1a)
-            ydot[M + 1] = -gmean * V + k * np.sin(th1 - Th)                             # (mna)
-        for n in range(1, N):
-            ydot[M + 1 + n] = -Kbar * y[1 + n] - gamma[n] * y[M + 1 + n] - (gamma[n] - gmean) * V   # (mea)
-    if acc:
-        theta = work[5]
-        p = work[6]
-        # theta_n = Theta + eps_n - <eps>: Theta is the mean phase <theta> by definition, so the
-        # reconstruction keeps sum_n eps_n = 0, which (mea) conserves only to O(sigma_gamma^2)
-        e_mean = 0.0
-        v_mean = 0.0
-        for n in range(1, N):
-            e_mean += y[1 + n]
-            v_mean += y[M + 1 + n]
-        e_mean /= N - 1
-        v_mean /= N - 1
-        theta[0] = th1
-        p[0] = v1
-        for n in range(1, N):
-            theta[n] = Th + y[1 + n] - e_mean
-            p[n] = V + y[M + 1 + n] - v_mean
-        force_terms(tau, theta, p, gamma, Kbar, k, F, work[0], work[1], work[2], work[3], work[4])
-        accumulate(tau, p, work[0], work[1], work[2], ydot, 2 * M, tau0, sub_len, n_sub)
+            ydot[M] = Kbar * sincos(Th - th1)[0] - gamma[0] * v1 + F * sincos(tau - th1)[0]      # (m1a)
+            ydot[M + 1] = -gmean * V + k * sincos(th1 - Th)[0]                                 # (mna)
+        _deviations(y, ydot, gamma, Kbar, gmean, V, M)                                         # (mea)
+    _window(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub, M)
 
 
 @numba.njit(cache=True)
@@ -149,7 +177,7 @@ def rhs(tau: float, y: np.ndarray, params: Params, form: str = "two-body") -> np
         raise ValueError(f"reduced state must have shape (2N+2,) = ({2 * N + 2},), got {y.shape}")
     ydot = np.empty(2 * N + 2)
     _rhs(float(tau), y, ydot, params.gamma, float(params.Kbar), float(params.k), float(params.F),
-         float(params.gamma_mean), code, np.empty((7, N)), False, 0.0, 1.0, 1)
+         float(params.gamma_mean), code, np.empty(6 * N), False, 0.0, 1.0, 1)
     return ydot
 
 
@@ -211,7 +239,7 @@ def model(params: Params, form: str = "two-body", *, schedule: Schedule = CONSTA
 
     def make_args(phase: Phase):
         sched, gamma_a, gamma_b = holds[phase.hold]
-        return (gamma_a, gamma_b, np.empty(N), sched, gmean_ab, int(code), np.empty((7, N))) + window_args(phase)
+        return (gamma_a, gamma_b, np.empty(N), sched, gmean_ab, int(code), np.empty(6 * N)) + window_args(phase)
 
     def phases(y):
         y = np.asarray(y)
@@ -226,7 +254,7 @@ def model(params: Params, form: str = "two-body", *, schedule: Schedule = CONSTA
     return Model(name=f"reduced ({form})" + schedule.name(), params=params, n_state=2 * M, kernel=kernel,
                  make_args=make_args, extra=lambda phase: 0 if phase.window is None else accumulator_size(N),
                  phases=phases, velocities=velocities, initial=lambda spec: _initial(params, spec),
-                 compiled="reduced", schedule=schedule)
+                 compiled="reduced", schedule=schedule, quadrature=lambda phase: window_quadrature(phase, N))
 
 
 # --------------------------------------------------------------------------- parameter-level API

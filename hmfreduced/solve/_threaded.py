@@ -10,7 +10,7 @@ import numba
 import numpy as np
 
 from ..model.parallel import fetch_add, lanes
-from ._blocks import accept_body, after_stage_body, dense_body, err_body, stage_body
+from ._blocks import accept_body, dense_body, solution_body, stage_body
 
 
 @numba.njit(cache=True, parallel=True)
@@ -26,27 +26,15 @@ def stage_blocks(nb, args):
 
 
 @numba.njit(cache=True, parallel=True)
-def after_stage_blocks(nb, args):
-    """after_stage_body(b, args) for every block b in [0, nb), the blocks handed out dynamically to numba's threads."""
+def solution_blocks(nb, args):
+    """solution_body(b, args) for every block b in [0, nb), the blocks handed out dynamically to numba's threads."""
     counter = np.zeros(1, np.int64)
     for _lane in numba.prange(lanes(nb)):
         while True:
             b = fetch_add(counter, 0)
             if b >= nb:
                 break
-            after_stage_body(b, args)
-
-
-@numba.njit(cache=True, parallel=True)
-def err_blocks(nb, args):
-    """err_body(b, args) for every block b in [0, nb), the blocks handed out dynamically to numba's threads."""
-    counter = np.zeros(1, np.int64)
-    for _lane in numba.prange(lanes(nb)):
-        while True:
-            b = fetch_add(counter, 0)
-            if b >= nb:
-                break
-            err_body(b, args)
+            solution_body(b, args)
 
 
 @numba.njit(cache=True, parallel=True)

@@ -27,11 +27,13 @@ import numpy as np
 
 from .. import _io, _numba_cache
 from ..averaging import accumulator_size
+from ..model.kernels import quadrature_weights
+from ..model.sincos import LIMIT as SINCOS_LIMIT
 from . import steppers
 from ._compiled import STEPPERS
 
 __all__ = ["METHOD_TABLE", "METHODS", "DEFAULT_METHOD", "SolverError", "memory_estimate", "check_memory",
-           "BASELINE_BYTES", "INTERRUPT", "check_interrupt"]
+           "BASELINE_BYTES", "INTERRUPT", "check_interrupt", "phase_extent", "PHASE_LIMIT_MARGIN"]
 
 TWO_PI = 2.0 * math.pi
 # Work per compiled chunk (state components x stages) before control returns to Python: ~0.1-0.5 s, so that
@@ -45,6 +47,10 @@ DEFAULT_ATOL = 1e-12
 
 #: Set by the runner's SIGINT handler (Ctrl-C): the adapters stop within a compiled chunk.
 INTERRUPT = threading.Event()
+#: A failure is blamed on the kernels' sin/cos range (|x| <= model.sincos.LIMIT, NaN beyond) when a phase, or tau minus
+#: a phase, is within this fraction of the limit: 1.3e4 rad, far more than the phases move between the state an
+#: adapter last saw and the failing step (|theta'| times an output interval: < 1e3 here), far less than the limit.
+PHASE_LIMIT_MARGIN = 1e-3
 
 
 class SolverError(RuntimeError):
@@ -66,7 +72,7 @@ class _Method:
     DEFAULTS: dict = {}
 
     def __init__(self, model, phase, options, n_out: int):
-        self.model, self.options, self.n_out = model, options, int(n_out)
+        self.model, self.phase, self.options, self.n_out = model, phase, options, int(n_out)
         self.args = model.make_args(phase)
         self.nsteps = self.nrejected = self.nfev = 0
 
@@ -75,8 +81,21 @@ class _Method:
         """The last step size (what a continuation goes on with); 0 if the method has none to give."""
         return 0.0
 
-    def fail(self, t, what: str, advice: str):
+    def fail(self, t, what: str, advice: str, y=None):
+        """SolverError with what happened and what to change; a state y near the sin/cos range gets that advice."""
+        extent = phase_extent(self.model, t, y) if y is not None else 0.0
+        if extent >= SINCOS_LIMIT * (1.0 - PHASE_LIMIT_MARGIN):
+            advice = (f"the phases are unwrapped and reached |theta| or |tau - theta| = {extent:.4g}, the end of the "
+                      f"kernels' sin/cos range (|x| <= {SINCOS_LIMIT:.3g}); start the run with tau and the phases "
+                      f"reduced mod 2 pi (that changes no force), or split it")
         raise SolverError(f"{self.name} failed at tau={t:.6g} ({what}): {advice}")
+
+    def check_finite(self, t, y):
+        """SolverError if an output state is not finite: the extra states (a window's accumulators) are outside the
+        error norm, so without this check they could turn to NaN rates silently."""
+        if not np.all(np.isfinite(y)):
+            where = "extra states" if np.all(np.isfinite(y[:self.model.n_state])) else "state"
+            self.fail(t, f"non-finite {where}", "check the parameters and the initial state", y)
 
     @classmethod
     def describe(cls, settings: dict) -> str:
@@ -89,8 +108,9 @@ class _Method:
         return float(settings["rtol"])
 
     @classmethod
-    def work_vectors(cls, n_dyn: int, n: int) -> float:
-        """Float64 vectors of length ~1 the method allocates for n states, n_dyn of them dynamical."""
+    def work_vectors(cls, n_dyn: int, n: int, dense: bool = False) -> float:
+        """Float64 vectors of length ~1 the method allocates for n states, n_dyn of them dynamical (dense: with
+        trajectory samples)."""
         raise NotImplementedError
 
 
@@ -112,6 +132,8 @@ class _Compiled(_Method):
         out = np.empty((len(times), self.y.shape[0]))
         s_out = np.empty((len(samples), self.n_out))
         samples = np.ascontiguousarray(samples, dtype=float)
+        if samples.size:
+            self._with_samples()
         i_s = 0
         stats = self.work.stats
         for i, t_stop in enumerate(times):
@@ -123,10 +145,34 @@ class _Compiled(_Method):
                 if status == 0:
                     break
                 if status < 0:
-                    self.fail(self.t, steppers.STATUS_TEXT[status], self.advice(status))
+                    self.fail(self.t, steppers.STATUS_TEXT[status], self.advice(status), self.y)
+            self.check_finite(self.t, self.y)
             out[i] = self.y
         self.nsteps, self.nrejected, self.nfev = (int(v) for v in stats)
         return out, s_out
+
+
+def phase_extent(model, t: float, y) -> float:
+    """The largest |theta_n| or |t - theta_n| of a model's state y: what the kernels take sin and cos of (up to the
+    differences of phases, which are smaller)."""
+    theta = np.asarray(model.phases(np.asarray(y, dtype=float)[:model.n_state]), dtype=float)
+    if not np.all(np.isfinite(theta)):
+        return 0.0
+    return float(max(np.max(np.abs(theta)), np.max(np.abs(t - theta))))
+
+
+def _quadrature(model, phase, n_extra: int) -> tuple[int, np.ndarray]:
+    """(n_q, spec) of the extra states' quadrature for the compiled DOP853: the model's
+    (:attr:`~hmfreduced.model.contract.Model.quadrature`) or one block of weight 1; (0, []) without extra states."""
+    if n_extra == 0:
+        return 0, np.zeros(0)
+    q = model.quadrature(phase) if model.quadrature is not None else None
+    if q is None:
+        return n_extra, np.zeros(0)
+    n_q, spec = q
+    if n_extra % n_q or n_extra // n_q > 2:
+        raise ValueError(f"{model.name}: {n_extra} extra states are not one or two quadrature blocks of {n_q}")
+    return int(n_q), np.asarray(spec, dtype=float)
 
 
 class _Dop853(_Compiled):
@@ -135,22 +181,25 @@ class _Dop853(_Compiled):
     DEFAULTS = {"rtol": DEFAULT_RTOL, "atol": DEFAULT_ATOL, "max_steps": DEFAULT_MAX_STEPS}
 
     def _work(self, n, h0):
-        # stages of the dynamical states (and of any component sampled densely) only: the other accumulators'
-        # B-weighted stage sum is formed on the fly (steppers.dop853_chunk)
+        # stages of the dynamical states (and of any component sampled densely) only; the extra states are
+        # quadratures of the integrands the kernel writes beside the stages of nonzero weight (steppers.dop853_chunk)
         m, o = self.model, self.options
-        n_dyn = max(m.n_state, self.n_out)
-        w = steppers.dop853_work(n, n_dyn, self.n_out, rtol=o.rtol, atol=o.atol,
-                                 n_err=m.n_state if m.n_err is None else m.n_err, max_chunk=self.max_chunk,
-                                 threaded=m.threaded, h0=h0)
-        fbuf = np.empty(n)
-        _numba_cache.call(m.kernel, self.t, self.y, fbuf, self.args)
-        w.K[0] = fbuf[:n_dyn]
-        w.kacc0[:] = fbuf[n_dyn:]
+        n_dyn = m.n_state if self.n_out <= m.n_state else n
+        n_q, spec = _quadrature(m, self.phase, n - n_dyn)
+        w = steppers.dop853_work(n_dyn, n_q, (n - n_dyn) // n_q if n_q else 0, spec, self.n_out, rtol=o.rtol,
+                                 atol=o.atol, n_err=m.n_state if m.n_err is None else m.n_err,
+                                 max_chunk=self.max_chunk, threaded=m.threaded, h0=h0)
+        _numba_cache.call(m.kernel, self.t, self.y, w.Kw[0], self.args)
+        if w.g.shape[0]:
+            _numba_cache.call(quadrature_weights, self.t, w.spec, w.g, 0)
         w.stats[2] += 1
         return w
 
     def _step_limit(self):
         return self.options.max_steps
+
+    def _with_samples(self):
+        self.work = steppers.with_dense_output(self.work)
 
     @property
     def last_step(self) -> float:
@@ -166,10 +215,10 @@ class _Dop853(_Compiled):
         return "the solution became non-finite: check the parameters, or tighten rtol/atol"
 
     @classmethod
-    def work_vectors(cls, n_dyn, n):
-        # K (16 x n_dyn), dense output (7 x n_dyn), stage argument; accumulators' FSAL stage; y, ynew, f(t, y) of
-        # the whole state
-        return 24 * n_dyn + (n - n_dyn) + 3 * n
+    def work_vectors(cls, n_dyn, n, dense=False):
+        # stages: 16 of the n_dyn dynamical values, and the integrands Q (half the n - n_dyn accumulators) beside the
+        # 9 of nonzero weight; dense output (7 x n_dyn) only for samples; stage argument, ynew; the state y
+        return (18 + 7 * dense) * n_dyn + 9 * (n - n_dyn) // 2 + n
 
 
 class _Rk4(_Compiled):
@@ -184,6 +233,9 @@ class _Rk4(_Compiled):
     def _step_limit(self):
         return 2**62
 
+    def _with_samples(self):
+        pass
+
     def advice(self, status):
         return f"the solution became non-finite: use a smaller step dt (now {self.options.dt:g}) or an adaptive method"
 
@@ -196,7 +248,7 @@ class _Rk4(_Compiled):
         return 0.0      # no tolerance: the error bars exclude RK4's truncation error (compare with dop853)
 
     @classmethod
-    def work_vectors(cls, n_dyn, n):
+    def work_vectors(cls, n_dyn, n, dense=False):
         return 6 * n
 
 
@@ -240,6 +292,7 @@ class _Cvode(_Method):
                            rtol=o.rtol, atol=o.atol, max_steps=o.max_steps, order=o.cvode_max_order,
                            err_handler=err_handler)
         self._solver.init_step(self.t, np.array(y0, dtype=float))
+        self._last = np.array(y0, dtype=float)
 
     def advance(self, times, samples=np.zeros(0)):
         res = {}
@@ -249,9 +302,11 @@ class _Cvode(_Method):
             if r.flag < 0:
                 t_err = r.errors.t if r.errors.t is not None else self.t
                 detail = "; ".join(m.strip() for m in self._messages[-2:]) or str(r.message)
-                self.fail(float(np.atleast_1d(t_err)[0]), f"flag {r.flag}: {detail}", self.advice(int(r.flag)))
+                self.fail(float(np.atleast_1d(t_err)[0]), f"flag {r.flag}: {detail}", self.advice(int(r.flag)),
+                          self._last)
             res[float(t)] = np.array(r.values.y)
-            self.t = float(t)
+            self.t, self._last = float(t), res[float(t)]
+            self.check_finite(self.t, self._last)
         out = np.array([res[float(t)] for t in times])
         s_out = np.array([res[float(t)][:self.n_out] for t in samples]).reshape(len(samples), self.n_out)
         info = self._solver.get_info()
@@ -265,7 +320,7 @@ class _Cvode(_Method):
                                                                                       atol=o.atol)
 
     @classmethod
-    def work_vectors(cls, n_dyn, n):
+    def work_vectors(cls, n_dyn, n, dense=False):
         # Nordsieck history (order + 1 vectors), ~12 SUNDIALS work vectors, scikits.odes' copies (order 5 assumed:
         # RunOptions' default)
         return (cls.DEFAULTS["cvode_max_order"] + 1 + 12) * n + 3 * n
@@ -320,7 +375,7 @@ def memory_estimate(N: int, method: str = DEFAULT_METHOD, *, n_sub: int = 8, n_s
     n_acc = accumulator_size(N)
     n = n_dyn + n_acc
     block = n_acc // 2
-    work = METHOD_TABLE[method].work_vectors(n_dyn, n)
+    work = METHOD_TABLE[method].work_vectors(n_dyn, n, dense=n_t > 0)
     samples = 2 * N * n_t
     # model work arrays (<= 7N), damping N, state at a boundary + the previous one, boundary values
     common = 8 * N + 2 * n + (n_sub + 1) * (block + N) + samples

@@ -13,14 +13,21 @@ Hairer's PI step-size controller with beta = 0.04 (Hairer's recommendation; with
 regime-1b run are rejected at rtol 1e-6..1e-8, bench/README.md) and the 7th-order dense output, used for
 trajectory samples inside a step (three extra stages per step that holds samples).
 
-Only the dynamical states (the first ``n_dyn = work.K.shape[1]`` components) have stored stages, and only the first
-``work.n_err`` enter the error norm. The accumulators that follow them (tapered integrals of the power terms,
-:mod:`hmfreduced.averaging`; the ledger's works) are integrated with the same stages, so they are as accurate as the
-trajectory they integrate, but they must not dilute oscillator 1's error in the norm (as CVODES excludes quadratures
-with errconQ off). Their derivatives depend on the dynamical stage values only, so their stages are never stored:
-each stage's accumulator derivative is added, weighted by b_j, to a running sum (the same floating-point operations
-in the same order as summing stored stages, so bitwise the same result). That keeps 16 stage vectors of the 2N
-dynamical states instead of 16 of the whole 10N + 2 state.
+Only the dynamical states (the first ``n_dyn`` components) have stored stages, and only the first ``work.n_err``
+enter the error norm. The extra states that follow them (the averaging window's accumulators, :mod:`hmfreduced.averaging`;
+the ledger's works) are quadratures: blocks k of integrals of g_k(t) Q(t, y_dyn), Q what the kernel writes after the
+dynamics (:attr:`hmfreduced.model.contract.Model.quadrature`: for a window Q = [P^Omega, P^Gamma, P^F, theta', 1],
+4N + 1 values, and g_k the two tapers). They are integrated with the step's own stages, so they are as accurate as
+the trajectory they integrate, but they must not dilute oscillator 1's error in the norm (as CVODES excludes
+quadratures with errconQ off). A stage whose solution weight b_j is zero (stages 1-4 of DOP853, and the dense output's
+13-15) is evaluated without Q (a kernel given a ydot of length n_dyn computes the dynamics alone); the others keep
+their Q in the same row as their dynamical stage (``Kw``, :mod:`hmfreduced.solve._tableau`), and an accepted step adds
+hh sum_j b_j g_k(t_j) Q_j to the extra states once. So the window costs the transient's stages plus one write of Q
+per weighted stage and one pass over the extra states per step, instead of the 2 (4N + 1) tapered derivatives per
+stage and their running sums (bench/README.md, "Roofline").
+
+The function at the step's end (first same as last) is evaluated after the step is accepted, as in Hairer's code:
+DOP853's error estimate does not use it, so a rejected step costs 11 evaluations, not 12.
 
 With ``work.threaded`` the element-wise loops of a step run on numba's threads (:mod:`hmfreduced.solve._threaded`);
 the error norm's sum is cut into fixed blocks in both paths and the block sums are added in block order, so threaded
@@ -39,22 +46,28 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from ..model.kernels import quadrature_weights
 from . import _threaded
 from ._blocks import (
+    FSAL_ROW,
+    N_NARROW,
     N_STAGES,
     N_STAGES_EXTENDED,
+    N_WIDE,
+    NARROW,
+    QUAD_STAGES,
+    WIDE,
     C,
-    accept_block,
-    after_stage_block,
-    dense_block,
-    err_body,
-    keep_fsal_block,
+    accept_body,
+    dense_body,
     nb,
-    stage_block,
+    quadrature_step_weights,
+    solution_body,
+    stage_body,
 )
 
-__all__ = ["Dop853Work", "Rk4Work", "dop853_work", "rk4_work", "dop853_chunk", "dop853_initial_step", "rk4_chunk",
-           "N_STAGES_EXTENDED", "STATUS_TEXT"]
+__all__ = ["Dop853Work", "Rk4Work", "dop853_work", "with_dense_output", "rk4_work", "dop853_chunk",
+           "dop853_initial_step", "rk4_chunk", "N_STAGES_EXTENDED", "STATUS_TEXT"]
 
 # Hairer's DOP853 defaults: safety 0.9, step ratio in [1/3, 6]; PI-controller exponent beta = 0.04.
 _SAFE = 0.9
@@ -71,17 +84,22 @@ STATUS_TEXT = {0: "reached the output time", 1: "chunk done", -1: "too many step
 class Dop853Work(NamedTuple):
     """Everything a DOP853 loop keeps between calls, besides the state y (shape (n,)).
 
-    K (16, n_dyn) stages of the stored components, K[0] = f(t, y)[:n_dyn] (FSAL) on entry and exit; kacc0
-    (n - n_dyn,) the accumulators' FSAL stage; ystage (n_dyn,), ynew, fbuf (n,), F (7, n_out), part (blocks, 2)
-    work arrays; h = [step size (<= 0: choose one), facold]; stats int64 [nsteps, nrejected, nfev]; rtol, atol;
-    n_err components in the error norm; n_out components sampled; max_chunk steps per call; threaded loops.
+    Kw (N_WIDE, n_dyn + n_q) the stages of nonzero solution weight and the FSAL stage (row 0 = f(t, y) on entry and
+    exit), each with its quadrature integrands Q after the n_dyn dynamical derivatives; Kd (N_NARROW, n_dyn) the
+    other stages; g (m, N_WIDE) the quadrature's weights at each Kw row's time, wq (m, len(QUAD_STAGES)) a step's
+    weights, spec their parameters (:func:`hmfreduced.model.kernels.quadrature_weights`); ystage, ynew (n_dyn,),
+    F (7, n_out or 0: allocated when samples are asked for), part (blocks, 2) work arrays; h = [step size (<= 0:
+    choose one), facold]; stats int64 [nsteps, nrejected, nfev]; rtol, atol; n_err components in the error norm;
+    n_out components sampled; max_chunk steps per call; threaded loops.
     """
 
-    K: np.ndarray
-    kacc0: np.ndarray
+    Kw: np.ndarray
+    Kd: np.ndarray
+    g: np.ndarray
+    wq: np.ndarray
+    spec: np.ndarray
     ystage: np.ndarray
     ynew: np.ndarray
-    fbuf: np.ndarray
     F: np.ndarray
     part: np.ndarray
     h: np.ndarray
@@ -109,13 +127,20 @@ class Rk4Work(NamedTuple):
     max_chunk: int
 
 
-def dop853_work(n: int, n_dyn: int, n_out: int, *, rtol: float, atol: float, n_err: int, max_chunk: int,
-                threaded: bool, h0: float = 0.0) -> Dop853Work:
-    """A :class:`Dop853Work` for states of n components, n_dyn of them stored, n_out sampled."""
-    return Dop853Work(K=np.zeros((N_STAGES_EXTENDED, n_dyn)), kacc0=np.zeros(n - n_dyn), ystage=np.empty(n_dyn),
-                      ynew=np.empty(n), fbuf=np.empty(n), F=np.empty((7, n_out)), part=np.empty((nb(n_dyn), 2)),
+def dop853_work(n_dyn: int, n_q: int, m: int, spec: np.ndarray, n_out: int, *, rtol: float, atol: float, n_err: int,
+                max_chunk: int, threaded: bool, h0: float = 0.0) -> Dop853Work:
+    """A :class:`Dop853Work` for n_dyn stored components and m quadrature blocks of n_q (weights of ``spec``),
+    n_out sampled (the dense output's F is allocated by :func:`with_dense_output`)."""
+    return Dop853Work(Kw=np.zeros((N_WIDE, n_dyn + n_q)), Kd=np.zeros((N_NARROW, n_dyn)), g=np.zeros((m, N_WIDE)),
+                      wq=np.zeros((m, QUAD_STAGES.shape[0])), spec=np.ascontiguousarray(spec, dtype=float),
+                      ystage=np.empty(n_dyn), ynew=np.empty(n_dyn), F=np.empty((7, 0)), part=np.empty((nb(n_dyn), 2)),
                       h=np.array([float(h0), 1e-4]), stats=np.zeros(3, np.int64), rtol=float(rtol), atol=float(atol),
                       n_err=int(n_err), n_out=int(n_out), max_chunk=int(max_chunk), threaded=bool(threaded))
+
+
+def with_dense_output(w: Dop853Work) -> Dop853Work:
+    """``w`` with the dense output's coefficient array allocated (7 x n_out), for a chunk that holds samples."""
+    return w if w.F.shape[1] == w.n_out else w._replace(F=np.empty((7, w.n_out)))
 
 
 def rk4_work(n: int, n_out: int, *, dt: float, max_chunk: int) -> Rk4Work:
@@ -126,28 +151,27 @@ def rk4_work(n: int, n_out: int, *, dt: float, max_chunk: int) -> Rk4Work:
 
 # ----------------------------------------------------------------- the element-wise pieces, serial or threaded
 @numba.njit(cache=True)
-def _after_stage(s, hh, y, w, n):
-    n_dyn = w.K.shape[1]
+def _stage_argument(s, hh, y, w):
+    """ystage of stage s (generated tableau, :mod:`hmfreduced.solve._tableau`)."""
+    n_dyn = w.Kd.shape[1]
+    args = (s, hh, y, w.Kw, w.Kd, w.ystage, n_dyn)
     if w.threaded:
-        nd = nb(n_dyn)
-        _threaded.after_stage_blocks(nd + nb(n - n_dyn),
-                                     (s, hh, y, w.K, w.kacc0, w.ystage, w.ynew, w.fbuf, n_dyn, n, nd))
+        _threaded.stage_blocks(nb(n_dyn), args)
     else:
-        after_stage_block(s, hh, y, w.K, w.kacc0, w.ystage, w.ynew, w.fbuf, n_dyn, 0, n_dyn)
-        if n > n_dyn:
-            after_stage_block(s, hh, y, w.K, w.kacc0, w.ystage, w.ynew, w.fbuf, n_dyn, n_dyn, n)
+        for b in range(nb(n_dyn)):
+            stage_body(b, args)
 
 
 @numba.njit(cache=True)
-def _error_sums(y, w):
-    """(err5, err3) over the error-norm components, in fixed blocks added in block order."""
-    n_dyn = w.K.shape[1]
-    args = (y, w.ynew, w.K, w.fbuf, w.rtol, w.atol, w.n_err, n_dyn, w.part)
+def _solution_sums(hh, y, w):
+    """ynew and (err5, err3) over the error-norm components, in fixed blocks added in block order."""
+    n_dyn = w.Kd.shape[1]
+    args = (hh, y, w.Kw, w.Kd, w.ynew, w.rtol, w.atol, w.n_err, n_dyn, w.part)
     if w.threaded:
-        _threaded.err_blocks(w.part.shape[0], args)
+        _threaded.solution_blocks(w.part.shape[0], args)
     else:
         for b in range(w.part.shape[0]):
-            err_body(b, args)
+            solution_body(b, args)
     err5 = 0.0
     err3 = 0.0
     for b in range(w.part.shape[0]):
@@ -157,14 +181,32 @@ def _error_sums(y, w):
 
 
 @numba.njit(cache=True)
-def _accept(y, w, fsal_acc, n):
-    n_dyn = w.K.shape[1]
+def _accept(y, w, hh):
+    """y <- ynew, the extra states' quadrature over the step, the FSAL stage (and its weights) become stage 0."""
+    n_dyn = w.Kd.shape[1]
+    quadrature_step_weights(hh, w.g, w.wq)
+    nd = nb(n_dyn)
+    args = (y, w.ynew, w.Kw, w.wq, n_dyn, nd)
+    n_all = nd + nb(w.Kw.shape[1] - n_dyn)
     if w.threaded:
-        nd = nb(n_dyn)
-        _threaded.accept_blocks(nd + nb(n - n_dyn), (y, w.ynew, w.K, w.fbuf, w.kacc0, n_dyn, fsal_acc, n, nd))
+        _threaded.accept_blocks(n_all, args)
     else:
-        accept_block(y, w.ynew, w.K, w.fbuf, w.kacc0, n_dyn, fsal_acc, 0, n_dyn)
-        accept_block(y, w.ynew, w.K, w.fbuf, w.kacc0, n_dyn, fsal_acc, n_dyn, n)
+        for b in range(n_all):
+            accept_body(b, args)
+    for k in range(w.g.shape[0]):
+        w.g[k, 0] = w.g[k, FSAL_ROW]
+
+
+@numba.njit(cache=True, inline="always")
+def _evaluate(fun, args, w, s, t, ys):
+    """f at stage s (time t, argument ys) into its row: a Kw row (with Q, and the weights at t) or a Kd row."""
+    r = WIDE[s]
+    if r >= 0:
+        fun(t, ys, w.Kw[r], args)
+        if w.g.shape[0] > 0:
+            quadrature_weights(t, w.spec, w.g, r)
+    else:
+        fun(t, ys, w.Kd[NARROW[s]], args)
 
 
 @numba.njit(cache=True)
@@ -192,7 +234,7 @@ def _interpolate(y, w, t, hh, t_new, samples, i_sample, out):
 def dop853_initial_step(fun, args, t, y, f0, rtol, atol, n_err, y1, f1):
     """Hairer's starting step (scipy's ``select_initial_step``), from the first n_err components.
 
-    f0 holds f(t, y) for the first n_err components; y1 (>= n_err) and f1 (len(y)) are work arrays.
+    f0 holds f(t, y) for the first n_err components; y1 and f1 (>= n_err) are work arrays.
     """
     d0 = 0.0
     d1 = 0.0
@@ -219,30 +261,21 @@ def dop853_initial_step(fun, args, t, y, f0, rtol, atol, n_err, y1, f1):
 
 
 @numba.njit(cache=True, inline="always")
-def _stages(fun, args, w, y, t, hh, t_new, n):
-    """Stages 2..12 of a step of length hh and f at its end; ynew holds the 8th-order solution."""
-    acc_state = n > w.K.shape[1]
-    _after_stage(0, hh, y, w, n)
+def _stages(fun, args, w, y, t, hh):
+    """Stages 1..11 of a step of length hh."""
     for s in range(1, N_STAGES):
-        # f(stage s) into K[s], or into fbuf with accumulators (K[s] <- fbuf in _after_stage)
-        if acc_state:
-            fun(t + C[s] * hh, w.ystage, w.fbuf, args)
-        else:
-            fun(t + C[s] * hh, w.ystage, w.K[s], args)
-        _after_stage(s, hh, y, w, n)
-    if acc_state:
-        fun(t_new, w.ynew, w.fbuf, args)
-    else:
-        fun(t_new, w.ynew, w.K[N_STAGES], args)
-    w.stats[2] += N_STAGES
+        _stage_argument(s, hh, y, w)
+        _evaluate(fun, args, w, s, t + C[s] * hh, w.ystage)
+    w.stats[2] += N_STAGES - 1
 
 
 @numba.njit(cache=True, inline="always")
-def _error(y, w, hh, n):
-    """The step's scaled error (Hairer's combination of the 5th- and 3rd-order estimates); -1 if ynew is not finite."""
-    err5, err3 = _error_sums(y, w)
+def _error(y, w, hh):
+    """ynew, and the step's scaled error (Hairer's combination of the 5th- and 3rd-order estimates); -1 if ynew is
+    not finite."""
+    err5, err3 = _solution_sums(hh, y, w)
     if not (math.isfinite(err5) and math.isfinite(err3)):
-        for i in range(n):
+        for i in range(w.ynew.shape[0]):
             if not math.isfinite(w.ynew[i]):
                 return -1.0
         return 1e10
@@ -253,34 +286,23 @@ def _error(y, w, hh, n):
 
 
 @numba.njit(cache=True, inline="always")
-def _dense_output(fun, args, w, y, t, hh, t_new, samples, i_sample, out, n):
-    """Samples inside (t, t_new] of an accepted step: three extra stages, the 7th-order interpolant.
-
-    Returns (next sample index, whether the accumulators' FSAL stage is still in fbuf)."""
+def _dense_output(fun, args, w, y, t, hh, t_new, samples, i_sample, out):
+    """Samples inside (t, t_new] of an accepted step: three extra stages, the 7th-order interpolant; returns the next
+    sample index."""
     if i_sample >= samples.shape[0] or samples[i_sample] > t_new:
-        return i_sample, True
-    fsal_acc = True
-    n_dyn = w.K.shape[1]
+        return i_sample
     if samples[i_sample] < t_new:
-        # the accumulators' FSAL stage, before fbuf is reused by the dense-output stages
-        keep_fsal_block(w.fbuf, w.kacc0, n_dyn, n_dyn, n)
-        fsal_acc = False
         for s in range(N_STAGES + 1, N_STAGES_EXTENDED):
-            if w.threaded:
-                _threaded.stage_blocks(nb(n_dyn), (y, w.K, s, hh, w.ystage, n_dyn))
-            else:
-                stage_block(y, w.K, s, hh, w.ystage, 0, n_dyn)
-            if n > n_dyn:
-                fun(t + C[s] * hh, w.ystage, w.fbuf, args)
-                w.K[s, :] = w.fbuf[:n_dyn]
-            else:
-                fun(t + C[s] * hh, w.ystage, w.K[s], args)
+            _stage_argument(s, hh, y, w)
+            _evaluate(fun, args, w, s, t + C[s] * hh, w.ystage)
         w.stats[2] += N_STAGES_EXTENDED - N_STAGES - 1
+        dargs = (hh, y, w.ynew, w.Kw, w.Kd, w.F, w.n_out)
         if w.threaded:
-            _threaded.dense_blocks(nb(w.n_out), (y, w.ynew, w.K, hh, w.F, w.n_out))
+            _threaded.dense_blocks(nb(w.n_out), dargs)
         else:
-            dense_block(y, w.ynew, w.K, hh, w.F, 0, w.n_out)
-    return _interpolate(y, w, t, hh, t_new, samples, i_sample, out), fsal_acc
+            for b in range(nb(w.n_out)):
+                dense_body(b, dargs)
+    return _interpolate(y, w, t, hh, t_new, samples, i_sample, out)
 
 
 @numba.njit(cache=True)
@@ -306,11 +328,10 @@ def dop853_chunk(fun, args, w, y, t, t_stop, limit, samples, i_sample, out):
     (their states, first w.n_out components), filled from index i_sample for the samples in (t, t_stop].
     Returns (status, t, i_sample).
     """
-    n = y.shape[0]
     h = w.h[0]
     facold = w.h[1]
     if h <= 0.0:
-        h = dop853_initial_step(fun, args, t, y, w.K[0], w.rtol, w.atol, w.n_err, w.ystage, w.fbuf)
+        h = dop853_initial_step(fun, args, t, y, w.Kw[0], w.rtol, w.atol, w.n_err, w.ystage, w.Kd[0])
         w.stats[2] += 1
     steps = 0
     rejected_last = False
@@ -320,8 +341,8 @@ def dop853_chunk(fun, args, w, y, t, t_stop, limit, samples, i_sample, out):
             last = t + h >= t_stop
             hh = t_stop - t if last else h
             t_new = t_stop if last else t + hh
-            _stages(fun, args, w, y, t, hh, t_new, n)
-            err = _error(y, w, hh, n)
+            _stages(fun, args, w, y, t, hh)
+            err = _error(y, w, hh)
             if err < 0.0:
                 status = -3
         if status != _GOING:
@@ -338,8 +359,10 @@ def dop853_chunk(fun, args, w, y, t, t_stop, limit, samples, i_sample, out):
             if rejected_last:
                 h_next = min(h_next, hh)
             rejected_last = False
-            i_sample, fsal_acc = _dense_output(fun, args, w, y, t, hh, t_new, samples, i_sample, out, n)
-            _accept(y, w, fsal_acc, n)
+            _evaluate(fun, args, w, N_STAGES, t_new, w.ynew)
+            w.stats[2] += 1
+            i_sample = _dense_output(fun, args, w, y, t, hh, t_new, samples, i_sample, out)
+            _accept(y, w, hh)
             t = t_new
             # a step clipped to land on t_stop says little about the natural step: keep the larger
             h = max(h_next, h) if last else h_next
@@ -382,14 +405,15 @@ def rk4_chunk(fun, args, w, y, t, t_stop, limit, samples, i_sample, out):
             ys[i] = y[i] + h * k3[i]
         fun(t_next, ys, k4, args)
         for i in range(n):
-            y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-        t = t_next
+            ys[i] = y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
         w.stats[0] += 1
         w.stats[2] += 4
-        steps += 1
         for i in range(n):
-            if not math.isfinite(y[i]):
-                return -3, t, i_sample
+            if not math.isfinite(ys[i]):
+                return -3, t, i_sample          # y stays the last finite state, as DOP853 leaves it
+        y[:] = ys
+        t = t_next
+        steps += 1
         while i_sample < n_samples and samples[i_sample] <= t:
             for i in range(w.n_out):
                 out[i_sample, i] = y[i]
