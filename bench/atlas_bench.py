@@ -37,10 +37,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from hmfreduced.atlas import atlas, local_cluster  # noqa: E402
-from hmfreduced.validate import CASES  # noqa: E402
-
 import hmfreduced as h  # noqa: E402
+from hmfreduced.cases import CASES  # noqa: E402
+from hmfreduced.studies.atlas import atlas  # noqa: E402
+from hmfreduced.studies.engine import local_cluster  # noqa: E402
 
 
 def _warm(N):
@@ -118,6 +118,70 @@ def one(n_workers, base, x, y, opts, tmp, dask_defaults=False):
             "client_cpu_s": time.process_time() - c0, "load_avg": [load0, load1]}
 
 
+def _problem(a, ap):
+    """(base params, run options, x axis, y axis, rounds) of the command line."""
+    if a.grid is not None and min(a.grid) < 1:
+        ap.error("--grid needs two integers >= 1")
+    if a.quick:
+        base = h.Params.from_Kbar(20, 0.8, 100.0, h.draw_gamma(20, 0.2, 0.05, seed=1, gamma1=0.22))
+        opts = h.RunOptions(transient=100.0, window=4 * 16 * 2 * np.pi, n_sub=4)
+        nf, nk = a.grid or (4, 2)
+        return base, opts, ("F", np.geomspace(0.3, 100, nf)), ("Kbar", np.geomspace(0.8, 30.0, nk)), a.rounds or 1
+    nf, nk = a.grid or (6, 4)
+    return (CASES["fig3A"].params(), h.RunOptions(), ("F", np.geomspace(1.0, 300, nf)),
+            ("Kbar", np.geomspace(0.8, 30.0, nk)), a.rounds or 2)
+
+
+def _rounds(a, rounds, base, x, y, opts):
+    """Each round: the command's clusters (1, 2 workers), optionally dask's defaults and the plain processes."""
+    tmp = tempfile.mkdtemp(prefix="atlas-bench-")
+    res, ref, dflt = [], [], []
+    kinds = [("", res, lambda n: one(n, base, x, y, opts, tmp))]
+    if a.dask_defaults:
+        kinds.append((", dask's default settings", dflt, lambda n: one(n, base, x, y, opts, tmp, dask_defaults=True)))
+    if not a.no_ceiling:
+        kinds.append((" (plain processes, no dask)", ref, lambda n: plain(n, base, x, y, opts)))
+    try:
+        for r in range(rounds):
+            for label, runs, run in kinds:
+                for n in (1, 2):
+                    print(f"round {r + 1}/{rounds}: {n} worker(s){label} ...", file=sys.stderr, flush=True)
+                    runs.append(run(n))
+                    print(f"  {runs[-1]['wall_s']:.1f} s, load {runs[-1].get('load_avg')}", file=sys.stderr, flush=True)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return res, ref, dflt
+
+
+def _speedup(runs, key, rounds):
+    """Median walls of 1 and 2 workers (or processes), their ratio, the ratio per round, and the runs."""
+    if not runs:
+        return None
+    med = {n: statistics.median(q["wall_s"] for q in runs if q[key] == n) for n in (1, 2)}
+    return {"median_wall_s": med, "speedup_1_to_2": med[1] / med[2],
+            "per_round": [runs[2 * r]["wall_s"] / runs[2 * r + 1]["wall_s"] for r in range(rounds)], "runs": runs}
+
+
+def _print(summary, out):
+    med, npts, per_round = summary["median_wall_s"], summary["points"], summary["speedup_per_round"]
+    ceiling, defaults = summary["plain_processes"], summary["dask_defaults"]
+    print("| workers | points | median wall (s) | points / hour / worker |\n|---:|---:|---:|---:|")
+    for n in (1, 2):
+        print(f"| {n} | {npts} | {med[n]:.1f} | {summary['points_per_hour_per_worker'][n]:.0f} |")
+    print(f"\nspeed-up 1 -> 2 workers: {summary['speedup_1_to_2']:.2f}x (rounds: "
+          f"{', '.join(f'{v:.2f}x' for v in per_round)}; load averages: {[q['load_avg'] for q in summary['runs']]})")
+    if ceiling:
+        print(f"the same tasks in 1 and 2 plain processes (no dask, no store): {ceiling['median_wall_s'][1]:.1f} s and "
+              f"{ceiling['median_wall_s'][2]:.1f} s, {ceiling['speedup_1_to_2']:.2f}x (rounds: "
+              f"{', '.join(f'{v:.2f}x' for v in ceiling['per_round'])}); the atlas's speed-up is "
+              f"{summary['speedup_1_to_2'] / ceiling['speedup_1_to_2']:.0%} of it (above 100 %: the noise of both)")
+    if defaults:
+        print(f"on LocalClusters with dask's default settings: {defaults['median_wall_s'][1]:.1f} s and "
+              f"{defaults['median_wall_s'][2]:.1f} s, {defaults['speedup_1_to_2']:.2f}x (rounds: "
+              f"{', '.join(f'{v:.2f}x' for v in defaults['per_round'])})")
+    print(f"results in {out}")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
@@ -130,78 +194,20 @@ def main(argv=None):
     ap.add_argument("--grid", type=int, nargs=2, metavar=("NF", "NKBAR"), default=None,
                     help="points along F (1..300, log) and Kbar (0.8..30, log); default 6 4 (4 2 with --quick)")
     a = ap.parse_args(argv)
-    case = CASES["fig3A"]
-    if a.grid is not None and min(a.grid) < 1:
-        ap.error("--grid needs two integers >= 1")
-    if a.quick:
-        base = h.Params.from_Kbar(20, 0.8, 100.0, h.draw_gamma(20, 0.2, 0.05, seed=1, gamma1=0.22))
-        opts = h.RunOptions(transient=100.0, window=4 * 16 * 2 * np.pi, n_sub=4)
-        nf, nk = a.grid or (4, 2)
-        x, y = ("F", np.geomspace(0.3, 100, nf)), ("Kbar", np.geomspace(0.8, 30.0, nk))
-        rounds = a.rounds or 1
-    else:
-        base = case.params()
-        opts = h.RunOptions()
-        nf, nk = a.grid or (6, 4)
-        x, y = ("F", np.geomspace(1.0, 300, nf)), ("Kbar", np.geomspace(0.8, 30.0, nk))
-        rounds = a.rounds or 2
+    base, opts, x, y, rounds = _problem(a, ap)
     out = a.out or Path(__file__).with_name("atlas-results-quick.json" if a.quick else "atlas-results.json")
-    tmp = tempfile.mkdtemp(prefix="atlas-bench-")
-    res, ref, dflt = [], [], []
-    try:
-        for r in range(rounds):
-            for n in (1, 2):
-                print(f"round {r + 1}/{rounds}: {n} worker(s) ...", file=sys.stderr, flush=True)
-                res.append(one(n, base, x, y, opts, tmp))
-                print(f"  {res[-1]['wall_s']:.1f} s, load {res[-1]['load_avg']}", file=sys.stderr, flush=True)
-            if a.dask_defaults:
-                for n in (1, 2):
-                    print(f"round {r + 1}/{rounds}: {n} worker(s), dask's default settings ...", file=sys.stderr, flush=True)
-                    dflt.append(one(n, base, x, y, opts, tmp, dask_defaults=True))
-                    print(f"  {dflt[-1]['wall_s']:.1f} s", file=sys.stderr, flush=True)
-            if not a.no_ceiling:
-                for n in (1, 2):
-                    print(f"round {r + 1}/{rounds}: {n} plain process(es), no dask ...", file=sys.stderr, flush=True)
-                    ref.append(plain(n, base, x, y, opts))
-                    print(f"  {ref[-1]['wall_s']:.1f} s", file=sys.stderr, flush=True)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-    med = {n: statistics.median(q["wall_s"] for q in res if q["workers"] == n) for n in (1, 2)}
-    per_round = [res[2 * r]["wall_s"] / res[2 * r + 1]["wall_s"] for r in range(rounds)]
-    defaults = None
-    if dflt:
-        dmed = {n: statistics.median(q["wall_s"] for q in dflt if q["workers"] == n) for n in (1, 2)}
-        defaults = {"median_wall_s": dmed, "speedup_1_to_2": dmed[1] / dmed[2],
-                    "per_round": [dflt[2 * r]["wall_s"] / dflt[2 * r + 1]["wall_s"] for r in range(rounds)], "runs": dflt}
-    ceiling = None
-    if ref:
-        rmed = {n: statistics.median(q["wall_s"] for q in ref if q["procs"] == n) for n in (1, 2)}
-        ceiling = {"median_wall_s": rmed, "speedup_1_to_2": rmed[1] / rmed[2],
-                   "per_round": [ref[2 * r]["wall_s"] / ref[2 * r + 1]["wall_s"] for r in range(rounds)], "runs": ref}
-    npts = res[0]["points"]
+    res, ref, dflt = _rounds(a, rounds, base, x, y, opts)
+    atlas = _speedup(res, "workers", rounds)
+    med, npts = atlas["median_wall_s"], res[0]["points"]
     summary = {"N": base.N, "grid": [x[0], list(map(float, x[1])), y[0], list(map(float, y[1]))], "points": npts,
                "run_options": opts.to_dict(), "median_wall_s": med,
                "points_per_hour_per_worker": {n: npts / med[n] * 3600 / n for n in (1, 2)},
-               "speedup_1_to_2": med[1] / med[2], "speedup_per_round": per_round, "runs": res,
-               "plain_processes": ceiling, "dask_defaults": defaults,
+               "speedup_1_to_2": atlas["speedup_1_to_2"], "speedup_per_round": atlas["per_round"], "runs": res,
+               "plain_processes": _speedup(ref, "procs", rounds), "dask_defaults": _speedup(dflt, "workers", rounds),
                "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
                            "processor": platform.processor()}}
     out.write_text(json.dumps(summary, indent=1, default=str))
-    print("| workers | points | median wall (s) | points / hour / worker |\n|---:|---:|---:|---:|")
-    for n in (1, 2):
-        print(f"| {n} | {npts} | {med[n]:.1f} | {summary['points_per_hour_per_worker'][n]:.0f} |")
-    print(f"\nspeed-up 1 -> 2 workers: {summary['speedup_1_to_2']:.2f}x (rounds: "
-          f"{', '.join(f'{v:.2f}x' for v in per_round)}; load averages: {[q['load_avg'] for q in res]})")
-    if ceiling:
-        print(f"the same tasks in 1 and 2 plain processes (no dask, no store): {ceiling['median_wall_s'][1]:.1f} s and "
-              f"{ceiling['median_wall_s'][2]:.1f} s, {ceiling['speedup_1_to_2']:.2f}x (rounds: "
-              f"{', '.join(f'{v:.2f}x' for v in ceiling['per_round'])}); the atlas's speed-up is "
-              f"{summary['speedup_1_to_2'] / ceiling['speedup_1_to_2']:.0%} of it (above 100 %: the noise of both)")
-    if defaults:
-        print(f"on LocalClusters with dask's default settings: {defaults['median_wall_s'][1]:.1f} s and "
-              f"{defaults['median_wall_s'][2]:.1f} s, {defaults['speedup_1_to_2']:.2f}x (rounds: "
-              f"{', '.join(f'{v:.2f}x' for v in defaults['per_round'])})")
-    print(f"results in {out}")
+    _print(summary, out)
 
 
 if __name__ == "__main__":

@@ -410,7 +410,7 @@ def callback_breakdown(params, n_calls: int = 20000, reps: int = 5) -> dict:
     from hmfreduced.model.contract import Phase
     N = params.N
     model = full.model(params)
-    work = np.empty((5, N))
+    work = np.empty((2, N))
     out = {}
     for acc in (False, True):
         n = 2 * N + accumulator_size(N) if acc else 2 * N
@@ -517,15 +517,8 @@ def run_one(name, rtol, params, y0, spans, exe, workdir):
     return r
 
 
-def bench_case(regime, N, plan, tols, exe, workdir, log, ref_checks=True):
-    params = make_case(regime, N)
-    T0 = plan["transient"] * TWO_PI
-    W = plan["n_sub"] * plan["sub"] * TWO_PI
-    spans = (T0, W, plan["n_sub"])
-    c = time.perf_counter()
-    y0 = warm_state(params)
-    log(f"[{regime} N={N}] warm state after {WARM_PERIODS} periods: {time.perf_counter() - c:.1f} s")
-
+def _reference(regime, N, params, y0, spans, exe, workdir, log, ref_checks):
+    """The reference run and, optionally, its cross-checks against other methods."""
     c = time.perf_counter()
     ref = run_one(*REF, params, y0, spans, exe, workdir)
     log(f"[{regime} N={N}] reference {REF[0]} rtol {REF[1]:g}: {time.perf_counter() - c:.1f} s")
@@ -537,12 +530,14 @@ def bench_case(regime, N, plan, tols, exe, workdir, log, ref_checks=True):
             checks[f"{name}@{rtol:g}"] = rate_errors(r["rates"], ref["rates"])
             log(f"[{regime} N={N}] reference check {name} rtol {rtol:g}: err all {checks[f'{name}@{rtol:g}']['all']:.2e}"
                 f" ({time.perf_counter() - c:.1f} s)")
+    return ref, checks
 
-    units = configs(tols, exe is not None)
-    cfgs = [cfg for unit in units for cfg in unit]
-    samples = {cfg: [] for cfg in cfgs}
+
+def _repetitions(regime, N, reps, units, params, y0, spans, exe, workdir, log):
+    """Every configuration ``reps`` times, interleaved; returns (timings per config, the first run of each)."""
+    samples = {cfg: [] for unit in units for cfg in unit}
     first = {}
-    for rep in range(plan["reps"]):
+    for rep in range(reps):
         # Rotate the order each repetition so no method always runs first/last on the shared cores.
         order = units[rep % len(units):] + units[:rep % len(units)]
         if rep % 2:
@@ -551,70 +546,91 @@ def bench_case(regime, N, plan, tols, exe, workdir, log, ref_checks=True):
             for cfg in unit:
                 r = run_one(*cfg, params, y0, spans, exe, workdir)
                 samples[cfg].append({k: r[k] for k in ("wall", "cpu", "wall_transient", "wall_window")})
-                if cfg not in first:
-                    first[cfg] = r
-        log(f"[{regime} N={N}] repetition {rep + 1}/{plan['reps']} done")
+                first.setdefault(cfg, r)
+        log(f"[{regime} N={N}] repetition {rep + 1}/{reps} done")
+    return samples, first
 
+
+def _row(regime, N, cfg, runs, r, ref, T0, W):
+    """The table row of one configuration from its timed repetitions and its first run."""
+    name, rtol = cfg
+    med = {k: statistics.median(s[k] for s in runs) for k in ("wall", "wall_transient", "wall_window")}
+    return {"regime": regime, "N": N, "method": name, "rtol": rtol,
+            "atol": None if rtol is None else rtol * ATOL_RATIO,
+            "wall_median_s": med["wall"], "wall_transient_median_s": med["wall_transient"],
+            "wall_window_median_s": med["wall_window"],
+            "wall_other_median_s": statistics.median(s["wall"] - s["wall_transient"] - s["wall_window"] for s in runs),
+            "per_tau_total": med["wall"] / (T0 + W), "per_tau_transient": med["wall_transient"] / T0,
+            "per_tau_window": med["wall_window"] / W,
+            "cpu_median_s": statistics.median(s["cpu"] for s in runs), "walls": [s["wall"] for s in runs],
+            "nsteps": r["nsteps"], "nfev": r["nfev"], "phase_steps": r.get("phase_steps"),
+            "phase_nfev": r.get("phase_nfev"), "netf": r.get("netf"), "nncf": r.get("nncf"),
+            "errors": rate_errors(r["rates"], ref["rates"])}
+
+
+def _native_ratio(regime, N, rtol, samples, first):
+    """hmfreduced's CVODE against the C program at the same settings, from their paired repetitions."""
+    py, cc = samples[("hmf-cvode", rtol)], samples[("native-cvode", rtol)]
+    rp, rc = first[("hmf-cvode", rtol)], first[("native-cvode", rtol)]
+
+    def med(xs, k):
+        return statistics.median(x[k] for x in xs)
+
+    return {
+        "regime": regime, "N": N, "rtol": rtol, "reps": len(py),
+        "hmf_total_s": med(py, "wall"), "native_total_s": med(cc, "wall"),
+        "ratio_total": med(py, "wall") / med(cc, "wall"),
+        "ratio_total_min": min(x["wall"] for x in py) / min(x["wall"] for x in cc),
+        "ratio_total_cpu": med(py, "cpu") / med(cc, "cpu"),
+        "ratio_transient": med(py, "wall_transient") / med(cc, "wall_transient"),
+        "ratio_window": med(py, "wall_window") / med(cc, "wall_window"),
+        # ratio of paired (same repetition) runs, as a check on the medians
+        "ratio_total_paired": [a["wall"] / b["wall"] for a, b in zip(py, cc)],
+        "ratio_total_paired_median": statistics.median(a["wall"] / b["wall"] for a, b in zip(py, cc)),
+        # extra time per right-hand-side call of hmfreduced over the C program, per phase (us)
+        "extra_us_per_rhs_call": [1e6 * (med(py, k) - med(cc, k)) / nf for k, nf in
+                                  zip(("wall_transient", "wall_window"), rc["phase_nfev"])],
+        "native_us_per_rhs_call": [1e6 * med(cc, k) / nf for k, nf in
+                                   zip(("wall_transient", "wall_window"), rc["phase_nfev"])],
+        "hmf_phase_steps": rp["phase_steps"], "native_phase_steps": rc["phase_steps"],
+        "hmf_phase_nfev": rp["phase_nfev"], "native_phase_nfev": rc["phase_nfev"],
+        "rates_max_rel_diff": rate_errors(rp["rates"], rc["rates"])["all"],
+        "y_final_max_abs_diff": float(np.max(np.abs(rp["y_final"] - rc["y_final"]))),
+    }
+
+
+def _max_order(regime, N, tols, params, y0, spans, exe, workdir, ref, log):
+    """CVODE's maximum Adams order 12 (SUNDIALS' default) against 5, C program only, N = 100."""
     rows = []
-    for cfg in cfgs:
-        name, rtol = cfg
-        r = first[cfg]
-        med = {k: statistics.median(s[k] for s in samples[cfg]) for k in ("wall", "wall_transient", "wall_window")}
-        row = {"regime": regime, "N": N, "method": name, "rtol": rtol,
-               "atol": None if rtol is None else rtol * ATOL_RATIO,
-               "wall_median_s": med["wall"], "wall_transient_median_s": med["wall_transient"],
-               "wall_window_median_s": med["wall_window"],
-               "wall_other_median_s": statistics.median(s["wall"] - s["wall_transient"] - s["wall_window"]
-                                                        for s in samples[cfg]),
-               "per_tau_total": med["wall"] / (T0 + W), "per_tau_transient": med["wall_transient"] / T0,
-               "per_tau_window": med["wall_window"] / W,
-               "cpu_median_s": statistics.median(s["cpu"] for s in samples[cfg]),
-               "walls": [s["wall"] for s in samples[cfg]],
-               "nsteps": r["nsteps"], "nfev": r["nfev"], "phase_steps": r.get("phase_steps"),
-               "phase_nfev": r.get("phase_nfev"), "netf": r.get("netf"), "nncf": r.get("nncf"),
-               "errors": rate_errors(r["rates"], ref["rates"])}
-        rows.append(row)
-    # Native-C ratio: hmfreduced's CVODE against the C program at the same settings.
-    native = []
-    if exe is not None:
-        for rtol in tols:
-            py = [s for s in samples[("hmf-cvode", rtol)]]
-            cc = [s for s in samples[("native-cvode", rtol)]]
-            rp, rc = first[("hmf-cvode", rtol)], first[("native-cvode", rtol)]
-            med = lambda xs, k: statistics.median(x[k] for x in xs)  # noqa: E731
-            native.append({
-                "regime": regime, "N": N, "rtol": rtol, "reps": len(py),
-                "hmf_total_s": med(py, "wall"), "native_total_s": med(cc, "wall"),
-                "ratio_total": med(py, "wall") / med(cc, "wall"),
-                "ratio_total_min": min(x["wall"] for x in py) / min(x["wall"] for x in cc),
-                "ratio_total_cpu": med(py, "cpu") / med(cc, "cpu"),
-                "ratio_transient": med(py, "wall_transient") / med(cc, "wall_transient"),
-                "ratio_window": med(py, "wall_window") / med(cc, "wall_window"),
-                # ratio of paired (same repetition) runs, as a check on the medians
-                "ratio_total_paired": [a["wall"] / b["wall"] for a, b in zip(py, cc)],
-                "ratio_total_paired_median": statistics.median(a["wall"] / b["wall"] for a, b in zip(py, cc)),
-                # extra time per right-hand-side call of hmfreduced over the C program, per phase (us)
-                "extra_us_per_rhs_call": [1e6 * (med(py, k) - med(cc, k)) / nf for k, nf in
-                                          zip(("wall_transient", "wall_window"), rc["phase_nfev"])],
-                "native_us_per_rhs_call": [1e6 * med(cc, k) / nf for k, nf in
-                                           zip(("wall_transient", "wall_window"), rc["phase_nfev"])],
-                "hmf_phase_steps": rp["phase_steps"], "native_phase_steps": rc["phase_steps"],
-                "hmf_phase_nfev": rp["phase_nfev"], "native_phase_nfev": rc["phase_nfev"],
-                "rates_max_rel_diff": rate_errors(rp["rates"], rc["rates"])["all"],
-                "y_final_max_abs_diff": float(np.max(np.abs(rp["y_final"] - rc["y_final"]))),
-            })
-    # CVODE's maximum Adams order (hmfreduced uses the default, 12) against 5, C program only.
-    max_order = []
-    if exe is not None and N == 100:
-        for rtol in tols:
-            for q in (0, 5):
-                runs = [run_native(params, y0, spans, rtol, exe, workdir, max_order=q) for _ in range(3)]
-                r = runs[0]
-                max_order.append({"regime": regime, "N": N, "rtol": rtol, "max_order": q or 12,
-                                  "wall_median_s": statistics.median(x["wall"] for x in runs),
-                                  "nsteps": r["nsteps"], "nfev": r["nfev"], "netf": r["netf"], "nncf": r["nncf"],
-                                  "errors": rate_errors(r["rates"], ref["rates"])})
-        log(f"[{regime} N={N}] CVODE max-order comparison done")
+    for rtol in tols:
+        for q in (0, 5):
+            runs = [run_native(params, y0, spans, rtol, exe, workdir, max_order=q) for _ in range(3)]
+            r = runs[0]
+            rows.append({"regime": regime, "N": N, "rtol": rtol, "max_order": q or 12,
+                         "wall_median_s": statistics.median(x["wall"] for x in runs),
+                         "nsteps": r["nsteps"], "nfev": r["nfev"], "netf": r["netf"], "nncf": r["nncf"],
+                         "errors": rate_errors(r["rates"], ref["rates"])})
+    log(f"[{regime} N={N}] CVODE max-order comparison done")
+    return rows
+
+
+def bench_case(regime, N, plan, tols, exe, workdir, log, ref_checks=True):
+    """One (regime, N): the reference, every method's interleaved repetitions, the native-C ratios, the CVODE
+    order comparison; returns (case record, rows, native ratios, max-order rows)."""
+    params = make_case(regime, N)
+    T0 = plan["transient"] * TWO_PI
+    W = plan["n_sub"] * plan["sub"] * TWO_PI
+    spans = (T0, W, plan["n_sub"])
+    c = time.perf_counter()
+    y0 = warm_state(params)
+    log(f"[{regime} N={N}] warm state after {WARM_PERIODS} periods: {time.perf_counter() - c:.1f} s")
+    ref, checks = _reference(regime, N, params, y0, spans, exe, workdir, log, ref_checks)
+    units = configs(tols, exe is not None)
+    samples, first = _repetitions(regime, N, plan["reps"], units, params, y0, spans, exe, workdir, log)
+    rows = [_row(regime, N, cfg, samples[cfg], first[cfg], ref, T0, W) for unit in units for cfg in unit]
+    native = [_native_ratio(regime, N, rtol, samples, first) for rtol in tols] if exe is not None else []
+    max_order = _max_order(regime, N, tols, params, y0, spans, exe, workdir, ref, log) if exe is not None and N == 100 \
+        else []
     case = {"regime": regime, "N": N, "params": {k: v for k, v in params.to_dict().items() if k != "gamma"},
             "spans": {"transient": T0, "window": W, "n_sub": plan["n_sub"], "warm_periods": WARM_PERIODS},
             "reps": plan["reps"], "reference": {"method": REF[0], "rtol": REF[1], "atol": REF[1] * ATOL_RATIO,
@@ -630,12 +646,8 @@ def fmt_e(x):
     return "-" if x is None else f"{x:.1e}"
 
 
-def markdown(results) -> str:
+def _md_cases(results) -> list:
     out = []
-    m = results["machine"]
-    out.append(f"Machine: {m['cpu']}, {m['cores']} cores; Python {m['python']}, numpy {m['numpy']}, scipy {m['scipy']}, "
-               f"numba {m['numba']}, scikits.odes {m['scikits.odes']}, SUNDIALS {m['sundials']}, gcc {m['gcc']}. "
-               f"Run: `{results['command']}`, {results['run_time_s'] / 60:.1f} min.\n")
     for case in results["cases"]:
         sp = case["spans"]
         out.append(f"### Regime {case['regime']}, N = {case['N']} (F = {case['params']['F']:g}, Kbar = "
@@ -657,65 +669,86 @@ def markdown(results) -> str:
                        f"{1e3 * r['per_tau_total']:.3g} | {r['nsteps'] if r['nsteps'] is not None else '-'} | "
                        f"{r['nfev']} | {fmt_e(e['all'])} | {fmt_e(e['set'])} | {fmt_e(e['w1_Omega'])} |")
         out.append("")
-    if results["native"]:
-        out.append("### hmfreduced CVODE vs native C CVODE (same settings, same problem and span)\n")
-        out.append("Ratios hmf / C: of the median wall times of whole runs (**bold**), of the fastest runs, of the "
-                   "median CPU times, median of the paired (back-to-back) ratios; of the median solver wall times "
-                   "of the dynamics-only phase and of the window.\n")
-        out.append("| regime | N | rtol | hmf total s | C total s | ratio total | ratio min | ratio CPU | ratio paired | "
-                   "ratio dynamics | ratio window | steps hmf (dyn, win) | steps C (dyn, win) | rates rel. diff |")
-        out.append("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
-        for n in results["native"]:
-            out.append(f"| {n['regime']} | {n['N']} | {n['rtol']:g} | {n['hmf_total_s']:.3g} | {n['native_total_s']:.3g} | "
-                       f"**{n['ratio_total']:.2f}** | {n['ratio_total_min']:.2f} | {n['ratio_total_cpu']:.2f} | "
-                       f"{n['ratio_total_paired_median']:.2f} | {n['ratio_transient']:.2f} | {n['ratio_window']:.2f} | "
-                       f"{n['hmf_phase_steps'][0]}, {n['hmf_phase_steps'][1]} | "
-                       f"{n['native_phase_steps'][0]}, {n['native_phase_steps'][1]} | {n['rates_max_rel_diff']:.1e} |")
-        out.append("")
-        out.append("Extra time of hmfreduced per right-hand-side call, (hmf - C) / rhs evaluations, us "
-                   "(dynamics phase, window phase), against the C program's total time per call:\n")
-        out.append("| regime | N | rtol | extra us/call (dyn, win) | C us/call (dyn, win) |")
-        out.append("|---|---:|---:|---:|---:|")
-        for n in results["native"]:
-            out.append(f"| {n['regime']} | {n['N']} | {n['rtol']:g} | {n['extra_us_per_rhs_call'][0]:.2f}, "
-                       f"{n['extra_us_per_rhs_call'][1]:.2f} | {n['native_us_per_rhs_call'][0]:.1f}, "
-                       f"{n['native_us_per_rhs_call'][1]:.1f} |")
-        out.append("")
+    return out
+
+
+def _md_native(results) -> list:
+    if not results["native"]:
+        return []
+    out = ["### hmfreduced CVODE vs native C CVODE (same settings, same problem and span)\n",
+           "Ratios hmf / C: of the median wall times of whole runs (**bold**), of the fastest runs, of the "
+           "median CPU times, median of the paired (back-to-back) ratios; of the median solver wall times "
+           "of the dynamics-only phase and of the window.\n",
+           "| regime | N | rtol | hmf total s | C total s | ratio total | ratio min | ratio CPU | ratio paired | "
+           "ratio dynamics | ratio window | steps hmf (dyn, win) | steps C (dyn, win) | rates rel. diff |",
+           "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for n in results["native"]:
+        out.append(f"| {n['regime']} | {n['N']} | {n['rtol']:g} | {n['hmf_total_s']:.3g} | {n['native_total_s']:.3g} | "
+                   f"**{n['ratio_total']:.2f}** | {n['ratio_total_min']:.2f} | {n['ratio_total_cpu']:.2f} | "
+                   f"{n['ratio_total_paired_median']:.2f} | {n['ratio_transient']:.2f} | {n['ratio_window']:.2f} | "
+                   f"{n['hmf_phase_steps'][0]}, {n['hmf_phase_steps'][1]} | "
+                   f"{n['native_phase_steps'][0]}, {n['native_phase_steps'][1]} | {n['rates_max_rel_diff']:.1e} |")
+    out += ["", "Extra time of hmfreduced per right-hand-side call, (hmf - C) / rhs evaluations, us "
+            "(dynamics phase, window phase), against the C program's total time per call:\n",
+            "| regime | N | rtol | extra us/call (dyn, win) | C us/call (dyn, win) |", "|---|---:|---:|---:|---:|"]
+    for n in results["native"]:
+        out.append(f"| {n['regime']} | {n['N']} | {n['rtol']:g} | {n['extra_us_per_rhs_call'][0]:.2f}, "
+                   f"{n['extra_us_per_rhs_call'][1]:.2f} | {n['native_us_per_rhs_call'][0]:.1f}, "
+                   f"{n['native_us_per_rhs_call'][1]:.1f} |")
+    return out + [""]
+
+
+def _md_max_order(results) -> list:
     mo = results.get("cvode_max_order")
-    if mo:
-        out.append("### CVODE (C program) with the default maximum Adams order 12 vs 5, N = 100, same runs as above\n")
-        out.append("| regime | rtol | max order | wall s (median of 3) | steps | rhs evals | error-test failures | "
-                   "err all | err Omega-set | err w1_Omega |")
-        out.append("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
-        for r in mo:
-            e = r["errors"]
-            out.append(f"| {r['regime']} | {r['rtol']:g} | {r['max_order']} | {r['wall_median_s']:.3g} | {r['nsteps']} | "
-                       f"{r['nfev']} | {r['netf']} | {fmt_e(e['all'])} | {fmt_e(e['set'])} | {fmt_e(e['w1_Omega'])} |")
-        out.append("")
+    if not mo:
+        return []
+    out = ["### CVODE (C program) with the default maximum Adams order 12 vs 5, N = 100, same runs as above\n",
+           "| regime | rtol | max order | wall s (median of 3) | steps | rhs evals | error-test failures | "
+           "err all | err Omega-set | err w1_Omega |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for r in mo:
+        e = r["errors"]
+        out.append(f"| {r['regime']} | {r['rtol']:g} | {r['max_order']} | {r['wall_median_s']:.3g} | {r['nsteps']} | "
+                   f"{r['nfev']} | {r['netf']} | {fmt_e(e['all'])} | {fmt_e(e['set'])} | {fmt_e(e['w1_Omega'])} |")
+    return out + [""]
+
+
+def _md_callback(results) -> list:
     cb = results.get("callback_breakdown_N100")
-    if cb:
-        out.append("### Cost of one right-hand-side call at N = 100 (us, medians)\n")
-        out.append("| phase | kernel (compiled loop) | hmfreduced callback from Python | numba no-op, 12 args | "
-                   "numba no-op, 3 args | Python no-op |")
-        out.append("|---|---:|---:|---:|---:|---:|")
-        for ph, v in cb.items():
-            out.append(f"| {ph} | {v['kernel']:.2f} | {v['closure']:.2f} | {v['dispatch12']:.2f} | "
-                       f"{v['dispatch3']:.2f} | {v['python_call']:.2f} |")
-        out.append("")
+    if not cb:
+        return []
+    out = ["### Cost of one right-hand-side call at N = 100 (us, medians)\n",
+           "| phase | kernel (compiled loop) | hmfreduced callback from Python | numba no-op, 12 args | "
+           "numba no-op, 3 args | Python no-op |", "|---|---:|---:|---:|---:|---:|"]
+    for ph, v in cb.items():
+        out.append(f"| {ph} | {v['kernel']:.2f} | {v['closure']:.2f} | {v['dispatch12']:.2f} | "
+                   f"{v['dispatch3']:.2f} | {v['python_call']:.2f} |")
+    return out + [""]
+
+
+def _md_steps(results) -> list:
     ds = results.get("dop853_steps_N100")
-    if ds:
-        out.append("### DOP853 step control at N = 100: Hairer's code (scikits.odes' 'dop853') vs scipy's port\n")
-        out.append("Dynamics only, numpy right-hand side for both, from the warm state; steps accepted + rejected.\n")
-        out.append("| regime | rtol | Hairer beta=0: acc + rej (nfev) | Hairer beta=0.04: acc + rej (nfev) | "
-                   "scipy DOP853: steps (nfev) |")
-        out.append("|---|---:|---:|---:|---:|")
-        for regime, rows in ds.items():
-            for r in rows:
-                a, b, c = r["hairer_beta0"], r["hairer_beta0.04"], r["scipy"]
-                out.append(f"| {regime} | {r['rtol']:g} | {a['accepted']} + {a['rejected']} ({a['nfev']}) | "
-                           f"{b['accepted']} + {b['rejected']} ({b['nfev']}) | {c['accepted']} ({c['nfev']}) |")
-        out.append("")
-    return "\n".join(out)
+    if not ds:
+        return []
+    out = ["### DOP853 step control at N = 100: Hairer's code (scikits.odes' 'dop853') vs scipy's port\n",
+           "Dynamics only, numpy right-hand side for both, from the warm state; steps accepted + rejected.\n",
+           "| regime | rtol | Hairer beta=0: acc + rej (nfev) | Hairer beta=0.04: acc + rej (nfev) | "
+           "scipy DOP853: steps (nfev) |", "|---|---:|---:|---:|---:|"]
+    for regime, rows in ds.items():
+        for r in rows:
+            a, b, c = r["hairer_beta0"], r["hairer_beta0.04"], r["scipy"]
+            out.append(f"| {regime} | {r['rtol']:g} | {a['accepted']} + {a['rejected']} ({a['nfev']}) | "
+                       f"{b['accepted']} + {b['rejected']} ({b['nfev']}) | {c['accepted']} ({c['nfev']}) |")
+    return out + [""]
+
+
+def markdown(results) -> str:
+    """The results as the markdown sections of bench/README.md."""
+    m = results["machine"]
+    head = (f"Machine: {m['cpu']}, {m['cores']} cores; Python {m['python']}, numpy {m['numpy']}, scipy {m['scipy']}, "
+            f"numba {m['numba']}, scikits.odes {m['scikits.odes']}, SUNDIALS {m['sundials']}, gcc {m['gcc']}. "
+            f"Run: `{results['command']}`, {results['run_time_s'] / 60:.1f} min.\n")
+    sections = (_md_cases, _md_native, _md_max_order, _md_callback, _md_steps)
+    return "\n".join([head] + [line for section in sections for line in section(results)])
 
 
 def machine_info() -> dict:

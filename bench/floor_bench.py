@@ -1,6 +1,7 @@
 """Floor comparison: hmfreduced's default method against a compiled-loop DOP853, and the paper's RK4.
 
     .venv/bin/python bench/floor_bench.py [--N 100 10000] [--reps 7] [--out bench/results-floor.json]
+    .venv/bin/python bench/floor_bench.py --N 100000 --periods 2 --warm 20 --reps 3
 
 Problem: Fig. 3A's case (Kbar = 0.8, F = 100, gamma = draw_gamma(N, 0.2, 0.05, seed=1, gamma1=0.22)),
 the dynamics (2N states) over 20 forcing periods from a warm state (a stationary run's end state,
@@ -10,7 +11,8 @@ repetitions, medians:
 * ``hmf-dop853``: hmfreduced's default method (``hmfreduced.solve.steppers.dop853_chunk`` compiled with
   the full model's kernel), driven exactly as :func:`hmfreduced.solve.integrate.run_model` drives it;
 * ``numbalsoda-dop853``: Hairer's DOP853 in C++ (the ``numbalsoda`` package, used only here)
-  driving a numba ``cfunc`` right-hand side with the same O(N) mean field; the compiled-loop floor;
+  driving a numba ``cfunc`` right-hand side with the same O(N) mean field, each oscillator's sin and cos
+  computed once (libm, through numba) and kept for the force loop; the compiled-loop floor;
 * ``hmf-rk4``: the paper's RK4 at dt = 2 pi/100 (hmfreduced's ``method='rk4'``).
 
 Every method's final state is compared with a DOP853 reference at rtol 1e-13. Requires
@@ -39,29 +41,33 @@ SIG = types.void(types.double, types.CPointer(types.double), types.CPointer(type
 
 
 def make_cfunc(N: int):
+    """The right-hand side as a C callback; data = [Kbar, k, F, gamma (N), scratch for sin and cos (2N)]."""
     @cfunc(SIG)
     def rhs(t, u_, du_, p_):
         u = carray(u_, (2 * N,))
         du = carray(du_, (2 * N,))
-        p = carray(p_, (3 + N,))
+        p = carray(p_, (3 + 3 * N,))
         Kbar, k, F = p[0], p[1], p[2]
+        sn = p[3 + N:3 + 2 * N]
+        cn = p[3 + 2 * N:3 + 3 * N]
         C = 0.0
         S = 0.0
+        for n in range(N):
+            sn[n] = math.sin(u[n])
+            cn[n] = math.cos(u[n])
         for n in range(1, N):
-            C += math.cos(u[n])
-            S += math.sin(u[n])
+            C += cn[n]
+            S += sn[n]
         C /= N - 1
         S /= N - 1
-        s1 = math.sin(u[0])
-        c1 = math.cos(u[0])
+        s1 = sn[0]
+        c1 = cn[0]
         for n in range(N):
-            sn = math.sin(u[n])
-            cn = math.cos(u[n])
-            f = Kbar * (S * cn - C * sn) - p[3 + n] * u[N + n]
+            f = Kbar * (S * cn[n] - C * sn[n]) - p[3 + n] * u[N + n]
             if n == 0:
                 f += F * math.sin(t - u[0])
             else:
-                f += k * (s1 * cn - c1 * sn)
+                f += k * (s1 * cn[n] - c1 * sn[n])
             du[n] = u[N + n]
             du[N + n] = f
     return rhs
@@ -82,6 +88,7 @@ def main():
     ap.add_argument("--reps", type=int, default=7)
     ap.add_argument("--periods", type=float, default=20.0)
     ap.add_argument("--rtol", type=float, default=1e-10)
+    ap.add_argument("--warm", type=float, default=300.0, help="transient (tau) of the run whose end state starts them")
     ap.add_argument("--out", type=Path, default=Path(__file__).with_name("results-floor.json"))
     a = ap.parse_args()
     from numbalsoda import dop853 as nbl_dop853
@@ -90,12 +97,12 @@ def main():
     for N in a.N:
         g = h.draw_gamma(N, 0.2, 0.05, seed=1, gamma1=0.22)
         p = h.Params.from_Kbar(N, 0.8, 100.0, g)
-        warm = h.simulate(p, transient=300.0, window=2 * 12 * TWO_PI, n_sub=2)
+        warm = h.simulate(p, transient=a.warm, window=2 * 12 * TWO_PI, n_sub=2)
         t0, y0 = warm.t_end, warm.state.copy()
         t1 = t0 + a.periods * TWO_PI
         rtol, atol = a.rtol, a.rtol * 1e-2
         ref, _, _ = hmf_advance(p, y0, t0, t1, "dop853", 1e-13, 1e-15)
-        data = np.concatenate([[p.Kbar, p.k, p.F], p.gamma])
+        data = np.concatenate([[p.Kbar, p.k, p.F], p.gamma, np.zeros(2 * N)])
         fp = make_cfunc(N).address
         t_eval = np.array([t0, t1])
         # warm up every compiled path once

@@ -14,8 +14,15 @@ a clear failure where the sin/cos range ends.
 """
 
 import math
+import os
+import re
+import subprocess
+import sys
 import warnings
+from pathlib import Path
 
+import llvmlite.binding as llvm
+import numba
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -23,12 +30,13 @@ from scipy.integrate._ivp import dop853_coefficients as dop
 
 import hmfreduced as h
 from hmfreduced.averaging import INTEGRATION_FLOOR, taper
-from hmfreduced.model import full
+from hmfreduced.model import full, kernels, reduced
 from hmfreduced.model.kernels import accumulate_weights, full_rhs_block
 from hmfreduced.model.sincos import LIMIT, sincos
 from hmfreduced.solve import _tableau
 from hmfreduced.solve.methods import SolverError
 
+ROOT = Path(__file__).resolve().parent.parent
 TWO_PI = 2 * math.pi
 LENGTHS = range(66)
 #: the issue's bound for rates against the libm build: 1e-12 relative, or the error bars if larger
@@ -238,3 +246,99 @@ def test_below_the_limit_runs_as_near_zero():
         b = h.simulate(p, initial=y0 + np.r_[np.full(N, shift), np.zeros(N)], t0=shift, **kw)
     assert np.allclose(b.w_F, a.w_F, rtol=1e-5, atol=1e-9)
     assert np.allclose(b.frequency, a.frequency, rtol=1e-6)
+
+
+# ------------------------------------------------------------------------------------------- the code
+def _asm(pyfunc, *args, **options):
+    """Assembly of a fresh, uncached compilation of ``pyfunc`` for ``args`` (numba inspects no cached code), with
+    the function's own njit options."""
+    f = numba.njit(**options)(pyfunc)
+    f(*args)
+    return f.inspect_asm(f.signatures[0])
+
+
+PACKED = re.compile(r"\bv(?:add|sub|mul|div)pd\s+[^\n]*%[yz]mm")
+FMA = re.compile(r"\bvf(?:n)?m(?:add|sub)")
+LIBM = re.compile(r"\$(?:sin|cos|sincos)\b")
+
+
+@pytest.mark.skipif("avx2" not in llvm.get_host_cpu_features().flatten(), reason="no AVX2: no packed ymm code")
+def test_element_loops_are_vectorised_without_fma_or_libm():
+    """The kernels' element loops and the generated stage sums compile to packed double arithmetic in ymm/zmm
+    registers, with no fused multiply-add and no libm call (the checks fail on a loop that calls np.sin)."""
+    N = 64
+    p = _params(N)
+    y = _state(N)
+    sn, cn = np.empty(N), np.empty(N)
+    yd, qd = np.empty(2 * N), np.empty(4 * N + 1)
+    K, Kw, Kd, yy = _stages(40)
+    codes = {
+        "mean-field block": _asm(kernels._sincos_block.py_func, y[:N], sn, cn, 1, N),
+        "forces block": _asm(full_rhs_block.py_func, 1.0, y[:N], y[N:], p.gamma, p.Kbar, p.k, p.F, 0.1, 0.2, sn, cn,
+                             yd, qd, 0.0, 0.0, 0, N),
+        "stage 11": _asm(_tableau._stage_11.py_func, 0.1, yy, Kw, Kd, np.empty(40), 0, 40),
+        "solution and error": _asm(_tableau.solution_and_error.py_func, 0.1, yy, Kw, Kd, np.empty(40), 1e-10, 1e-12,
+                                   0, 40, 40, error_model="numpy"),
+        "dense output": _asm(_tableau.dense_coefficients.py_func, 0.1, yy, yy, Kw, Kd, np.empty((7, 40)), 0, 40),
+        "quadrature": _asm(_tableau._quadrature_2.py_func, np.ones((2, 8)), Kw, 8, np.zeros(64), 0, 32),
+        "reduced deviations": _asm(reduced._deviations.py_func, _state(N + 1), np.empty(2 * N + 2), p.gamma, p.Kbar,
+                                   0.2, 0.1, N + 1),
+    }
+    for name, asm in codes.items():
+        assert len(PACKED.findall(asm)) >= 8, name
+        assert not FMA.search(asm) and not LIBM.search(asm), name
+    control = _asm(_libm_block, y[:N], sn, cn)
+    assert LIBM.search(control) and not PACKED.findall(control)
+
+
+def _libm_block(theta, sn, cn):
+    for n in range(theta.shape[0]):
+        sn[n] = np.sin(theta[n])
+        cn[n] = np.cos(theta[n])
+
+
+_WIDTH_PROBE = """
+import sys
+import numpy as np
+sys.path.insert(0, "tests")
+import test_kernels as t
+np.save(sys.argv[1], t._probe())
+"""
+
+
+def _probe():
+    """The kernel's three window outputs and every generated stage sum on fixed arrays, concatenated."""
+    N = 37
+    p = _params(N)
+    y = _state(N)
+    out = []
+    for n in (2 * N, 6 * N + 1, 10 * N + 2):
+        ydot = np.empty(n)
+        full._rhs(2.5, y, ydot, p.gamma, p.Kbar, p.k, p.F, np.empty((2, N)), True, 1.0, 5.0, 2)
+        out.append(ydot)
+    _, Kw, Kd, yy = _stages(45)
+    for s in [*range(1, dop.N_STAGES), *range(dop.N_STAGES + 1, dop.N_STAGES_EXTENDED)]:
+        ys = np.empty(45)
+        _tableau.stage_argument(s, 0.17, yy, Kw, Kd, ys, 0, 45)
+        out.append(ys)
+    ynew = np.empty(45)
+    out.append(np.array(_tableau.solution_and_error(0.17, yy, Kw, Kd, ynew, 1e-10, 1e-12, 0, 45, 45)))
+    return np.concatenate(out + [ynew])
+
+
+@pytest.mark.parametrize("target", ["avx512-512bit", "x86-64-baseline"])
+def test_same_bits_for_every_vector_width(tmp_path, target):
+    """The kernel and the stage sums compiled for 512-bit vectors (LLVM keeps 256 here by default) and for the
+    x86-64 baseline (SSE2, no FMA), in a fresh process with its own numba cache: bitwise this build's numbers."""
+    features = llvm.get_host_cpu_features().flatten()
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), PYTHONPATH=str(ROOT))
+    if target == "avx512-512bit":
+        if "avx512f" not in features:
+            pytest.skip("no AVX-512 on this CPU")
+        env["NUMBA_CPU_FEATURES"] = features + ",-prefer-256-bit"
+    else:
+        env["NUMBA_CPU_NAME"] = "x86-64"
+        env["NUMBA_CPU_FEATURES"] = ""
+    subprocess.run([sys.executable, "-c", _WIDTH_PROBE, str(tmp_path / "y.npy")], env=env, check=True, timeout=600,
+                   cwd=ROOT)
+    assert np.array_equal(np.load(tmp_path / "y.npy").view(np.int64), _probe().view(np.int64))

@@ -178,18 +178,25 @@ def _solution_function(c, wide, narrow) -> str:
     js = sorted(set(jb) | set(je))
     e5 = [j for j in je if c.E5[j] != 0.0]
     e3 = [j for j in je if c.E3[j] != 0.0]
-    return ("\n\n@numba.njit(cache=True)\ndef solution_and_error(hh, y, Kw, Kd, ynew, rtol, atol, lo, hi, e_hi):\n"
+    # error_model="numpy": IEEE division without numba's zero-divisor check, whose branch keeps the loop scalar
+    # (sc = atol + rtol max(...) > 0 anyway)
+    return ("\n\n@numba.njit(cache=True, error_model=\"numpy\")\n"
+            "def solution_and_error(hh, y, Kw, Kd, ynew, rtol, atol, lo, hi, e_hi):\n"
             '    """ynew = y + hh sum_j b_j k_j over [lo, hi); returns the sums of (e5/sc)^2 and (e3/sc)^2 (the 5th- and\n'
             "    3rd-order error estimates scaled by sc = atol + rtol max(|y|, |ynew|)) over [lo, min(hi, e_hi)).\n"
             '    """\n'
             "    m = min(hi, max(lo, e_hi)) - lo\n    y_ = y[lo:hi]\n    out = ynew[lo:hi]\n" +
             _slices(js, wide, narrow) +
-            "    err5 = 0.0\n    err3 = 0.0\n    for i in range(hi - lo):\n" + _sum("b", c.B, jb) +
+            "    # the squares first (a vector loop), then their sums in index order (an ordered sum stays scalar)\n"
+            "    r5 = np.empty(hi - lo)\n    r3 = np.empty(hi - lo)\n    for i in range(hi - lo):\n" +
+            _sum("b", c.B, jb) +
             "        v = y_[i] + hh * b\n        out[i] = v\n" + _sum("e5", c.E5, e5) + _sum("e3", c.E3, e3) +
             "        sc = atol + rtol * max(abs(y_[i]), abs(v))\n"
             "        # components past e_hi are outside the norm: a select, so that their values never enter\n"
             "        q5 = e5 / sc if i < m else 0.0\n        q3 = e3 / sc if i < m else 0.0\n"
-            "        err5 += q5 * q5\n        err3 += q3 * q3\n"
+            "        r5[i] = q5 * q5\n        r3[i] = q3 * q3\n"
+            "    err5 = 0.0\n    err3 = 0.0\n    for i in range(hi - lo):\n"
+            "        err5 += r5[i]\n        err3 += r3[i]\n"
             "    return err5, err3\n")
 
 

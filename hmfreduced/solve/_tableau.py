@@ -334,7 +334,7 @@ def stage_argument(s, hh, y, Kw, Kd, ystage, lo, hi):
         _stage_15(hh, y, Kw, Kd, ystage, lo, hi)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def solution_and_error(hh, y, Kw, Kd, ynew, rtol, atol, lo, hi, e_hi):
     """ynew = y + hh sum_j b_j k_j over [lo, hi); returns the sums of (e5/sc)^2 and (e3/sc)^2 (the 5th- and
     3rd-order error estimates scaled by sc = atol + rtol max(|y|, |ynew|)) over [lo, min(hi, e_hi)).
@@ -350,8 +350,9 @@ def solution_and_error(hh, y, Kw, Kd, ynew, rtol, atol, lo, hi, e_hi):
     k9 = Kw[5, lo:hi]
     k10 = Kw[6, lo:hi]
     k11 = Kw[7, lo:hi]
-    err5 = 0.0
-    err3 = 0.0
+    # the squares first (a vector loop), then their sums in index order (an ordered sum stays scalar)
+    r5 = np.empty(hi - lo)
+    r3 = np.empty(hi - lo)
     for i in range(hi - lo):
         b = 0.054293734116568765 * k0[i]
         b = b + 4.450312892752409 * k5[i]
@@ -383,8 +384,13 @@ def solution_and_error(hh, y, Kw, Kd, ynew, rtol, atol, lo, hi, e_hi):
         # components past e_hi are outside the norm: a select, so that their values never enter
         q5 = e5 / sc if i < m else 0.0
         q3 = e3 / sc if i < m else 0.0
-        err5 += q5 * q5
-        err3 += q3 * q3
+        r5[i] = q5 * q5
+        r3[i] = q3 * q3
+    err5 = 0.0
+    err3 = 0.0
+    for i in range(hi - lo):
+        err5 += r5[i]
+        err3 += r3[i]
     return err5, err3
 
 
