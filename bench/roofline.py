@@ -19,7 +19,8 @@ Bytes count each array element read or written once per pass, as STREAM counts (
 counted twice); flops count the additions, multiplications and divisions of the source (sincos: 58 per angle).
 The bandwidth is STREAM's triad (a = b + s c) and a read-only sum, on 1 and 2 threads, in cache (1 MB) and out of
 cache (384 MB); each piece is timed alone, serially, on the same arrays a run uses (medians of interleaved
-repetitions), and its achieved bandwidth (bytes / time) is compared with the triad's.
+repetitions; the stepper's pieces block by block, as a step runs them), and its achieved bandwidth (bytes / time)
+is compared with the triad's.
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ sys.path.insert(0, str(ROOT))
 
 from hmfreduced.model import full  # noqa: E402
 from hmfreduced.model.sincos import sincos_array  # noqa: E402
-from hmfreduced.solve import _blocks, _tableau, steppers  # noqa: E402
+from hmfreduced.solve import _blocks, _tableau, steppers  # noqa: E402  (the stepper's pieces, block by block)
 
 DOUBLE = 8
 #: additions, multiplications, divisions of one model.sincos call (its source, the selects not counted)
@@ -156,10 +157,10 @@ def pieces(N, reps) -> dict:
 
         def stages():
             for s in range(1, _blocks.N_STAGES):
-                _tableau.stage_argument(s, 0.1, y, w.Kw, w.Kd, w.ystage, 0, 2 * N)
+                steppers._stage_argument(s, 0.1, y, w)
 
         def solution():
-            _tableau.solution_and_error(0.1, y, w.Kw, w.Kd, w.ynew, 1e-10, 1e-12, 0, 2 * N, 2 * N)
+            steppers._solution_sums(0.1, y, w)
 
         def accept():
             steppers._accept(ys, w, 0.1)

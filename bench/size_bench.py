@@ -123,7 +123,7 @@ def child(N: int, threaded: bool, ref_path: str, spans) -> dict:
         "transient_tau": tr * TWO_PI, "window_tau": win * TWO_PI, "wall_s": wall,
         "ms_per_tau_transient": 1e3 * st["transient"]["wall_time"] / (tr * TWO_PI),
         "ms_per_tau_window": 1e3 * st["window"]["wall_time"] / (win * TWO_PI),
-        "ms_per_tau_total": 1e3 * wall / ((tr + win) * TWO_PI), "cpu_per_wall": cpu / wall,
+        "ms_per_tau_total": 1e3 * wall / ((tr + win) * TWO_PI), "cpu_per_wall": cpu / wall, "cpu_s": cpu,
         "nsteps": st["nsteps"], "nrejected": st["nrejected"], "nfev": st["nfev"],
         "rss_before": rss_before, "rss_peak": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
         "estimate": memory_estimate(N, "dop853", n_sub=2),
@@ -212,7 +212,7 @@ def main(argv=None):
 
 
 _KEYS = ("ms_per_tau_window", "ms_per_tau_transient", "ms_per_tau_total", "cpu_per_wall", "rss_peak", "rss_before",
-         "nsteps", "nfev", "wall_s")
+         "nsteps", "nfev", "wall_s", "cpu_s")
 
 
 def _medians(rs) -> dict:
@@ -243,7 +243,7 @@ def summarise(rows, Ns, kernels):
                 line[f"{kernel}/{co}"] = _medians(rs)
             if "compare" in checkouts:
                 line[f"{kernel}/speedup"] = {k: _paired(rows, N, k, (kernel, "compare"), (kernel, "this")) for k in
-                                             ("ms_per_tau_window", "ms_per_tau_transient", "wall_s")}
+                                             ("ms_per_tau_window", "ms_per_tau_transient", "wall_s", "cpu_s")}
         if {"serial", "threaded"} <= set(kernels):
             line["threads_speedup_paired_median"] = _paired(rows, N, "ms_per_tau_window", ("serial", "this"),
                                                             ("threaded", "this"))
@@ -263,23 +263,25 @@ def render(summary, meta) -> str:
              f"numba {meta['numba']}. Run: `{meta['command']}`, {meta['wall_s'] / 60:.1f} min; 1-min load "
              f"average during the run {meta['load_average_during'][0]:.1f}-{meta['load_average_during'][2]:.1f} "
              f"(median {meta['load_average_during'][1]:.1f}).", "",
-             "| N | kernel | timed transient + window (tau) | window ms/tau | transient ms/tau | total s | steps | "
-             "peak RSS (MB) | arrays (peak - before) B/osc | compare: window ms/tau | transient ms/tau | total s | "
-             "peak RSS (MB) | speed-up window / transient / total (paired) |",
+             "| N | kernel | timed transient + window (tau) | window ms/tau | transient ms/tau | total s (CPU s) | steps | "
+             "peak RSS (MB) | arrays (peak - before) B/osc | compare: window ms/tau | transient ms/tau | total s (CPU s) "
+             "| peak RSS (MB) (arrays) | speed-up window / transient / total / CPU (paired) |",
              "|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
     for row in summary["table"]:
         for kernel in summary["kernels"]:
             s = row[f"{kernel}/this"]
             text = (f"| {row['N']:.0e} | {kernel} | {row['transient_tau']:.3g} + {row['window_tau']:.3g} | "
-                    f"{s['ms_per_tau_window']:.4g} | {s['ms_per_tau_transient']:.4g} | {s['wall_s']:.3g} | "
+                    f"{s['ms_per_tau_window']:.4g} | {s['ms_per_tau_transient']:.4g} | {s['wall_s']:.3g} "
+                    f"({s['cpu_s']:.3g}) | "
                     f"{s['nsteps']:.0f} | {s['rss_peak'] / 2**20:.0f} | "
                     f"{(s['rss_peak'] - s['rss_before']) / row['N']:.0f} |")
             c = row.get(f"{kernel}/compare")
             if c:
                 sp = row[f"{kernel}/speedup"]
-                text += (f" {c['ms_per_tau_window']:.4g} | {c['ms_per_tau_transient']:.4g} | {c['wall_s']:.3g} | "
-                         f"{c['rss_peak'] / 2**20:.0f} | **{sp['ms_per_tau_window']:.2f}** / "
-                         f"{sp['ms_per_tau_transient']:.2f} / {sp['wall_s']:.2f} |")
+                text += (f" {c['ms_per_tau_window']:.4g} | {c['ms_per_tau_transient']:.4g} | {c['wall_s']:.3g} "
+                         f"({c['cpu_s']:.3g}) | {c['rss_peak'] / 2**20:.0f} "
+                         f"({(c['rss_peak'] - c['rss_before']) / row['N']:.0f} B/osc) | **{sp['ms_per_tau_window']:.2f}** / "
+                         f"{sp['ms_per_tau_transient']:.2f} / {sp['wall_s']:.2f} / {sp['cpu_s']:.2f} |")
             else:
                 text += " | | | | |"
             lines.append(text)
