@@ -30,6 +30,7 @@ import numpy as np
 from numba import carray, cfunc, types
 
 import hmfreduced as h
+from hmfreduced._io import atomic_write_text
 from hmfreduced.model import full
 from hmfreduced.model.contract import Phase
 from hmfreduced.solve.methods import METHOD_TABLE
@@ -134,7 +135,7 @@ def main():
         results.append(row)
         print(f"N={N}: " + ", ".join(f"{k} {row[k]['ms_per_tau']:.3f} ms/tau (err {row[k]['err_theta']:.1e})"
                                       for k in times) + f"; hmf/floor = {row['ratio_hmf_over_floor']:.2f}")
-    a.out.write_text(json.dumps(results, indent=1))
+    atomic_write_text(a.out, json.dumps(results, indent=1))
 
 
 if __name__ == "__main__":

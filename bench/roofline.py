@@ -41,6 +41,7 @@ from scipy.integrate._ivp import dop853_coefficients as _dop
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from hmfreduced._io import atomic_write_text  # noqa: E402
 from hmfreduced.model import full  # noqa: E402
 from hmfreduced.model.sincos import sincos_array  # noqa: E402
 from hmfreduced.solve import _blocks, _tableau, steppers  # noqa: E402  (the stepper's pieces, block by block)
@@ -212,7 +213,7 @@ def main(argv=None) -> int:
            "pieces": {str(N): pieces(N, a.reps) for N in a.N}}
     res["meta"] = {"wall_s": time.perf_counter() - t0, "load_average": os.getloadavg(), "numba": numba.__version__,
                    "threads": numba.get_num_threads(), "date": time.strftime("%Y-%m-%d %H:%M")}
-    a.out.write_text(json.dumps(res, indent=1) + "\n")
+    atomic_write_text(a.out, json.dumps(res, indent=1) + "\n")
     print(render(res))
     print(f"({res['meta']['wall_s']:.0f} s, load {res['meta']['load_average'][0]:.1f}; wrote {a.out})")
     return 0
