@@ -76,7 +76,8 @@ def make_cfunc(N: int):
 
 def hmf_advance(p, y0, t0, t1, method, rtol, atol):
     model = full.model(p)
-    opts = RunOptions(method=method, rtol=rtol, atol=atol)
+    # RK4 has a fixed step: RunOptions refuses tolerances for it
+    opts = RunOptions(method=method) if method == "rk4" else RunOptions(method=method, rtol=rtol, atol=atol)
     drv = METHOD_TABLE[method](model, Phase(), opts, n_out=model.n_state)
     drv.start(t0, y0)
     ys, _ = drv.advance(np.array([t1]))
