@@ -53,10 +53,11 @@ def make_cfunc(N: int):
         cn = p[3 + 2 * N:3 + 3 * N]
         C = 0.0
         S = 0.0
-        for n in range(N):
+        sn[0] = math.sin(u[0])
+        cn[0] = math.cos(u[0])
+        for n in range(1, N):             # one pass: sin, cos and the Omega-set's sums
             sn[n] = math.sin(u[n])
             cn[n] = math.cos(u[n])
-        for n in range(1, N):
             C += cn[n]
             S += sn[n]
         C /= N - 1
