@@ -70,9 +70,9 @@ THREADED = [
     ("model/_threaded.py", "Threaded drivers of the model kernels' loop bodies (:mod:`hmfreduced.model.kernels`).",
      "import numba\nimport numpy as np\n\nfrom .kernels import full_rhs_body, mean_field_body\n"
      "from .parallel import fetch_add, lanes\n"
-     "from .tangent import state_body, tangent_body, tangent_sums_body\n",
+     "from .tangent import tangent_body, tangent_sums_body\n",
      [("mean_field_blocks", "mean_field_body"), ("full_rhs_blocks", "full_rhs_body"),
-      ("state_blocks", "state_body"), ("tangent_sums_blocks", "tangent_sums_body"),
+      ("tangent_sums_blocks", "tangent_sums_body"),
       ("tangent_blocks", "tangent_body")]),
     ("solve/_threaded.py", "Threaded drivers of a DOP853 step's element-wise loops (:mod:`hmfreduced.solve._blocks`).",
      "import numba\nimport numpy as np\n\nfrom ..model.parallel import fetch_add, lanes\n"

@@ -11,7 +11,7 @@ import numpy as np
 
 from .kernels import full_rhs_body, mean_field_body
 from .parallel import fetch_add, lanes
-from .tangent import state_body, tangent_body, tangent_sums_body
+from .tangent import tangent_body, tangent_sums_body
 
 
 @numba.njit(cache=True, parallel=True)
@@ -36,18 +36,6 @@ def full_rhs_blocks(nb, args):
             if b >= nb:
                 break
             full_rhs_body(b, args)
-
-
-@numba.njit(cache=True, parallel=True)
-def state_blocks(nb, args):
-    """state_body(b, args) for every block b in [0, nb), the blocks handed out dynamically to numba's threads."""
-    counter = np.zeros(1, np.int64)
-    for _lane in numba.prange(lanes(nb)):
-        while True:
-            b = fetch_add(counter, 0)
-            if b >= nb:
-                break
-            state_body(b, args)
 
 
 @numba.njit(cache=True, parallel=True)

@@ -23,7 +23,9 @@ Threads: the tangent vectors' mean-field sums are cut into the same fixed blocks
 :data:`~hmfreduced.model.parallel.MEAN_FIELD_BLOCK` oscillators as the state's, each summed in index order and the
 block sums added in block order (:func:`tangent_totals`), so that the threaded kernel (these bodies on numba's
 threads, drivers generated into :mod:`hmfreduced.model._threaded`) is bitwise the serial one. A body ``body(b,
-args)`` computes block b; for the tangent bodies b counts (vector, block) pairs, vector-major.
+args)`` computes block b; for the tangent bodies b counts (vector, block) pairs, vector-major. The state's own part
+is the full model's block, :func:`hmfreduced.model.kernels.full_rhs_body`, with the window's outputs after the
+tangent vectors.
 """
 
 from __future__ import annotations
@@ -31,24 +33,9 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from .kernels import accumulate_block, full_rhs_block
 from .parallel import MEAN_FIELD_BLOCK, block_bounds
 
-__all__ = ["state_body", "tangent_sums_body", "tangent_totals", "tangent_block", "tangent_body"]
-
-
-@numba.njit(cache=True)
-def state_body(b, args):
-    """Block b of the state's part: Eqs. (4)/(5) for its oscillators and, with acc, their accumulators at ``offset``.
-
-    args = (tau, theta, p, gamma, Kbar, k, F, C, S, work, ydot, acc, gs, gw, block, offset). The same operations as
-    :func:`hmfreduced.model.kernels.full_rhs_body`, the accumulators written after the tangent vectors.
-    """
-    tau, theta, p, gamma, Kbar, k, F, C, S, work, ydot, acc, gs, gw, block, offset = args
-    lo, hi = block_bounds(b, block, 0, theta.shape[0])
-    full_rhs_block(tau, theta, p, gamma, Kbar, k, F, C, S, work, ydot, False, 0.0, 0.0, lo, hi)
-    if acc:
-        accumulate_block(gs, gw, p, work[0], work[1], work[2], ydot, offset, lo, hi)
+__all__ = ["tangent_sums_body", "tangent_totals", "tangent_block", "tangent_body"]
 
 
 @numba.njit(cache=True)

@@ -24,13 +24,13 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from ..averaging import accumulator_size
 from ..params import Params
 from . import _threaded, full
 from .contract import CONSTANT, Model, Phase, Schedule
-from .kernels import accumulate_weights, mean_field, mean_field_parts, mean_field_total, ramped
+from .kernels import finish_window, full_rhs_block, mean_field, mean_field_parts, mean_field_total, ramped, window_outputs
 from .parallel import BLOCK, MEAN_FIELD_BLOCK, n_blocks
-from .tangent import state_body, tangent_body, tangent_sums_body, tangent_totals
+from .sincos import sincos
+from .tangent import tangent_body, tangent_sums_body, tangent_totals
 
 __all__ = ["kernel", "kernel_threaded", "model", "jvp", "ERROR_NORMS"]
 
@@ -42,33 +42,22 @@ ERROR_NORMS = ("all", "state")
 
 
 @numba.njit(cache=True)
-def _window_weights(tau, ydot, acc, tau0, sub_len, n_sub, offset, N):
-    """The taper weights (g_s, g_w) at tau, and their own accumulators' derivatives at ``offset`` (with acc)."""
-    if not acc:
-        return 0.0, 0.0
-    gs, gw = accumulate_weights(tau, tau0, sub_len, n_sub)
-    ydot[offset + 4 * N] = gs
-    ydot[offset + 4 * N + 1 + 4 * N] = gw
-    return gs, gw
-
-
-@numba.njit(cache=True)
 def _rhs(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub, n_vec):
     """The extended state's derivative (module docstring); with acc also the state's accumulators."""
     N = gamma.shape[0]
     theta = y[:N]
     p = y[N:2 * N]
-    sn, cn = work[3], work[4]
+    sn, cn = work[0], work[1]
     C, S = mean_field(theta, sn, cn)
-    offset = 2 * N * (n_vec + 1)
-    gs, gw = _window_weights(tau, ydot, acc, tau0, sub_len, n_sub, offset, N)
-    state_body(0, (tau, theta, p, gamma, Kbar, k, F, C, S, work, ydot, acc, gs, gw, N, offset))
+    qd, gs, gw = window_outputs(tau, ydot, 2 * N * (n_vec + 1), N, acc, tau0, sub_len, n_sub)
+    full_rhs_block(tau, theta, p, gamma, Kbar, k, F, C, S, sn, cn, ydot, qd, gs, gw, 0, N)
+    finish_window(qd, N, gs, gw)
     nm = n_blocks(N - 1, MEAN_FIELD_BLOCK)
     part = np.empty((n_vec * nm, 2))
     for b in range(n_vec * nm):
         tangent_sums_body(b, (sn, cn, y, part, nm))
     dC, dS = tangent_totals(part, n_vec, nm, N)
-    Fc1 = F * np.cos(tau - theta[0])
+    Fc1 = F * sincos(tau - theta[0])[1]
     for j in range(n_vec):
         tangent_body(j, (gamma, Kbar, k, Fc1, C, S, dC, dS, sn, cn, y, ydot, 1, N))
 
@@ -80,19 +69,19 @@ def _rhs_threaded(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_s
     N = gamma.shape[0]
     theta = y[:N]
     p = y[N:2 * N]
-    sn, cn = work[3], work[4]
+    sn, cn = work[0], work[1]
     part = mean_field_parts(theta, sn, cn)
     _threaded.mean_field_blocks(part.shape[0], (theta, sn, cn, part))
     C, S = mean_field_total(part, N)
-    offset = 2 * N * (n_vec + 1)
-    gs, gw = _window_weights(tau, ydot, acc, tau0, sub_len, n_sub, offset, N)
+    qd, gs, gw = window_outputs(tau, ydot, 2 * N * (n_vec + 1), N, acc, tau0, sub_len, n_sub)
     nb = n_blocks(N, BLOCK)
-    _threaded.state_blocks(nb, (tau, theta, p, gamma, Kbar, k, F, C, S, work, ydot, acc, gs, gw, BLOCK, offset))
+    _threaded.full_rhs_blocks(nb, (tau, theta, p, gamma, Kbar, k, F, C, S, sn, cn, ydot, qd, gs, gw, BLOCK))
+    finish_window(qd, N, gs, gw)
     nm = n_blocks(N - 1, MEAN_FIELD_BLOCK)
     tpart = np.empty((n_vec * nm, 2))
     _threaded.tangent_sums_blocks(n_vec * nm, (sn, cn, y, tpart, nm))
     dC, dS = tangent_totals(tpart, n_vec, nm, N)
-    Fc1 = F * np.cos(tau - theta[0])
+    Fc1 = F * sincos(tau - theta[0])[1]
     _threaded.tangent_blocks(n_vec * nb, (gamma, Kbar, k, Fc1, C, S, dC, dS, sn, cn, y, ydot, nb, BLOCK))
 
 
@@ -158,10 +147,10 @@ def model(params: Params, n_vec: int, threaded: bool | None = None, *, schedule:
     return Model(
         name=f"full+tangent[{n_vec}]" + schedule.name(), params=params, n_state=M * (n_vec + 1),
         kernel=kernel_threaded if base.threaded else kernel, make_args=make_args,
-        extra=lambda phase: 0 if phase.window is None else accumulator_size(N),
+        extra=base.extra,
         phases=lambda y: y[..., :N], velocities=lambda y: y[..., N:M], initial=initial,
         compiled="variational_threaded" if base.threaded else "variational", threaded=base.threaded,
-        schedule=schedule, n_err=None if error_norm == "all" else M)
+        schedule=schedule, n_err=None if error_norm == "all" else M, quadrature=base.quadrature)
 
 
 def jvp(tau: float, y, V, params: Params) -> tuple[np.ndarray, np.ndarray]:
@@ -202,7 +191,7 @@ def jvp(tau: float, y, V, params: Params) -> tuple[np.ndarray, np.ndarray]:
     m = W.shape[1]
     ext = np.concatenate([y, np.ascontiguousarray(W.T).ravel()])
     out = np.empty_like(ext)
-    _rhs(float(tau), ext, out, params.gamma, float(params.Kbar), float(params.k), float(params.F), np.empty((5, N)),
+    _rhs(float(tau), ext, out, params.gamma, float(params.Kbar), float(params.k), float(params.F), np.empty((2, N)),
          False, 0.0, 1.0, 1, m)
     JV = out[2 * N:].reshape(m, 2 * N).T
     return out[:2 * N].copy(), (JV[:, 0].copy() if V.ndim == 1 else JV.copy())
