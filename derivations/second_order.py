@@ -302,9 +302,45 @@ def _deviation_mean_1b(mea_k, dev: dict, sol: dict) -> sp.Expr:
     return simplify_rational(mean.subs(dev).subs(sol))
 
 
+def as_squares(poly: sp.Expr) -> sp.Expr | None:
+    """A polynomial that is a sum of squares, written as one (a (x + b/(2a))^2 + ..., completing the square in
+    one variable after another), or None.
+
+    Expanded, such a polynomial can round below zero where it vanishes: (gamma_n - gamma_R)^2 + gamma_I^2 is
+    ~1e-34 at a uniform damping, its expanded form -2 gamma_R gamma_n + gamma_n^2 + gamma_R^2 + gamma_I^2 rounds
+    to -1e-17 there, and the square root of the amplitude gives nan; written as squares, every term is >= 0 in
+    floating point too."""
+    e = sp.expand(poly)
+    if e.is_number:
+        return e if e >= 0 else None
+    for v in sorted(e.free_symbols, key=lambda s: s.name):
+        P = sp.Poly(e, v)
+        if P.degree() != 2:
+            continue
+        a, b, c = P.all_coeffs()
+        if not (a.is_number and a > 0):
+            continue
+        rest = sp.expand(c - b**2 / (4 * a))
+        tail = sp.S.Zero if rest == 0 else as_squares(rest)
+        if tail is not None:
+            return a * (v + sp.factor(b / (2 * a))) ** 2 + tail
+    return None
+
+
 def _amplitude(dev: dict) -> sp.Expr:
-    """|amplitude| sqrt(Ec^2 + Es^2) of the first harmonic of eps_n."""
-    return sp.sqrt(sp.factor(sp.cancel(dev[Ec] ** 2 + dev[Es] ** 2)))
+    """|amplitude| sqrt(Ec^2 + Es^2) of the first harmonic of eps_n, the polynomial factors of the radicand that
+    are sums of squares written as such (:func:`as_squares`)."""
+    num, den = sp.fraction(sp.factor(sp.cancel(dev[Ec] ** 2 + dev[Es] ** 2)))
+
+    def squares(side):
+        out = []
+        for f in sp.Mul.make_args(side):
+            base, exp = f.as_base_exp()
+            sq = as_squares(base) if base.is_polynomial() and not base.is_number else None
+            out.append(f if sq is None else sq**exp)
+        return sp.Mul(*out, evaluate=False) if len(out) > 1 else out[0]
+
+    return sp.sqrt(squares(num) / squares(den))
 
 
 def regime_1b(D: Derivation, d1b: Derivation, mnr1, mea_k) -> None:

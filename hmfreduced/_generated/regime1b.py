@@ -553,10 +553,9 @@ def derived_wn_F(Kbar, k, gamma_mean, gamma_n):
 
 
 def _consistent_eps_amp(Kbar, k, gamma_mean, gamma_n, M_0, M_1, gamma_R, gamma_I):
-    z0 = gamma_n**2
     return (
-        k*numpy.sqrt((gamma_I**2 + gamma_R**2 - 2*gamma_R*gamma_n + z0)/(Kbar**2 - 2*Kbar + z0 +
-        1))/numpy.sqrt(gamma_mean**2 + 1)
+        k*numpy.sqrt(gamma_I**2 + (gamma_R - gamma_n)**2)/(numpy.sqrt(gamma_mean**2 + 1)*numpy.sqrt(gamma_n**2
+        + (Kbar - 1)**2))
     )
 
 
@@ -797,9 +796,10 @@ def second_order_eta_mean(Kbar, k, F, gamma1, gamma_n):
 
 
 def _second_order_eps_amp(Kbar, k, gamma_n, M_0, M_1, gamma_R, gamma_I):
-    z0 = gamma_n**2
-    z1 = gamma_I**2 + gamma_R**2
-    return k*numpy.sqrt((-2*gamma_R*gamma_n + z0 + z1)/((2*gamma_I + z1 + 1)*(Kbar**2 - 2*Kbar + z0 + 1)))
+    return (
+        k*numpy.sqrt(gamma_I**2 + (gamma_R - gamma_n)**2)/(numpy.sqrt(gamma_R**2 + (gamma_I +
+        1)**2)*numpy.sqrt(gamma_n**2 + (Kbar - 1)**2))
+    )
 
 
 def second_order_eps_amp(Kbar, k, gamma_n):

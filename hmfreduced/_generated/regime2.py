@@ -816,12 +816,7 @@ def derived_wn_F(Kbar, k, F, gamma1, gamma_mean, gamma_n):
 
 
 def _consistent_eps_amp(Kbar, k, gamma_n, A, M_0, M_1, gamma_R, gamma_I):
-    z0 = gamma_n**2
-    z1 = 2*Kbar
-    return (
-        A*numpy.sqrt((gamma_I**2 + gamma_R**2 - 2*gamma_R*gamma_n + z0)/(Kbar**2 + k**2 + k*z1 - 2*k + z0 - z1
-        + 1))
-    )
+    return A*numpy.sqrt(gamma_I**2 + (gamma_R - gamma_n)**2)/numpy.sqrt(gamma_n**2 + (Kbar + k - 1)**2)
 
 
 def consistent_eps_amp(Kbar, k, F, gamma1, gamma_mean, gamma_n):
@@ -1146,12 +1141,7 @@ def second_order_Theta0(Kbar, k, F, gamma1, gamma_mean, gamma_n):
 
 
 def _second_order_eps_amp(Kbar, k, gamma_n, M_0, M_1, gamma_R, gamma_I, A):
-    z0 = gamma_n**2
-    z1 = 2*Kbar
-    return (
-        A*numpy.sqrt((gamma_I**2 + gamma_R**2 - 2*gamma_R*gamma_n + z0)/(Kbar**2 + k**2 + k*z1 - 2*k + z0 - z1
-        + 1))
-    )
+    return A*numpy.sqrt(gamma_I**2 + (gamma_R - gamma_n)**2)/numpy.sqrt(gamma_n**2 + (Kbar + k - 1)**2)
 
 
 def second_order_eps_amp(Kbar, k, F, gamma1, gamma_n):
