@@ -78,6 +78,7 @@ class Quantity:
 
 
 WIDTH = 110  # longest generated line (the repository's style allows 120)
+NAME_WIDTH = 48  # longest helper name joined from its nodes' names (its docstring lists them all)
 DOC_WIDTH = 96  # docstring text, indented by 4 inside a function
 
 
@@ -121,12 +122,27 @@ def _tidy(expr) -> sp.Expr:
 
 
 def _statement(target: str, code: str) -> list[str]:
-    """``target = code`` (or ``return code``) in the function body, wrapped in parentheses if too long."""
+    """``target = code`` (or ``return code``) in the function body, wrapped in parentheses if too long (a long
+    tuple of targets too)."""
     head = f"    {target} = " if target != "return" else "    return "
+    if len(head) > WIDTH // 2:
+        targets = textwrap.wrap(target, WIDTH - 8, break_long_words=False, break_on_hyphens=False)
+        return ["    ("] + ["        " + t for t in targets] + ["    ) = ("] + _wrapped(code) + ["    )"]
     if len(head) + len(code) <= WIDTH:
         return [head + code]
-    body = textwrap.wrap(code, WIDTH - 8, break_long_words=False, break_on_hyphens=False)
-    return [head + "("] + ["        " + b for b in body] + ["    )"]
+    return [head + "("] + _wrapped(code) + ["    )"]
+
+
+def _wrapped(code: str) -> list[str]:
+    return ["        " + b for b in textwrap.wrap(code, WIDTH - 8, break_long_words=False, break_on_hyphens=False)]
+
+
+def _signature(name: str, params: list[str]) -> list[str]:
+    """``def name(params):``, its parameters wrapped onto further lines when it is longer than ``WIDTH``."""
+    line = f"def {name}({', '.join(params)}):"
+    if len(line) <= WIDTH:
+        return [line]
+    return [f"def {name}("] + _wrapped(", ".join(params) + ",") + ["):"]
 
 
 def _cse(items):
@@ -359,7 +375,11 @@ class _Plan:
             # named after the first source using it (consistent_* reuse derived_*'s A, say)
             pre = next((s for name in reach for s in prefixes if name.startswith(s + "_")), None)
             head = f"_{pre}_" if pre else "_"
-            h.name = _unique(head + "_".join(self.nodes[key].sym.name for key in h.own), self.taken)
+            names = [self.nodes[key].sym.name for key in h.own]
+            name = head + "_".join(names)
+            if len(name) > NAME_WIDTH:  # many nodes (a chain with its derivatives): the first names the helper
+                name = f"{head}{names[0]}_and_{len(names) - 1}_more"
+            h.name = _unique(name, self.taken)
             self.taken.add(h.name)
 
     def users(self, h: _Helper) -> list[str]:
@@ -397,13 +417,13 @@ def _helper_source(plan: _Plan, h: _Helper, pr) -> str:
     users = ", ".join(plan.users(h))
     what = f"({', '.join(outs)}): shared intermediates" if len(outs) > 1 else f"{outs[0]}: shared intermediate"
     doc = textwrap.wrap(f"{what} of {users}.", DOC_WIDTH)
-    lines = [f"def {h.name}({', '.join(a.name for a in h.args)}):", '    """' + doc[0]]
+    lines = _signature(h.name, [a.name for a in h.args]) + ['    """' + doc[0]]
     lines += ["    " + d for d in doc[1:]]
     lines[-1] += '"""'
     for c in h.calls:
         lines += _statement(", ".join(plan.output_names(c)), plan.call(c))
     lines += body_lines([(plan.nodes[key].sym.name, plan.nodes[key].expr) for key in h.own], pr)
-    lines.append("    return " + ", ".join(outs))
+    lines += _statement("return", ", ".join(outs))
     return "\n".join(lines) + "\n"
 
 
@@ -423,7 +443,7 @@ class _Formulas:
             name = _unique("_" + user, self.taken)
             self.taken.add(name)
             self.names[key] = name
-            self.source[name] = [f"def {name}({', '.join(params)}):"] + body
+            self.source[name] = _signature(name, params) + body
             self.users[name] = []
         self.users[self.names[key]].append(user)
         return self.names[key]
@@ -434,7 +454,8 @@ class _Formulas:
             doc = textwrap.wrap(f"The formula of {', '.join(users)}.", DOC_WIDTH)
             doc = ['    """' + doc[0]] + ["    " + d for d in doc[1:]]
             doc[-1] += '"""'
-            lines = lines[:1] + doc + lines[1:]
+            end = next(i for i, line in enumerate(lines) if line.endswith("):")) + 1  # after the signature
+            lines = lines[:end] + doc + lines[end:]
         return "\n".join(lines) + "\n"
 
 
@@ -474,7 +495,7 @@ def functions_source(quantities: list[Quantity], printer=None, arg_order=ARG_ORD
         known = set(formulas.source)
         body = _public_body(plan, p, pr, formulas)
         blocks += [_FormulaBlock(name) for name in formulas.source if name not in known]
-        head = [f"def {p.q.name}({', '.join(a.name for a in p.args)}):"]
+        head = _signature(p.q.name, [a.name for a in p.args])
         blocks.append("\n".join(head + _docstring(p.q, p.args, arg_doc or ARG_DOC, agreement) + body) + "\n")
     # a formula's docstring names all its users, known only now
     text = "\n\n".join(formulas.text(b.name) if isinstance(b, _FormulaBlock) else b for b in blocks)
