@@ -19,8 +19,8 @@ from pathlib import Path
 
 import sympy as sp
 
+from . import design, paper, reduction, regime1, regime1a, regime1b, regime2, ringdown, second_order
 from . import harmonic_balance as hb
-from . import paper, reduction, regime1, regime1a, regime1b, regime2, ringdown, second_order
 from .codegen import Quantity, module_source
 from .core import STATUS_IDENTICAL, Comparison
 from .identities import all_identities
@@ -45,6 +45,7 @@ def derive_all() -> dict:
     out = {"reduction": red, "regime1": reg1, "regime1a": d1a, "regime1b": d1b, "regime2": d2,
            "second_order": d2o}
     out["ringdown"] = ringdown.derive()  # (d) ring-down at F = 0; its module prints scipy's elliptic integrals
+    out["design"] = design.derive()  # (e) damping design: the closed-form optima (its gradients: _generated_files)
     return out
 
 
@@ -263,10 +264,13 @@ def _generated_files() -> tuple:
             "from . import " + ", ".join(sorted(MODULES)), "",
             "__all__ = [" + ", ".join(f'"{m}"' for m in sorted(MODULES)) + "]", ""]
     files[GENERATED / "__init__.py"] = "\n".join(init)
+    by_module = {}
     for mod, (title, fn, doc) in MODULES.items():
-        q, status = fn(D)
-        files[GENERATED / f"{mod}.py"] = module_source(title, mod, doc, q, status)
+        by_module[mod], status = fn(D)
+        files[GENERATED / f"{mod}.py"] = module_source(title, mod, doc, by_module[mod], status)
     files.update(ringdown.generated_files(D["ringdown"]))
+    # the design's gradients differentiate the regime modules' quantities (derivations/design.py)
+    files.update(design.generated_files(D["design"], {"1b": by_module["regime1b"], "2": by_module["regime2"]}))
     files[REPORT] = report_source(D, list(identities()))
     return tuple(files.items())
 

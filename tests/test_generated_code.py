@@ -28,10 +28,14 @@ import sympy as sp
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from derivations import generate, ringdown  # noqa: E402
+from derivations import design, generate, ringdown  # noqa: E402
 from derivations.second_order import OmegaMean  # noqa: E402
 
-MODULES = ("regime1a", "regime1b", "regime2", "ringdown")
+MODULES = ("regime1a", "regime1b", "regime2", "ringdown", "design")
+# modules written after the shared helpers (no earlier generated code whose nan/inf they must keep)
+NEW_MODULES = ("design",)
+# modules whose functions return a value and its partial derivatives
+GRADIENT_MODULES = ("design",)
 # |generated - reference| <= RTOL * scale, the scale being |reference| for a scalar and its largest modulus
 # over the oscillators for a per-oscillator array (where gamma_n ~ <gamma> the value is a cancellation of
 # terms of that size, so rounding is relative to them). The reference is evaluated in long double, so this
@@ -49,6 +53,8 @@ def quantities():
     D = generate.derive_all()
     out = {name: fn(D)[0] for name, (_, fn, _) in generate.MODULES.items()}
     out["ringdown"] = ringdown.generated_quantities(D["ringdown"])
+    by = {"1b": out["regime1b"], "2": out["regime2"]}
+    out["design"] = design.gradient_quantities(by) + design.optimum_quantities(D["design"].results["optima"])
     return out
 
 
@@ -95,6 +101,10 @@ def _grid(rng):
     p["gamma_mean"][-3] = 2.0 * p["k"][-3]  # no locked state (1a)
     p["gamma1"][-4] = 3.0 * np.sqrt(p["Kbar"][-4] + p["k"][-4])  # an overdamped relative mode (ring-down)
     p["gamma_mean"][-4] = p["gamma1"][-4]
+    # the design's Omega-set moments M_0 = <1/D_n>, M_1 = <gamma_n/D_n>, D_n = (Kbar - 1)^2 + gamma_n^2, of the
+    # grid's dampings (arbitrary moments are not those of any damping: gamma_R, gamma_I outside their range)
+    D = (p["Kbar"] - 1.0) ** 2 + p["gamma_n"] ** 2
+    p["M_0"], p["M_1"] = np.mean(1.0 / D, axis=-1, keepdims=True), np.mean(p["gamma_n"] / D, axis=-1, keepdims=True)
     return p
 
 
@@ -132,6 +142,21 @@ def _evaluations(fn, ref, per_point, double, p):
     return out
 
 
+def _gradient_scale(want, args):
+    """The scale of a value and its partial derivatives (f, df/dx_1, ...; design's order, derivations/design.py WRT):
+    the derivative with respect to x is measured against max(|df/dx|, |f|/|x|), the size it has when it changes f by
+    its own relative order under a relative change of x. A partial derivative that is a cancellation (df/d<gamma> of
+    w_1^Gamma, 1e-6 of the other terms) is then held to what it contributes to a gradient, not to its own size."""
+    wrt = [args.get(n) for n in ("gamma_n", "gamma1", "gamma_mean", "M_0", "M_1")]
+    f = np.abs(np.where(np.isfinite(want[0]), want[0], 0.0))
+    out = [_scale(want[0])]
+    for j, x in enumerate(wrt, 1):
+        d = np.abs(np.where(np.isfinite(want[j]), want[j], 0.0))
+        own = f / np.abs(x) if x is not None else 0.0
+        out.append(_scale(np.maximum(d, np.broadcast_to(own, d.shape))))
+    return np.stack(np.broadcast_arrays(*out))
+
+
 def _array(v):
     """A value as one array; a tuple of values (the characteristic polynomial's coefficients) stacked."""
     return np.stack(np.broadcast_arrays(*v)) if isinstance(v, tuple) else np.asarray(v)
@@ -140,7 +165,7 @@ def _array(v):
 @pytest.mark.parametrize("name", MODULES)
 def test_generated_functions_equal_the_derivation(name, quantities, rng, tmp_path):
     mod = importlib.import_module(f"hmfreduced._generated.{name}")
-    old = _baseline(name, tmp_path)
+    old = _baseline(name, tmp_path) if name not in NEW_MODULES else None
     qs = quantities[name]
     assert [q.name for q in qs] == [n for n in mod.__all__ if n != "STATUS"]
     p = _grid(rng)
@@ -148,11 +173,11 @@ def test_generated_functions_equal_the_derivation(name, quantities, rng, tmp_pat
     for q in qs:
         fn = getattr(mod, q.name)
         names = list(inspect.signature(fn).parameters)
-        assert names == list(inspect.signature(getattr(old, q.name)).parameters), q.name
+        assert old is None or names == list(inspect.signature(getattr(old, q.name)).parameters), q.name
         ref, per_point, scipy_fns = _reference(q, names)
         for gen, want, args in _evaluations(fn, ref, per_point, scipy_fns, p):
             with np.errstate(all="ignore"):
-                before = _array(getattr(old, q.name)(**args)).astype(float)
+                before = gen if old is None else _array(getattr(old, q.name)(**args)).astype(float)
             assert gen.shape == before.shape, q.name
             if not per_point:  # the whole grid in one call
                 shape = np.broadcast_shapes(*[np.shape(v) for v in args.values()])
@@ -164,7 +189,9 @@ def test_generated_functions_equal_the_derivation(name, quantities, rng, tmp_pat
                 assert np.array_equal(kind(gen), kind(want)), (q.name, kind.__name__, "vs the SymPy expression")
             ok = np.isfinite(want)
             err = np.abs(np.where(ok, gen, 0.0) - np.where(ok, want, 0.0))
-            assert np.all(err <= RTOL * _scale(want)), (q.name, float(np.max(err / np.maximum(_scale(want), 1e-300))))
+            scale = _gradient_scale(want, args) if name in GRADIENT_MODULES and isinstance(q.expr, sp.Tuple) \
+                else _scale(want)
+            assert np.all(err <= RTOL * scale), (q.name, float(np.max(err / np.maximum(scale, 1e-300))))
             checked += int(ok.sum())
     assert checked > 10 * len(qs)  # finite values, not only edge points
 
