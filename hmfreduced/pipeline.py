@@ -42,6 +42,7 @@ from . import derive
 from ._io import atomic_write_text, finite_tree, json_default
 from .cases import CASES, SUBSTITUTES, Case
 from .model.full import order_parameter
+from .plotting import design as design_plot
 from .plotting import figures as plotting
 from .plotting import maps, style
 from .plotting import ringdown as ringdown_plot
@@ -51,7 +52,7 @@ from .studies import ringdown as rdm
 from .studies.validate import COLUMNS_DOC, render, validate
 
 __all__ = ["PANELS", "SUBSTITUTES", "CacheWarning", "panel", "panels", "code_version", "cache_dir",
-           "output_paths", "write_validation_summary", "run_all", "script_main"]
+           "output_paths", "write_validation_summary", "run_all", "script_main", "design_figures"]
 
 TWO_PI = 2 * math.pi
 PANELS = ("fig2", "fig3A", "fig3B", "fig3C", "fig4A", "fig4B", "fig4C")
@@ -490,6 +491,10 @@ def run_all(*, quick: bool = False, outdir=None, check_derivations: bool = True,
             written += _unless_current(adir / ATLAS_DATA, [adir / "regime_map.png", adir / "validity_map.png",
                                                            adir / "hysteresis_F_Kbar0.1_N100.png"],
                                        lambda: atlas_figures(adir, say=say), say, extra=[adir / SWEEP_DATA])
+            ddir = summary.parent / "design"
+            written += _unless_current(ddir / DESIGN_DATA, [ddir / f"{n}.{x}" for n in DESIGN_FIGURES for x in ("png",
+                                                                                                            "pdf")],
+                                       lambda: design_figures(ddir, say=say), say, extra=[Path(design_plot.__file__)])
     wall = time.perf_counter() - t0
     say(f"done: {len(written)} files in {wall:.1f} s")
     return {"files": [str(p) for p in written], "wall_time": wall}
@@ -577,6 +582,39 @@ def atlas_figures(atlas_dir, *, say=None) -> list:
         say(f"  atlas: hysteresis figure drawn from {sw}")
     else:
         say(f"  atlas: {sw} is missing; compute it with the `hmfreduced sweep` command of docs/findings.md")
+    return out
+
+
+DESIGN_DATA = "study.json"
+#: the damping-design study's records the main job draws (docs/findings-design.md shows them)
+DESIGN_FIGURES = ("fig3A-dissipate-max", "Kbar0.5-dissipate-max", "fig3A-pattern-max", "fig4A-dissipate-max")
+
+
+def design_figures(design_dir, *, say=None) -> list:
+    """The damping-design figures (a designed profile, its predicted and full-model rates), from docs/design's
+    committed study; recomputed by ``python bench/design_study.py`` (~30 min on 2 cores), never here.
+
+    Parameters
+    ----------
+    design_dir : path
+        The folder holding ``study.json``; the figures are written beside it.
+    say : callable, optional
+        Progress lines.
+
+    Returns
+    -------
+    list of Path
+    """
+    say = say or (lambda line: print(line, file=sys.stderr, flush=True))
+    data = Path(design_dir) / DESIGN_DATA
+    if not data.exists():
+        say(f"  design: {data} is missing; compute it with `python bench/design_study.py`")
+        return []
+    records = json.loads(data.read_text())["records"]
+    out = []
+    for name in DESIGN_FIGURES:
+        out += design_plot.draw_design(records[name], Path(design_dir) / f"{name}.png")
+    say(f"  design: {len(DESIGN_FIGURES)} figures drawn from {data}")
     return out
 
 

@@ -10,6 +10,8 @@
     hmfreduced derive    [--check]                                    regenerate the SymPy derivations
     hmfreduced ringdown  [parameter options] --from-regime {1a,1b,2} [--ramp T] [--delay T] [--json]
                                                                       the force switched off: full vs reduced vs closed
+    hmfreduced design    [parameters] --objective O [--set 2,3,4] --bounds lo:hi [--mean M] [--verify] [--out F]
+                                     damping design on the closed forms; --gamma-file reads F back
 
 Parameters (every command that takes a parameter set): ``--case NAME`` (a figure caption of the paper), or
 ``--N``, ``--K`` | ``--Kbar``, ``--F``, ``--gamma-mean``, ``--gamma-std``, ``--seed`` | ``--gamma-file``,
@@ -32,7 +34,7 @@ import warnings
 
 from .._version import __version__
 from ..solve.methods import SolverError
-from . import analytic, atlas, derive, figures, ringdown, simulate, sweep, validate
+from . import analytic, atlas, derive, design, figures, ringdown, simulate, sweep, validate
 from .common import (
     EXIT_INTERRUPT,
     EXIT_OUTPUT,
@@ -53,7 +55,7 @@ __all__ = ["main", "build_parser", "add_param_options", "params_from_args", "run
            "EXIT_USAGE", "EXIT_SOLVER", "EXIT_OUTPUT", "EXIT_INTERRUPT", "UsageError"]
 
 #: the subcommands, each a module with ``add_parser(subparsers)`` (which sets ``func``) and ``run(args)``
-COMMANDS = (simulate, analytic, validate, figures, derive, sweep, atlas, ringdown)
+COMMANDS = (simulate, analytic, validate, figures, derive, sweep, atlas, ringdown, design)
 
 
 def build_parser() -> Parser:

@@ -46,6 +46,8 @@ TRAJECTORY_COPIES = 3
 _MIN_SUB_PERIODS = 1.0
 # Input text files larger than this many bytes per expected value are refused before reading.
 _TEXT_BYTES_PER_VALUE = 64
+# Numbers per oscillator a design record (hmfreduced design --out F.json) may hold: its rates, baselines and curves.
+_RECORD_VALUES_PER_OSCILLATOR = 100
 
 # run-option name in the Python API -> command-line flag (advice and errors are printed in CLI terms)
 _FLAGS = {"max_steps": "--max-steps", "n_sub": "--n-sub", "cvode_max_order": "--cvode-max-order",
@@ -96,7 +98,8 @@ def add_param_options(p: argparse.ArgumentParser, required: bool = True) -> None
     g.add_argument("--gamma-std", type=float, help=f"std of the normal damping draw (default {DEFAULT_GAMMA_STD})")
     gg = g.add_mutually_exclusive_group()
     gg.add_argument("--seed", type=int, help=f"seed of the damping draw (default {DEFAULT_SEED})")
-    gg.add_argument("--gamma-file", type=Path, help="file with the N damping coefficients (text or .npy)")
+    gg.add_argument("--gamma-file", type=Path, help="file with the N damping coefficients (text, .npy, or the .json "
+                    "record of hmfreduced design --out)")
     g.add_argument("--gamma1", type=float, help="set gamma_1 (oscillator 1) to this value")
     p.set_defaults(_params_required=required)
 
@@ -206,6 +209,8 @@ def _load_values(path: Path, what: str, n_expected: int) -> np.ndarray:
             raise UsageError(f"{what} file {path} holds an array of shape {a.shape}; need one dimension")
         require_memory(8.0 * a.size, f"{what} file {path}")
         return np.array(a, dtype=float)
+    if path.suffix == ".json" and what == "gamma":
+        return _load_design_record(path, n_expected)
     size = path.stat().st_size
     if size > _TEXT_BYTES_PER_VALUE * n_expected + 4096:
         raise UsageError(f"{what} file {path} has {format_bytes(size)}, far more than {n_expected} numbers need")
@@ -223,6 +228,23 @@ def _load_values(path: Path, what: str, n_expected: int) -> np.ndarray:
     if a.ndim != 1:
         raise UsageError(f"{what} file {path} holds a table of shape {a.shape}; need one column or one row")
     return a
+
+
+def _load_design_record(path: Path, n_expected: int) -> np.ndarray:
+    """The damping vector of a ``hmfreduced design --out F.json`` record (its "gamma"), or a JSON list of numbers."""
+    # a design record holds some tens of numbers per oscillator (rates, curves, baselines) besides the dampings
+    if path.stat().st_size > _RECORD_VALUES_PER_OSCILLATOR * _TEXT_BYTES_PER_VALUE * max(n_expected, 200) + 4096:
+        raise UsageError(f"gamma file {path} has {format_bytes(path.stat().st_size)}, far more than a design record "
+                         f"of {n_expected} oscillators")
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise UsageError(f"cannot read gamma file {path} as JSON: {' '.join(str(exc).split())}") from None
+    g = data.get("gamma") if isinstance(data, dict) else data
+    if not isinstance(g, list) or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in g):
+        raise UsageError(f"gamma file {path}: need a JSON list of numbers or an object with one under 'gamma' "
+                         f"(the record of hmfreduced design --out)")
+    return np.array(g, dtype=float)
 
 
 def _initial_from_args(args, N: int):
