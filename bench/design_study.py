@@ -23,7 +23,7 @@ Then, at N = 10 (Kbar = 0.3, <gamma> = 0.3, F = 100), a derivative-free optimum 
 (``full_model_optimum``, COBYQA, 120 runs, from the uniform damping) against the closed-form design; and the doubts
 of docs/findings-design.md Sect. 5: Fig. 4A's "receive-F min" design re-run at rtol 1e-12 with a 4x window and
 through both reduced models, and the error of S's w_n^F against S's damping (the rest uniform at the mean) in
-regimes 1b and 2, full model against the second-order closed forms and the second-order reduced model.
+regime 2, full model against the second-order closed forms and the second-order reduced model.
 Each record is ``Verification.to_dict()`` (what ``hmfreduced.plotting.design.draw_design`` draws), with the
 structure of the designed profile (distinct damping levels of the rest of the Omega-set and their counts).
 """
@@ -59,8 +59,9 @@ STUDY_STARTS = 8
 SCANNED = ("fig3A-dissipate-max", "fig3A-dissipate-min", "fig3A-receive-F-max", "Kbar0.5-dissipate-max",
            "fig4A-dissipate-max")
 MEAN, BOUNDS = 0.2, (0.02, 1.0)
-# S's damping in the scan of the closed forms' error (the rest uniform at the mean)
-SET_DAMPINGS = (0.02, 0.05, 0.1, 0.2, 0.4)
+# S's damping in the scan of the closed forms' error (the rest uniform at the mean; 0.02 is the receive-F min design
+# itself, whose rest is uniform)
+SET_DAMPINGS = (0.05, 0.1, 0.2)
 # the refined run of a doubtful verification: tolerances and window
 REFINED = {"rtol": 1e-12, "atol": 1e-14, "window": 4 * 8 * 32 * 2 * np.pi}
 
@@ -122,30 +123,37 @@ def scanned(d) -> dict:
     return out
 
 
-def designs(quick: bool) -> dict:
-    records = {}
-    for name, p, regime, obj, S, sense, kw, run_kw in problems(quick):
-        t0 = time.perf_counter()
-        try:
-            d = dz.design(p, regime, obj, S, sense=sense, mean=MEAN, bounds=BOUNDS, starts=STUDY_STARTS, **kw)
-        except (ValueError, dz.DesignError) as exc:
-            records[name] = {"failed": str(exc)}
-            print(f"{name}: {exc}", flush=True)
+def one_design(name, p, regime, obj, S, sense, kw, run_kw) -> dict:
+    """A design of the study, its verification with the baselines, its structure (and two-level scan)."""
+    t0 = time.perf_counter()
+    try:
+        d = dz.design(p, regime, obj, S, sense=sense, mean=MEAN, bounds=BOUNDS, starts=STUDY_STARTS, **kw)
+    except (ValueError, dz.DesignError) as exc:
+        print(f"{name}: {exc}", flush=True)
+        return {"failed": str(exc)}
+    t1 = time.perf_counter()
+    v = dz.verify(d, **run_kw)
+    rec = v.to_dict()
+    rec["structure"] = structure(d.gamma, d.S)
+    if name in SCANNED:
+        rec["two_level_scan"] = scanned(d)
+    rec["wall_s"] = {"design": t1 - t0, "verify": time.perf_counter() - t1}
+    b = v.baselines
+    print(f"{name}: predicted {d.predicted:.6g}, full {v.full:.6g} ({v.error:+.3%}; rates' scale "
+          f"{v.error_rms:+.2%}), regime {v.regime}; uniform {b.get('uniform', {}).get('full', float('nan')):.6g}, "
+          f"random {b.get('random', {}).get('full', float('nan')):.6g}; beats {v.beats('uniform')}/"
+          f"{v.beats('random')}; rest levels {rec['structure']['rest_counts']} "
+          f"({t1 - t0:.1f} s + {time.perf_counter() - t1:.1f} s)", flush=True)
+    return rec
+
+
+def designs(quick: bool, only, records: dict, save) -> dict:
+    """Every problem's record (those in ``records`` already kept: a stopped study resumes), saved after each."""
+    for name, *problem in problems(quick):
+        if (only and name not in only) or name in records:
             continue
-        t1 = time.perf_counter()
-        v = dz.verify(d, **run_kw)
-        rec = v.to_dict()
-        rec["structure"] = structure(d.gamma, d.S)
-        if name in SCANNED:
-            rec["two_level_scan"] = scanned(d)
-        rec["wall_s"] = {"design": t1 - t0, "verify": time.perf_counter() - t1}
-        records[name] = rec
-        b = v.baselines
-        print(f"{name}: predicted {d.predicted:.6g}, full {v.full:.6g} ({v.error:+.3%}; rates' scale "
-              f"{v.error_rms:+.2%}), regime {v.regime}; uniform {b.get('uniform', {}).get('full', float('nan')):.6g}, "
-              f"random {b.get('random', {}).get('full', float('nan')):.6g}; beats {v.beats('uniform')}/"
-              f"{v.beats('random')}; rest levels {rec['structure']['rest_counts']} "
-              f"({t1 - t0:.1f} s + {time.perf_counter() - t1:.1f} s)", flush=True)
+        records[name] = one_design(name, *problem)
+        save()
     return records
 
 
@@ -179,13 +187,15 @@ def doubts() -> dict:
     """Fig. 4A's receive-F min: its verification refined and decomposed; S's w_n^F error against S's damping."""
     F4 = case_params("fig4A")
     d = dz.design(F4, "2", "receive-F", S3, sense="min", mean=MEAN, bounds=BOUNDS, starts=STUDY_STARTS)
-    runs = {"full": h.simulate(d.params), "full refined": h.simulate(d.params, **REFINED),
-            "reduced second-order": h.simulate_reduced(d.params, "second-order"),
-            "reduced two-body": h.simulate_reduced(d.params, "two-body")}
-    out = {"fig4A-receive-F-min": {k: _set_rates(d.params, "2", r) for k, r in runs.items()}}
-    for k, v in out["fig4A-receive-F-min"].items():
-        print(f"4A receive-F min, {k}: {v}", flush=True)
-    for name, regime in (("fig4A", "2"), ("fig3A", "1b")):
+    runs = {"full": lambda: h.simulate(d.params),
+            "reduced second-order": lambda: h.simulate_reduced(d.params, "second-order"),
+            "reduced two-body": lambda: h.simulate_reduced(d.params, "two-body"),
+            "full refined": lambda: h.simulate(d.params, **REFINED)}
+    out = {"fig4A-receive-F-min": {"gamma": d.gamma}}
+    for k, run in runs.items():
+        out["fig4A-receive-F-min"][k] = _set_rates(d.params, "2", run())
+        print(f"4A receive-F min, {k}: {out['fig4A-receive-F-min'][k]}", flush=True)
+    for name, regime in (("fig4A", "2"),):  # regime 2, where the doubt is
         P = case_params(name)
         rows = []
         for gs in SET_DAMPINGS:
@@ -203,16 +213,26 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--outdir", type=Path, default=None)
+    ap.add_argument("--only", nargs="+", default=None,
+                    help="record names, 'optimum' (the N = 10 full-model optima) or 'doubts': only these")
     a = ap.parse_args(argv)
     outdir = a.outdir or (HERE / "build" if a.quick else ROOT / "docs" / "design")
     outdir.mkdir(parents=True, exist_ok=True)
-    data = {"records": designs(a.quick)}
-    if not a.quick:
-        data["full_model_optimum"] = full_model_optima()
-        data["doubts"] = doubts()
+    path = outdir / "study.json"
+    data = json.loads(path.read_text()) if path.exists() else {}
+    data.setdefault("records", {})
     data["command"] = "python bench/design_study.py" + (" --quick" if a.quick else "")
-    atomic_write_text(outdir / "study.json", json.dumps(data, default=json_default, allow_nan=False) + "\n")
-    print(f"wrote {outdir / 'study.json'}")
+
+    def save():
+        atomic_write_text(path, json.dumps(data, default=json_default, allow_nan=False) + "\n")
+
+    designs(a.quick, a.only, data["records"], save)
+    for key, run in (("full_model_optimum", full_model_optima), ("doubts", doubts)):
+        if not a.quick and key not in data and (a.only is None or key.split("_")[-1] in a.only
+                                                or key in a.only):
+            data[key] = run()
+            save()
+    print(f"wrote {path}")
     return 0
 
 

@@ -207,24 +207,55 @@ def _pay_mean(q: Problem, y: np.ndarray):
     return y if np.all(y >= lo) and np.all(y <= hi) else None
 
 
+def _level_runs(values: np.ndarray, weights: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """One group's levels within ``tol`` of each other merged: (values at their weighted means, summed weights)."""
+    order = np.argsort(values, kind="stable")
+    runs = np.split(order, np.flatnonzero(np.diff(values[order]) > tol) + 1)
+    w = np.array([weights[r].sum() for r in runs])
+    return np.array([values[r] @ weights[r] for r in runs]) / w, w
+
+
+def _roundings(share: np.ndarray, size: int):
+    """Counts summing to ``size`` near the real ``share``: the largest remainders first, then that rounding with one
+    oscillator moved between two levels (the mean may be payable only after a count one off its nearest)."""
+    counts = np.floor(share).astype(int)
+    counts[np.argsort(counts - share, kind="stable")[:size - counts.sum()]] += 1
+    yield counts
+    for i in range(counts.size):
+        for j in range(counts.size):
+            if i != j and counts[i] > 0:
+                alt = counts.copy()
+                alt[i] -= 1
+                alt[j] += 1
+                yield alt
+
+
 def round_weights(q: Problem, y: np.ndarray):
-    """A relaxed layout's weights rounded to counts (largest remainders, each group keeping its size), the levels
-    left empty dropped and the mean paid again: (problem, x) on a layout with fixed weights, or None."""
+    """A relaxed layout's weights rounded to counts, each group keeping its size: the levels that met merged first
+    (three levels at one value, each 4.24, are one of 12.71, not three of 4), the largest remainders tried first and
+    then the roundings one oscillator off them, in each group in turn, until the mean can be paid again (a count
+    rounded up at a bound can push the interior levels past the other bound). Returns (problem, x) on a layout with
+    fixed weights, or None."""
     z = q.gamma(y)
-    J = q.J
-    g, w = z[1:1 + J], z[1 + J:]
-    parts = []
+    g, w, tol = z[1:1 + q.J], z[1 + q.J:], LEVEL_TOL * (q.hi - q.lo)
+    groups = []
     for grp in _groups(q.layout):
         pool = np.concatenate([q.layout.members[j] for j in grp])
-        share = w[grp] * pool.size / w[grp].sum()
-        counts = np.floor(share).astype(int)
-        counts[np.argsort(counts - share, kind="stable")[:pool.size - counts.sum()]] += 1
-        for j, c, start in zip(grp, counts, np.cumsum(counts) - counts):
-            if c:
-                parts.append((pool[start:start + c], bool(q.layout.in_S[j]), float(g[j]), float(c)))
-    r, x = _relayout(q, z, parts)
-    x = _pay_mean(r, x)
-    return None if x is None else (r, x)
+        vals, wts = _level_runs(g[grp], w[grp], tol)
+        groups.append((pool, bool(q.layout.in_S[grp[0]]), vals, list(_roundings(wts * pool.size / wts.sum(),
+                                                                                  pool.size))))
+    first = [c[0] for _, _, _, c in groups]
+    for k, (_, _, _, cands) in enumerate(groups):
+        for alt in cands[1:] if k else cands:
+            counts = first[:k] + [alt] + first[k + 1:]
+            parts = [(pool[start:start + c], in_S, float(v), float(c))
+                     for (pool, in_S, vals, _), cs in zip(groups, counts)
+                     for v, c, start in zip(vals, cs, np.cumsum(cs) - cs) if c]
+            r, x = _relayout(q, z, parts)
+            x = _pay_mean(r, x)
+            if x is not None:
+                return r, x
+    return None
 
 
 def _move(p: Problem, x: np.ndarray, src: int, dst, delta: int):
