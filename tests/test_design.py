@@ -11,12 +11,15 @@ hand-derived vertices of the 1a linear program, and the full model (Eqs. (4)/(5)
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
 import hmfreduced as h
-from hmfreduced import harmonic
+from hmfreduced import harmonic, pipeline
 from hmfreduced._generated import design as G
+from hmfreduced._io import json_default
 from hmfreduced.cases import case_params
 from hmfreduced.plotting.design import draw_design
 from hmfreduced.studies import design as dz
@@ -411,6 +414,35 @@ def test_draw_design(tmp_path):
     assert all(f.stat().st_size > 10_000 for f in files)
     again = draw_design(d.to_dict(), tmp_path / "again.png")
     assert again[0].read_bytes() == files[0].read_bytes()          # reproducible byte for byte
+
+
+def test_the_main_job_draws_the_study_and_only_when_it_changed(tmp_path):
+    # the main job's figures of the committed study: none (and a hint) without the data, one .png and .pdf per
+    # record named in pipeline.DESIGN_FIGURES with it; redrawn only when the data change (the digest)
+    lines = []
+    assert pipeline.design_figures(tmp_path, say=lines.append) == []
+    assert "study.json is missing" in lines[0]
+    p = params(12, 0.5, 0.3)
+    rec = dz.design(p, "1b", "dissipate", (2, 3), mean=0.3, bounds=(0.02, 1.0), starts=2, draws=50).to_dict()
+    data = tmp_path / pipeline.DESIGN_DATA
+    data.write_text(json.dumps({"records": {n: rec for n in pipeline.DESIGN_FIGURES}}, default=json_default))
+    outs = [tmp_path / f"{n}.{x}" for n in pipeline.DESIGN_FIGURES for x in ("png", "pdf")]
+
+    drawn = []
+
+    def draw():
+        drawn.append(pipeline.design_figures(tmp_path, say=lines.append))
+        return drawn[-1]
+
+    def run():
+        return pipeline._unless_current(data, outs, draw, lines.append)
+
+    assert sorted(run()) == sorted(outs) and len(drawn) == 1
+    assert all(o.stat().st_size > 10_000 for o in outs)
+    assert sorted(run()) == sorted(outs) and len(drawn) == 1        # current: not drawn again
+    rec["gamma"][1] *= 1.0 + 1e-9
+    data.write_text(json.dumps({"records": {n: rec for n in pipeline.DESIGN_FIGURES}}, default=json_default))
+    assert sorted(run()) == sorted(outs) and len(drawn) == 2
 
 
 # ----------------------------------------------------------------------------- full model (slow)
