@@ -54,6 +54,10 @@ LEVEL_TOL = 1e-4
 # the optimiser's tolerance, far below the closed forms' accuracy).
 EXCHANGES = 64
 EXCHANGE_GAIN = 1e-9
+# Rounded starts of distinct value the exchange search runs from: its moves are greedy, so the best rounded start
+# does not always lead to the best profile (Fig. 3A's dissipation of S = {2..11}: the second best ended 9e-5
+# higher); each run costs a few solves of at most 2 x START_LEVELS + 1 variables.
+EXCHANGE_STARTS = 2
 # The optimiser carries only the condition rows that are below this at a start, i.e. whose measure has used half
 # its allowance; the others are far from active (A, nu, eps_n ~ k << 0.1 in the paper's panels) and are checked on
 # the result, which adds any it violates and solves again.
@@ -230,31 +234,42 @@ def _roundings(share: np.ndarray, size: int):
                 yield alt
 
 
-def round_weights(q: Problem, y: np.ndarray):
-    """A relaxed layout's weights rounded to counts, each group keeping its size: the levels that met merged first
-    (three levels at one value, each 4.24, are one of 12.71, not three of 4), the largest remainders tried first and
-    then the roundings one oscillator off them, in each group in turn, until the mean can be paid again (a count
-    rounded up at a bound can push the interior levels past the other bound). Returns (problem, x) on a layout with
-    fixed weights, or None."""
-    z = q.gamma(y)
-    g, w, tol = z[1:1 + q.J], z[1 + q.J:], LEVEL_TOL * (q.hi - q.lo)
+def _group_roundings(q: Problem, g: np.ndarray, w: np.ndarray, tol: float) -> list:
+    """Per group (members, in S, level values, candidate counts) with the levels within ``tol`` merged first."""
     groups = []
     for grp in _groups(q.layout):
         pool = np.concatenate([q.layout.members[j] for j in grp])
         vals, wts = _level_runs(g[grp], w[grp], tol)
         groups.append((pool, bool(q.layout.in_S[grp[0]]), vals, list(_roundings(wts * pool.size / wts.sum(),
                                                                                   pool.size))))
-    first = [c[0] for _, _, _, c in groups]
-    for k, (_, _, _, cands) in enumerate(groups):
-        for alt in cands[1:] if k else cands:
-            counts = first[:k] + [alt] + first[k + 1:]
-            parts = [(pool[start:start + c], in_S, float(v), float(c))
-                     for (pool, in_S, vals, _), cs in zip(groups, counts)
-                     for v, c, start in zip(vals, cs, np.cumsum(cs) - cs) if c]
-            r, x = _relayout(q, z, parts)
-            x = _pay_mean(r, x)
-            if x is not None:
-                return r, x
+    return groups
+
+
+def round_weights(q: Problem, y: np.ndarray):
+    """A relaxed layout's weights rounded to counts, each group keeping its size, the mean paid again: (problem, x)
+    on a layout with fixed weights, or None.
+
+    Tried in turn until the mean can be paid: every level rounded by the largest remainders (a level that met
+    another keeps its own count: a fixed sigma_gamma may need it to part again), then the levels that met merged
+    first (three levels at one value, each of weight 4.24, are one of 12.71, not three of 4: rounding them apart
+    can give the level at a bound a count that pushes the interior levels past the other bound), then the merged
+    roundings one oscillator off the largest remainders, in each group in turn."""
+    z = q.gamma(y)
+    g, w = z[1:1 + q.J], z[1 + q.J:]
+    separate = _group_roundings(q, g, w, -np.inf)
+    merged = _group_roundings(q, g, w, LEVEL_TOL * (q.hi - q.lo))
+    tries = [(separate, [c[0] for *_, c in separate])]
+    first = [c[0] for *_, c in merged]
+    tries += [(merged, first[:k] + [alt] + first[k + 1:])
+              for k, (*_, cands) in enumerate(merged) for alt in (cands[1:] if k else cands)]
+    for groups, counts in tries:
+        parts = [(pool[start:start + c], in_S, float(v), float(c))
+                 for (pool, in_S, vals, _), cs in zip(groups, counts)
+                 for v, c, start in zip(vals, cs, np.cumsum(cs) - cs) if c]
+        r, x = _relayout(q, z, parts)
+        x = _pay_mean(r, x)
+        if x is not None:
+            return r, x
     return None
 
 
@@ -348,8 +363,15 @@ def optimise(p: Problem, starts: list, method: str) -> tuple[np.ndarray, dict]:
                           f"{worst['violation']:.2g}: {' '.join(worst['message'].split())}); relax the constraints or "
                           f"the conditions")
     vals = [v for _, _, v in found]
-    best = max(found, key=lambda r: r[2] if p.sense == "max" else -r[2])
-    q, y, val, n = exchange(*best, method, log)
+    ranked = sorted(found, key=lambda r: -r[2] if p.sense == "max" else r[2])
+    distinct = [r for i, r in enumerate(ranked)
+                if i == 0 or abs(r[2] - ranked[i - 1][2]) > EXCHANGE_GAIN * abs(ranked[i - 1][2])]
+    n, q, y, val = 0, None, None, None
+    for r in distinct[:EXCHANGE_STARTS]:
+        q_r, y_r, val_r, n_r = exchange(*r, method, log)
+        n += n_r
+        if q is None or p.better(val_r, val):
+            q, y, val = q_r, y_r, val_r
     x_full = p.x_of(p.point(q.expand(q.gamma(y))))
     x, val_full, entry = local_solve(p, x_full, method, "whole vector")
     log.append(entry)
