@@ -51,7 +51,6 @@ def _profile(ax, d: dict, gamma: np.ndarray, in_S: np.ndarray) -> None:
     ax.set_xlabel("oscillator $n$")
     ax.set_ylabel(r"$\gamma_n$")
     ax.set_yscale("log")
-    ax.set_title(rf"{design_title(d)}; $\gamma_1$ = {gamma[0]:.3g}")
 
 
 def _rates(ax, record: dict, d: dict, gamma: np.ndarray, in_S: np.ndarray) -> None:
@@ -68,10 +67,14 @@ def _rates(ax, record: dict, d: dict, gamma: np.ndarray, in_S: np.ndarray) -> No
     ax.set_xscale("log")
     ax.set_xlabel(r"$\gamma_n$")
     ax.set_ylabel("rate")
-    title = f"predicted {d['predicted']:.4g}"
-    if full is not None:
+
+
+def _title(record: dict, d: dict, gamma: np.ndarray) -> str:
+    """One line over both panels (two panel titles of this length overlap at the figure's width)."""
+    title = rf"{design_title(d)}; $\gamma_1$ = {gamma[0]:.3g}; predicted {d['predicted']:.4g}"
+    if "design" in record:
         title += f", full model {record['full']:.4g} ({record['error']:+.2%})"
-    ax.set_title(title)
+    return title
 
 
 def draw_design(record: dict, path=None):
@@ -97,6 +100,7 @@ def draw_design(record: dict, path=None):
         fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(WIDTH, HEIGHT), layout="constrained")
         _profile(ax1, d, gamma, in_S)
         _rates(ax2, record, d, gamma, in_S)
+        fig.suptitle(_title(record, d, gamma))
         ax1.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=3)
         extra = [Line2D([], [], ls="none", marker="o", mfc="none", mec="0.3", label="closed form at the design"),
                  Line2D([], [], ls="none", marker="o", mfc="none", mec=SET_COLOR, ms=7, label="set $S$")]
