@@ -23,7 +23,8 @@ Then, at N = 10 (Kbar = 0.3, <gamma> = 0.3, F = 100), a derivative-free optimum 
 (``full_model_optimum``, COBYQA, 120 runs, from the uniform damping) against the closed-form design; and the doubts
 of docs/findings-design.md Sect. 5: Fig. 4A's "receive-F min" design re-run at rtol 1e-12 with a 4x window and
 through both reduced models, and the error of S's w_n^F against S's damping (the rest uniform at the mean) in
-regime 2, full model against the second-order closed forms and the second-order reduced model.
+regime 2, full model against the second-order closed forms and the second-order reduced model, and that error at
+F = 0.5, 0.25, 0.1 (``--only doubts_F``).
 Each record is ``Verification.to_dict()`` (what ``hmfreduced.plotting.design.draw_design`` draws), with the
 structure of the designed profile (distinct damping levels of the rest of the Omega-set and their counts).
 """
@@ -62,6 +63,8 @@ MEAN, BOUNDS = 0.2, (0.02, 1.0)
 # S's damping in the scan of the closed forms' error (the rest uniform at the mean; 0.02 is the receive-F min design
 # itself, whose rest is uniform)
 SET_DAMPINGS = (0.05, 0.1, 0.2)
+# forces of the regime-2 scan of the closed forms' error (Fig. 4A's 0.5 and two below it)
+FORCES = (0.5, 0.25, 0.1)
 # the refined run of a doubtful verification: tolerances and window
 REFINED = {"rtol": 1e-12, "atol": 1e-14, "window": 4 * 8 * 32 * 2 * np.pi}
 
@@ -199,14 +202,32 @@ def doubts() -> dict:
         P = case_params(name)
         rows = []
         for gs in SET_DAMPINGS:
-            g = np.full(P.N, (MEAN * (P.N - 1) - len(S3) * gs) / (P.N - 1 - len(S3)))
-            g[0], g[np.asarray(S3) - 1] = P.gamma1, gs
-            q = P.replace(gamma=g)
+            q = _set_damping(P, gs)
             rows.append({"gamma_S": gs, "full": _set_rates(q, regime, h.simulate(q)),
                          "reduced second-order": _set_rates(q, regime, h.simulate_reduced(q, "second-order"))})
             print(f"{name} gamma_S = {gs}: {rows[-1]}", flush=True)
         out[f"{name}-set-damping-scan"] = rows
     return out
+
+
+def _set_damping(P, gs):
+    """P with S at gs and the rest of the Omega-set uniform at the mean's remainder."""
+    g = np.full(P.N, (MEAN * (P.N - 1) - len(S3) * gs) / (P.N - 1 - len(S3)))
+    g[0], g[np.asarray(S3) - 1] = P.gamma1, gs
+    return P.replace(gamma=g)
+
+
+def doubts_force() -> dict:
+    """The closed forms' error of S's w_n^F in regime 2 against the force (Fig. 4A, F/Kbar = 0.625, violates the
+    condition F << Kbar of Eq. (29)), at S's damping 0.02 (the receive-F min design) and 0.2: full model only."""
+    P = case_params("fig4A")
+    rows = []
+    for F in FORCES:
+        for gs in (BOUNDS[0], MEAN):  # the receive-F min design (S at the lower bound), the uniform damping
+            q = _set_damping(P.replace(F=F), gs)
+            rows.append({"F": F, "gamma_S": gs, "full": _set_rates(q, "2", h.simulate(q))})
+            print(f"fig4A F = {F}, gamma_S = {gs}: {rows[-1]}", flush=True)
+    return {"fig4A-force-scan": rows}
 
 
 def main(argv=None) -> int:
@@ -227,7 +248,7 @@ def main(argv=None) -> int:
         atomic_write_text(path, json.dumps(data, default=json_default, allow_nan=False) + "\n")
 
     designs(a.quick, a.only, data["records"], save)
-    for key, run in (("full_model_optimum", full_model_optima), ("doubts", doubts)):
+    for key, run in (("full_model_optimum", full_model_optima), ("doubts", doubts), ("doubts_F", doubts_force)):
         if not a.quick and key not in data and (a.only is None or key.split("_")[-1] in a.only
                                                 or key in a.only):
             data[key] = run()
