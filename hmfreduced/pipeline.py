@@ -43,6 +43,7 @@ from ._io import atomic_write_text, finite_tree, json_default, progress_bar
 from .cases import CASES, SUBSTITUTES, Case
 from .model.full import order_parameter
 from .plotting import bifurcation, maps, style
+from .plotting import design as design_plot
 from .plotting import figures as plotting
 from .plotting import ringdown as ringdown_plot
 from .regimes import classify
@@ -51,7 +52,7 @@ from .studies import ringdown as rdm
 from .studies.validate import COLUMNS_DOC, render, validate
 
 __all__ = ["PANELS", "SUBSTITUTES", "CacheWarning", "panel", "panels", "code_version", "cache_dir", "bifurcation_figure",
-           "output_paths", "write_validation_summary", "run_all", "script_main"]
+           "output_paths", "write_validation_summary", "run_all", "script_main", "design_figures"]
 
 TWO_PI = 2 * math.pi
 PANELS = ("fig2", "fig3A", "fig3B", "fig3C", "fig4A", "fig4B", "fig4C")
@@ -492,6 +493,10 @@ def run_all(*, quick: bool = False, outdir=None, check_derivations: bool = True,
             written += _unless_current(bdir / BRANCH_DATA[0][0], [bdir / f"{BIFURCATION}.png", bdir / f"{BIFURCATION}.pdf"],
                                        lambda: bifurcation_figure(bdir, adir, say=say), say,
                                        extra=[*_bifurcation_inputs(bdir, adir)[1:], Path(bifurcation.__file__)])
+            ddir = summary.parent / "design"
+            written += _unless_current(ddir / DESIGN_DATA, [ddir / f"{n}.{x}" for n in DESIGN_FIGURES for x in ("png",
+                                                                                                            "pdf")],
+                                       lambda: design_figures(ddir, say=say), say, extra=[Path(design_plot.__file__)])
     wall = time.perf_counter() - t0
     say(f"done: {len(written)} files in {wall:.1f} s")
     return {"files": [str(p) for p in written], "wall_time": wall}
@@ -619,6 +624,37 @@ def bifurcation_figure(branch_dir, atlas_dir, *, say=None) -> list:
     bifurcation.plot_bifurcation(diagrams, out)
     say(f"  branches: bifurcation diagrams drawn from {', '.join(str(f) for f in files if f.exists())}")
     return [out.with_suffix(".png"), out.with_suffix(".pdf")]
+DESIGN_DATA = "study.json"
+#: the damping-design study's records the main job draws (docs/findings-design.md shows them)
+DESIGN_FIGURES = ("fig3A-dissipate-max", "Kbar0.5-dissipate-max", "fig3A-pattern-max", "fig4A-dissipate-max")
+
+
+def design_figures(design_dir, *, say=None) -> list:
+    """The damping-design figures (a designed profile, its predicted and full-model rates), from docs/design's
+    committed study; recomputed by ``python bench/design_study.py`` (~30 min on 2 cores), never here.
+
+    Parameters
+    ----------
+    design_dir : path
+        The folder holding ``study.json``; the figures are written beside it.
+    say : callable, optional
+        Progress lines.
+
+    Returns
+    -------
+    list of Path
+    """
+    say = say or (lambda line: print(line, file=sys.stderr, flush=True))
+    data = Path(design_dir) / DESIGN_DATA
+    if not data.exists():
+        say(f"  design: {data} is missing; compute it with `python bench/design_study.py`")
+        return []
+    records = json.loads(data.read_text())["records"]
+    out = []
+    for name in DESIGN_FIGURES:
+        out += design_plot.draw_design(records[name], Path(design_dir) / f"{name}.png")
+    say(f"  design: {len(DESIGN_FIGURES)} figures drawn from {data}")
+    return out
 
 
 def _unless_current(data: Path, outputs: list, draw, say, extra=()) -> list:
