@@ -21,7 +21,7 @@ sigma_gamma and a free gamma_1 once each):
 
 Then, at N = 10 (Kbar = 0.3, <gamma> = 0.3, F = 100), a derivative-free optimum of the full model itself
 (``full_model_optimum``, COBYQA, 120 runs, from the uniform damping) against the closed-form design; and the doubts
-of docs/findings-design.md Sect. 5: Fig. 4A's "receive-F min" design re-run at rtol 1e-12 with a 4x window and
+of docs/findings.md Sect. 14.5: Fig. 4A's "receive-F min" design re-run at rtol 1e-12 with a 4x window and
 through both reduced models, and the error of S's w_n^F against S's damping (the rest uniform at the mean) in
 regime 2, full model against the second-order closed forms and the second-order reduced model, and that error at
 F = 0.5, 0.25, 0.1 (``--only doubts_F``).

@@ -48,7 +48,8 @@ sub-window mean against an independent reference, by forcing periods per sub-win
 is far better at each length; the warning below 12 periods (``options.MIN_PERIODS_PER_SUB``) marks
 where even the error bars become a large fraction of the smallest rates.
 
-Accumulator layout (defined here, filled by :func:`hmfreduced.kernels.accumulate`): after the
+Accumulator layout (defined here; the integrands come from :func:`hmfreduced.model.kernels.full_rhs_block`, the
+tapers' weights from :func:`hmfreduced.model.kernels.quadrature_weights`): after the
 model's dynamical states, two blocks of 4N + 1 values, first with the sub-window taper, then with
 the whole-window taper; each block holds int g P^Omega_n, int g P^Gamma_n, int g P^F_n,
 int g theta_n' (n = 1..N, in that order) and int g.

@@ -625,7 +625,7 @@ def bifurcation_figure(branch_dir, atlas_dir, *, say=None) -> list:
     say(f"  branches: bifurcation diagrams drawn from {', '.join(str(f) for f in files if f.exists())}")
     return [out.with_suffix(".png"), out.with_suffix(".pdf")]
 DESIGN_DATA = "study.json"
-#: the damping-design study's records the main job draws (docs/findings-design.md shows them)
+#: the damping-design study's records the main job draws (docs/findings.md (Sect. 14) shows them)
 DESIGN_FIGURES = ("fig3A-dissipate-max", "Kbar0.5-dissipate-max", "fig3A-pattern-max", "fig4A-dissipate-max")
 
 

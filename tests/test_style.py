@@ -2,7 +2,7 @@
 
 Every figure -- Figs. 1-4 from quick panels, the ring-down figure from its committed data, the regime and validity
 maps and the hysteresis figure from the committed atlas and sweep, the bifurcation diagrams from the committed
-branches and sweeps, the finite-size figure of bench/finite_size.py
+branches and sweeps, a damping design from the committed study, the finite-size figure of bench/finite_size.py
 from its committed data -- is rendered and checked for what the style
 promises: a PRE width (3.4 or 7.0 in) at its printed size, a 300 dpi PNG and a vector PDF with only DejaVu fonts
 embedded, text sizes between 5.5 and 9 pt, colour-blind-safe colours, and no text (titles, labels, legends, panel
@@ -33,6 +33,7 @@ import hmfreduced as h
 from hmfreduced import pipeline
 from hmfreduced.cli import main
 from hmfreduced.plotting import bifurcation, maps, style
+from hmfreduced.plotting import design as design_plot
 from hmfreduced.plotting import figures as plotting
 from hmfreduced.plotting import ringdown as ringdown_plot
 from hmfreduced.studies.atlas import atlas
@@ -87,6 +88,12 @@ def _bifurcation():
     return bifurcation.plot_bifurcation(diagrams)
 
 
+def _design():
+    """A damping design (the main job's first design figure) from the committed study."""
+    records = json.loads((ROOT / "docs" / "design" / pipeline.DESIGN_DATA).read_text())["records"]
+    return design_plot.draw_design(records[pipeline.DESIGN_FIGURES[0]])
+
+
 def _ringdown_data():
     return [ringdown_plot.ringdown_arrays(d) for d in json.loads((ROOT / "figures" / "ringdown.json").read_text())]
 
@@ -102,6 +109,7 @@ FIGURES = {
     "validity_map": lambda p: maps.plot_validity_map(_atlas_ds()),
     "hysteresis": lambda p: maps.plot_hysteresis(_sweep_ds()),
     "bifurcation": lambda p: _bifurcation(),
+    "design": lambda p: _design(),
     "finite_size": lambda p: _finite_size(),          # drawn by bench/finite_size.py in the package's style
 }
 NEEDS_PANELS = ("fig1", "fig2", "fig3", "fig4")

@@ -96,7 +96,7 @@ EQUATIONS = (
              ("hmfreduced.model.kernels.force_terms", "hmfreduced.averaging")),
     Equation(7, "rate", "II", r"w_n = w_n^\Omega + w_n^\Gamma + w_n^F ,",
              "its three parts: from the Omega-set, friction, the force (n = 1) or oscillator 1 (n >= 2)",
-             ("hmfreduced.model.kernels.force_terms", "hmfreduced.model.kernels.accumulate",
+             ("hmfreduced.model.kernels.force_terms", "hmfreduced.model.kernels.full_rhs_block",
               "hmfreduced.averaging.window_statistics", "hmfreduced.solve.result.Run"),
              note="Each part is a tapered time average with an error bar (``Run.w_Omega``, ``Run.w_Omega_err`` ...); "
                   "their sum ``Run.balance`` is a diagnostic, never imposed."),

@@ -70,8 +70,9 @@ def _rates(ax, record: dict, d: dict, gamma: np.ndarray, in_S: np.ndarray) -> No
 
 
 def _title(record: dict, d: dict, gamma: np.ndarray) -> str:
-    """One line over both panels (two panel titles of this length overlap at the figure's width)."""
-    title = rf"{design_title(d)}; $\gamma_1$ = {gamma[0]:.3g}; predicted {d['predicted']:.4g}"
+    """The title over both panels (two panel titles of this length overlap at the figure's width)."""
+    # two lines: the problem, then the numbers (one line of both is wider than the page)
+    title = rf"{design_title(d)}" + "\n" + rf"$\gamma_1$ = {gamma[0]:.3g}; predicted {d['predicted']:.4g}"
     if "design" in record:
         title += f", full model {record['full']:.4g} ({record['error']:+.2%})"
     return title

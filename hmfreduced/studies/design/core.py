@@ -23,7 +23,7 @@ __all__ = ["Design", "design", "DRAWS", "STARTS", "CURVE_POINTS"]
 
 # Random feasible draws of the baseline, and starts of the optimiser (the best uniform damping and the best draws).
 # Starts differ mostly in how many oscillators end at each level, which the exchange search then corrects: in the
-# problems of docs/findings-design.md 2, 4 and 8 starts end at the same optimum.
+# problems of docs/findings.md (Sect. 14) 2, 4 and 8 starts end at the same optimum.
 DRAWS = 1000
 STARTS = 4
 # An objective whose gradient, projected on the feasible directions, times the damping range is below this

@@ -46,7 +46,7 @@ MAX_ITER = 1000
 GTOL, XTOL = 1e-12, 1e-14
 TRUST_MAX_ITER = 200
 # Levels per group (S, the rest) a start is reduced to: optimal profiles have one to three levels in the problems
-# of docs/findings-design.md, and a level that is not needed merges with another or empties in the exchange search.
+# of docs/findings.md (Sect. 14), and a level that is not needed merges with another or empties in the exchange search.
 START_LEVELS = 4
 # Dampings closer than this fraction of the bounds' range form one level (SLSQP resolves ~1e-7 of it).
 LEVEL_TOL = 1e-4
