@@ -47,7 +47,7 @@ def _stderr(nb) -> list[str]:
 
 def test_there_are_tutorials():
     names = {p.stem for p in tutorial_paths()}
-    assert {"fig3", "continuation", "atlas", "ringdown", "reduced"} <= names, names
+    assert {"fig3", "continuation", "atlas", "ringdown", "reduced", "branches", "stability", "design"} <= names, names
 
 
 @pytest.mark.parametrize("path", tutorial_paths(), ids=lambda p: p.stem)
