@@ -19,11 +19,28 @@ methods beyond the adapter contract of :mod:`hmfreduced.solve.methods`.
 
 The force F sin(tau - theta_1) is evaluated at absolute tau, so a run that continues another one (``initial=run``:
 it starts at ``run.t_end`` from ``run``'s state) sees the force's phase continue.
+
+**Run length from the state** (``RunOptions(error_target=e)``): after the minimum transient (``transient``, default
+0), the run is a sequence of *blocks*, each a complete averaging window of two sub-windows of L forcing periods
+(both tapers, so each block gives rates and error bars exactly as a fixed window does). With v_k the block averages
+(the rates w_n^Omega, w_n^Gamma, w_n^F of every oscillator and the mean frequencies) and D_k = |v_k - v_(k-1)| per
+component, the state is **stationary** at block k >= 2 when every component satisfies D_k <= tol and either
+D_k <= tol / 8 (the drift per block is an eighth of the target) or the drift decays geometrically (q = D_k / D_(k-1)
+< 1) and the extrapolated rest of it, D_k q / (1 - q), is <= tol: an exponential relaxation at any rate is caught
+(q is its decay per block), and a slow linear drift is not called stationary. tol is e x |w_1^X| for oscillator
+1's rates, e x RMS_n |w_n^X| for the Omega-set's (their individual rates cross zero) and min(e |f| + 1e-9, 1e-6) for
+a frequency f (the classifier's stationarity threshold is 1e-5). The **window** is then the last block, as long
+as the target needs: while its error bar exceeds tol (the sub-window taper's leakage bound falls fast with L),
+L doubles from 16 up to 64 periods. Its error bars are the block's, at least the extrapolated rest of the drift
+(D_k q / (1 - q), or D_k when it did not decay). A run never integrates longer than the fixed run's default
+transient + window; one that reaches that without being stationary reports its last block with those inflated
+error bars (``Run.settings['stationary']`` False). Each block is one plan of :func:`run_segments`.
 """
 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import hashlib
 import json
 import math
@@ -43,7 +60,7 @@ from .._version import __version__
 from ..averaging import RATES, TERMS, accumulator_size, window_statistics
 from ..model.contract import WINDOW_OFF, Model, Phase
 from .methods import INTERRUPT, METHOD_TABLE, check_memory
-from .options import MIN_PERIODS_PER_SUB, RunOptions
+from .options import MIN_PERIODS_PER_SUB, RunOptions, default_transient, default_window
 from .result import Run, State
 
 __all__ = ["Segment", "run_segments", "run_model", "start_state", "SegmentsResult"]
@@ -57,6 +74,21 @@ _TIME_EPS = 8 * np.finfo(float).eps
 # Transient segments: one per 20 forcing periods, at most 10 (progress reports and checkpoints between them).
 _TRANSIENT_SEGMENT = 20 * TWO_PI
 _MAX_TRANSIENT_SEGMENTS = 10
+# Run length from the state (module docstring). Blocks start with sub-windows of 16 periods: the block's own taper
+# (32 periods) then leaks ~5e-9 of the oscillating powers, far below any target >= 1e-6, while the sub-window
+# bound on it is ~5e-3 of a small rate (averaging.py's table), which doubling L to 32/64 brings to 1e-5 / 1e-8.
+ADAPTIVE_FIRST_PERIODS = 16
+ADAPTIVE_MAX_PERIODS = 64
+ADAPTIVE_SUBS = 2
+# three blocks give two successive differences: the least that tells a decaying drift from a steady one
+ADAPTIVE_MIN_BLOCKS = 3
+# a drift per block below this fraction of the target counts as settled (a steady drift that small would need 8
+# more blocks to reach the target, and the error bar still includes one block's drift)
+ADAPTIVE_SLOW_DRIFT = 1.0 / 8.0
+# frequencies: agreement to 1e-6 at most (a tenth of regimes.STATIONARY_FREQ_ERR), 1e-9 at least (the taper's
+# leakage of a frequency's oscillation over a block)
+ADAPTIVE_FREQ_ATOL = 1e-6
+ADAPTIVE_FREQ_FLOOR = 1e-9
 
 
 @dataclass(frozen=True)
@@ -370,22 +402,31 @@ def _continued_step(initial, method) -> float:
 
 
 def stationary_plan(model: Model, t0: float, transient: float, window: float, n_sub: int) -> tuple:
-    """The segments of a stationary run: the transient (cut at a ramp's ends), then one per sub-window."""
-    n_tr = 0 if transient == 0 else max(1, min(_MAX_TRANSIENT_SEGMENTS, int(transient // _TRANSIENT_SEGMENT)))
-    ends = [t0 + transient * (i + 1) / n_tr for i in range(n_tr)]
-    if n_tr:
-        ends[-1] = t0 + transient
-    tau0 = t0 + transient
-    if any(c > tau0 for c in model.schedule.cuts(t0, math.inf)):
-        raise ValueError(f"the parameter ramp of {model.name} ends at tau={model.schedule.end:.6g}, after the "
-                         f"averaging window starts ({tau0:.6g}): give a longer transient")
-    ends = sorted(set(ends) | set(model.schedule.cuts(t0, tau0)))
-    segs = [Segment(e, WINDOW_OFF, keep=(e == tau0), label="transient") for e in ends]
+    """The segments of a stationary run: the transient (cut at a ramp's ends), then one per sub-window.
+
+    Parameters
+    ----------
+    model : Model
+    t0 : float
+        Start time.
+    transient, window : float
+        Their lengths in tau.
+    n_sub : int
+        Sub-windows of the window.
+
+    Returns
+    -------
+    tuple of Segment
+    """
+    return tuple(_transient_segments(model, t0, transient)) + _window_segments(t0 + transient, window, n_sub)
+
+
+def _window_segments(tau0: float, window: float, n_sub: int) -> tuple:
     sub_len = window / n_sub
     phase = Phase((tau0, sub_len, n_sub))
     subs = tau0 + sub_len * np.arange(1, n_sub + 1)
     subs[-1] = tau0 + window
-    return tuple(segs) + tuple(Segment(float(s), phase, keep=True, label="window") for s in subs)
+    return tuple(Segment(float(s), phase, keep=True, label="window") for s in subs)
 
 
 def run_model(model: Model, options: RunOptions | None = None, *, t_eval=None, **overrides) -> Run:
@@ -401,8 +442,10 @@ def run_model(model: Model, options: RunOptions | None = None, *, t_eval=None, *
         ``max_steps=``, ``cvode_max_order=``, ``progress=``, ``checkpoint=``) replace single fields. ``initial`` may be
         a :class:`Run` or a :class:`State`: the run then starts at its end time with its state (the force's phase
         continues), for the same or other parameters.
-    t_eval : array_like, optional
-        Increasing times within the run at which to keep theta, theta' (``Run.t``, ``theta``, ``dtheta``).
+    t_eval : array_like or callable, optional
+        Increasing times within the run at which to keep theta, theta' (``Run.t``, ``theta``, ``dtheta``); or a
+        function of the run's end time returning them (for a run whose length the state decides,
+        ``options.error_target``: times after the end it reaches are not sampled).
 
     Returns
     -------
@@ -412,25 +455,47 @@ def run_model(model: Model, options: RunOptions | None = None, *, t_eval=None, *
     params = model.params
     N = params.N
     transient, window = opts.resolve(params)
+    if opts.error_target is not None:
+        return _run_from_state(model, opts, t_eval)
+    t0, y0 = start_state(model, opts)
+    plan = stationary_plan(model, t0, transient, window, opts.n_sub)
+    if callable(t_eval):
+        t_eval = t_eval(plan[-1].t_end)
     check_memory(N, opts.method, n_sub=opts.n_sub, n_state=model.n_state,
                  n_t=0 if t_eval is None else int(np.size(t_eval)))      # before the state is allocated
     if window / opts.n_sub < MIN_PERIODS_PER_SUB * TWO_PI:
         warnings.warn(f"sub-windows of {window / opts.n_sub:.3g} tau hold fewer than {MIN_PERIODS_PER_SUB} forcing "
                       f"periods: the tapered averages leak up to ~1e-3 of the oscillating power terms (the error bars "
                       f"include it); use a longer window or fewer sub-windows", RuntimeWarning, stacklevel=3)
-    t0, y0 = start_state(model, opts)
-    plan = stationary_plan(model, t0, transient, window, opts.n_sub)
     settings = dict(opts.settings(params), t_start=t0)
-    B = accumulator_size(N) // 2
-    n_state = model.n_state
-
-    def keep(y):     # the sub-window accumulators and the phases at a window boundary
-        acc = y[n_state:n_state + B] if y.shape[0] > n_state else np.zeros(B)
-        return np.concatenate([acc, np.asarray(model.phases(y[:n_state]), dtype=float)])
-
-    pr = run_segments(model, plan, t0, y0, opts, t_eval=t_eval, keep=keep, keep_initial=transient == 0,
+    pr = run_segments(model, plan, t0, y0, opts, t_eval=t_eval, keep=_keeper(model), keep_initial=transient == 0,
                       settings=settings, h0=_continued_step(opts.initial, opts.method))
     return _assemble(model, plan, t0, pr, settings)
+
+
+def _keeper(model: Model):
+    """keep(y): the sub-window accumulators and the phases at a window boundary."""
+    B = accumulator_size(model.params.N) // 2
+    n_state = model.n_state
+
+    def keep(y):
+        acc = y[n_state:n_state + B] if y.shape[0] > n_state else np.zeros(B)
+        return np.concatenate([acc, np.asarray(model.phases(y[:n_state]), dtype=float)])
+    return keep
+
+
+def _transient_segments(model: Model, t0: float, transient: float) -> list:
+    """The transient's segments (up to 10, cut at a ramp's ends); a ramp that ends after it is refused."""
+    n_tr = 0 if transient == 0 else max(1, min(_MAX_TRANSIENT_SEGMENTS, int(transient // _TRANSIENT_SEGMENT)))
+    ends = [t0 + transient * (i + 1) / n_tr for i in range(n_tr)]
+    if n_tr:
+        ends[-1] = t0 + transient
+    tau0 = t0 + transient
+    if any(c > tau0 for c in model.schedule.cuts(t0, math.inf)):
+        raise ValueError(f"the parameter ramp of {model.name} ends at tau={model.schedule.end:.6g}, after the "
+                         f"averaging window starts ({tau0:.6g}): give a longer transient")
+    ends = sorted(set(ends) | set(model.schedule.cuts(t0, tau0)))
+    return [Segment(e, WINDOW_OFF, keep=(e == tau0), label="transient") for e in ends]
 
 
 def _assemble(model: Model, plan, t0: float, pr: SegmentsResult, settings: dict) -> Run:
@@ -468,3 +533,122 @@ def _assemble(model: Model, plan, t0: float, pr: SegmentsResult, settings: dict)
         dtheta_final=np.asarray(model.velocities(y), dtype=float).copy(),
         stats=pr.stats, settings=settings,
     )
+
+
+# --------------------------------------------------------------------------- the run length from the state
+def _block_vector(run: Run) -> tuple[np.ndarray, np.ndarray]:
+    """(values, err) of a block: the rates of every oscillator and the frequencies, in one vector."""
+    return (np.concatenate([run.w_Omega, run.w_Gamma, run.w_F, run.frequency]),
+            np.concatenate([run.w_Omega_err, run.w_Gamma_err, run.w_F_err, run.frequency_err]))
+
+
+def _tolerances(run: Run, target: float) -> np.ndarray:
+    """Per component of :func:`_block_vector`: the tolerance of the stationarity test (module docstring)."""
+    parts = []
+    for w in (run.w_Omega, run.w_Gamma, run.w_F):
+        w = np.abs(np.asarray(w, float))
+        scale = np.full(w.shape, math.sqrt(np.mean(w[1:] ** 2)) if w.size > 1 else w[0])
+        scale[0] = w[0]
+        parts.append(target * scale)
+    f = np.abs(np.asarray(run.frequency, float))
+    parts.append(np.minimum(target * f + ADAPTIVE_FREQ_FLOOR, ADAPTIVE_FREQ_ATOL))
+    return np.concatenate(parts)
+
+
+def _stationary(D: np.ndarray, D_prev: np.ndarray, tol: np.ndarray) -> tuple[bool, np.ndarray]:
+    """(stationary, the extrapolated rest of the drift) from two successive block differences."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        q = np.where(D_prev > 0, D / D_prev, np.inf)
+        rest = np.where(q < 1.0, D * q / (1.0 - q), D)
+    ok = (D <= tol) & ((D <= ADAPTIVE_SLOW_DRIFT * tol) | ((q < 1.0) & (rest <= tol)))
+    return bool(np.all(ok)), np.maximum(rest, D * (q >= 1.0))
+
+
+def _run_from_state(model: Model, opts: RunOptions, t_eval) -> Run:
+    """:func:`run_model` with the run length read from the state (module docstring): blocks until stationary."""
+    params = model.params
+    # the cap: the fixed run's default length (a longer minimum transient extends it)
+    t_cap = max(opts.transient or 0.0, default_transient(params)) + default_window(opts.n_sub)
+    target = float(opts.error_target)
+    t0, y = start_state(model, opts)
+    check_memory(params.N, opts.method, n_sub=ADAPTIVE_SUBS, n_state=model.n_state,
+                 n_t=0 if t_eval is None or callable(t_eval) else int(np.size(t_eval)))
+    times_of = t_eval if callable(t_eval) else (lambda t_end, a=np.zeros(0) if t_eval is None else
+                                                np.asarray(t_eval, float): a)
+    settings = dict(opts.settings(params), t_start=t0)
+    quiet = opts if callable(opts.progress) else opts.replace(progress=False)
+    h = _continued_step(opts.initial, opts.method)
+    t, samples, stats = t0, [], _zero_stats(("transient", "window"))
+    transient = opts.transient or 0.0
+    if transient > 0:
+        pr = run_segments(model, _transient_segments(model, t0, transient), t0, y, quiet, t_eval=_inside(
+            times_of(t0 + transient), t0, t0 + transient, True), settings=settings, h0=h)
+        t, y, h = pr.t, pr.y[:model.n_state], float(pr.stats.get("h_last", h))
+        samples.append((pr.times[:pr.n_samples], pr.samples[:pr.n_samples]))
+        _add_stats(stats, pr.stats, "transient")
+    elif model.schedule.cuts(t0, math.inf):
+        _transient_segments(model, t0, 0.0)          # refuses a ramp that would end inside the first block
+    periods, blocks, prev, D_prev, last = ADAPTIVE_FIRST_PERIODS, 0, None, None, None
+    stationary, rest = False, None
+    while True:
+        L = periods * TWO_PI
+        plan = _window_segments(t, ADAPTIVE_SUBS * L, ADAPTIVE_SUBS)
+        pr = run_segments(model, plan, t, y, quiet, t_eval=_inside(times_of(plan[-1].t_end), t, plan[-1].t_end,
+                                                                     t == t0), keep=_keeper(model), keep_initial=True,
+                          settings=settings, h0=h)
+        run = _assemble(model, plan, t, pr, settings)
+        if last is not None:
+            _add_stats(stats, last[1].stats, "transient")
+        last = (pr, run, plan, t)
+        samples.append((pr.times[:pr.n_samples], pr.samples[:pr.n_samples]))
+        t, y, h = pr.t, pr.y[:model.n_state], float(pr.stats.get("h_last", h))
+        blocks += 1
+        v, err = _block_vector(run)
+        tol = _tolerances(run, target)
+        if prev is not None:
+            D = np.abs(v - prev)
+            if D_prev is not None:
+                stationary, rest = _stationary(D, D_prev, tol)
+            D_prev = D
+        prev = v
+        if stationary and blocks >= ADAPTIVE_MIN_BLOCKS:
+            if np.all(np.maximum(err, rest) <= tol) or periods >= ADAPTIVE_MAX_PERIODS:
+                break
+            periods = min(2 * periods, ADAPTIVE_MAX_PERIODS)   # the window from the target: a longer block
+        if t - t0 >= t_cap:
+            break
+    return _final_block(model, last, t0, samples, times_of, stats, settings, stationary, rest, blocks)
+
+
+def _inside(times, t_a: float, t_b: float, first: bool) -> np.ndarray:
+    """The sample times in (t_a, t_b] ([t_a, t_b] for the run's first plan)."""
+    times = np.asarray(times, float)
+    return times[((times > t_a) | (first & (times == t_a))) & (times <= t_b)]
+
+
+def _add_stats(total: dict, part: dict, label: str) -> None:
+    for k in ("nsteps", "nrejected", "nfev", "wall_time"):
+        total[k] += part[k]
+        total[label][k] += part[k]
+
+
+def _final_block(model, last, t0, samples, times_of, stats, settings, stationary, rest, blocks) -> Run:
+    """The Run of the last block, its error bars at least the rest of the drift, with every sample asked for."""
+    pr, run, plan, tau0 = last
+    _add_stats(stats, pr.stats, "window")
+    stats["h_last"] = pr.stats.get("h_last", 0.0)
+    N = model.params.N
+    t_all = np.concatenate([a for a, _ in samples])
+    y_all = np.concatenate([b for _, b in samples])
+    want = np.isin(t_all, np.asarray(times_of(pr.t), float))
+    t_kept, y_kept = t_all[want], y_all[want]
+    st = dict(settings, transient=tau0 - t0, window=plan[-1].t_end - tau0, n_sub=ADAPTIVE_SUBS,
+              stationary=bool(stationary), blocks=blocks)
+    errs = {}
+    if rest is not None:
+        for j, name in enumerate(("w_Omega_err", "w_Gamma_err", "w_F_err", "frequency_err")):
+            errs[name] = np.maximum(getattr(run, name), rest[j * N:(j + 1) * N])
+    return dataclasses.replace(
+        run, t_start=t0, stats=stats, settings=st, t=t_kept.copy(),
+        theta=np.asarray(model.phases(y_kept), dtype=float).reshape(t_kept.size, N).copy(),
+        dtheta=np.asarray(model.velocities(y_kept), dtype=float).reshape(t_kept.size, N).copy(), **errs)

@@ -10,7 +10,11 @@ the parameters (the default transient, which follows min(gamma)) stay ``None`` h
 
     RunOptions(transient=None, window=None, n_sub=8, method="dop853", rtol=None (1e-10), atol=None (1e-12),
                dt=None (rk4: 2 pi/100), initial="rest", t0=None, max_steps=None (500_000),
-               cvode_max_order=None (5), progress=False, checkpoint=None)
+               cvode_max_order=None (5), progress=False, checkpoint=None, error_target=None)
+
+``error_target`` switches the run length from fixed (``transient``, ``window``) to one read from the state: the
+transient ends when the state is stationary and the window is as long as the target needs
+(:func:`hmfreduced.solve.integrate.run_model` states the criterion).
 """
 
 from __future__ import annotations
@@ -29,7 +33,7 @@ from ..averaging import DEFAULT_N_SUB, DEFAULT_PERIODS_PER_SUB
 from .methods import DEFAULT_METHOD, METHOD_TABLE, METHODS
 
 __all__ = ["RunOptions", "METHODS", "DEFAULT_METHOD", "default_transient", "default_window", "MIN_PERIODS_PER_SUB",
-           "METHOD_OPTIONS"]
+           "METHOD_OPTIONS", "MAX_ERROR_TARGET"]
 
 TWO_PI = 2.0 * math.pi
 
@@ -47,6 +51,8 @@ MIN_TRANSIENT = 50 * TWO_PI
 # (tests/test_averaging.py: 1.3e-1 relative error on w_1^Omega of Fig. 3A at 10 periods, 4.6e-3 at 16, 6e-6 at 32);
 # below it we warn. The reported error bars include the leakage either way.
 MIN_PERIODS_PER_SUB = 12
+#: error targets at or above this are refused: a rate known to 10 % cannot place a closed form's 10 % contour
+MAX_ERROR_TARGET = 0.1
 
 #: The method-specific options (each taken by some methods of METHOD_TABLE), in a stable order.
 METHOD_OPTIONS = tuple(dict.fromkeys(o for m in METHOD_TABLE.values() for o in m.OPTIONS))
@@ -120,6 +126,11 @@ class RunOptions:
         line per segment.
     checkpoint : path or None
         An .npz written atomically after every segment; a rerun with the same arguments resumes.
+    error_target : float or None
+        None (default): the fixed ``transient`` and ``window``. A relative error in (0, 0.1): the run length is
+        read from the state (:func:`hmfreduced.solve.integrate.run_model`): ``transient`` is then the minimum
+        transient (default 0; a parameter ramp must end within it), the window is chosen from the target, and the
+        whole run is at most the fixed run's default length; ``window`` and ``checkpoint`` are refused.
     """
 
     transient: float | None = None
@@ -135,6 +146,7 @@ class RunOptions:
     cvode_max_order: int | None = None
     progress: bool | Callable[[str], None] = False
     checkpoint: str | os.PathLike | None = None
+    error_target: float | None = None
     #: which of the method-specific options (rtol, atol, max_steps, cvode_max_order) were given
     given: frozenset = field(default=frozenset(), init=False, repr=False, compare=False)
 
@@ -167,6 +179,13 @@ class RunOptions:
             except TypeError:
                 raise ValueError(f"checkpoint must be a path, got {self.checkpoint!r}") from None
         _check_initial_spec(self.initial)
+        if self.error_target is not None:
+            set_("error_target", check_number("error_target", self.error_target, positive=True))
+            if self.error_target >= MAX_ERROR_TARGET:
+                raise ValueError(f"error_target must be in (0, {MAX_ERROR_TARGET:g}) (relative), got {self.error_target:g}")
+            for name in ("window", "checkpoint"):
+                if getattr(self, name) is not None:
+                    raise ValueError(f"error_target sets the window and the run length from the state: drop {name}")
 
     # ------------------------------------------------------------------ construction helpers
     @classmethod
@@ -194,7 +213,18 @@ class RunOptions:
         return RunOptions.build(self, **changes)
 
     def resolve(self, params) -> tuple[float, float]:
-        """(transient, window) for ``params``, defaults filled in."""
+        """(transient, window) for ``params``, defaults filled in.
+
+        With ``error_target`` these are the fixed run's lengths, which bound the run read from the state.
+
+        Parameters
+        ----------
+        params : Params
+
+        Returns
+        -------
+        transient, window : float
+        """
         T = default_transient(params) if self.transient is None else self.transient
         W = default_window(self.n_sub) if self.window is None else self.window
         return T, W
@@ -204,6 +234,8 @@ class RunOptions:
         T, W = self.resolve(params)
         d = {"transient": T, "window": W, "n_sub": self.n_sub, "method": self.method,
              "initial": describe_initial(self.initial)}
+        if self.error_target is not None:
+            d.update(error_target=self.error_target, transient=self.transient or 0.0, window=None)
         d.update({k: getattr(self, k) for k in METHOD_TABLE[self.method].OPTIONS})
         return d
 
