@@ -23,8 +23,8 @@ each predicts where its regime is found, and the figures draw them as curves.
 Storage: an xarray Dataset in a zarr store (format 2, consolidated metadata), dimensions (y axis,
 x axis, ``start``) plus ``oscillator`` and ``source`` where needed; parameters, settings, the package
 version and the arguments' key are attributes. The store is created complete (every point "not run")
-and then written point by point by the one process that runs the command: one chunk per grid cell,
-zarr replaces each chunk file atomically, and a point's ``status`` is written after its data, so an
+and then written point by point by the one process that runs the command: a chunk per block of up to
+16 x 16 grid cells, zarr replaces each chunk file atomically, and a point's ``status`` is written after its data, so an
 interruption loses at most the points in flight. A rerun with the same arguments runs only the
 points not stored or stored as failed; an existing store made with other arguments is refused.
 ``xr.open_zarr(out)`` gives everything.

@@ -2,10 +2,11 @@
 
 Dimensions (y axis, x axis, ``start``) plus ``oscillator`` and ``source`` where needed; parameters, settings, the
 package version and the arguments' key are attributes. The store is created complete (every point "not run") and
-then written point by point by the one process that runs the command: one chunk per grid cell, zarr replaces each
-chunk file atomically, and a point's ``status`` is written after its data, so an interruption loses at most the
-points in flight. A store made with other arguments is refused; an exclusive lock (:func:`lock_store`) refuses a
-second writer. ``xr.open_zarr(out)`` gives everything.
+then written point by point by the one process that runs the command: a chunk holds a block of up to 16 x 16 grid
+cells (:data:`CHUNK_SIDE`; a 100 x 100 atlas is a few thousand files), zarr replaces each chunk file atomically,
+and a point's ``status`` is written after its data, so an interruption loses at most the points in flight. A store
+made with other arguments is refused; an exclusive lock (:func:`lock_store`) refuses a second writer.
+``xr.open_zarr(out)`` gives everything.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from __future__ import annotations
 import asyncio
 import hashlib
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +29,12 @@ __all__ = ["spec", "key", "template", "create", "open_atlas", "Writer", "summari
            "STATUS_NOT_RUN", "STATUS_DONE", "STATUS_FAILED", "ZARR_FORMAT"]
 
 STATUS_NOT_RUN, STATUS_DONE, STATUS_FAILED = 0, 1, 2
+# A chunk holds a block of up to CHUNK_SIDE x CHUNK_SIDE grid cells: a 100 x 100 atlas is then 7 x 7 chunks per
+# variable (a few thousand files in all), and a block's chunk of a per-oscillator variable at N = 100 and four
+# starts is 0.8 MB, which a point's write rewrites
+CHUNK_SIDE = 16
+# a block is made smaller where its chunk would exceed this (large N): a point's write stays ~10 ms of disk
+CHUNK_BYTES = 1 << 20
 ZARR_FORMAT = 2   # consolidated metadata is part of the format-2 specification (format 3 warns)
 # How the up/down starts are computed: part of a store's key, so that a store whose sweeps jumped between points
 # (before issue 20) is not resumed with ramped ones
@@ -110,14 +118,24 @@ def template(base, x, y, starts, spec, key, opts):
     return ds
 
 
+def _chunk_side(v, yn, xn) -> int:
+    """Grid cells per chunk along each grid axis for the variable ``v`` (:data:`CHUNK_SIDE`, :data:`CHUNK_BYTES`)."""
+    per_cell = v.dtype.itemsize * int(np.prod([v.sizes[d] for d in v.dims if d not in (yn, xn)], dtype=np.int64))
+    return int(max(1, min(CHUNK_SIDE, math.isqrt(max(1, CHUNK_BYTES // max(1, per_cell))))))
+
+
 def _encoding(ds, yn, xn):
-    """One chunk per grid point (a point's write touches only its own chunk files), uncompressed: the
-    chunks hold 1-200 numbers, which no compressor shrinks, and the codec costs the client ~15 % of a
-    point's write and ~30 % of the final load (measured)."""
+    """Blocks of up to 16 x 16 grid cells (all starts) per chunk, uncompressed: a 100 x 100 atlas is then 49 chunks
+    per variable (~2,700 files, 0.07 per point for four starts), where one chunk per cell made ~55 files per point.
+    A point's write rewrites its block's chunk of every variable (zarr replaces a chunk file atomically, so an
+    interruption still loses at most the points in flight); :data:`CHUNK_BYTES` bounds what that rewrites. No
+    compressor: the codec costs the client more time than the few bytes it saves."""
     enc = {}
     for k, v in ds.data_vars.items():
         if v.dims[:2] == (yn, xn):
-            enc[k] = {"chunks": tuple(1 if d in (yn, xn) else ds.sizes[d] for d in v.dims), "compressors": None}
+            side = _chunk_side(v, yn, xn)
+            enc[k] = {"chunks": tuple(min(side, ds.sizes[d]) if d in (yn, xn) else ds.sizes[d] for d in v.dims),
+                      "compressors": None}
     return enc
 
 
