@@ -7,9 +7,12 @@ import sys
 from pathlib import Path
 
 from .._io import check_output_path
+from ..solve.options import MAX_ERROR_TARGET
 from ..studies.atlas import atlas, boundary_markdown, map_table
 from ..studies.axes import check_axes, parse_axis
+from ..studies.continuation import check_ramp_time
 from ..studies.record import save_dataset
+from ..studies.refine import CRITERIA, check_refinement
 from .common import UsageError, add_param_options, add_run_options, check_outputs, emit, params_from_args
 from .sweep import sweep_options
 
@@ -28,6 +31,17 @@ def add_parser(sub) -> None:
                    help="starts: rest, corotating, given (the --initial file), up, down (sweeps along --sweep-axis "
                    "from --initial); default rest,corotating,up,down")
     a.add_argument("--sweep-axis", choices=("x", "y"), default="x", help="axis of the up/down sweeps (default x)")
+    a.add_argument("--ramp-time", type=float, help="length in tau of the smooth ramp between the up/down sweeps' "
+                   "points (default: the rule of hmfreduced.studies.continuation.ramp_time, as hmfreduced sweep)")
+    a.add_argument("--error-target", type=float,
+                   help=f"run length from the state: stop each point's transient when it is stationary and size the "
+                   f"window for this relative error of the rates, in (0, {MAX_ERROR_TARGET:g}) (default: the fixed "
+                   f"--transient and --window; --transient is then the minimum transient)")
+    a.add_argument("--depth", type=int, default=0,
+                   help="adaptive refinement: subdivide DEPTH times the cells whose corners disagree (default 0: the "
+                   "given grid only); boundaries are then resolved 2^DEPTH times finer")
+    a.add_argument("--refine", default=",".join(CRITERIA),
+                   help=f"what makes corners disagree, comma-separated of {', '.join(CRITERIA)} (default all)")
     a.add_argument("--scheduler", help="address of a running dask scheduler (default: start a LocalCluster)")
     a.add_argument("--workers", type=int, help="worker processes of the LocalCluster (default: one per core)")
     a.add_argument("--netcdf", type=Path, help="also write the Dataset as one netCDF-4 file")
@@ -56,11 +70,11 @@ def _axes(args, params):
     return x, y
 
 
-def _run_atlas(args, params, x, y, starts, initial, opts, out, workers):
+def _run_atlas(args, params, x, y, starts, initial, opts, out, workers, ramp_time=None, depth=0, refine_by=CRITERIA):
     say = (lambda line: print(line, file=sys.stderr, flush=True)) if args.progress else None
     ds = atlas(params, x, y, out=out, starts=starts, sweep_axis=getattr(args, "sweep_axis", "x"), initial=initial,
                options=opts, scheduler=getattr(args, "scheduler", None), workers=workers, progress=True,
-               on_event=say)
+               on_event=say, ramp_time=ramp_time, depth=depth, refine_by=refine_by)
     emit(map_table(ds) + "\n\n" + boundary_markdown(ds))
     return ds
 
@@ -70,10 +84,22 @@ def run(args) -> int:
     x, y = _axes(args, params)
     starts = tuple(s.strip() for s in args.starts.split(","))
     opts, initial = sweep_options(args, params, state_ok=False)
+    try:
+        ramp_time = None if args.ramp_time is None else check_ramp_time(args.ramp_time)
+        if args.error_target is not None:
+            opts = opts.replace(error_target=args.error_target)
+    except ValueError as exc:
+        raise UsageError(str(exc).replace("ramp time", "--ramp-time").replace("error_target", "--error-target")
+                         .replace("drop window", "drop --window")) from None
     check_outputs(("--netcdf", args.netcdf))
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
-    ds = _run_atlas(args, params, x, y, starts, initial, opts, args.out, args.workers)
+    refine_by = tuple(c.strip() for c in args.refine.split(","))
+    try:
+        check_refinement(args.depth, refine_by, len(x[1]), len(y[1]), len(starts))
+    except ValueError as exc:
+        raise UsageError(str(exc).replace("depth", "--depth", 1).replace("criterion", "--refine criterion")) from None
+    ds = _run_atlas(args, params, x, y, starts, initial, opts, args.out, args.workers, ramp_time, args.depth, refine_by)
     if args.netcdf is not None:
         save_dataset(ds, args.netcdf)
     if args.figures is not None:

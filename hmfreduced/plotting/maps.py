@@ -20,6 +20,7 @@ import numpy as np  # noqa: E402
 from .. import harmonic  # noqa: E402
 from ..params import Params  # noqa: E402
 from ..studies.axes import is_log, point_params  # noqa: E402
+from ..studies.refine import filled  # noqa: E402
 from ..studies.store import STATUS_FAILED, STATUS_NOT_RUN  # noqa: E402
 from ..studies.sweep import hysteresis  # noqa: E402
 from .style import save_figure  # noqa: E402
@@ -95,8 +96,11 @@ def _setup_axes(ax, ds):
 def plot_regime_map(ds, path=None, *, boundaries: bool = True):
     """Regime map: each cell split into one strip per start (left to right in the order of ``start``),
     coloured by the regime reached; hatched where the starts reach different regimes; the analytic
-    boundaries of :data:`BOUNDARY_LINES` as lines. Returns the figure (saved to ``path`` if given)."""
+    boundaries of :data:`BOUNDARY_LINES` as lines. Returns the figure (saved to ``path`` if given). A refined atlas
+    is drawn on its finest grid, the points never run with the nearest point's values (:func:`studies.refine.filled`).
+    """
 
+    ds = filled(ds)
     xn, yn = ds.attrs["x_axis"], ds.attrs["y_axis"]
     xl, yl = bool(ds.attrs["x_log"]), bool(ds.attrs["y_log"])
     xe, ye = _edges(ds[xn].values, xl), _edges(ds[yn].values, yl)
@@ -148,8 +152,11 @@ def _omega_set_error(ds, source):
 def plot_validity_map(ds, path=None, *, start: str = "rest"):
     """Validity map: the closed forms' error for w_1^Omega and the Omega-set rates (max over w_n^Omega,
     w_n^Gamma, w_n^F of the RMS error) of the regime reached from ``start``, per source (rows),
-    in filled bands bounded at 0.1 %, 1 %, 10 % and 100 %; the regime reached is written in each cell."""
+    in filled bands bounded at 0.1 %, 1 %, 10 % and 100 %; the regime reached is written in each cell (of the given
+    grid, for a refined atlas: drawn on its finest grid as :func:`plot_regime_map` is)."""
 
+    level = np.asarray(ds["level"].values) if "level" in ds else None
+    ds = filled(ds)
     xn, yn = ds.attrs["x_axis"], ds.attrs["y_axis"]
     xl, yl = bool(ds.attrs["x_log"]), bool(ds.attrs["y_log"])
     xv, yv = np.asarray(ds[xn].values, float), np.asarray(ds[yn].values, float)
@@ -169,9 +176,8 @@ def plot_validity_map(ds, path=None, *, start: str = "rest"):
             le = np.log10(np.clip(err, 1e-6, 1e3))
             m = ax.pcolormesh(xe, ye, np.ma.masked_invalid(le), cmap=cmap, norm=norm)
             ax.set_facecolor("#cccccc")
-            for j in range(yv.size):
-                for i in range(xv.size):
-                    ax.text(xv[i], yv[j], str(reg[j, i]), ha="center", va="center", fontsize=6)
+            for j, i in zip(*np.nonzero(np.ones(reg.shape, bool) if level is None else level == 0)):
+                ax.text(xv[i], yv[j], str(reg[j, i]), ha="center", va="center", fontsize=6)
             _setup_axes(ax, ds)
             ax.set_title(f"{src} closed forms:\n{title}", fontsize=8)
             cb = fig.colorbar(m, ax=ax, ticks=bounds)

@@ -48,7 +48,7 @@ import numpy as np
 
 from ..params import Params
 from ..solve.options import RunOptions
-from . import engine, store
+from . import engine, refine, store
 from .axes import check_axes, point_params
 from .record import run_with_record
 from .store import STATUS_DONE, STATUS_FAILED, STATUS_NOT_RUN
@@ -90,7 +90,7 @@ def run_sweep_line(spec: dict) -> dict:
     base = Params.from_dict(spec["base"])
     opts = RunOptions(**spec["options"], initial=_initial(spec["initial"]))
     return sweep_history(base, spec["axis"], spec["values"], directions=("up", "down"), options=opts,
-                         fixed=spec["fixed"])
+                         fixed=spec["fixed"], ramp_time=spec.get("ramp_time"))
 
 
 
@@ -138,7 +138,8 @@ def _existing_status(out: Path, key: str, shape) -> tuple[bool, np.ndarray]:
 
 def atlas(base: Params, x, y, *, out, starts=DEFAULT_STARTS, sweep_axis: str = "x", initial="rest",
           options: RunOptions | None = None, client=None, scheduler: str | None = None, workers: int | None = None,
-          progress: bool = False, on_event=None):
+          progress: bool = False, on_event=None, ramp_time: float | None = None, depth: int = 0,
+          refine_by=refine.CRITERIA):
     """Run (or resume) the atlas of ``base`` over the axes ``x`` = (name, values) and ``y`` into the zarr store ``out``.
 
     Parameters
@@ -163,6 +164,15 @@ def atlas(base: Params, x, y, *, out, starts=DEFAULT_STARTS, sweep_axis: str = "
         A tqdm bar on stderr (when it is a terminal).
     on_event : callable, optional
         Receives one line per stored task (and at the start).
+    ramp_time : float, optional
+        The ramp time between the up/down sweeps' points (default: the rule of
+        :func:`hmfreduced.studies.continuation.ramp_time`).
+    depth : int
+        Adaptive refinement (:mod:`hmfreduced.studies.refine`): 0 runs the given grid; D runs it, then D times
+        subdivides the cells whose corners disagree, on the grid 2^D times finer (``level`` stores each point's level,
+        -1 where none ran).
+    refine_by : sequence of str
+        The criteria of disagreement (:data:`hmfreduced.studies.refine.CRITERIA`).
 
     Returns
     -------
@@ -173,30 +183,52 @@ def atlas(base: Params, x, y, *, out, starts=DEFAULT_STARTS, sweep_axis: str = "
 
     (xn, _), (yn, _) = x, y
     xv, yv, starts, sname = _check_atlas_args(base, x, y, starts, sweep_axis, initial)
+    depth, criteria = refine.check_refinement(depth, refine_by, len(xv), len(yv), len(starts))
     opts = RunOptions.build(options, initial="rest", progress=False, checkpoint=None, t0=None)
     RunOptions.build(opts, initial=_initial(initial))  # checks an initial array's form
-    spec = store.spec(base, (xn, xv), (yn, yv), starts, sname, initial, opts)
+    spec = store.spec(base, (xn, xv), (yn, yv), starts, sname, initial, opts, ramp_time, depth, criteria)
     key = store.key(spec)
+    fx, fy = (xn, refine.fine_axis(xv, depth)), (yn, refine.fine_axis(yv, depth))
     out = Path(out)
     lock = store.lock_store(out)
     try:
-        exists, status = _existing_status(out, key, (len(yv), len(xv), len(starts)))
-        jobs = _jobs(spec, key, status, starts, (xn, xv), (yn, yv), sname)
+        exists, status = _existing_status(out, key, (len(fy[1]), len(fx[1]), len(starts)))
+        mask = refine.coarse_mask(status.shape[:2], depth)
+        jobs = _jobs(spec, key, status, starts, fx, fy, sname, mask, 0)
         objs, eng = [], engine.Serial().submit(jobs)
+        say = on_event or (lambda line: None)
         try:
             # connect first: an unreachable scheduler is refused before anything is written
-            if jobs and client != "serial":
+            if (jobs or depth) and client != "serial":
                 c, objs = engine.connect(client, scheduler, workers)
                 eng = engine.Distributed(c).submit(jobs)   # the workers start while the store is created
             if not exists:
-                store.create(out, store.template(base, (xn, xv), (yn, yv), starts, spec, key, opts), yn, xn)
-            _gather(out, eng, jobs, starts, status.size, f"{yn} x {xn} x start", progress, on_event or (lambda line: None))
+                store.create(out, store.template(base, fx, fy, starts, spec, key, opts, mask), yn, xn)
+            for level in range(depth + 1):
+                if level:
+                    mask = _refined(out, depth, level, criteria)
+                    jobs = _jobs(spec, key, store.Writer(out).status(), starts, fx, fy, sname, mask, level)
+                    eng = (engine.Serial() if client == "serial" else engine.Distributed(c)).submit(jobs)
+                label = f"{yn} x {xn} x start" + (f", level {level} of {depth}" if depth else "")
+                _gather(out, eng, jobs, starts, int(mask.sum()) * len(starts), label, progress, say)
         finally:
             eng.cancel()     # what did not run (an interruption, or the store could not be made)
             engine.close(objs, hurry=sys.exc_info()[0] is not None)
         return xr.open_zarr(out, chunks=None).load()     # without dask: the same data, ~3x faster to load
     finally:
         lock.close()      # releases the lock
+
+
+def _refined(out: Path, depth: int, level: int, criteria) -> np.ndarray:
+    """The points of ``level`` (the midpoints of the disagreeing cells of level - 1), recorded in ``level``."""
+    w = store.Writer(out)
+    level_var = np.asarray(w.g["level"][...])
+    mask = refine.select(w.fields(refine.FIELDS), w.status(), level_var >= 0, depth, level - 1, criteria)
+    new = mask & (level_var < 0)
+    if new.any():
+        level_var[new] = level
+        w.g["level"][...] = level_var
+    return mask
 
 
 def _gather(out: Path, eng, jobs, starts, n_all: int, label: str, progress: bool, say) -> None:
@@ -218,41 +250,48 @@ def _gather(out: Path, eng, jobs, starts, n_all: int, label: str, progress: bool
     finally:
         if bar is not None:
             bar.close()
-        co, reached = store.summarize(w.regimes(), w.status())
+        co, reached = store.summarize(w.fields(), w.status())
         w.g["coexist"][...] = co
         w.g["regimes_reached"][...] = reached
 
 
-def _jobs(spec, key, status, starts, x, y, sname):
+def _jobs(spec, key, status, starts, x, y, sname, mask, level):
+    """The tasks of the points of ``mask`` not yet done: one per point of a point start, one per line of the sweep
+    axis for the up/down starts (along the line's points of ``mask`` and its two ends, where every sweep starts)."""
     (xn, xv), (yn, yv) = x, y
     jobs = []
-    todo = status != STATUS_DONE
+    todo = (status != STATUS_DONE) & mask[..., None]
     base = spec["base"]
     for si, s in enumerate(starts):
         if s not in POINT_STARTS:
             continue
         init = spec["initial"] if s == "given" else s
-        for j in range(len(yv)):
-            for i in range(len(xv)):
-                if todo[j, i, si]:
-                    jobs.append({"fn": run_point, "key": f"atlas-{key[:16]}-point-{j}-{i}-{s}",
-                                 "label": f"{yn}={yv[j]:.4g} {xn}={xv[i]:.4g} from {s}", "cells": [(j, i, si)],
-                                 "spec": {"base": base, "values": {xn: float(xv[i]), yn: float(yv[j])},
-                                          "options": spec["options"], "initial": init}})
+        for j, i in zip(*np.nonzero(todo[..., si])):
+            jobs.append({"fn": run_point, "key": f"atlas-{key[:16]}-point-{j}-{i}-{s}",
+                         "label": f"{yn}={yv[j]:.4g} {xn}={xv[i]:.4g} from {s}", "cells": [(j, i, si)],
+                         "spec": {"base": base, "values": {xn: float(xv[i]), yn: float(yv[j])},
+                                  "options": spec["options"], "initial": init}})
     sweep_idx = [starts.index(s) for s in SWEEP_STARTS if s in starts]
     if sweep_idx:
         along, other = ((xn, xv), (yn, yv)) if sname == xn else ((yn, yv), (xn, xv))
+        line_mask = mask if sname == xn else mask.T
         for m in range(len(other[1])):
-            cells = []
-            for n in range(len(along[1])):
+            on = np.nonzero(line_mask[m])[0]
+            if not on.size:
+                continue
+            idx = sorted({0, len(along[1]) - 1} | set(on.tolist()))
+            cells, where = [], []
+            for n in on:
                 j, i = (m, n) if sname == xn else (n, m)
                 cells += [(j, i, si) for si in sweep_idx]
+                where += [idx.index(n)] * len(sweep_idx)
             if any(todo[c] for c in cells):
-                jobs.append({"fn": run_sweep_line, "key": f"atlas-{key[:16]}-sweep-{m}",
+                jobs.append({"fn": run_sweep_line, "key": f"atlas-{key[:16]}-L{level}-sweep-{m}",
                              "label": f"sweep along {along[0]} at {other[0]}={other[1][m]:.4g}", "cells": cells,
-                             "spec": {"base": base, "axis": along[0], "values": [float(v) for v in along[1]],
+                             "index": where,
+                             "spec": {"base": base, "axis": along[0], "values": [float(along[1][n]) for n in idx],
                                       "fixed": {other[0]: float(other[1][m])}, "options": spec["options"],
-                                      "initial": spec["initial"]}, "along_x": sname == xn})
+                                      "initial": spec["initial"], "ramp_time": spec.get("ramp_time")}})
     # longest first, so that the workers finish together (a short task is what fills the last gap):
     # the sweeps (a whole history each), then the points by their estimated cost
     points = [jb for jb in jobs if jb["fn"] is run_point]
@@ -287,12 +326,12 @@ def _store(w: store.Writer, job, result, error, starts):
         rec = result if error is None else {"regime": "failed", "reason": f"task failed: {error}"}
         w.write(j, i, si, rec)
         return
-    for (j, i, si) in job["cells"]:
+    for (j, i, si), k in zip(job["cells"], job["index"]):
         d = starts[si]
         if error is not None:
             rec = {"regime": "failed", "reason": f"sweep task failed: {error}"}
         else:
-            rec = result[d][i if job["along_x"] else j]
+            rec = result[d][k]
         w.write(j, i, si, rec)
 
 
@@ -304,18 +343,35 @@ def _describe(job, result) -> str:
 
 # --------------------------------------------------------------------------- reading the atlas
 def map_table(ds) -> str:
-    """The regimes per grid cell, one row per y value, '/'-joined over the starts; '*' marks coexistence."""
+    """The regimes per grid cell, one row per y value, '/'-joined over the starts; '*' marks coexistence.
+
+    A refined atlas (:mod:`hmfreduced.studies.refine`) is shown on its given grid (level 0), with a line on the
+    points of the finer levels (the figures draw them all).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+
+    Returns
+    -------
+    str
+    """
     xn, yn = ds.attrs["x_axis"], ds.attrs["y_axis"]
     starts = [str(s) for s in ds["start"].values]
     corner = yn + " \\ " + xn
+    level = np.asarray(ds["level"].values) if "level" in ds else np.zeros((ds.sizes[yn], ds.sizes[xn]), "i1")
+    rows, cols = np.nonzero((level == 0).any(axis=1))[0], np.nonzero((level == 0).any(axis=0))[0]
     lines = [f"regimes from the starts {'/'.join(starts)} ('*': states coexist, '-': not run)",
-             f"{corner:>14s} " + " ".join(f"{float(v):>11.4g}" for v in ds[xn].values)]
-    for j, yv in enumerate(ds[yn].values):
+             f"{corner:>14s} " + " ".join(f"{float(ds[xn].values[i]):>11.4g}" for i in cols)]
+    for j in rows:
         cells = []
-        for i in range(ds.sizes[xn]):
+        for i in cols:
             r = str(ds["regimes_reached"].values[j, i])
             cells.append(("*" if int(ds["coexist"].values[j, i]) == 1 else "") + r)
-        lines.append(f"{float(yv):>14.4g} " + " ".join(f"{c:>11s}" for c in cells))
+        lines.append(f"{float(ds[yn].values[j]):>14.4g} " + " ".join(f"{c:>11s}" for c in cells))
+    if level.max() > 0:
+        lines.append(f"refined: {int((level > 0).sum())} more points at levels 1-{int(level.max())} on the "
+                     f"{level.shape[0]} x {level.shape[1]} grid (counts below include them)")
     st = np.asarray(ds["status"].values)
     reg = np.asarray(ds["regime"].values, dtype=object)
     counts = {r: int(np.sum((reg == r) & (st == STATUS_DONE))) for r in ("1a", "1b", "2", "other")}

@@ -22,13 +22,16 @@ import numpy as np
 from .. import harmonic
 from .._io import atomic_dir
 from .._version import __version__
+from . import continuation
 from .axes import axis_attrs, is_log, point_params
 from .record import dataset_attrs, empty_dataset, record_arrays
 
-__all__ = ["spec", "key", "template", "create", "open_atlas", "Writer", "summarize", "lock_store", "options_dict",
-           "STATUS_NOT_RUN", "STATUS_DONE", "STATUS_FAILED", "ZARR_FORMAT"]
+__all__ = ["spec", "key", "template", "create", "open_atlas", "Writer", "summarize", "SIGNATURE_FIELDS", "lock_store",
+           "options_dict", "STATUS_NOT_RUN", "STATUS_DONE", "STATUS_FAILED", "ZARR_FORMAT"]
 
 STATUS_NOT_RUN, STATUS_DONE, STATUS_FAILED = 0, 1, 2
+#: the record fields that tell one state from another (:func:`hmfreduced.studies.continuation.record_signature`)
+SIGNATURE_FIELDS = ("regime", "frequency_1", "frequency_omega", "R_min")
 # A chunk holds a block of up to CHUNK_SIDE x CHUNK_SIDE grid cells: a 100 x 100 atlas is then 7 x 7 chunks per
 # variable (a few thousand files in all), and a block's chunk of a per-oscillator variable at N = 100 and four
 # starts is 0.8 MB, which a point's write rewrites
@@ -46,15 +49,45 @@ def options_dict(opts) -> dict:
     d = opts.to_dict()
     for k in ("initial", "progress", "checkpoint", "t0"):
         d.pop(k, None)
+    if d.get("error_target") is None:
+        d.pop("error_target", None)      # the fixed run length: the spec (and the key) of the stores made before it
     return d
 
 
-def spec(base, x, y, starts, sweep_axis, initial, opts) -> dict:
-    """The atlas's arguments as plain data (what keys a store: a rerun with the same spec resumes it)."""
+def spec(base, x, y, starts, sweep_axis, initial, opts, ramp_time=None, depth=0, criteria=()) -> dict:
+    """The atlas's arguments as plain data (what keys a store: a rerun with the same spec resumes it).
+
+    Parameters
+    ----------
+    base : Params
+    x, y : (str, array_like)
+        The axes.
+    starts : sequence of str
+    sweep_axis : str
+        The name of the axis the up/down sweeps follow.
+    initial : str or array_like
+    opts : RunOptions
+    ramp_time : float, optional
+        The sweeps' ramp time (None: the continuation's rule; then not part of the spec, so that older stores
+        resume).
+    depth : int
+        The refinement depth (:mod:`hmfreduced.studies.refine`; part of the spec when > 0, with ``criteria``).
+    criteria : sequence of str
+        The refinement criteria.
+
+    Returns
+    -------
+    dict
+    """
     init = initial if isinstance(initial, str) else np.asarray(initial, float).tolist()
-    return {"base": base.to_dict(), "x": [x[0], [float(v) for v in x[1]]], "y": [y[0], [float(v) for v in y[1]]],
-            "starts": list(starts), "sweep_axis": sweep_axis, "initial": init, "options": options_dict(opts),
-            "hmfreduced_version": __version__, "sweeps": SWEEPS}
+    d = {"base": base.to_dict(), "x": [x[0], [float(v) for v in x[1]]], "y": [y[0], [float(v) for v in y[1]]],
+         "starts": list(starts), "sweep_axis": sweep_axis, "initial": init, "options": options_dict(opts),
+         "hmfreduced_version": __version__, "sweeps": SWEEPS}
+    if ramp_time is not None:
+        d["ramp_time"] = float(ramp_time)
+    if depth:
+        d.update(depth=int(depth), refine=list(criteria))
+    return d
 
 
 def key(spec: dict) -> str:
@@ -82,8 +115,27 @@ def _conditions_grid(base, xn, xv, yn, yv):
     return names, np.array(thr), np.array(strict), np.stack([ratios[n] for n in names], axis=-1)
 
 
-def template(base, x, y, starts, spec, key, opts):
-    """The complete not-run atlas Dataset (every point status 'not run'), with the a-priori conditions."""
+def template(base, x, y, starts, spec, key, opts, level0=None):
+    """The complete not-run atlas Dataset (every point status 'not run'), with the a-priori conditions.
+
+    Parameters
+    ----------
+    base : Params
+    x, y : (str, array_like)
+        The axes (of the fine grid for a refined atlas).
+    starts : sequence of str
+    spec : dict
+        :func:`spec`.
+    key : str
+        :func:`key` of ``spec``.
+    opts : RunOptions
+    level0 : ndarray of bool, optional
+        (ny, nx): the points of refinement level 0 (default: all).
+
+    Returns
+    -------
+    xarray.Dataset
+    """
     (xn, xv), (yn, yv) = x, y
     n_osc = max(point_params(base, **{xn: xx, yn: yy}).N for xx in (min(xv), max(xv)) for yy in (min(yv), max(yv)))
     ds = empty_dataset({yn: np.asarray(yv, float), xn: np.asarray(xv, float),
@@ -96,6 +148,9 @@ def template(base, x, y, starts, spec, key, opts):
     ds["status"] = ((yn, xn, "start"), np.full(shape2 + (len(starts),), STATUS_NOT_RUN, "i1"),
                     {"long_name": "point status", "flag_values": np.array([0, 1, 2], "i1"),
                      "flag_meanings": "not_run done failed"})
+    level = np.zeros(shape2, "i1") if level0 is None else np.where(level0, 0, -1).astype("i1")
+    ds["level"] = ((yn, xn), level, {"long_name": "refinement level at which the point ran (0: the given grid; -1: "
+                                    "never run, inside a cell whose corners agree: see studies.refine)"})
     ds["coexist"] = ((yn, xn), np.full(shape2, -1, "i1"),
                      {"long_name": "1 where the starts reach different regimes, 0 where they agree, -1 unknown"})
     ds["regimes_reached"] = ((yn, xn), np.full(shape2, "", dtype=object),
@@ -200,26 +255,70 @@ class Writer:
         return np.asarray(self.g["status"][...])
 
     def regimes(self):
-        """The regime stored at every point (ny, nx, n_start)."""
+        """The regime stored at every point (ny, nx, n_start).
+
+        Returns
+        -------
+        ndarray of str
+        """
         return np.asarray(self.g["regime"][...], dtype=object)
 
+    def fields(self, names=SIGNATURE_FIELDS) -> dict:
+        """Stored variables at every point (default: those that tell states apart, :data:`SIGNATURE_FIELDS`).
 
-def summarize(regimes: np.ndarray, status: np.ndarray):
-    """(coexist, regimes_reached) over the grid from per-start regimes and statuses, shape (ny, nx, n_start)."""
-    ny, nx, _ = regimes.shape
+        Parameters
+        ----------
+        names : sequence of str
+
+        Returns
+        -------
+        dict
+            name -> ndarray (ny, nx, n_start, ...).
+        """
+        return {k: np.asarray(self.g[k][...]) for k in names}
+
+
+def summarize(fields: dict, status: np.ndarray):
+    """(coexist, regimes_reached) over the grid: do the starts of a point reach different states?
+
+    Two starts reach different states when their regimes differ or, in one regime, their branches do: the sweeps'
+    notion (:func:`hmfreduced.studies.continuation.changed`: oscillator 1's or the Omega-set's frequency, or R,
+    jumps between them), so that a locked and a running state of one regime count as coexisting.
+
+    Parameters
+    ----------
+    fields : dict
+        :data:`SIGNATURE_FIELDS` -> arrays of shape (ny, nx, n_start), as stored.
+    status : ndarray
+        The points' status, shape (ny, nx, n_start).
+
+    Returns
+    -------
+    coexist : ndarray of int8
+        (ny, nx): 1 where done starts reach different states, 0 where all starts are done and agree (or the only
+        start is done), -1 unknown.
+    regimes_reached : ndarray of str
+        (ny, nx): the regimes, '/'-separated in the order of start ('-' for a start not done).
+    """
+    regimes = np.asarray(fields["regime"], dtype=object)
+    ny, nx, n_start = regimes.shape
     co = np.full((ny, nx), -1, "i1")
     reached = np.full((ny, nx), "", dtype=object)
     for j in range(ny):
         for i in range(nx):
-            done = [str(r) for r, st in zip(regimes[j, i], status[j, i]) if st == STATUS_DONE]
-            reached[j, i] = "/".join(str(r) if st == STATUS_DONE else "-" for r, st in zip(regimes[j, i], status[j, i]))
+            st = status[j, i]
+            reached[j, i] = "/".join(str(r) if s == STATUS_DONE else "-" for r, s in zip(regimes[j, i], st))
+            done = [_point_record(fields, j, i, s) for s in range(n_start) if st[s] == STATUS_DONE]
             if len(done) >= 2:
-                co[j, i] = int(len(set(done)) > 1)
-            elif len(done) == 1 and len(done) == regimes.shape[2]:
+                co[j, i] = int(any(a["regime"] != b["regime"] or continuation.changed(a, b) is not None
+                                   for k, a in enumerate(done) for b in done[k + 1:]))
+            elif len(done) == 1 and n_start == 1:
                 co[j, i] = 0
     return co, reached
 
 
+def _point_record(fields: dict, j: int, i: int, s: int) -> dict:
+    return {k: (str(v[j, i, s]) if k == "regime" else float(v[j, i, s])) for k, v in fields.items()}
 
 
 def lock_store(out: Path):
