@@ -98,7 +98,7 @@ def run(args) -> int:
     try:
         check_refinement(args.depth, refine_by, len(x[1]), len(y[1]), len(starts))
     except ValueError as exc:
-        raise UsageError(str(exc).replace("depth", "--depth", 1).replace("criterion", "--refine criterion")) from None
+        raise UsageError(str(exc).replace("depth", "--depth", 1).replace("refinement criterion", "--refine criterion")) from None
     ds = _run_atlas(args, params, x, y, starts, initial, opts, args.out, args.workers, ramp_time, args.depth, refine_by)
     if args.netcdf is not None:
         save_dataset(ds, args.netcdf)
