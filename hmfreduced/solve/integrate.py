@@ -33,8 +33,9 @@ a frequency f (the classifier's stationarity threshold is 1e-5). The **window** 
 as the target needs: while its error bar exceeds tol (the sub-window taper's leakage bound falls fast with L),
 L doubles from 16 up to 64 periods. Its error bars are the block's, at least the extrapolated rest of the drift
 (D_k q / (1 - q), or D_k when it did not decay). A run never integrates longer than the fixed run's default
-transient + window; one that reaches that without being stationary reports its last block with those inflated
-error bars (``Run.settings['stationary']`` False). Each block is one plan of :func:`run_segments`.
+transient + window (it stops before a block that would pass that); one that stops there without being stationary
+reports its last block with those inflated error bars (``Run.settings['stationary']`` False). Each block is one
+plan of :func:`run_segments`.
 """
 
 from __future__ import annotations
@@ -615,7 +616,7 @@ def _run_from_state(model: Model, opts: RunOptions, t_eval) -> Run:
             if np.all(np.maximum(err, rest) <= tol) or periods >= ADAPTIVE_MAX_PERIODS:
                 break
             periods = min(2 * periods, ADAPTIVE_MAX_PERIODS)   # the window from the target: a longer block
-        if t - t0 >= t_cap:
+        if t - t0 + ADAPTIVE_SUBS * periods * TWO_PI > t_cap * (1 + _TIME_EPS):     # the next block would pass it
             break
     return _final_block(model, last, t0, samples, times_of, stats, settings, stationary, rest, blocks)
 
