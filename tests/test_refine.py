@@ -10,7 +10,7 @@ import pytest
 import hmfreduced as h
 from hmfreduced.studies import refine, store
 from hmfreduced.studies.atlas import atlas, map_table
-from tests.test_atlas import OPTS, assert_bitwise_equal, base
+from tests.test_atlas import OPTS, assert_bitwise_equal, base, cluster  # noqa: F401,F811 -- the cluster fixture
 
 X = ("F", [0.1, 1.0, 30.0])
 Y = ("Kbar", [0.1, 1.0])
@@ -98,3 +98,11 @@ def test_check_refinement():
     with pytest.raises(ValueError, match="unknown refinement criterion rate"):
         refine.check_refinement(1, ("regime", "rate"), 10, 8, 4)
     assert h.RunOptions(error_target=1e-3).error_target == 1e-3
+
+
+def test_refined_atlas_on_a_users_client_equals_serial(refined, cluster, tmp_path):  # noqa: F811
+    """The levels after the first are submitted to the same user's client (a distributed.Client is honoured)."""
+    _, client = cluster
+    ds = atlas(base(), X, Y, out=tmp_path / "d.zarr", starts=("rest",), options=OPTS, client=client, depth=DEPTH,
+               refine_by=BY)
+    assert_bitwise_equal(ds, refined[1])
