@@ -78,14 +78,19 @@ def test_resumed_refined_atlas_equals_an_uninterrupted_one(tmp_path):
 
 
 def test_coexistence_tells_branches_of_one_regime_apart():
-    """A locked and a running oscillator 1 in one regime label are different states (the sweeps' branch test)."""
+    """A locked and a running oscillator 1 in one regime label are different states, and so are two states whose
+    w_1^Omega differ beyond their error bars (the sweeps' test of one state); agreement within them is one state."""
     shape = (1, 1, 2)
-    fields = {"regime": np.full(shape, "2", dtype=object), "frequency_omega": np.full(shape, 1e-3),
-              "R_min": np.full(shape, 0.9), "frequency_1": np.array([[[1.0, 4e-3]]])}
+    fields = {k: np.zeros(shape) for k in store.SIGNATURE_FIELDS}
+    fields.update(regime=np.full(shape, "2", dtype=object), frequency_omega=np.full(shape, 1e-3),
+                  frequency_1=np.array([[[1.0, 4e-3]]]), max_frequency_err=np.full(shape, 1e-7),
+                  w1_Omega=np.full(shape, -1e-3), w1_Omega_err=np.full(shape, 1e-8))
     status = np.full(shape, store.STATUS_DONE, "i1")
     assert store.summarize(fields, status)[0][0, 0] == 1
-    fields["frequency_1"] = np.array([[[4e-3, 5e-3]]])
+    fields["frequency_1"] = np.full(shape, 4e-3)
     assert store.summarize(fields, status)[0][0, 0] == 0
+    fields["w1_Omega"] = np.array([[[-1e-3, -1.001e-3]]])
+    assert store.summarize(fields, status)[0][0, 0] == 1
 
 
 def test_check_refinement():

@@ -22,16 +22,17 @@ import numpy as np
 from .. import harmonic
 from .._io import atomic_dir
 from .._version import __version__
-from . import continuation
 from .axes import axis_attrs, is_log, point_params
 from .record import dataset_attrs, empty_dataset, record_arrays
+from .sweep import same_state
 
 __all__ = ["spec", "key", "template", "create", "open_atlas", "Writer", "summarize", "SIGNATURE_FIELDS", "lock_store",
            "options_dict", "STATUS_NOT_RUN", "STATUS_DONE", "STATUS_FAILED", "ZARR_FORMAT"]
 
 STATUS_NOT_RUN, STATUS_DONE, STATUS_FAILED = 0, 1, 2
-#: the record fields that tell one state from another (:func:`hmfreduced.studies.continuation.record_signature`)
-SIGNATURE_FIELDS = ("regime", "frequency_1", "frequency_omega", "R_min")
+#: the record fields that tell one state from another (:func:`hmfreduced.studies.sweep.same_state`)
+SIGNATURE_FIELDS = ("regime", "frequency_1", "frequency_omega", "max_frequency_err", "w1_Omega", "w1_Omega_err",
+                    "w1_Gamma", "w1_Gamma_err", "w1_F", "w1_F_err")
 # A chunk holds a block of up to CHUNK_SIDE x CHUNK_SIDE grid cells: a 100 x 100 atlas is then 7 x 7 chunks per
 # variable (a few thousand files in all), and a block's chunk of a per-oscillator variable at N = 100 and four
 # starts is 0.8 MB, which a point's write rewrites
@@ -281,9 +282,9 @@ class Writer:
 def summarize(fields: dict, status: np.ndarray):
     """(coexist, regimes_reached) over the grid: do the starts of a point reach different states?
 
-    Two starts reach different states when their regimes differ or, in one regime, their branches do: the sweeps'
-    notion (:func:`hmfreduced.studies.continuation.changed`: oscillator 1's or the Omega-set's frequency, or R,
-    jumps between them), so that a locked and a running state of one regime count as coexisting.
+    Two starts reach different states when their regimes differ or, in one regime, the sweeps' test of one state
+    (:func:`hmfreduced.studies.sweep.same_state`: locking, frequencies or oscillator 1's rates differing beyond their
+    error bars) tells them apart, so that a locked and a running state of one regime count as coexisting.
 
     Parameters
     ----------
@@ -310,7 +311,7 @@ def summarize(fields: dict, status: np.ndarray):
             reached[j, i] = "/".join(str(r) if s == STATUS_DONE else "-" for r, s in zip(regimes[j, i], st))
             done = [_point_record(fields, j, i, s) for s in range(n_start) if st[s] == STATUS_DONE]
             if len(done) >= 2:
-                co[j, i] = int(any(a["regime"] != b["regime"] or continuation.changed(a, b) is not None
+                co[j, i] = int(any(a["regime"] != b["regime"] or not same_state(a, b)
                                    for k, a in enumerate(done) for b in done[k + 1:]))
             elif len(done) == 1 and n_start == 1:
                 co[j, i] = 0
