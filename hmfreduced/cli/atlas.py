@@ -20,6 +20,12 @@ NAME = "atlas"
 
 
 def add_parser(sub) -> None:
+    """Register ``atlas`` and ``map``.
+
+    Parameters
+    ----------
+    sub : argparse subparsers
+    """
     a = sub.add_parser(NAME, help="regimes and closed-form validity on a grid of two parameters x starts "
                        "(zarr store, resumable, dask.distributed)")
     add_param_options(a)
@@ -80,6 +86,17 @@ def _run_atlas(args, params, x, y, starts, initial, opts, out, workers, ramp_tim
 
 
 def run(args) -> int:
+    """``hmfreduced atlas``: run (or resume) the atlas, print its map and boundary table.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+
+    Returns
+    -------
+    int
+        The exit status (0).
+    """
     params = params_from_args(args)
     x, y = _axes(args, params)
     starts = tuple(s.strip() for s in args.starts.split(","))
@@ -112,7 +129,17 @@ def run(args) -> int:
 
 
 def run_map(args) -> int:
-    """The atlas with one start: 'rest' or 'corotating' as --initial says, or 'given' for an --initial file."""
+    """The atlas with one start: 'rest' or 'corotating' as --initial says, or 'given' for an --initial file.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+
+    Returns
+    -------
+    int
+        The exit status (0).
+    """
     params = params_from_args(args)
     x, y = _axes(args, params)
     if args.processes < 1:

@@ -98,6 +98,18 @@ def plot_regime_map(ds, path=None, *, boundaries: bool = True):
     coloured by the regime reached; hatched where the starts reach different regimes; the analytic
     boundaries of :data:`BOUNDARY_LINES` as lines. Returns the figure (saved to ``path`` if given). A refined atlas
     is drawn on its finest grid, the points never run with the nearest point's values (:func:`studies.refine.filled`).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        An atlas.
+    path : path, optional
+    boundaries : bool
+        Draw the analytic boundaries.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
     """
 
     ds = filled(ds)
@@ -153,7 +165,20 @@ def plot_validity_map(ds, path=None, *, start: str = "rest"):
     """Validity map: the closed forms' error for w_1^Omega and the Omega-set rates (max over w_n^Omega,
     w_n^Gamma, w_n^F of the RMS error) of the regime reached from ``start``, per source (rows),
     in filled bands bounded at 0.1 %, 1 %, 10 % and 100 %; the regime reached is written in each cell (of the given
-    grid, for a refined atlas: drawn on its finest grid as :func:`plot_regime_map` is)."""
+    grid, for a refined atlas: drawn on its finest grid as :func:`plot_regime_map` is).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        An atlas.
+    path : path, optional
+    start : str
+        The start whose regime and errors are drawn.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
 
     level = np.asarray(ds["level"].values) if "level" in ds else None
     ds = filled(ds)
@@ -193,7 +218,18 @@ def plot_validity_map(ds, path=None, *, start: str = "rest"):
 def plot_hysteresis(ds, path=None):
     """Hysteresis of a sweep Dataset: Omega-set frequency, oscillator 1's frequency and w_1^Omega against
     the swept parameter, up and down, with the hysteresis loops shaded between their located edges and the located
-    switching points marked (dotted)."""
+    switching points marked (dotted).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        :func:`hmfreduced.studies.sweep.sweep`'s Dataset.
+    path : path, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
 
     axis = ds.attrs["sweep_axis"]
     x = np.asarray(ds[axis].values, float)

@@ -82,12 +82,32 @@ def _refuse_foreign(method: str, given) -> None:
 
 
 def default_transient(params) -> float:
-    """Default transient length: 60 / min(gamma), at least 50 forcing periods."""
+    """Default transient length: 60 / min(gamma), at least 50 forcing periods.
+
+    Parameters
+    ----------
+    params : Params
+
+    Returns
+    -------
+    float
+        In tau.
+    """
     return max(MIN_TRANSIENT, TRANSIENT_DAMPING_TIMES / float(np.min(params.gamma)))
 
 
 def default_window(n_sub: int = DEFAULT_N_SUB) -> float:
-    """Default window: n_sub sub-windows of 32 forcing periods each."""
+    """Default window: n_sub sub-windows of 32 forcing periods each.
+
+    Parameters
+    ----------
+    n_sub : int
+
+    Returns
+    -------
+    float
+        In tau.
+    """
     return n_sub * DEFAULT_PERIODS_PER_SUB * TWO_PI
 
 
@@ -190,7 +210,18 @@ class RunOptions:
     # ------------------------------------------------------------------ construction helpers
     @classmethod
     def build(cls, options: RunOptions | None = None, **overrides) -> RunOptions:
-        """``options`` (or the defaults) with ``overrides`` applied; unknown names are refused."""
+        """``options`` (or the defaults) with ``overrides`` applied; unknown names are refused.
+
+        Parameters
+        ----------
+        options : RunOptions, optional
+        **overrides
+            Fields to replace.
+
+        Returns
+        -------
+        RunOptions
+        """
         known = {f.name for f in fields(cls)}
         bad = sorted(set(overrides) - known)
         if bad:
@@ -210,6 +241,17 @@ class RunOptions:
         return cls(**kw)
 
     def replace(self, **changes) -> RunOptions:
+        """These options with ``changes`` applied (validated again).
+
+        Parameters
+        ----------
+        **changes
+            Fields to replace.
+
+        Returns
+        -------
+        RunOptions
+        """
         return RunOptions.build(self, **changes)
 
     def resolve(self, params) -> tuple[float, float]:
@@ -230,7 +272,16 @@ class RunOptions:
         return T, W
 
     def settings(self, params) -> dict:
-        """The JSON-safe record of what a run used (kept in ``Run.settings``)."""
+        """The JSON-safe record of what a run used (kept in ``Run.settings``).
+
+        Parameters
+        ----------
+        params : Params
+
+        Returns
+        -------
+        dict
+        """
         T, W = self.resolve(params)
         d = {"transient": T, "window": W, "n_sub": self.n_sub, "method": self.method,
              "initial": describe_initial(self.initial)}
@@ -244,6 +295,10 @@ class RunOptions:
 
         Method-specific options left at their defaults are None, so that ``RunOptions(**d)`` (with
         ``initial`` supplied) rebuilds the same options; :meth:`settings` records the values used.
+
+        Returns
+        -------
+        dict
         """
         d = asdict(self)
         d.pop("given")
@@ -257,6 +312,16 @@ class RunOptions:
 
 
 def describe_initial(initial) -> str:
+    """A short JSON-safe description of an initial condition ('rest', 'corotating', a state's tau, an array's size).
+
+    Parameters
+    ----------
+    initial : str, Run, State or array_like
+
+    Returns
+    -------
+    str
+    """
     if isinstance(initial, str):
         return initial
     tau = getattr(initial, "t_end", None)

@@ -86,7 +86,19 @@ def run_point(spec: dict) -> dict:
 
 def run_sweep_line(spec: dict) -> dict:
     """Task: one quasi-static history along ``spec['axis']`` at ``spec['fixed']``: {"up": [records], "down": [records]}
-    (the same continuation as ``hmfreduced sweep``, without locating the switching points)."""
+    (the same continuation as ``hmfreduced sweep``, without locating the switching points).
+
+    Parameters
+    ----------
+    spec : dict
+        {"base": Params.to_dict(), "axis": name, "values": ascending values, "fixed": {other axis: value},
+        "options": RunOptions fields, "initial": start of the up sweep, "ramp_time": float or None}.
+
+    Returns
+    -------
+    dict
+        {"up": [record per value], "down": [record per value]}.
+    """
     base = Params.from_dict(spec["base"])
     opts = RunOptions(**spec["options"], initial=_initial(spec["initial"]))
     return sweep_history(base, spec["axis"], spec["values"], directions=("up", "down"), options=opts,
@@ -195,8 +207,7 @@ def atlas(base: Params, x, y, *, out, starts=DEFAULT_STARTS, sweep_axis: str = "
         exists, status = _existing_status(out, key, (len(fy[1]), len(fx[1]), len(starts)))
         mask = refine.coarse_mask(status.shape[:2], depth)
         jobs = _jobs(spec, key, status, starts, fx, fy, sname, mask, 0)
-        objs, eng = [], engine.Serial().submit(jobs)
-        say = on_event or (lambda line: None)
+        objs, eng, say = [], engine.Serial().submit(jobs), on_event or (lambda line: None)
         try:
             # connect first: an unreachable scheduler is refused before anything is written
             if (jobs or depth) and client != "serial":
@@ -205,12 +216,12 @@ def atlas(base: Params, x, y, *, out, starts=DEFAULT_STARTS, sweep_axis: str = "
             if not exists:
                 store.create(out, store.template(base, fx, fy, starts, spec, key, opts, mask), yn, xn)
             for level in range(depth + 1):
-                if level:
+                if level:       # the next level's points, from the stored ones, on the same engine
                     mask = _refined(out, depth, level, criteria)
                     jobs = _jobs(spec, key, store.Writer(out).status(), starts, fx, fy, sname, mask, level)
                     eng = (engine.Serial() if client == "serial" else engine.Distributed(c)).submit(jobs)
-                label = f"{yn} x {xn} x start" + (f", level {level} of {depth}" if depth else "")
-                _gather(out, eng, jobs, starts, int(mask.sum()) * len(starts), label, progress, say)
+                _gather(out, eng, jobs, starts, int(mask.sum()) * len(starts),
+                        f"{yn} x {xn} x start" + (f", level {level} of {depth}" if depth else ""), progress, say)
         finally:
             eng.cancel()     # what did not run (an interruption, or the store could not be made)
             engine.close(objs, hurry=sys.exc_info()[0] is not None)
@@ -400,8 +411,20 @@ def boundary_table(ds, source: str = "paper") -> list[dict]:
     where 'holds' equals 'found'), and 'relax_10' / 'relax_1' (largest ratio/threshold among the
     points where the regime is found with w_1^Omega of the closed form within 10 % / 1 %: a value
     above 1 means the condition can be relaxed at least that far on this grid). Conditions constant
-    over the plane are returned with 'constant' set.
+    over the plane are returned with 'constant' set. A refined atlas counts every point of its finest grid, those
+    never run with the nearest point's values (:func:`hmfreduced.studies.refine.filled`).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+    source : str
+        The closed forms' source of the 'relax' columns.
+
+    Returns
+    -------
+    list of dict
     """
+    ds = refine.filled(ds)
     rows = []
     ratio = np.asarray(ds["cond_ratio"].values)
     holds = np.asarray(ds["cond_holds"].values).astype(bool)
@@ -432,7 +455,18 @@ def boundary_table(ds, source: str = "paper") -> list[dict]:
 
 
 def boundary_markdown(ds, source: str = "paper") -> str:
-    """:func:`boundary_table` as a markdown table (varying conditions), plus a line for the constant ones."""
+    """:func:`boundary_table` as a markdown table (varying conditions), plus a line for the constant ones.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+    source : str
+        The closed forms' source for the 10 % / 1 % columns.
+
+    Returns
+    -------
+    str
+    """
     rows = boundary_table(ds, source)
     def f(v, spec):
         return "—" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, spec)

@@ -46,7 +46,16 @@ SWEEPS = "quasi-static: C-infinity ramps between points (studies.continuation)"
 
 
 def options_dict(opts) -> dict:
-    """RunOptions fields of every point (initial, progress, checkpoint and t0 are the atlas's own)."""
+    """RunOptions fields of every point (initial, progress, checkpoint and t0 are the atlas's own).
+
+    Parameters
+    ----------
+    opts : RunOptions
+
+    Returns
+    -------
+    dict
+    """
     d = opts.to_dict()
     for k in ("initial", "progress", "checkpoint", "t0"):
         d.pop(k, None)
@@ -92,7 +101,18 @@ def spec(base, x, y, starts, sweep_axis, initial, opts, ramp_time=None, depth=0,
 
 
 def key(spec: dict) -> str:
-    """The SHA-256 of a spec."""
+    """The SHA-256 of a spec.
+
+    Parameters
+    ----------
+    spec : dict
+        :func:`spec`.
+
+    Returns
+    -------
+    str
+        64 hexadecimal digits.
+    """
     return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()
 
 
@@ -196,13 +216,31 @@ def _encoding(ds, yn, xn):
 
 
 def create(out: Path, ds, yn, xn) -> None:
-    """Write the complete not-run store beside ``out`` and rename it into place (:func:`hmfreduced._io.atomic_dir`)."""
+    """Write the complete not-run store beside ``out`` and rename it into place (:func:`hmfreduced._io.atomic_dir`).
+
+    Parameters
+    ----------
+    out : Path
+    ds : xarray.Dataset
+        :func:`template`.
+    yn, xn : str
+        The y and x axes' names (the chunk blocks are along them).
+    """
     atomic_dir(out, lambda target: ds.to_zarr(target, mode="w-", encoding=_encoding(ds, yn, xn), consolidated=True,
                                               zarr_format=ZARR_FORMAT))
 
 
 def open_atlas(path):
-    """``xarray.open_zarr`` of an atlas store (lazy); ValueError (one line) if it is not one."""
+    """``xarray.open_zarr`` of an atlas store (lazy); ValueError (one line) if it is not one.
+
+    Parameters
+    ----------
+    path : path
+
+    Returns
+    -------
+    xarray.Dataset
+    """
     import xarray as xr
 
     path = Path(path)
@@ -242,7 +280,14 @@ class Writer:
         return self._arrays[name]
 
     def write(self, j, i, s, rec) -> None:
-        """Store the record ``rec`` at grid cell (j, i) and start s."""
+        """Store the record ``rec`` at grid cell (j, i) and start s (its data, then its status).
+
+        Parameters
+        ----------
+        j, i, s : int
+        rec : dict
+            :func:`hmfreduced.studies.record.point_record`.
+        """
         async def point():
             items = [(await self._array(k), v) for k, v in record_arrays(rec, self.n_osc).items()]
             await asyncio.gather(*(a.setitem((j, i, s), v) for a, v in items))
@@ -252,7 +297,13 @@ class Writer:
         asyncio.run(point())
 
     def status(self):
-        """The status of every point (ny, nx, n_start)."""
+        """The status of every point.
+
+        Returns
+        -------
+        ndarray of int8
+            (ny, nx, n_start).
+        """
         return np.asarray(self.g["status"][...])
 
     def regimes(self):
@@ -324,7 +375,17 @@ def _point_record(fields: dict, j: int, i: int, s: int) -> dict:
 
 def lock_store(out: Path):
     """An exclusive lock on ``out`` (a sibling file ``out.lock``), held for the whole run: a second
-    atlas on the same store is refused instead of duplicating work and losing updates."""
+    atlas on the same store is refused instead of duplicating work and losing updates.
+
+    Parameters
+    ----------
+    out : Path
+
+    Returns
+    -------
+    file
+        The open lock file; closing it releases the lock.
+    """
     import fcntl
 
     path = out.with_name(out.name + ".lock")
