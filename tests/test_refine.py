@@ -111,3 +111,23 @@ def test_refined_atlas_on_a_users_client_equals_serial(refined, cluster, tmp_pat
     ds = atlas(base(), X, Y, out=tmp_path / "d.zarr", starts=("rest",), options=OPTS, client=client, depth=DEPTH,
                refine_by=BY)
     assert_bitwise_equal(ds, refined[1])
+
+
+def test_cli_refined_atlas_with_the_run_length_from_the_state(tmp_path, capsys):
+    """``hmfreduced atlas --depth 1 --error-target ...``: the store holds the levels, the figures are drawn from
+    the refined points, the table shows the given grid and says how many points refined it."""
+    from hmfreduced.cli import main
+
+    out = tmp_path / "c.zarr"
+    argv = ["atlas", "--N", "4", "--Kbar", "0.1", "--F", "1", "--gamma-mean", "0.2", "--gamma-std", "0.05",
+            "--seed", "1", "--gamma1", "0.22", "--method", "cvode", "--x", "F=0.1:30:3:log", "--y", "Kbar=0.1:1:2:log",
+            "--starts", "rest", "--depth", "1", "--refine", "regime,branch", "--error-target", "1e-3",
+            "--workers", "1", "--out", str(out), "--figures", str(tmp_path / "fig")]
+    assert main(argv) == 0
+    text = capsys.readouterr().out
+    assert "refined:" in text
+    ds = store.open_atlas(out)
+    assert ds.sizes["F"] == 5 and ds.sizes["Kbar"] == 3 and int(ds["level"].max()) == 1
+    assert "error_target" in ds.attrs["atlas_spec"] and '"depth": 1' in ds.attrs["atlas_spec"]
+    assert (tmp_path / "fig" / "regime_map.png").stat().st_size > 0
+    assert (tmp_path / "fig" / "validity_map.png").stat().st_size > 0
