@@ -169,7 +169,8 @@ def select(fields: dict, status: np.ndarray, ran: np.ndarray, depth: int, level:
 
 
 def filled(ds):
-    """The atlas with every point never run (``level`` < 0) given the values of the nearest point run.
+    """A refined atlas with every point not run (``level`` < 0, or of a level interrupted) given the values of the
+    nearest point done (a start done at it).
 
     Parameters
     ----------
@@ -181,11 +182,13 @@ def filled(ds):
     xarray.Dataset
         The same variables; ``level`` keeps -1 where the values are borrowed.
     """
-    if "level" not in ds or not np.any(ds["level"].values < 0):
-        return ds
+    if "level" not in ds or int(ds["level"].max()) <= 0:
+        return ds               # not refined: every point is drawn as it is (not run: blank)
     xn, yn = ds.attrs["x_axis"], ds.attrs["y_axis"]
-    run = np.asarray(ds["level"].values) >= 0
-    _, (jj, ii) = distance_transform_edt(~run, return_indices=True)
+    done = (np.asarray(ds["status"].values) == STATUS_DONE).any(axis=-1)   # an interrupted level's points: not done
+    if done.all() or not done.any():
+        return ds
+    _, (jj, ii) = distance_transform_edt(~done, return_indices=True)
     out = ds.copy()
     for k, v in ds.data_vars.items():
         if v.dims[:2] == (yn, xn) and k != "level":
