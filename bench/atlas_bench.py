@@ -57,7 +57,8 @@ def _plain_jobs(base, x, y, opts):
     from hmfreduced.studies import store
     o = h.RunOptions.build(opts, initial="rest", progress=False, checkpoint=None, t0=None)
     spec = store.spec(base, x, y, ("rest",), x[0], "rest", o)
-    return A._jobs(spec, store.key(spec), np.zeros((len(y[1]), len(x[1]), 1), "i1"), ("rest",), x, y, x[0])
+    shape = (len(y[1]), len(x[1]))
+    return A._jobs(spec, store.key(spec), np.zeros(shape + (1,), "i1"), ("rest",), x, y, x[0], np.ones(shape, bool), 0)
 
 
 def _plain_task(job):
