@@ -23,6 +23,7 @@ import numpy as np  # noqa: E402
 from .. import harmonic  # noqa: E402
 from ..studies.axes import axis_is_log, point_params  # noqa: E402
 from ..studies.record import dataset_base  # noqa: E402
+from ..studies.refine import filled  # noqa: E402
 from ..studies.store import STATUS_FAILED, STATUS_NOT_RUN  # noqa: E402
 from ..studies.sweep import hysteresis  # noqa: E402
 from . import style  # noqa: E402
@@ -155,8 +156,10 @@ def plot_regime_map(ds, path=None, *, boundaries: bool = True):
     -------
     matplotlib.figure.Figure
         Page width; strips left to right in the order of ``start``, hatched where the starts reach different
-        regimes; the legend right of the map.
+        regimes; the legend right of the map. A refined atlas is drawn on its finest grid, the points never run with
+        the nearest point's values (:func:`hmfreduced.studies.refine.filled`).
     """
+    ds = filled(ds)
     xn, yn = ds.attrs["x_axis"], ds.attrs["y_axis"]
     xl, yl = _logs(ds)
     xe, ye = _edges(ds[xn].values, xl), _edges(ds[yn].values, yl)
@@ -186,8 +189,9 @@ def _omega_set_error(ds, source):
     return np.max(np.stack(e), axis=0)
 
 
-def _error_panel(ax, ds, xe, ye, err, reg, norm, cmap):
-    """One validity panel: the error bands, hatched where no closed form applies, the regime in each cell."""
+def _error_panel(ax, ds, xe, ye, err, reg, norm, cmap, level=None):
+    """One validity panel: the error bands, hatched where no closed form applies, the regime in each cell (of the
+    given grid: ``level`` 0 of a refined atlas)."""
     xn, yn = ds.attrs["x_axis"], ds.attrs["y_axis"]
     xv, yv = np.asarray(ds[xn].values, float), np.asarray(ds[yn].values, float)
     le = np.log10(np.clip(err, 10.0 ** ERROR_BOUNDS[0], None))
@@ -195,11 +199,10 @@ def _error_panel(ax, ds, xe, ye, err, reg, norm, cmap):
                                     edgecolor="0.6", hatch="xxx", linewidth=0, zorder=0))
     m = ax.pcolormesh(xe, ye, np.ma.masked_invalid(le), cmap=cmap, norm=norm, zorder=1)
     band = np.digitize(le, ERROR_BOUNDS)
-    for j in range(yv.size):
-        for i in range(xv.size):
-            dark = np.isfinite(le[j, i]) and band[j, i] <= _DARK_BANDS
-            ax.text(xv[i], yv[j], str(reg[j, i]), ha="center", va="center", fontsize=5.5,
-                    color="white" if dark else "black", gid=style.CELL_LABEL, zorder=2)
+    for j, i in zip(*np.nonzero(np.ones(reg.shape, bool) if level is None else level == 0)):
+        dark = np.isfinite(le[j, i]) and band[j, i] <= _DARK_BANDS
+        ax.text(xv[i], yv[j], str(reg[j, i]), ha="center", va="center", fontsize=5.5,
+                color="white" if dark else "black", gid=style.CELL_LABEL, zorder=2)
     return m
 
 
@@ -221,8 +224,11 @@ def plot_validity_map(ds, path=None, *, start: str = "rest"):
     matplotlib.figure.Figure
         Page width; columns: w_1^Omega, and the Omega-set rates (max over w_n^Omega, w_n^Gamma, w_n^F of the RMS
         error); bands bounded at 1e-6, 1e-3, 1e-2, 0.1 and 1 (:data:`ERROR_BOUNDS`) in cividis; the regime reached
-        written in each cell; hatched: no closed form ('other').
+        written in each cell (of the given grid, for a refined atlas drawn on its finest grid as
+        :func:`plot_regime_map` is); hatched: no closed form ('other').
     """
+    level = np.asarray(ds["level"].values) if "level" in ds else None
+    ds = filled(ds)
     xn, yn = ds.attrs["x_axis"], ds.attrs["y_axis"]
     xl, yl = _logs(ds)
     xe, ye = _edges(ds[xn].values, xl), _edges(ds[yn].values, yl)
@@ -238,7 +244,7 @@ def plot_validity_map(ds, path=None, *, start: str = "rest"):
         errs = (np.abs(np.asarray(sel["err_w1_Omega"].sel(source=src).values)), _omega_set_error(sel, src))
         for c, (title, err) in enumerate(zip(titles, errs)):
             ax = axes[r, c]
-            m = _error_panel(ax, ds, xe, ye, err, reg, norm, cmap)
+            m = _error_panel(ax, ds, xe, ye, err, reg, norm, cmap, level)
             _setup_axes(ax, ds, xlabel=r == len(sources) - 1, ylabel=c == 0)
             ax.set_title(f"{src} closed forms: {title}")
     cb = fig.colorbar(m, ax=axes, ticks=ERROR_BOUNDS, extend="max", label="|relative error|")
