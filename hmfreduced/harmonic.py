@@ -109,8 +109,10 @@ def _function(mod, source: str, name: str):
 
 def _call(fn, values: dict):
     names = list(inspect.signature(fn).parameters)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return fn(**{n: values[n] for n in names})
+    # float64 scalars, not Python floats: an overflow or a division by an underflowed zero at an extreme
+    # parameter (<gamma> = 1e300 or 1e-300) gives inf/nan (a condition that does not hold) instead of raising
+    with np.errstate(all="ignore"):
+        return fn(**{n: np.float64(values[n]) if isinstance(values[n], float) else values[n] for n in names})
 
 
 def _values(params: Params) -> dict:

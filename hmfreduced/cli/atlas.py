@@ -4,12 +4,16 @@
 from __future__ import annotations
 
 import sys
+import warnings
 from pathlib import Path
+
+import numpy as np
 
 from .._io import check_output_path
 from ..studies.atlas import atlas, boundary_markdown, map_table
 from ..studies.axes import check_axes, parse_axis
 from ..studies.record import save_dataset
+from ..studies.store import STATUS_FAILED
 from .common import UsageError, add_param_options, add_run_options, check_outputs, emit, params_from_args
 from .sweep import sweep_options
 
@@ -62,7 +66,17 @@ def _run_atlas(args, params, x, y, starts, initial, opts, out, workers):
                options=opts, scheduler=getattr(args, "scheduler", None), workers=workers, progress=True,
                on_event=say)
     emit(map_table(ds) + "\n\n" + boundary_markdown(ds))
+    _warn_failed(ds)
     return ds
+
+
+def _warn_failed(ds) -> None:
+    """One warning line when points failed: they are stored as failed with their reasons, not as results."""
+    failed = np.asarray(ds["status"].values) == STATUS_FAILED
+    if failed.any():
+        first = str(np.asarray(ds["reason"].values)[failed][0])
+        warnings.warn(f"{int(failed.sum())} of {failed.size} points failed (stored as failed with their reasons, "
+                      f"variable 'reason'; the first: {first}); a rerun of the same command retries them", stacklevel=2)
 
 
 def run(args) -> int:

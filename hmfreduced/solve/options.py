@@ -47,6 +47,11 @@ MIN_TRANSIENT = 50 * TWO_PI
 # (tests/test_averaging.py: 1.3e-1 relative error on w_1^Omega of Fig. 3A at 10 periods, 4.6e-3 at 16, 6e-6 at 32);
 # below it we warn. The reported error bars include the leakage either way.
 MIN_PERIODS_PER_SUB = 12
+# float64 must resolve the force's phase at the end of a run: a forcing period spans at least this many units in
+# the last place of tau there (tau < ~2.8e10), so that F sin(tau - theta_1) is evaluated to ~1e-5 rad and the
+# solvers' steps (~1e-2 tau) are represented. Beyond it a run cannot be carried out at all (at a transient of
+# 1e300 the window's sub-window ends round to its start); only a run of that length is refused, none that is merely slow.
+MIN_ULPS_PER_PERIOD = 1e6
 
 #: The method-specific options (each taken by some methods of METHOD_TABLE), in a stable order.
 METHOD_OPTIONS = tuple(dict.fromkeys(o for m in METHOD_TABLE.values() for o in m.OPTIONS))
@@ -194,10 +199,33 @@ class RunOptions:
         return RunOptions.build(self, **changes)
 
     def resolve(self, params) -> tuple[float, float]:
-        """(transient, window) for ``params``, defaults filled in."""
+        """(transient, window) for ``params``, defaults filled in.
+
+        Parameters
+        ----------
+        params : Params
+            The parameters (the default transient follows their min(gamma)).
+
+        Returns
+        -------
+        (float, float)
+            The transient and the averaging window, in tau. ValueError (one line) when float64 cannot resolve
+            the force's phase at the run's end (:data:`MIN_ULPS_PER_PERIOD`), from ``t0`` (0 if not given).
+        """
         T = default_transient(params) if self.transient is None else self.transient
         W = default_window(self.n_sub) if self.window is None else self.window
+        end = (self.t0 or 0.0) + T + W
+        if not (math.isfinite(end) and np.spacing(abs(end)) * MIN_ULPS_PER_PERIOD <= TWO_PI):
+            what = f"transient {T:.3g}" + (" (the default 60/min(gamma))" if self.transient is None else "")
+            raise ValueError(f"a run to tau={end:.3g} ({what}, window {W:.3g}) is beyond what float64 resolves "
+                             f"of the forcing phase (tau <= {TWO_PI / MIN_ULPS_PER_PERIOD / np.finfo(float).eps:.2g});"
+                             f" give {self._shorter_run_hint(T + W)}")
         return T, W
+
+    def _shorter_run_hint(self, span: float) -> str:
+        if abs(self.t0 or 0.0) > span:
+            return "a smaller t0"
+        return "a shorter transient" + (" or larger damping" if self.transient is None else "")
 
     def settings(self, params) -> dict:
         """The JSON-safe record of what a run used (kept in ``Run.settings``)."""

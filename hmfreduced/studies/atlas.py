@@ -96,11 +96,12 @@ def run_sweep_line(spec: dict) -> dict:
 
 
 # --------------------------------------------------------------------------- the atlas
-def _check_atlas_args(base, x, y, starts, sweep_axis, initial):
-    """(xv, yv, starts, the sweep axis's name) checked: one-line ValueErrors before anything runs."""
+def _check_atlas_args(base, x, y, starts, sweep_axis, initial, opts):
+    """(xv, yv, starts, the sweep axis's name) checked: one-line ValueErrors before anything runs (at the axes'
+    corners, also what ``simulate`` refuses of the run options there, with its message)."""
     (xn, xv), (yn, yv) = x, y
     xv, yv = np.asarray(xv, float), np.asarray(yv, float)
-    check_axes(base, [(xn, xv), (yn, yv)])
+    check_axes(base, [(xn, xv), (yn, yv)], opts)
     for name, v in ((xn, xv), (yn, yv)):
         if np.any(np.diff(v) <= 0):
             raise ValueError(f"axis {name}: values must be increasing")
@@ -172,8 +173,8 @@ def atlas(base: Params, x, y, *, out, starts=DEFAULT_STARTS, sweep_axis: str = "
     import xarray as xr
 
     (xn, _), (yn, _) = x, y
-    xv, yv, starts, sname = _check_atlas_args(base, x, y, starts, sweep_axis, initial)
     opts = RunOptions.build(options, initial="rest", progress=False, checkpoint=None, t0=None)
+    xv, yv, starts, sname = _check_atlas_args(base, x, y, starts, sweep_axis, initial, opts)
     RunOptions.build(opts, initial=_initial(initial))  # checks an initial array's form
     spec = store.spec(base, (xn, xv), (yn, yv), starts, sname, initial, opts)
     key = store.key(spec)

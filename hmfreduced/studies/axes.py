@@ -66,7 +66,8 @@ def point_params(base: Params, **values) -> Params:
             p = p.replace(gamma=g)
         elif name == "gamma_mean":
             g = p.gamma.copy()
-            g[1:] *= float(v) / g[1:].mean()
+            with np.errstate(over="ignore"):    # a rescaling beyond float64 gives inf: Params refuses it in one line
+                g[1:] *= float(v) / g[1:].mean()
             p = p.replace(gamma=g)
         else:
             g = p.gamma.copy()
@@ -112,8 +113,24 @@ def parse_axis(text: str) -> tuple[str, np.ndarray]:
     return name, values
 
 
-def check_axes(base: Params, axes) -> None:
-    """ValueError (one line) unless every (name, values) axis is distinct and its extreme values give valid parameters."""
+def check_axes(base: Params, axes, options=None) -> None:
+    """ValueError (one line) unless every (name, values) axis is distinct and its extreme values give valid parameters.
+
+    Parameters
+    ----------
+    base : Params
+        The parameters the axes modify (:func:`point_params`).
+    axes : sequence of (str, array_like)
+        The axes' names and values.
+    options : RunOptions, optional
+        Also refuse the corners whose run :func:`hmfreduced.simulate` would refuse before integrating
+        (:meth:`~hmfreduced.solve.options.RunOptions.resolve`: a default transient beyond float64's reach at
+        an extreme damping), with the message ``simulate`` gives.
+
+    Returns
+    -------
+    None
+    """
     names = [a[0] for a in axes]
     for name in names:
         if name not in AXES:
@@ -129,7 +146,9 @@ def check_axes(base: Params, axes) -> None:
     corners = [dict(zip(names, c)) for c in _corners([np.asarray(v, float) for _, v in axes])]
     for c in corners:
         try:
-            point_params(base, **c)
+            p = point_params(base, **c)
+            if options is not None:
+                options.resolve(p)
         except ValueError as exc:
             raise ValueError(f"axis values {', '.join(f'{k}={v:g}' for k, v in c.items())}: {exc}") from None
 
