@@ -20,8 +20,9 @@ checks: ``--transient``, ``--window``, ``--n-sub``, ``--method {dop853,cvode,rk4
 ``--quiet``.
 
 Exit status: 0 done; 2 bad input (one line on stderr, before any work); 3 solver failure (one line with
-what to change, in terms of these options); 4 a result computed but not written where asked (the
-line says where it was kept); 130 interrupted (Ctrl-C); 141 stdout closed early (``| head``).
+what to change, in terms of these options), or the atlas's dask scheduler lost (one line; a rerun resumes); 4 a
+result computed but not written where asked (the line says where it was kept); 130 interrupted (Ctrl-C); 141
+stdout closed early (``| head``).
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ import warnings
 
 from .._version import __version__
 from ..solve.methods import SolverError
+from ..studies.engine import ClusterError
 from . import analytic, atlas, derive, figures, ringdown, simulate, sweep, validate
 from .common import (
     EXIT_INTERRUPT,
@@ -105,6 +107,9 @@ def main(argv=None) -> int:
 
 
 def _report(cmd: str, exc: Exception) -> int:
+    if isinstance(exc, ClusterError):
+        print(f"{cmd}: cluster failure: {cli_terms(exc)}", file=sys.stderr)
+        return EXIT_SOLVER
     if isinstance(exc, SolverError):
         print(f"{cmd}: solver failure: {cli_terms(exc)}", file=sys.stderr)
         return EXIT_SOLVER

@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import logging
 import sys
 import warnings
 from pathlib import Path
@@ -62,12 +64,31 @@ def _axes(args, params):
 
 def _run_atlas(args, params, x, y, starts, initial, opts, out, workers):
     say = (lambda line: print(line, file=sys.stderr, flush=True)) if args.progress else None
-    ds = atlas(params, x, y, out=out, starts=starts, sweep_axis=getattr(args, "sweep_axis", "x"), initial=initial,
-               options=opts, scheduler=getattr(args, "scheduler", None), workers=workers, progress=True,
-               on_event=say)
+    with _quiet_dask_logs():
+        ds = atlas(params, x, y, out=out, starts=starts, sweep_axis=getattr(args, "sweep_axis", "x"), initial=initial,
+                   options=opts, scheduler=getattr(args, "scheduler", None), workers=workers, progress=True,
+                   on_event=say)
     emit(map_table(ds) + "\n\n" + boundary_markdown(ds))
     _warn_failed(ds)
     return ds
+
+
+@contextlib.contextmanager
+def _quiet_dask_logs():
+    """dask's client logs a lost scheduler as tracebacks on stderr; the command says it in one line instead
+    (:class:`~hmfreduced.studies.engine.ClusterError`), so its loggers only pass CRITICAL while the atlas runs."""
+    import distributed  # noqa: F401 -- creates and configures its loggers (dask only for the atlas commands)
+
+    loggers = [logging.getLogger(n) for n in list(logging.Logger.manager.loggerDict)
+               if n == "distributed" or n.startswith("distributed.")]
+    levels = [lg.level for lg in loggers]
+    for lg in loggers:
+        lg.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        for lg, level in zip(loggers, levels):
+            lg.setLevel(level)
 
 
 def _warn_failed(ds) -> None:

@@ -12,10 +12,16 @@ from __future__ import annotations
 import logging
 import os
 
-__all__ = ["Serial", "Distributed", "connect", "close", "local_cluster", "LOCAL_CLUSTER_CONFIG", "SCHEDULER_TIMEOUT"]
+__all__ = ["Serial", "Distributed", "ClusterError", "connect", "close", "local_cluster", "LOCAL_CLUSTER_CONFIG",
+           "SCHEDULER_TIMEOUT"]
 
 #: seconds to wait for a scheduler given by address before calling it unreachable
 SCHEDULER_TIMEOUT = 5.0
+
+
+class ClusterError(RuntimeError):
+    """The cluster went away mid-atlas (the scheduler died or the connection to it was lost): the tasks not done
+    are left "not run" in the store, and a rerun of the same atlas resumes them (the command's exit status 3)."""
 
 
 def _cores() -> int:
@@ -120,7 +126,7 @@ class Distributed:
     (the atlas calls it on every exit)."""
 
     def __init__(self, client):
-        self.client, self.futs = client, {}
+        self.client, self.futs, self.lost = client, {}, 0
 
     def submit(self, jobs):
         for job in jobs:
@@ -139,8 +145,18 @@ class Distributed:
             elif fut.status == "error":
                 exc = fut.exception()
                 yield job, None, f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
-            else:  # cancelled (e.g. the scheduler went away): left not run, for the next invocation
+            else:  # cancelled (the scheduler went away): left not run, for the next invocation
+                self.lost += 1
                 yield job, None, None
+        if self.lost:
+            raise ClusterError(f"lost the dask scheduler {self._address()}: {self.lost} tasks not run; every point "
+                               f"stored so far is kept: rerun the same command (with a running scheduler) to resume")
+
+    def _address(self) -> str:
+        try:
+            return f"at {self.client.scheduler.address}"
+        except Exception:   # noqa: BLE001 -- only the message's detail
+            return "of the atlas"
 
     def cancel(self):
         for fut in self.futs:

@@ -1,0 +1,169 @@
+"""Faults of the distributed atlas on a real external ``dask scheduler`` / ``dask worker`` pair started by the test.
+
+* the scheduler killed (SIGKILL) mid-atlas: the command says so in one line and exits 3 (it exited 0 with a table of
+  "not run" points and a client traceback, issue 27); a rerun on a new scheduler resumes and the store then equals
+  a serial run's;
+* the client (the command itself) killed with SIGKILL: a rerun resumes, nothing stored lost.
+
+The runs use CVODE on N = 4 (no per-process compilation in the fresh workers), as tests/test_atlas.py does.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+import hmfreduced as h
+from hmfreduced.studies.atlas import STATUS_DONE, STATUS_NOT_RUN, atlas, open_atlas
+from tests.test_atlas import assert_bitwise_equal
+
+pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="POSIX signals and process groups")
+
+ROOT = Path(__file__).resolve().parent.parent
+TWO_PI = 2 * np.pi
+# a point takes ~0.3-1 s of CVODE here: enough points in flight to kill the scheduler among them
+WINDOW = 12 * 12 * TWO_PI
+ARGS = ["--N", "4", "--Kbar", "0.1", "--F", "1", "--seed", "1", "--gamma1", "0.22", "--method", "cvode",
+        "--transient", "50", "--window", str(WINDOW), "--n-sub", "4", "--x", "F=0.4:30:6:log", "--y",
+        "Kbar=0.1:1:2", "--starts", "rest,corotating"]
+X = ("F", np.geomspace(0.4, 30.0, 6))
+Y = ("Kbar", np.linspace(0.1, 1.0, 2))
+OPTS = h.RunOptions(method="cvode", transient=50.0, window=WINDOW, n_sub=4)
+# how long a freshly started scheduler and worker may take to come up
+START_TIMEOUT = 60.0
+
+
+def _base():
+    return h.Params.from_Kbar(4, 0.1, 1.0, h.draw_gamma(4, 0.2, 0.05, seed=1, gamma1=0.22))
+
+
+@pytest.fixture(scope="module")
+def serial(tmp_path_factory):
+    out = tmp_path_factory.mktemp("serial") / "atlas.zarr"
+    return atlas(_base(), X, Y, out=out, starts=("rest", "corotating"), options=OPTS, client="serial")
+
+
+class Pair:
+    """A ``dask scheduler`` and one single-threaded ``dask worker``, each its own process group."""
+
+    def __init__(self, folder: Path):
+        self.file = folder / f"scheduler-{time.monotonic_ns()}.json"
+        env = dict(os.environ, PYTHONPATH=str(ROOT))
+        common = dict(cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+        dask = [sys.executable, "-m", "dask"]
+        self.scheduler = subprocess.Popen([*dask, "scheduler", "--host", "127.0.0.1", "--port", "0",
+                                           "--no-dashboard", "--scheduler-file", str(self.file)], **common)
+        deadline = time.monotonic() + START_TIMEOUT
+        while not (self.file.exists() and self.file.stat().st_size):
+            assert self.scheduler.poll() is None and time.monotonic() < deadline, "the scheduler did not start"
+            time.sleep(0.1)
+        time.sleep(0.2)                                   # the file is written in one go, but be sure it is whole
+        self.address = json.loads(self.file.read_text())["address"]
+        self.worker = subprocess.Popen([*dask, "worker", "--scheduler-file", str(self.file), "--nthreads", "1",
+                                        "--nworkers", "2", "--no-dashboard", "--memory-limit", "0"], **common)
+
+    def kill_scheduler(self):
+        os.killpg(self.scheduler.pid, signal.SIGKILL)
+        self.scheduler.wait(timeout=30)
+
+    def close(self):
+        for p in (self.worker, self.scheduler):
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGKILL)
+            p.wait(timeout=30)
+
+
+@pytest.fixture
+def pairs(tmp_path):
+    made = []
+
+    def make():
+        made.append(Pair(tmp_path))
+        return made[-1]
+    yield make
+    for p in made:
+        p.close()
+
+
+def _start_atlas(out: Path, address: str):
+    return subprocess.Popen([sys.executable, "-m", "hmfreduced", "atlas", *ARGS, "--out", str(out), "--scheduler",
+                             address, "--progress"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env=dict(os.environ, PYTHONPATH=str(ROOT)), start_new_session=True)
+
+
+def _wait_stored(out: Path, proc, n: int, timeout: float = 120.0) -> int:
+    """Poll the store until at least ``n`` points are stored; the number stored."""
+    deadline = time.monotonic() + timeout
+    while True:
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < deadline, f"{n} points stored within {timeout:g} s"
+        if out.exists():
+            try:
+                done = int((open_atlas(out)["status"].values == STATUS_DONE).sum())
+            except Exception:   # noqa: BLE001 -- the store is being created
+                done = 0
+            if done >= n:
+                return done
+        time.sleep(0.1)
+
+
+def _rerun_completes(out: Path, pairs, serial, n_before: int):
+    pair = pairs()
+    r = subprocess.run([sys.executable, "-m", "hmfreduced", "atlas", *ARGS, "--out", str(out), "--scheduler",
+                        pair.address, "--progress"], cwd=ROOT, capture_output=True, text=True, timeout=300,
+                       env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    assert r.returncode == 0, r.stderr
+    n_all = serial["status"].size
+    assert f"{n_all - n_before} of {n_all} points to run" in r.stderr, r.stderr
+    ds = xr.open_zarr(out).load()
+    assert np.all(ds["status"].values == STATUS_DONE)
+    assert_bitwise_equal(ds.drop_attrs(), serial.drop_attrs())
+
+
+def test_scheduler_killed_mid_atlas_exits_3_in_one_line_and_resumes(serial, pairs, tmp_path):
+    out = tmp_path / "a.zarr"
+    pair = pairs()
+    proc = _start_atlas(out, pair.address)
+    try:
+        _wait_stored(out, proc, 2)
+        pair.kill_scheduler()
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
+    lines = [ln for ln in err.splitlines() if not ln.startswith(("atlas ", "stored "))]    # --progress lines
+    assert proc.returncode == 3, err
+    assert len(lines) == 1 and lines[0].startswith("hmfreduced atlas: cluster failure: lost the dask scheduler"), err
+    assert "rerun the same command" in lines[0]
+    st = open_atlas(out)["status"].values
+    done = int((st == STATUS_DONE).sum())
+    assert 2 <= done < st.size and np.all((st == STATUS_DONE) | (st == STATUS_NOT_RUN))
+    _rerun_completes(out, pairs, serial, done)
+
+
+def test_client_killed_with_sigkill_resumes(serial, pairs, tmp_path):
+    """SIGKILL gives the command no chance to clean up: its lock dies with it (a rerun is not refused), the points
+    stored stay stored, the rerun runs only the others."""
+    out = tmp_path / "k.zarr"
+    pair = pairs()
+    proc = _start_atlas(out, pair.address)
+    try:
+        _wait_stored(out, proc, 2)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate()
+    st = open_atlas(out)["status"].values
+    done = int((st == STATUS_DONE).sum())
+    assert done >= 2 and np.all((st == STATUS_DONE) | (st == STATUS_NOT_RUN))
+    pair.close()                     # its tasks of the dead client would otherwise still run there
+    _rerun_completes(out, pairs, serial, done)
