@@ -16,7 +16,15 @@ from ..studies.atlas import atlas, boundary_markdown, map_table
 from ..studies.axes import check_axes, parse_axis
 from ..studies.record import save_dataset
 from ..studies.store import STATUS_FAILED
-from .common import UsageError, add_param_options, add_run_options, check_outputs, emit, params_from_args
+from .common import (
+    UsageError,
+    add_param_options,
+    add_run_options,
+    check_outputs,
+    emit,
+    params_from_args,
+    warn_points_invariants,
+)
 from .sweep import sweep_options
 
 NAME = "atlas"
@@ -70,6 +78,7 @@ def _run_atlas(args, params, x, y, starts, initial, opts, out, workers):
                    on_event=say)
     emit(map_table(ds) + "\n\n" + boundary_markdown(ds))
     _warn_failed(ds)
+    warn_points_invariants(ds)
     return ds
 
 

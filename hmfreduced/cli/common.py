@@ -25,6 +25,7 @@ from ..solve.result import load_state
 
 __all__ = ["UsageError", "cli_terms", "add_param_options", "add_run_options", "params_from_args",
            "run_options_from_args", "check_outputs", "emit", "print_json", "progress_spec", "case_of",
+           "warn_invariants", "warn_points_invariants",
            "EXIT_USAGE", "EXIT_SOLVER", "EXIT_OUTPUT", "EXIT_INTERRUPT", "EXIT_PIPE"]
 
 EXIT_USAGE = 2
@@ -339,3 +340,38 @@ def print_json(d) -> None:
     emit(json.dumps(finite_tree(d), allow_nan=False))
 
 
+def warn_invariants(run) -> None:
+    """One warning line when a run's invariants fail beyond their error bars (:attr:`Run.invariants`).
+
+    Parameters
+    ----------
+    run : Run
+        The result of a run.
+
+    Returns
+    -------
+    None
+    """
+    inv = run.invariants
+    if not inv["ok"]:
+        warnings.warn(f"the invariants fail beyond their error bars (balance {inv['balance_excess']:.3g}, sum rule "
+                      f"{inv['sum_rule_excess']:.3g} times its bar): the rates are not to be trusted; tighten --rtol/"
+                      f"--atol (or a smaller --dt) and rerun", stacklevel=2)
+
+
+def warn_points_invariants(ds) -> None:
+    """One warning line when points of a sweep or atlas Dataset are flagged (``invariants_ok`` 0).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A sweep's or an atlas's Dataset (:mod:`hmfreduced.studies.record`).
+
+    Returns
+    -------
+    None
+    """
+    flagged = np.asarray(ds["invariants_ok"].values) == 0
+    if flagged.any():
+        warnings.warn(f"{int(flagged.sum())} of {flagged.size} points have invariants that fail beyond their error "
+                      f"bars (variable 'invariants_ok' = 0): their rates are not to be trusted", stacklevel=2)

@@ -22,6 +22,7 @@ from .common import (
     params_from_args,
     print_json,
     run_options_from_args,
+    warn_invariants,
 )
 
 NAME = "simulate"
@@ -72,6 +73,7 @@ def run(args) -> int:
         t_eval = trajectory_times(opts, params, args.every)
         check_run_memory(params, opts, t_eval.size)
     result = simulate(params, opts, t_eval=t_eval)
+    warn_invariants(result)
     out = result.to_dict()
     out["regime"] = classify(result).to_dict()
     if args.json:

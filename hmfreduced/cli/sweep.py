@@ -20,6 +20,7 @@ from .common import (
     params_from_args,
     print_json,
     run_options_from_args,
+    warn_points_invariants,
 )
 
 NAME = "sweep"
@@ -87,6 +88,7 @@ def run(args) -> int:
 
     ds = sweep(params, axis, values, directions=dirs, options=opts.replace(initial=initial), progress=say,
                ramp_time=ramp_time, precision=precision)
+    warn_points_invariants(ds)
     if args.out is not None:
         save_dataset(ds, args.out)
     if args.figure is not None:

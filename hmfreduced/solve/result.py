@@ -4,6 +4,15 @@ continue from), and the state files that carry a State between sessions.
 A :class:`Run` reads like scipy's ``OdeResult`` where that makes sense (``t``, ``y`` of shape (n, n_t), ``success``,
 ``status``, ``message``; a failed run raises :class:`~hmfreduced.solve.methods.SolverError` instead of returning)
 and carries what a continuation needs (``t_end``, ``state``, the last step size): ``simulate(p, initial=run)``.
+
+Every Run checks two exact invariants of the dynamics against its own error bars (:attr:`Run.invariants`): the
+per-oscillator balance w_n^Omega + w_n^Gamma + w_n^F = 0 of a stationary state (the tapered average of the
+derivative of theta_n'^2/2, Eqs. (4)/(5) (mot1)/(motn) and (7) (rate)), within the sum of the three bars, and the
+sum rule sum_{n>=2} w_n^Omega = 0 (the coupling within the Omega-set exchanges energy, never creates it), within the
+sum of the Omega-set's bars of w_n^Omega. A run whose invariants fail beyond their bars is flagged
+(``invariants["ok"]`` False). What the bars cover is the averaging error and the integration floor of
+:mod:`hmfreduced.averaging`; a fixed-step discretisation error of ``rk4`` that is common to the three rates is not
+seen by either invariant.
 """
 
 from __future__ import annotations
@@ -21,9 +30,13 @@ from .._version import __version__
 from ..averaging import RATES, TERMS
 from .methods import METHOD_TABLE
 
-__all__ = ["Run", "State", "save_state", "load_state", "STATE_FORMAT"]
+__all__ = ["Run", "State", "save_state", "load_state", "STATE_FORMAT", "INVARIANT_TOLERANCE"]
 
 TWO_PI = 2.0 * math.pi
+# An invariant fails when it exceeds this many times its error bar. The bars are meant to bound the error, not to be
+# one standard deviation of it: 1 is the honest threshold (measured: the invariants use < 0.4 of their bars in the
+# runs of tests/test_invariants.py, dop853 up to rtol = 1e-2 and rk4 up to dt = 1.5).
+INVARIANT_TOLERANCE = 1.0
 STATE_FORMAT = "hmfreduced-state-1"
 
 
@@ -147,6 +160,25 @@ class Run:
         """Error estimate of :attr:`balance`: the sum of the three rates' error bars."""
         return self.w_Omega_err + self.w_Gamma_err + self.w_F_err
 
+    @property
+    def invariants(self) -> dict:
+        """The exact invariants against their error bars (module docstring).
+
+        Returns
+        -------
+        dict
+            'balance_excess': max over n of |w_n^Omega + w_n^Gamma + w_n^F| / (the sum of the three bars);
+            'sum_rule': sum_{n>=2} w_n^Omega, 'sum_rule_err': the sum of its bars, 'sum_rule_excess': their ratio;
+            'ok': both excesses <= :data:`INVARIANT_TOLERANCE` (a value beyond a zero bar is an infinite excess).
+        """
+        total = float(np.sum(self.w_Omega[1:]))
+        total_err = float(np.sum(self.w_Omega_err[1:]))
+        balance = float(np.max(_excess(np.abs(self.balance), self.balance_err)))
+        rule = float(_excess(np.abs(total), total_err))
+        ok = bool(balance <= INVARIANT_TOLERANCE and rule <= INVARIANT_TOLERANCE)
+        return {"balance_excess": balance, "sum_rule": total, "sum_rule_err": total_err, "sum_rule_excess": rule,
+                "ok": ok}
+
     def end_state(self) -> State:
         """The :class:`State` at ``t_end`` (what :func:`save_state` writes)."""
         return State(self.t_end, self.model, self.state.copy(), self.theta_final.copy(), self.dtheta_final.copy(),
@@ -163,6 +195,7 @@ class Run:
             "w_Omega_err": self.w_Omega_err, "w_Gamma_err": self.w_Gamma_err, "w_F_err": self.w_F_err,
             "frequency": self.frequency, "frequency_err": self.frequency_err,
             "balance": self.balance,
+            "invariants": self.invariants,
             "stats": self.stats,
         }
         return finite_tree(d)
@@ -230,11 +263,23 @@ class Run:
                      f"range [{self.frequency[1:].min():.6g}, {self.frequency[1:].max():.6g}]")
         for name, v in zip((f"w_n^{r[2:]}" for r in RATES), w):
             lines.append(f"  {name:10s}: mean {v[1:].mean(): .6e}, min {v[1:].min(): .6e}, max {v[1:].max(): .6e}")
+        inv = self.invariants
         lines.append(f"balance |w^Omega + w^Gamma + w^F|: max {np.max(np.abs(self.balance)):.2e} "
                      f"(stationary state: 0 within errors)")
+        lines.append(f"invariants / their error bars: balance {inv['balance_excess']:.2g}, sum rule "
+                     f"sum_n>=2 w_n^Omega {inv['sum_rule_excess']:.2g} ("
+                     + ("hold)" if inv["ok"] else "FAIL beyond the error bars: the rates are not to be trusted)"))
         s = self.stats
         lines.append(f"solver: {s['nsteps']} steps, {s['nfev']} rhs evaluations, {s['wall_time']:.2f} s")
         return "\n".join(lines)
+
+
+def _excess(value, bar):
+    """value / bar, 0 where both are 0 and inf where only the bar is (elementwise)."""
+    value, bar = np.asarray(value, float), np.asarray(bar, float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = np.where(bar > 0, value / np.where(bar > 0, bar, 1.0), np.where(value > 0, np.inf, 0.0))
+    return np.where(np.isnan(value) | np.isnan(bar), np.inf, out)
 
 
 # --------------------------------------------------------------------------- saved states

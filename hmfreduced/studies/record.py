@@ -55,6 +55,10 @@ SCALARS = {
     "wn_Omega_rms": "RMS over the Omega-set of w_n^Omega", "wn_Gamma_rms": "RMS over the Omega-set of w_n^Gamma",
     "wn_F_rms": "RMS over the Omega-set of w_n^F",
     "balance_max": "max over n of |w_n^Omega + w_n^Gamma + w_n^F| (0 in a stationary state)",
+    "invariant_excess": "the larger of max_n |w_n^Omega + w_n^Gamma + w_n^F| and |sum_{n>=2} w_n^Omega|, each over "
+                        "its error bar (solve.result.Run.invariants)",
+    "invariants_ok": "1: the balance and the sum rule hold within the error bars; 0: they fail beyond them (the "
+                     "point's rates are not to be trusted)",
     "A": "measured amplitude A of Theta (1b, 2)", "nu": "measured precession frequency nu (1b, 2)",
     "a1": "measured amplitude a_1 of theta_1 (2)", "r": "measured r = (A/a_1)^2 (2)",
     "eta": "measured mean of eta = tau - theta_1 (1a, 1b)",
@@ -107,6 +111,9 @@ def point_record(run) -> dict:
     rec["frequency"] = np.asarray(run.frequency, float).copy()
     rec["gamma"] = np.asarray(p.gamma, float).copy()
     rec["balance_max"] = float(np.max(np.abs(run.balance)))
+    inv = run.invariants
+    rec["invariant_excess"] = max(inv["balance_excess"], inv["sum_rule_excess"])
+    rec["invariants_ok"] = float(inv["ok"])
     rec.update(t_start=float(run.t_start), t_end=float(run.t_end), nsteps=float(run.stats["nsteps"]),
                wall_time=float(run.stats["wall_time"]))
     for q in _RECORDED:
