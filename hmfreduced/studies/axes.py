@@ -105,7 +105,10 @@ def parse_axis(text: str) -> tuple[str, np.ndarray]:
         raise ValueError(f"axis {text!r}: a log axis needs positive bounds")
     if hi < lo or (n > 1 and hi == lo):
         raise ValueError(f"axis {text!r}: empty range (need lo < hi for n > 1, lo <= hi always)")
-    values = np.geomspace(lo, hi, n) if log else np.linspace(lo, hi, n)
+    with np.errstate(over="ignore", invalid="ignore"):     # a range near float64's limits: refused below, in one line
+        values = np.geomspace(lo, hi, n) if log else np.linspace(lo, hi, n)
+    if not np.all(np.isfinite(values)):
+        raise ValueError(f"axis {text!r}: the range's values exceed float64 (lo, hi and hi - lo must stay below 1.8e308)")
     if name == "N":
         values = np.round(values)
         if np.any(values < 2) or np.unique(values).size != values.size:
