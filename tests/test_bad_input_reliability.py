@@ -122,3 +122,12 @@ def test_check_axes_with_options():
     with pytest.raises(ValueError, match="gamma_mean=1e-300"):
         check_axes(base, axes, h.RunOptions())      # but no run simulate would start
     check_axes(base, axes, h.RunOptions(transient=100.0))
+
+
+def test_warnings_of_the_points_are_one_line_each_from_the_command(tmp_path, capsys):
+    """A warning raised inside the points' runs (sub-windows under 12 forcing periods) reaches stderr once, in the
+    documented one-line form, not as each worker's Python warning with its source line."""
+    _, err = _check(["map", *P, "--K", "1", "--F", "0.1", "--transient", "50", "--window", "200", "--n-sub", "4",
+                     "--quiet", *AX, "--out", tmp_path / "m.zarr", "--processes", "2"], 0, capsys)
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("hmfreduced map: warning: sub-windows of 50 tau"), lines

@@ -4,16 +4,18 @@ this process (the reference of the distributed runs).
 Tasks are pure functions of plain arguments, all submitted as ``client.submit(f, spec, key=..., retries=1)`` at once
 (so that the workers compute while the client still prepares the store) and gathered with
 ``distributed.as_completed``. A worker that dies mid-task has its task rescheduled by the scheduler (or retried); a
-task that still fails comes back as an error, stored as failed with its reason.
+task that still fails comes back as an error, stored as failed with its reason. A task's warnings travel with its
+result (:func:`run_task`) and are warned once each by the client (:func:`relay`), not printed by the workers.
 """
 
 from __future__ import annotations
 
 import logging
 import os
+import warnings
 
-__all__ = ["Serial", "Distributed", "ClusterError", "connect", "close", "local_cluster", "LOCAL_CLUSTER_CONFIG",
-           "SCHEDULER_TIMEOUT"]
+__all__ = ["Serial", "Distributed", "ClusterError", "run_task", "relay", "connect", "close", "local_cluster",
+           "LOCAL_CLUSTER_CONFIG", "SCHEDULER_TIMEOUT"]
 
 #: seconds to wait for a scheduler given by address before calling it unreachable
 SCHEDULER_TIMEOUT = 5.0
@@ -101,20 +103,74 @@ def local_cluster(n_workers: int, silence_logs=logging.ERROR):
                             config=dict(LOCAL_CLUSTER_CONFIG))
 
 
+# warnings of a task that are about the code, not the run: dropped as the command line drops them
+_CODE_WARNINGS = (DeprecationWarning, PendingDeprecationWarning, ImportWarning, ResourceWarning)
+
+
+def run_task(fn, spec):
+    """Run ``fn(spec)`` with its warnings caught, on a worker or here: (result, distinct one-line messages).
+
+    A worker process prints a warning with its source line on its own stderr (the command's, for a LocalCluster):
+    the messages travel with the result instead, and the client warns once per distinct message (:func:`relay`).
+
+    Parameters
+    ----------
+    fn : callable
+        The task (:func:`hmfreduced.studies.atlas.run_point` or ``run_sweep_line``).
+    spec : dict
+        Its plain-data argument.
+
+    Returns
+    -------
+    (object, list of str)
+        The task's result and its warnings' messages, each on one line, in order of first appearance.
+    """
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = fn(spec)
+    msgs = [" ".join(str(w.message).split()) for w in caught if not issubclass(w.category, _CODE_WARNINGS)]
+    return result, list(dict.fromkeys(msgs))
+
+
+def relay(messages, label: str, seen: set) -> None:
+    """Warn here (one RuntimeWarning per message not in ``seen``) what a task warned, naming the first task.
+
+    Parameters
+    ----------
+    messages : list of str
+        From :func:`run_task`.
+    label : str
+        The task's label (its grid point or sweep).
+    seen : set
+        The messages already relayed by this atlas (updated).
+
+    Returns
+    -------
+    None
+    """
+    for m in messages:
+        if m not in seen:
+            seen.add(m)
+            warnings.warn(f"{m} (first at {label}; every point that warns the same is not repeated)", RuntimeWarning,
+                          stacklevel=2)
+
+
 class Serial:
     """Runs the tasks in this process, in submission order (the reference of the distributed runs)."""
 
     def submit(self, jobs):
-        self.jobs = list(jobs)
+        self.jobs, self.seen = list(jobs), set()
         return self
 
     def run(self):
         for job in self.jobs:
-            fn, spec = job["fn"], job["spec"]
             try:
-                yield job, fn(spec), None
+                result, msgs = run_task(job["fn"], job["spec"])
             except Exception as exc:  # recorded as failed, exactly as a task error on a cluster
                 yield job, None, f"{type(exc).__name__}: {exc}"
+                continue
+            relay(msgs, job["label"], self.seen)
+            yield job, result, None
 
     def cancel(self):
         self.jobs = []
@@ -126,11 +182,11 @@ class Distributed:
     (the atlas calls it on every exit)."""
 
     def __init__(self, client):
-        self.client, self.futs, self.lost = client, {}, 0
+        self.client, self.futs, self.lost, self.seen = client, {}, 0, set()
 
     def submit(self, jobs):
         for job in jobs:
-            f = self.client.submit(job["fn"], job["spec"], key=job["key"], retries=1, pure=False,
+            f = self.client.submit(run_task, job["fn"], job["spec"], key=job["key"], retries=1, pure=False,
                                    priority=job.get("priority", 0))
             self.futs[f] = job
         return self
@@ -141,7 +197,9 @@ class Distributed:
         for fut in as_completed(list(self.futs)):
             job = self.futs.pop(fut)
             if fut.status == "finished":
-                yield job, fut.result(), None
+                result, msgs = fut.result()
+                relay(msgs, job["label"], self.seen)
+                yield job, result, None
             elif fut.status == "error":
                 exc = fut.exception()
                 yield job, None, f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
