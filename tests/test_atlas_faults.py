@@ -167,3 +167,80 @@ def test_client_killed_with_sigkill_resumes(serial, pairs, tmp_path):
     assert done >= 2 and np.all((st == STATUS_DONE) | (st == STATUS_NOT_RUN))
     pair.close()                     # its tasks of the dead client would otherwise still run there
     _rerun_completes(out, pairs, serial, done)
+
+
+def test_two_atlases_on_one_store_the_second_is_refused(tmp_path, capsys):
+    """While one atlas (a real command on its own LocalCluster) writes a store, a second on the same store is refused
+    with one line and exit 2, and writes nothing; the first completes."""
+    from hmfreduced.cli import main
+
+    out = tmp_path / "two.zarr"
+    first = subprocess.Popen([sys.executable, "-m", "hmfreduced", "atlas", *ARGS, "--out", str(out), "--workers", "1"],
+                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                             env=dict(os.environ, PYTHONPATH=str(ROOT)), start_new_session=True)
+    try:
+        _wait_stored(out, first, 1)
+        before = open_atlas(out)["status"].values.copy()
+        assert main(["atlas", *ARGS, "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "another process is writing" in err, err
+        assert np.all(open_atlas(out)["status"].values >= before)          # nothing undone by the refused one
+        _, ferr = first.communicate(timeout=300)
+    finally:
+        if first.poll() is None:
+            os.killpg(first.pid, signal.SIGKILL)
+            first.communicate()
+    assert first.returncode == 0, ferr
+    assert np.all(open_atlas(out)["status"].values == STATUS_DONE)
+
+
+# the soak: 200 points (10 x 10 x 2 starts), a worker killed every KILL_EVERY s while they run
+SOAK_X = ("F", np.geomspace(0.4, 30.0, 10))
+SOAK_Y = ("Kbar", np.geomspace(0.1, 1.0, 10))
+SOAK_OPTS = h.RunOptions(method="cvode", transient=50.0, window=4 * 12 * TWO_PI, n_sub=4)
+KILL_EVERY = 3.0
+
+
+@pytest.mark.slow
+def test_soak_random_worker_kills(tmp_path):
+    """200 points on a LocalCluster of 2 workers, one of them SIGKILLed at random every few seconds (the nanny
+    restarts it): every point is stored once, done, and equal bit for bit to a serial run."""
+    import logging
+    import random
+    import threading
+
+    from distributed import Client
+
+    from hmfreduced.studies.atlas import local_cluster
+
+    starts = ("rest", "corotating")
+    ref = atlas(_base(), SOAK_X, SOAK_Y, out=tmp_path / "serial.zarr", starts=starts, options=SOAK_OPTS,
+                client="serial")
+    rng = random.Random(27)
+    stop, kills = threading.Event(), []
+    stored = []
+    with local_cluster(2, silence_logs=logging.CRITICAL) as lc, Client(lc) as client:
+        def killer():
+            while not stop.wait(rng.uniform(0.5, 2.0) * KILL_EVERY):
+                try:
+                    pids = client.run(os.getpid, nanny=False)
+                except Exception:   # noqa: BLE001 -- a worker is restarting: try at the next tick
+                    continue
+                if pids:
+                    pid = rng.choice(sorted(pids.values()))
+                    os.kill(pid, signal.SIGKILL)
+                    kills.append(pid)
+
+        t = threading.Thread(target=killer, daemon=True)
+        t.start()
+        try:
+            ds = atlas(_base(), SOAK_X, SOAK_Y, out=tmp_path / "soak.zarr", starts=starts, options=SOAK_OPTS,
+                       client=client, on_event=stored.append)
+        finally:
+            stop.set()
+            t.join()
+    assert len(kills) >= 3, f"only {len(kills)} kills: the soak did not soak"
+    labels = [s for s in stored if s.startswith("stored ")]
+    assert len(labels) == 200 and len(set(labels)) == 200          # every point stored once
+    assert np.all(ds["status"].values == STATUS_DONE)
+    assert_bitwise_equal(ds, ref)
