@@ -198,12 +198,14 @@ def test_two_atlases_on_one_store_the_second_is_refused(tmp_path, capsys):
 SOAK_X = ("F", np.geomspace(0.4, 30.0, 10))
 SOAK_Y = ("Kbar", np.geomspace(0.1, 1.0, 10))
 SOAK_OPTS = h.RunOptions(method="cvode", transient=50.0, window=4 * 12 * TWO_PI, n_sub=4)
-KILL_EVERY = 3.0
+# a killed worker's restart (a fresh process importing the package) takes 2-10 s here: kills more often than that
+# only stall the atlas (measured: at 1.5-6 s, 53 of 200 points in 4 min)
+KILL_EVERY = 8.0
 
 
 @pytest.mark.slow
 def test_soak_random_worker_kills(tmp_path):
-    """200 points on a LocalCluster of 2 workers, one of them SIGKILLed at random every few seconds (the nanny
+    """200 points on a LocalCluster of 2 workers, one of them SIGKILLed at random every 4-12 s (the nanny
     restarts it): every point is stored once, done, and equal bit for bit to a serial run."""
     import logging
     import random
@@ -221,12 +223,12 @@ def test_soak_random_worker_kills(tmp_path):
     stored = []
     with local_cluster(2, silence_logs=logging.CRITICAL) as lc, Client(lc) as client:
         def killer():
-            while not stop.wait(rng.uniform(0.5, 2.0) * KILL_EVERY):
+            while not stop.wait(rng.uniform(0.5, 1.5) * KILL_EVERY):
                 try:
                     pids = client.run(os.getpid, nanny=False)
                 except Exception:   # noqa: BLE001 -- a worker is restarting: try at the next tick
                     continue
-                if pids:
+                if len(pids) == 2:          # both up: one is killed, the other keeps the atlas going
                     pid = rng.choice(sorted(pids.values()))
                     os.kill(pid, signal.SIGKILL)
                     kills.append(pid)
@@ -244,3 +246,35 @@ def test_soak_random_worker_kills(tmp_path):
     assert len(labels) == 200 and len(set(labels)) == 200          # every point stored once
     assert np.all(ds["status"].values == STATUS_DONE)
     assert_bitwise_equal(ds, ref)
+
+
+def _hog(spec):
+    """A task that holds ``spec['bytes']`` of memory for a moment (pages touched, so that they count)."""
+    a = np.ones(spec["bytes"] // 8)
+    time.sleep(2.0)
+    return {"sum": float(a[:10].sum())}
+
+
+# a worker's memory limit, and what the hog takes: far beyond the nanny's terminate threshold (95 % of the limit)
+WORKER_LIMIT = "400MB"
+HOG_BYTES = 1_000_000_000
+
+
+def test_a_worker_over_its_memory_limit_fails_the_task_with_the_reason():
+    """The nanny kills a worker that exceeds its memory limit; the scheduler retries the task on a restarted worker
+    and, after dask's allowed failures, gives up: the engine returns the task as an error naming KilledWorker (what
+    the atlas stores as a failed point with its reason, tests/test_atlas.py), and the engine does not hang."""
+    import logging
+
+    from distributed import Client, LocalCluster
+
+    from hmfreduced.studies import engine
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None,
+                      memory_limit=WORKER_LIMIT, silence_logs=logging.CRITICAL) as lc, Client(lc) as client:
+        eng = engine.Distributed(client).submit([{"fn": _hog, "spec": {"bytes": HOG_BYTES}, "key": "hog-1",
+                                                  "label": "the hog"}])
+        got = list(eng.run())
+    assert len(got) == 1
+    _, result, error = got[0]
+    assert result is None and error is not None and "KilledWorker" in error, error

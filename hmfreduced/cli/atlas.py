@@ -31,6 +31,17 @@ NAME = "atlas"
 
 
 def add_parser(sub) -> None:
+    """Add the ``atlas`` and ``map`` subcommands.
+
+    Parameters
+    ----------
+    sub : argparse subparsers
+        From ``ArgumentParser.add_subparsers``.
+
+    Returns
+    -------
+    None
+    """
     a = sub.add_parser(NAME, help="regimes and closed-form validity on a grid of two parameters x starts "
                        "(zarr store, resumable, dask.distributed)")
     add_param_options(a)
@@ -110,6 +121,18 @@ def _warn_failed(ds) -> None:
 
 
 def run(args) -> int:
+    """Run ``hmfreduced atlas``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options.
+
+    Returns
+    -------
+    int
+        The exit status (0; errors are raised and mapped by :func:`hmfreduced.cli.main`).
+    """
     params = params_from_args(args)
     x, y = _axes(args, params)
     starts = tuple(s.strip() for s in args.starts.split(","))
@@ -130,7 +153,19 @@ def run(args) -> int:
 
 
 def run_map(args) -> int:
-    """The atlas with one start: 'rest' or 'corotating' as --initial says, or 'given' for an --initial file."""
+    """Run ``hmfreduced map``: the atlas with one start ('rest' or 'corotating' as --initial says, or 'given' for an
+    --initial file).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options.
+
+    Returns
+    -------
+    int
+        The exit status (0; errors are raised and mapped by :func:`hmfreduced.cli.main`).
+    """
     params = params_from_args(args)
     x, y = _axes(args, params)
     if args.processes < 1:

@@ -42,7 +42,20 @@ def _resample_gamma(base: Params, N: int) -> np.ndarray:
 
 
 def point_params(base: Params, **values) -> Params:
-    """``base`` with the axis values applied (see the module docstring for their meaning)."""
+    """``base`` with the axis values applied (see the module docstring for their meaning).
+
+    Parameters
+    ----------
+    base : Params
+        The parameters the values modify.
+    **values : float
+        {axis name of :data:`AXES`: value}.
+
+    Returns
+    -------
+    Params
+        ValueError (one line) for an unknown axis or values that give invalid parameters.
+    """
     for name in values:
         if name not in AXES:
             raise ValueError(f"unknown axis {name!r}; choose from {', '.join(AXES)}")
@@ -84,7 +97,18 @@ def point_params(base: Params, **values) -> Params:
 
 
 def parse_axis(text: str) -> tuple[str, np.ndarray]:
-    """'NAME=lo:hi:n[:log]' -> (NAME, n values from lo to hi, evenly or log-spaced); ValueError (one line)."""
+    """'NAME=lo:hi:n[:log]' -> (NAME, n values from lo to hi, evenly or log-spaced); ValueError (one line).
+
+    Parameters
+    ----------
+    text : str
+        The axis specification of the command line.
+
+    Returns
+    -------
+    (str, ndarray)
+        The axis name and its finite values.
+    """
     try:
         name, rng = text.split("=", 1)
         parts = rng.split(":")
@@ -163,6 +187,18 @@ def _corners(arrays):
 
 
 def axis_attrs(axis: str) -> dict:
+    """The netCDF attributes of an axis coordinate.
+
+    Parameters
+    ----------
+    axis : str
+        A name of :data:`AXES`.
+
+    Returns
+    -------
+    dict
+        'long_name' and 'units'.
+    """
     names = {"F": "force amplitude F", "K": "coupling K", "Kbar": "coupling Kbar = (N-1) K / N",
              "gamma1": "damping gamma_1 of oscillator 1", "gamma_mean": "mean damping <gamma> of the Omega-set",
              "sigma_gamma": "standard deviation sigma_gamma of the Omega-set damping", "N": "number of oscillators N"}
@@ -170,7 +206,17 @@ def axis_attrs(axis: str) -> dict:
 
 
 def is_log(v) -> bool:
-    """Whether axis values are log-spaced (at least 3 positive values in geometric progression)."""
+    """Whether axis values are log-spaced (at least 3 positive values in geometric progression).
+
+    Parameters
+    ----------
+    v : array_like
+        Axis values.
+
+    Returns
+    -------
+    bool
+    """
     v = np.asarray(v, float)
     if v.size < 3 or np.any(v <= 0):
         return False

@@ -15,10 +15,13 @@ import os
 import warnings
 
 __all__ = ["Serial", "Distributed", "ClusterError", "run_task", "relay", "connect", "close", "local_cluster",
-           "LOCAL_CLUSTER_CONFIG", "SCHEDULER_TIMEOUT"]
+           "LOCAL_CLUSTER_CONFIG", "SCHEDULER_TIMEOUT", "MAX_RESUBMITS"]
 
 #: seconds to wait for a scheduler given by address before calling it unreachable
 SCHEDULER_TIMEOUT = 5.0
+#: times a task whose result was lost with its worker is submitted again (each loss needs another worker death
+#: between the task's end and the gathering of its result: three in a row mean the cluster is failing)
+MAX_RESUBMITS = 3
 
 
 class ClusterError(RuntimeError):
@@ -34,7 +37,23 @@ def _cores() -> int:
 
 
 def connect(client, scheduler, workers):
-    """(client, owned objects to close) for an existing client, a scheduler address or a new LocalCluster."""
+    """(client, owned objects to close) for an existing client, a scheduler address or a new LocalCluster.
+
+    Parameters
+    ----------
+    client : distributed.Client or None
+        A client of the caller's (used as is, never closed here).
+    scheduler : str or None
+        Address of a running scheduler (ValueError, one line, when it cannot be reached within
+        :data:`SCHEDULER_TIMEOUT`).
+    workers : int or None
+        Worker processes of a new LocalCluster (default: one per core).
+
+    Returns
+    -------
+    (distributed.Client, list)
+        The client, and the objects this call made (to hand to :func:`close`).
+    """
     if client is not None:
         return client, []
     from distributed import Client
@@ -69,9 +88,20 @@ LOCAL_CLUSTER_CONFIG = {
 
 
 def close(objs, hurry: bool) -> None:
-    """Close the client and the cluster the atlas started. ``hurry`` (an interruption or an error):
-    the nannies stop their workers at once (0.5 s for a worker to stop, then killed) instead of
-    waiting 4 s for the tasks in flight, whose results would be dropped anyway."""
+    """Close the client and the cluster the atlas started.
+
+    Parameters
+    ----------
+    objs : list
+        From :func:`connect`.
+    hurry : bool
+        An interruption or an error: the nannies stop their workers at once (0.5 s for a worker to stop, then
+        killed) instead of waiting 4 s for the tasks in flight, whose results would be dropped anyway.
+
+    Returns
+    -------
+    None
+    """
     from distributed import SpecCluster
 
     for o in objs:
@@ -89,8 +119,19 @@ async def _stop_nannies(nannies):
 
 
 def local_cluster(n_workers: int, silence_logs=logging.ERROR):
-    """The ``distributed.LocalCluster`` of ``n_workers`` single-threaded worker processes on 127.0.0.1
-    that the atlas starts when it is given no client or scheduler (:data:`LOCAL_CLUSTER_CONFIG`)."""
+    """The ``distributed.LocalCluster`` the atlas starts when it is given no client or scheduler.
+
+    Parameters
+    ----------
+    n_workers : int
+        Single-threaded worker processes, on 127.0.0.1 (:data:`LOCAL_CLUSTER_CONFIG`).
+    silence_logs : int
+        Logging level of the cluster's processes.
+
+    Returns
+    -------
+    distributed.LocalCluster
+    """
     import dask
     from distributed import LocalCluster
 
@@ -159,10 +200,12 @@ class Serial:
     """Runs the tasks in this process, in submission order (the reference of the distributed runs)."""
 
     def submit(self, jobs):
+        """Keep ``jobs`` (dicts with 'fn', 'spec', 'label') to run in order; returns self."""
         self.jobs, self.seen = list(jobs), set()
         return self
 
     def run(self):
+        """Yield (job, result, None) or (job, None, error message) per job, in order."""
         for job in self.jobs:
             try:
                 result, msgs = run_task(job["fn"], job["spec"])
@@ -173,6 +216,7 @@ class Serial:
             yield job, result, None
 
     def cancel(self):
+        """Drop the jobs not yet run."""
         self.jobs = []
 
 
@@ -185,27 +229,50 @@ class Distributed:
         self.client, self.futs, self.lost, self.seen = client, {}, 0, set()
 
     def submit(self, jobs):
+        """Submit every job (dicts with 'fn', 'spec', 'key', 'label', 'priority') at once; returns self."""
         for job in jobs:
-            f = self.client.submit(run_task, job["fn"], job["spec"], key=job["key"], retries=1, pure=False,
-                                   priority=job.get("priority", 0))
-            self.futs[f] = job
+            self.futs[self._submit(job, job["key"])] = job
         return self
 
+    def _submit(self, job, key):
+        return self.client.submit(run_task, job["fn"], job["spec"], key=key, retries=1, pure=False,
+                                  priority=job.get("priority", 0))
+
     def run(self):
+        """Yield (job, result, None) or (job, None, error message) as the tasks complete.
+
+        A task whose result was lost while the scheduler is up (its worker died after computing it, before the
+        result was gathered: seen in the soak test, 14 of 200 tasks) is submitted again, up to
+        :data:`MAX_RESUBMITS` times; a task still lost, or any task once the scheduler is gone, is yielded as
+        (job, None, None), left not run, and :class:`ClusterError` is raised after the last.
+        """
         from distributed import as_completed
 
-        for fut in as_completed(list(self.futs)):
+        pending = as_completed(list(self.futs))
+        for fut in pending:
             job = self.futs.pop(fut)
             if fut.status == "finished":
-                result, msgs = fut.result()
-                relay(msgs, job["label"], self.seen)
-                yield job, result, None
+                try:
+                    result, msgs = fut.result()
+                except Exception:   # noqa: BLE001 -- the result was lost between completion and gathering
+                    pass
+                else:
+                    relay(msgs, job["label"], self.seen)
+                    yield job, result, None
+                    continue
             elif fut.status == "error":
                 exc = fut.exception()
                 yield job, None, f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
-            else:  # cancelled (the scheduler went away): left not run, for the next invocation
-                self.lost += 1
-                yield job, None, None
+                continue
+            n = job.get("resubmits", 0)
+            if self.client.status == "running" and n < MAX_RESUBMITS:
+                job["resubmits"] = n + 1
+                again = self._submit(job, f"{job['key']}-again-{n + 1}")
+                self.futs[again] = job
+                pending.add(again)
+                continue
+            self.lost += 1     # the scheduler went away: left not run, for the next invocation
+            yield job, None, None
         if self.lost:
             raise ClusterError(f"lost the dask scheduler {self._address()}: {self.lost} tasks not run; every point "
                                f"stored so far is kept: rerun the same command (with a running scheduler) to resume")
@@ -217,6 +284,7 @@ class Distributed:
             return "of the atlas"
 
     def cancel(self):
+        """Cancel the tasks not gathered yet."""
         for fut in self.futs:
             fut.cancel()
         self.futs = {}
