@@ -278,3 +278,72 @@ def test_a_worker_over_its_memory_limit_fails_the_task_with_the_reason():
     assert len(got) == 1
     _, result, error = got[0]
     assert result is None and error is not None and "KilledWorker" in error, error
+
+
+# the store of the small atlas below takes ~1 MB; the disk is a tmpfs of this size, filled by a ballast file
+TMPFS_SIZE = "16m"
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A folder on a tmpfs of its own (root only: CI runs as root); skipped where it cannot be mounted."""
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    if os.geteuid() != 0:
+        pytest.skip("mounting a small tmpfs needs root")
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={TMPFS_SIZE}", "tmpfs", str(disk)], capture_output=True)
+    if r.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {r.stderr.decode().strip()}")
+    yield disk
+    subprocess.run(["umount", "-l", str(disk)], check=False)
+
+
+def _fill(disk: Path) -> Path:
+    """Write a ballast file until the device is full."""
+    ballast = disk / "ballast"
+    block = b"\0" * 65536
+    fd = os.open(ballast, os.O_WRONLY | os.O_CREAT)
+    try:
+        while True:
+            try:
+                os.write(fd, block)
+            except OSError:
+                try:                       # the last partial block
+                    os.write(fd, block[:4096])
+                except OSError:
+                    break
+    finally:
+        os.close(fd)
+    return ballast
+
+
+def test_disk_filling_during_the_store_writes(serial, small_disk, capsys, monkeypatch):
+    """The disk fills after the first point is stored: the command says so in one line (exit 4, results not written
+    where asked), the store opens and loads whole (no corrupt chunk) with the stored points intact; once space is
+    freed the same command resumes and the store equals a serial run's."""
+    from hmfreduced.cli import main
+    from hmfreduced.studies import store
+
+    out = small_disk / "a.zarr"
+    real = store.Writer.write
+    ballast = []
+
+    def write_then_fill(self, *a, **k):
+        real(self, *a, **k)
+        if not ballast:
+            ballast.append(_fill(small_disk))
+    monkeypatch.setattr(store.Writer, "write", write_then_fill)
+    argv = ["atlas", *ARGS, "--out", str(out), "--workers", "1"]
+    assert main(argv) == 4
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no space left on the device" in err and "rerun the same command" in err, err
+    ds = xr.open_zarr(out).load()                 # every chunk readable
+    done = ds["status"].values == STATUS_DONE
+    assert 1 <= done.sum() < done.size
+    for k in ("w1_Omega", "w1_F", "frequency_1"):
+        assert np.array_equal(ds[k].values[done], serial[k].values[done])
+    monkeypatch.setattr(store.Writer, "write", real)
+    ballast[0].unlink()
+    assert main(argv) == 0, capsys.readouterr().err
+    capsys.readouterr()
+    assert_bitwise_equal(xr.open_zarr(out).load().drop_attrs(), serial.drop_attrs())

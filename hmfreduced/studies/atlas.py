@@ -40,12 +40,14 @@ the next invocation.
 
 from __future__ import annotations
 
+import errno
 import math
 import sys
 from pathlib import Path
 
 import numpy as np
 
+from .._io import OutputError
 from ..params import Params
 from ..solve.options import RunOptions
 from . import engine, store
@@ -191,7 +193,16 @@ def atlas(base: Params, x, y, *, out, starts=DEFAULT_STARTS, sweep_axis: str = "
                 eng = engine.Distributed(c).submit(jobs)   # the workers start while the store is created
             if not exists:
                 store.create(out, store.template(base, (xn, xv), (yn, yv), starts, spec, key, opts), yn, xn)
-            _gather(out, eng, jobs, starts, status.size, f"{yn} x {xn} x start", progress, on_event or (lambda line: None))
+            try:
+                _gather(out, eng, jobs, starts, status.size, f"{yn} x {xn} x start", progress,
+                        on_event or (lambda line: None))
+            except OSError as exc:
+                if exc.errno not in (errno.ENOSPC, errno.EDQUOT):
+                    raise
+                # zarr writes each chunk to a temporary file renamed into place: a full disk leaves the
+                # points stored so far whole, and a point not written stays 'not run'
+                raise OutputError(f"no space left on the device of {out} ({exc.strerror}): the points stored so far "
+                                  f"are kept; free space and rerun the same command to resume") from None
         finally:
             eng.cancel()     # what did not run (an interruption, or the store could not be made)
             engine.close(objs, hurry=sys.exc_info()[0] is not None)

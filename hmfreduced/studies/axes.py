@@ -136,7 +136,8 @@ def parse_axis(text: str) -> tuple[str, np.ndarray]:
     if name == "N":
         values = np.round(values)
         if np.any(values < 2) or np.unique(values).size != values.size:
-            raise ValueError(f"axis {text!r}: N values must be distinct integers >= 2, got {values.astype(int).tolist()}")
+            got = ", ".join(f"{v:.0f}" for v in values)     # not astype(int): 1e19 overflows int64
+            raise ValueError(f"axis {text!r}: N values must be distinct integers >= 2, got {got}")
     return name, values
 
 
