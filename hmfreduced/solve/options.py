@@ -81,12 +81,33 @@ def _refuse_foreign(method: str, given) -> None:
 
 
 def default_transient(params) -> float:
-    """Default transient length: 60 / min(gamma), at least 50 forcing periods."""
+    """Default transient length: 60 / min(gamma), at least 50 forcing periods.
+
+    Parameters
+    ----------
+    params : Params
+
+    Returns
+    -------
+    float
+        The transient in tau (:data:`TRANSIENT_DAMPING_TIMES`, :data:`MIN_TRANSIENT`).
+    """
     return max(MIN_TRANSIENT, TRANSIENT_DAMPING_TIMES / float(np.min(params.gamma)))
 
 
 def default_window(n_sub: int = DEFAULT_N_SUB) -> float:
-    """Default window: n_sub sub-windows of 32 forcing periods each."""
+    """Default window: n_sub sub-windows of 32 forcing periods each.
+
+    Parameters
+    ----------
+    n_sub : int
+        Number of sub-windows.
+
+    Returns
+    -------
+    float
+        The window in tau.
+    """
     return n_sub * DEFAULT_PERIODS_PER_SUB * TWO_PI
 
 
@@ -176,7 +197,20 @@ class RunOptions:
     # ------------------------------------------------------------------ construction helpers
     @classmethod
     def build(cls, options: RunOptions | None = None, **overrides) -> RunOptions:
-        """``options`` (or the defaults) with ``overrides`` applied; unknown names are refused."""
+        """``options`` (or the defaults) with ``overrides`` applied; unknown names are refused.
+
+        Parameters
+        ----------
+        options : RunOptions, optional
+            The options to start from (default: the defaults).
+        **overrides
+            Fields to replace.
+
+        Returns
+        -------
+        RunOptions
+            Checked on construction (ValueError, one line).
+        """
         known = {f.name for f in fields(cls)}
         bad = sorted(set(overrides) - known)
         if bad:
@@ -196,6 +230,17 @@ class RunOptions:
         return cls(**kw)
 
     def replace(self, **changes) -> RunOptions:
+        """These options with ``changes`` applied (:meth:`build`).
+
+        Parameters
+        ----------
+        **changes
+            Fields to replace.
+
+        Returns
+        -------
+        RunOptions
+        """
         return RunOptions.build(self, **changes)
 
     def resolve(self, params) -> tuple[float, float]:
@@ -228,7 +273,18 @@ class RunOptions:
         return "a shorter transient" + (" or larger damping" if self.transient is None else "")
 
     def settings(self, params) -> dict:
-        """The JSON-safe record of what a run used (kept in ``Run.settings``)."""
+        """The JSON-safe record of what a run used (kept in ``Run.settings``).
+
+        Parameters
+        ----------
+        params : Params
+            The run's parameters (the default transient follows them).
+
+        Returns
+        -------
+        dict
+            transient, window, n_sub, method, initial and the method's own options.
+        """
         T, W = self.resolve(params)
         d = {"transient": T, "window": W, "n_sub": self.n_sub, "method": self.method,
              "initial": describe_initial(self.initial)}
@@ -253,6 +309,17 @@ class RunOptions:
 
 
 def describe_initial(initial) -> str:
+    """A short JSON-safe description of an initial condition.
+
+    Parameters
+    ----------
+    initial : str, array, Run or State
+
+    Returns
+    -------
+    str
+        'rest', 'corotating', 'array', or 'continued from Run|State at tau=...'.
+    """
     if isinstance(initial, str):
         return initial
     tau = getattr(initial, "t_end", None)

@@ -180,12 +180,24 @@ class Run:
                 "ok": ok}
 
     def end_state(self) -> State:
-        """The :class:`State` at ``t_end`` (what :func:`save_state` writes)."""
+        """The :class:`State` at ``t_end`` (what :func:`save_state` writes).
+
+        Returns
+        -------
+        State
+        """
         return State(self.t_end, self.model, self.state.copy(), self.theta_final.copy(), self.dtheta_final.copy(),
                      self.params.to_dict(), self.settings.get("method", ""), float(self.stats.get("h_last", 0.0)))
 
     def to_dict(self) -> dict:
-        """JSON-safe dictionary (lists of N floats for per-oscillator quantities; NaN -> None)."""
+        """JSON-safe dictionary (lists of N floats for per-oscillator quantities; NaN -> None).
+
+        Returns
+        -------
+        dict
+            Model, parameters, settings, times, the rates and their bars, frequencies, balance, :attr:`invariants`
+            and the solver statistics.
+        """
         d = {
             "model": self.model,
             "params": self.params.to_dict(),
@@ -246,7 +258,12 @@ class Run:
         return ds
 
     def summary(self) -> str:
-        """A short readable summary: oscillator 1, Omega-set statistics, balance, solver cost."""
+        """A short readable summary: oscillator 1, Omega-set statistics, balance, invariants, solver cost.
+
+        Returns
+        -------
+        str
+        """
         p, st = self.params, self.settings
         w = (self.w_Omega, self.w_Gamma, self.w_F)
         e = (self.w_Omega_err, self.w_Gamma_err, self.w_F_err)
