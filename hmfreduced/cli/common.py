@@ -70,7 +70,16 @@ class Parser(argparse.ArgumentParser):
 
 
 def cli_terms(message: str) -> str:
-    """A library message in the command line's terms: ``max_steps`` -> ``--max-steps``, one line."""
+    """A library message in the command line's terms: ``max_steps`` -> ``--max-steps``, one line.
+
+    Parameters
+    ----------
+    message : str or Exception
+
+    Returns
+    -------
+    str
+    """
     message = " ".join(str(message).split())
     message = re.sub(r"method '(\w+)'", r"--method \1", message)
     message = re.sub(r"\bt_eval points\b", "trajectory samples (a larger --every)", message)
@@ -84,7 +93,18 @@ def cli_terms(message: str) -> str:
 
 # --------------------------------------------------------------------------- options
 def add_param_options(p: argparse.ArgumentParser, required: bool = True) -> None:
-    """The parameter-set options shared by every command (see module docstring)."""
+    """The parameter-set options shared by every command (see module docstring).
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+    required : bool
+        Whether the command needs a parameter set.
+
+    Returns
+    -------
+    None
+    """
     g = p.add_argument_group("parameters (non-dimensional, Eqs. mot1/motn)")
     g.add_argument("--case", help="a named case of the paper's figures (fig2, fig3A, fig3B, fig3C, fig4A, fig4B, "
                    "fig4C); replaces the other parameter options")
@@ -103,7 +123,18 @@ def add_param_options(p: argparse.ArgumentParser, required: bool = True) -> None
 
 
 def add_run_options(p: argparse.ArgumentParser, *, checkpoint: bool = False) -> None:
-    """Run options; argparse defaults are None so that RunOptions fills in its own defaults."""
+    """Run options; argparse defaults are None so that RunOptions fills in its own defaults.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+    checkpoint : bool
+        Also offer ``--checkpoint``.
+
+    Returns
+    -------
+    None
+    """
     g = p.add_argument_group("integration (defaults: hmfreduced.RunOptions)")
     g.add_argument("--transient", type=float, help="transient length in tau (default 60/min(gamma), >= 50 periods)")
     g.add_argument("--window", type=float, help="averaging window in tau (default n-sub x 32 forcing periods)")
@@ -138,7 +169,16 @@ def flag(dest: str) -> str:
 
 
 def case_of(args):
-    """The :class:`~hmfreduced.cases.Case` named by ``--case`` (UsageError if unknown)."""
+    """The :class:`~hmfreduced.cases.Case` named by ``--case`` (UsageError if unknown).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+
+    Returns
+    -------
+    Case
+    """
     if args.case not in CASES:
         raise UsageError(f"unknown case {args.case!r}; known: {', '.join(CASES)}")
     return CASES[args.case]
@@ -250,7 +290,16 @@ def _initial_from_args(args, N: int):
 
 
 def progress_spec(args):
-    """RunOptions.progress: a tqdm bar on a terminal by default, lines with --progress elsewhere, none with --quiet."""
+    """RunOptions.progress: a tqdm bar on a terminal by default, lines with --progress elsewhere, none with --quiet.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+
+    Returns
+    -------
+    bool or callable
+    """
     if getattr(args, "quiet", None):
         return False
     if sys.stderr.isatty():
@@ -289,7 +338,18 @@ def check_run_memory(params, options: RunOptions | None = None, n_samples: int =
 
 
 def check_outputs(*pairs) -> None:
-    """Check every output path (flag, path) before the work; outputs must differ from each other."""
+    """Check every output path (flag, path) before the work; outputs must differ from each other.
+
+    Parameters
+    ----------
+    *pairs : (str, path or None)
+        The flag and its path (None: not asked for).
+
+    Returns
+    -------
+    None
+        UsageError (one line) for a path that cannot be written or named twice.
+    """
     seen = {}
     for flag, path in pairs:
         if path is None:
@@ -303,7 +363,17 @@ def check_outputs(*pairs) -> None:
 
 # --------------------------------------------------------------------------- output
 def emit(text: str) -> None:
-    """Print ``text`` to stdout; if stdout cannot take it (a full disk, not a closed pipe), keep it in a file."""
+    """Print ``text`` to stdout; if stdout cannot take it (a full disk, not a closed pipe), keep it in a file.
+
+    Parameters
+    ----------
+    text : str
+
+    Returns
+    -------
+    None
+        OutputError naming the file kept when stdout failed.
+    """
     try:
         sys.stdout.write(text + "\n")
         sys.stdout.flush()
@@ -337,6 +407,16 @@ def silence_stdout() -> None:
 
 
 def print_json(d) -> None:
+    """Print ``d`` as one JSON object (NaN and inf as null), through :func:`emit`.
+
+    Parameters
+    ----------
+    d : dict
+
+    Returns
+    -------
+    None
+    """
     emit(json.dumps(finite_tree(d), allow_nan=False))
 
 
