@@ -169,6 +169,7 @@ def test_client_killed_with_sigkill_resumes(serial, pairs, tmp_path):
     _rerun_completes(out, pairs, serial, done)
 
 
+@pytest.mark.slow      # ~45 s; the default suite keeps tests/test_atlas.py's lock test (a lock held by the test itself)
 def test_two_atlases_on_one_store_the_second_is_refused(tmp_path, capsys):
     """While one atlas (a real command on its own LocalCluster) writes a store, a second on the same store is refused
     with one line and exit 2, and writes nothing; the first completes."""
