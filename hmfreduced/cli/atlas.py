@@ -3,8 +3,13 @@
 
 from __future__ import annotations
 
+import contextlib
+import logging
 import sys
+import warnings
 from pathlib import Path
+
+import numpy as np
 
 from .._io import check_output_path
 from ..solve.options import MAX_ERROR_TARGET
@@ -13,18 +18,32 @@ from ..studies.axes import check_axes, parse_axis
 from ..studies.continuation import check_ramp_time
 from ..studies.record import save_dataset
 from ..studies.refine import CRITERIA, check_refinement
-from .common import UsageError, add_param_options, add_run_options, check_outputs, emit, params_from_args
+from ..studies.store import STATUS_FAILED
+from .common import (
+    UsageError,
+    add_param_options,
+    add_run_options,
+    check_outputs,
+    emit,
+    params_from_args,
+    warn_points_invariants,
+)
 from .sweep import sweep_options
 
 NAME = "atlas"
 
 
 def add_parser(sub) -> None:
-    """Register ``atlas`` and ``map``.
+    """Add the ``atlas`` and ``map`` subcommands.
 
     Parameters
     ----------
     sub : argparse subparsers
+        From ``ArgumentParser.add_subparsers``.
+
+    Returns
+    -------
+    None
     """
     a = sub.add_parser(NAME, help="regimes and closed-form validity on a grid of two parameters x starts "
                        "(zarr store, resumable, dask.distributed)")
@@ -79,24 +98,55 @@ def _axes(args, params):
 
 def _run_atlas(args, params, x, y, starts, initial, opts, out, workers, ramp_time=None, depth=0, refine_by=CRITERIA):
     say = (lambda line: print(line, file=sys.stderr, flush=True)) if args.progress else None
-    ds = atlas(params, x, y, out=out, starts=starts, sweep_axis=getattr(args, "sweep_axis", "x"), initial=initial,
-               options=opts, scheduler=getattr(args, "scheduler", None), workers=workers, progress=True,
-               on_event=say, ramp_time=ramp_time, depth=depth, refine_by=refine_by)
+    with _quiet_dask_logs():
+        ds = atlas(params, x, y, out=out, starts=starts, sweep_axis=getattr(args, "sweep_axis", "x"), initial=initial,
+                   options=opts, scheduler=getattr(args, "scheduler", None), workers=workers, progress=True,
+                   on_event=say, ramp_time=ramp_time, depth=depth, refine_by=refine_by)
     emit(map_table(ds) + "\n\n" + boundary_markdown(ds))
+    _warn_failed(ds)
+    warn_points_invariants(ds)
     return ds
 
 
+@contextlib.contextmanager
+def _quiet_dask_logs():
+    """dask's client logs a lost scheduler as tracebacks on stderr; the command says it in one line instead
+    (:class:`~hmfreduced.studies.engine.ClusterError`), so its loggers only pass CRITICAL while the atlas runs."""
+    import distributed  # noqa: F401 -- creates and configures its loggers (dask only for the atlas commands)
+
+    loggers = [logging.getLogger(n) for n in list(logging.Logger.manager.loggerDict)
+               if n == "distributed" or n.startswith("distributed.")]
+    levels = [lg.level for lg in loggers]
+    for lg in loggers:
+        lg.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        for lg, level in zip(loggers, levels):
+            lg.setLevel(level)
+
+
+def _warn_failed(ds) -> None:
+    """One warning line when points failed: they are stored as failed with their reasons, not as results."""
+    failed = np.asarray(ds["status"].values) == STATUS_FAILED
+    if failed.any():
+        first = str(np.asarray(ds["reason"].values)[failed][0])
+        warnings.warn(f"{int(failed.sum())} of {failed.size} points failed (stored as failed with their reasons, "
+                      f"variable 'reason'; the first: {first}); a rerun of the same command retries them", stacklevel=2)
+
+
 def run(args) -> int:
-    """``hmfreduced atlas``: run (or resume) the atlas, print its map and boundary table.
+    """Run ``hmfreduced atlas``.
 
     Parameters
     ----------
     args : argparse.Namespace
+        The parsed options.
 
     Returns
     -------
     int
-        The exit status (0).
+        The exit status (0; errors are raised and mapped by :func:`hmfreduced.cli.main`).
     """
     params = params_from_args(args)
     x, y = _axes(args, params)
@@ -131,16 +181,18 @@ def run(args) -> int:
 
 
 def run_map(args) -> int:
-    """The atlas with one start: 'rest' or 'corotating' as --initial says, or 'given' for an --initial file.
+    """Run ``hmfreduced map``: the atlas with one start ('rest' or 'corotating' as --initial says, or 'given' for an
+    --initial file).
 
     Parameters
     ----------
     args : argparse.Namespace
+        The parsed options.
 
     Returns
     -------
     int
-        The exit status (0).
+        The exit status (0; errors are raised and mapped by :func:`hmfreduced.cli.main`).
     """
     params = params_from_args(args)
     x, y = _axes(args, params)

@@ -24,6 +24,7 @@ from .common import (
     params_from_args,
     print_json,
     run_options_from_args,
+    warn_invariants,
 )
 
 NAME = "simulate"
@@ -110,6 +111,7 @@ def run(args) -> int:
         t_eval = trajectory_times(opts, params, args.every)
         check_run_memory(params, opts, t_eval.size)
     result = stability.simulate(params, opts, stability=stab, t_eval=t_eval)     # stab None: the plain run
+    warn_invariants(result)
     out = result.to_dict()
     out["regime"] = classify(result).to_dict()
     if args.json:

@@ -53,6 +53,11 @@ MIN_TRANSIENT = 50 * TWO_PI
 MIN_PERIODS_PER_SUB = 12
 #: error targets at or above this are refused: a rate known to 10 % cannot place a closed form's 10 % contour
 MAX_ERROR_TARGET = 0.1
+# float64 must resolve the force's phase at the end of a run: a forcing period spans at least this many units in
+# the last place of tau there (tau < ~2.8e10), so that F sin(tau - theta_1) is evaluated to ~1e-5 rad and the
+# solvers' steps (~1e-2 tau) are represented. Beyond it a run cannot be carried out at all (at a transient of
+# 1e300 the window's sub-window ends round to its start); only a run of that length is refused, none that is merely slow.
+MIN_ULPS_PER_PERIOD = 1e6
 
 #: The method-specific options (each taken by some methods of METHOD_TABLE), in a stable order.
 METHOD_OPTIONS = tuple(dict.fromkeys(o for m in METHOD_TABLE.values() for o in m.OPTIONS))
@@ -91,7 +96,7 @@ def default_transient(params) -> float:
     Returns
     -------
     float
-        In tau.
+        The transient in tau (:data:`TRANSIENT_DAMPING_TIMES`, :data:`MIN_TRANSIENT`).
     """
     return max(MIN_TRANSIENT, TRANSIENT_DAMPING_TIMES / float(np.min(params.gamma)))
 
@@ -102,11 +107,12 @@ def default_window(n_sub: int = DEFAULT_N_SUB) -> float:
     Parameters
     ----------
     n_sub : int
+        Number of sub-windows.
 
     Returns
     -------
     float
-        In tau.
+        The window in tau.
     """
     return n_sub * DEFAULT_PERIODS_PER_SUB * TWO_PI
 
@@ -215,12 +221,14 @@ class RunOptions:
         Parameters
         ----------
         options : RunOptions, optional
+            The options to start from (default: the defaults).
         **overrides
             Fields to replace.
 
         Returns
         -------
         RunOptions
+            Checked on construction (ValueError, one line).
         """
         known = {f.name for f in fields(cls)}
         bad = sorted(set(overrides) - known)
@@ -241,7 +249,7 @@ class RunOptions:
         return cls(**kw)
 
     def replace(self, **changes) -> RunOptions:
-        """These options with ``changes`` applied (validated again).
+        """These options with ``changes`` applied (:meth:`build`).
 
         Parameters
         ----------
@@ -262,14 +270,28 @@ class RunOptions:
         Parameters
         ----------
         params : Params
+            The parameters (the default transient follows their min(gamma)).
 
         Returns
         -------
-        transient, window : float
+        (float, float)
+            The transient and the averaging window, in tau. ValueError (one line) when float64 cannot resolve
+            the force's phase at the run's end (:data:`MIN_ULPS_PER_PERIOD`), from ``t0`` (0 if not given).
         """
         T = default_transient(params) if self.transient is None else self.transient
         W = default_window(self.n_sub) if self.window is None else self.window
+        end = (self.t0 or 0.0) + T + W
+        if not (math.isfinite(end) and np.spacing(abs(end)) * MIN_ULPS_PER_PERIOD <= TWO_PI):
+            what = f"transient {T:.3g}" + (" (the default 60/min(gamma))" if self.transient is None else "")
+            raise ValueError(f"a run to tau={end:.3g} ({what}, window {W:.3g}) is beyond what float64 resolves "
+                             f"of the forcing phase (tau <= {TWO_PI / MIN_ULPS_PER_PERIOD / np.finfo(float).eps:.2g});"
+                             f" give {self._shorter_run_hint(T + W)}")
         return T, W
+
+    def _shorter_run_hint(self, span: float) -> str:
+        if abs(self.t0 or 0.0) > span:
+            return "a smaller t0"
+        return "a shorter transient" + (" or larger damping" if self.transient is None else "")
 
     def settings(self, params) -> dict:
         """The JSON-safe record of what a run used (kept in ``Run.settings``).
@@ -277,10 +299,12 @@ class RunOptions:
         Parameters
         ----------
         params : Params
+            The run's parameters (the default transient follows them).
 
         Returns
         -------
         dict
+            transient, window, n_sub, method, initial and the method's own options.
         """
         T, W = self.resolve(params)
         d = {"transient": T, "window": W, "n_sub": self.n_sub, "method": self.method,
@@ -321,6 +345,7 @@ def describe_initial(initial) -> str:
     Returns
     -------
     str
+        'rest', 'corotating', 'array', or 'continued from Run|State at tau=...'.
     """
     if isinstance(initial, str):
         return initial

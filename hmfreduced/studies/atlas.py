@@ -40,6 +40,7 @@ the next invocation.
 
 from __future__ import annotations
 
+import errno
 import math
 import sys
 import warnings
@@ -47,7 +48,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import progress_bar
+from .._io import OutputError, progress_bar
 from ..params import Params
 from ..solve.options import RunOptions
 from . import engine, refine, store
@@ -137,11 +138,12 @@ def _rewarn(result, seen: set) -> None:
 
 
 # --------------------------------------------------------------------------- the atlas
-def _check_atlas_args(base, x, y, starts, sweep_axis, initial):
-    """(xv, yv, starts, the sweep axis's name) checked: one-line ValueErrors before anything runs."""
+def _check_atlas_args(base, x, y, starts, sweep_axis, initial, opts):
+    """(xv, yv, starts, the sweep axis's name) checked: one-line ValueErrors before anything runs (at the axes'
+    corners, also what ``simulate`` refuses of the run options there, with its message)."""
     (xn, xv), (yn, yv) = x, y
     xv, yv = np.asarray(xv, float), np.asarray(yv, float)
-    check_axes(base, [(xn, xv), (yn, yv)])
+    check_axes(base, [(xn, xv), (yn, yv)], opts)
     for name, v in ((xn, xv), (yn, yv)):
         if np.any(np.diff(v) <= 0):
             raise ValueError(f"axis {name}: values must be increasing")
@@ -226,9 +228,9 @@ def atlas(base: Params, x, y, *, out, starts=DEFAULT_STARTS, sweep_axis: str = "
     import xarray as xr
 
     (xn, _), (yn, _) = x, y
-    xv, yv, starts, sname = _check_atlas_args(base, x, y, starts, sweep_axis, initial)
-    depth, criteria = refine.check_refinement(depth, refine_by, len(xv), len(yv), len(starts))
     opts = RunOptions.build(options, initial="rest", progress=False, checkpoint=None, t0=None)
+    xv, yv, starts, sname = _check_atlas_args(base, x, y, starts, sweep_axis, initial, opts)
+    depth, criteria = refine.check_refinement(depth, refine_by, len(xv), len(yv), len(starts))
     RunOptions.build(opts, initial=_initial(initial))  # checks an initial array's form
     spec = store.spec(base, (xn, xv), (yn, yv), starts, sname, initial, opts, ramp_time, depth, criteria)
     key = store.key(spec)
@@ -248,13 +250,21 @@ def atlas(base: Params, x, y, *, out, starts=DEFAULT_STARTS, sweep_axis: str = "
             if not exists:
                 logs = (getattr(x, "log", None), getattr(y, "log", None))
                 store.create(out, store.template(base, fx, fy, starts, spec, key, opts, mask, logs=logs), yn, xn)
-            for level in range(depth + 1):
-                if level:       # the next level's points, from the stored ones, on the same engine
-                    mask = _refined(out, depth, level, criteria)
-                    jobs = _jobs(spec, key, store.Writer(out).status(), starts, fx, fy, sname, mask, level)
-                    eng = (engine.Serial() if client == "serial" else engine.Distributed(c)).submit(jobs)
-                _gather(out, eng, jobs, starts, int(mask.sum()) * len(starts),
-                        f"{yn} x {xn} x start" + (f", level {level} of {depth}" if depth else ""), progress, say)
+            try:
+                for level in range(depth + 1):
+                    if level:       # the next level's points, from the stored ones, on the same engine
+                        mask = _refined(out, depth, level, criteria)
+                        jobs = _jobs(spec, key, store.Writer(out).status(), starts, fx, fy, sname, mask, level)
+                        eng = (engine.Serial() if client == "serial" else engine.Distributed(c)).submit(jobs)
+                    _gather(out, eng, jobs, starts, int(mask.sum()) * len(starts),
+                            f"{yn} x {xn} x start" + (f", level {level} of {depth}" if depth else ""), progress, say)
+            except OSError as exc:
+                if exc.errno not in (errno.ENOSPC, errno.EDQUOT):
+                    raise
+                # zarr writes each chunk to a temporary file renamed into place: a full disk leaves the
+                # points stored so far whole, and a point not written stays 'not run'
+                raise OutputError(f"no space left on the device of {out} ({exc.strerror}): the points stored so far "
+                                  f"are kept; free space and rerun the same command to resume") from None
         finally:
             eng.cancel()     # what did not run (an interruption, or the store could not be made)
             engine.close(objs, hurry=sys.exc_info()[0] is not None)

@@ -42,7 +42,20 @@ def _resample_gamma(base: Params, N: int) -> np.ndarray:
 
 
 def point_params(base: Params, **values) -> Params:
-    """``base`` with the axis values applied (see the module docstring for their meaning)."""
+    """``base`` with the axis values applied (see the module docstring for their meaning).
+
+    Parameters
+    ----------
+    base : Params
+        The parameters the values modify.
+    **values : float
+        {axis name of :data:`AXES`: value}.
+
+    Returns
+    -------
+    Params
+        ValueError (one line) for an unknown axis or values that give invalid parameters.
+    """
     for name in values:
         if name not in AXES:
             raise ValueError(f"unknown axis {name!r}; choose from {', '.join(AXES)}")
@@ -66,7 +79,8 @@ def point_params(base: Params, **values) -> Params:
             p = p.replace(gamma=g)
         elif name == "gamma_mean":
             g = p.gamma.copy()
-            g[1:] *= float(v) / g[1:].mean()
+            with np.errstate(over="ignore"):    # a rescaling beyond float64 gives inf: Params refuses it in one line
+                g[1:] *= float(v) / g[1:].mean()
             p = p.replace(gamma=g)
         else:
             g = p.gamma.copy()
@@ -159,16 +173,36 @@ def parse_axis(text: str) -> Axis:
         raise ValueError(f"axis {text!r}: a log axis needs positive bounds")
     if hi < lo or (n > 1 and hi == lo):
         raise ValueError(f"axis {text!r}: empty range (need lo < hi for n > 1, lo <= hi always)")
-    values = np.geomspace(lo, hi, n) if log else np.linspace(lo, hi, n)
+    with np.errstate(over="ignore", invalid="ignore"):     # a range near float64's limits: refused below, in one line
+        values = np.geomspace(lo, hi, n) if log else np.linspace(lo, hi, n)
+    if not np.all(np.isfinite(values)):
+        raise ValueError(f"axis {text!r}: the range's values exceed float64 (lo, hi and hi - lo must stay below 1.8e308)")
     if name == "N":
         values = np.round(values)
         if np.any(values < 2) or np.unique(values).size != values.size:
-            raise ValueError(f"axis {text!r}: N values must be distinct integers >= 2, got {values.astype(int).tolist()}")
+            got = ", ".join(f"{v:.0f}" for v in values)     # not astype(int): 1e19 overflows int64
+            raise ValueError(f"axis {text!r}: N values must be distinct integers >= 2, got {got}")
     return Axis(name, values, log)
 
 
-def check_axes(base: Params, axes) -> None:
-    """ValueError (one line) unless every (name, values) axis is distinct and its extreme values give valid parameters."""
+def check_axes(base: Params, axes, options=None) -> None:
+    """ValueError (one line) unless every (name, values) axis is distinct and its extreme values give valid parameters.
+
+    Parameters
+    ----------
+    base : Params
+        The parameters the axes modify (:func:`point_params`).
+    axes : sequence of (str, array_like)
+        The axes' names and values.
+    options : RunOptions, optional
+        Also refuse the corners whose run :func:`hmfreduced.simulate` would refuse before integrating
+        (:meth:`~hmfreduced.solve.options.RunOptions.resolve`: a default transient beyond float64's reach at
+        an extreme damping), with the message ``simulate`` gives.
+
+    Returns
+    -------
+    None
+    """
     names = [a[0] for a in axes]
     for name in names:
         if name not in AXES:
@@ -184,7 +218,9 @@ def check_axes(base: Params, axes) -> None:
     corners = [dict(zip(names, c)) for c in _corners([np.asarray(v, float) for _, v in axes])]
     for c in corners:
         try:
-            point_params(base, **c)
+            p = point_params(base, **c)
+            if options is not None:
+                options.resolve(p)
         except ValueError as exc:
             raise ValueError(f"axis values {', '.join(f'{k}={v:g}' for k, v in c.items())}: {exc}") from None
 
@@ -222,7 +258,17 @@ def axis_attrs(axis: str, values=None, log: bool | None = None) -> dict:
 
 
 def is_log(v) -> bool:
-    """Whether axis values are log-spaced (at least 3 positive values in geometric progression)."""
+    """Whether axis values are log-spaced (at least 3 positive values in geometric progression).
+
+    Parameters
+    ----------
+    v : array_like
+        Axis values.
+
+    Returns
+    -------
+    bool
+    """
     v = np.asarray(v, float)
     if v.size < 3 or np.any(v <= 0):
         return False
