@@ -22,10 +22,11 @@ from ..params import Params, draw_gamma
 from ..solve.methods import check_memory
 from ..solve.options import RunOptions
 from ..solve.result import load_state
+from ..studies import stability
 
 __all__ = ["UsageError", "cli_terms", "add_param_options", "add_run_options", "params_from_args",
            "run_options_from_args", "check_outputs", "emit", "print_json", "progress_spec", "case_of",
-           "warn_invariants", "warn_points_invariants",
+           "warn_invariants", "warn_points_invariants", "add_stability_options", "stability_options",
            "EXIT_USAGE", "EXIT_SOLVER", "EXIT_OUTPUT", "EXIT_INTERRUPT", "EXIT_PIPE"]
 
 EXIT_USAGE = 2
@@ -531,3 +532,58 @@ def warn_points_invariants(ds) -> None:
     if flagged.any():
         warnings.warn(f"{int(flagged.sum())} of {flagged.size} points have invariants that fail beyond their error "
                       f"bars (variable 'invariants_ok' = 0): their rates are not to be trusted", stacklevel=2)
+
+
+def add_stability_options(s) -> None:
+    """The options of the leading Lyapunov exponents (:mod:`hmfreduced.studies.stability`): ``--stability``,
+    ``--exponents``, ``--reorth-interval``.
+
+    Parameters
+    ----------
+    s : argparse.ArgumentParser
+        A command's parser (simulate: beside its run; sweep: at each point).
+    """
+    g = s.add_argument_group("stability (Lyapunov exponents beside the run)")
+    g.add_argument("--stability", action="store_true", help="also the leading Lyapunov exponents of the state, with "
+                   "error bars and a verdict (stable point, torus, chaotic)")
+    g.add_argument("--exponents", type=int, help=f"number of exponents of --stability, 1..2N (default "
+                   f"{stability.DEFAULT_K})")
+    g.add_argument("--reorth-interval", type=float, help="mean re-orthonormalisation interval of --stability in tau "
+                   "(default 8 pi, four forcing periods)")
+
+
+# library names of the stability options -> their flags (errors are printed in the command line's terms)
+_STABILITY_FLAGS = {"k (number of Lyapunov exponents)": "--exponents",
+                    "interval (re-orthonormalisation)": "--reorth-interval"}
+
+
+def stability_options(args, params, opts):
+    """The :class:`~hmfreduced.studies.stability.StabilityOptions` of ``--stability`` (None without it), checked
+    against the run before any work; UsageError (one line, in the flags' terms) for bad values.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        With the options of :func:`add_stability_options`.
+    params : Params
+    opts : RunOptions
+
+    Returns
+    -------
+    StabilityOptions or None
+    """
+    if not args.stability:
+        for flag, value in (("--exponents", args.exponents), ("--reorth-interval", args.reorth_interval)):
+            if value is not None:
+                raise UsageError(f"{flag} is an option of --stability; give --stability too")
+        return None
+    kw = {"k": args.exponents, "interval": args.reorth_interval}
+    try:
+        st = stability.StabilityOptions(**{k: v for k, v in kw.items() if v is not None})
+        st.check(params.N, opts.method)
+    except ValueError as exc:
+        msg = str(exc)
+        for name, flag in _STABILITY_FLAGS.items():
+            msg = msg.replace(name, flag)
+        raise UsageError(msg) from None
+    return st

@@ -18,12 +18,14 @@ from .common import (
     UsageError,
     add_param_options,
     add_run_options,
+    add_stability_options,
     check_outputs,
     check_run_memory,
     emit,
     params_from_args,
     print_json,
     run_options_from_args,
+    stability_options,
     warn_invariants,
 )
 
@@ -40,39 +42,8 @@ def add_parser(sub) -> None:
     s.add_argument("--trajectory", type=Path, help="write theta, theta', R, Theta and the rates as netCDF-4 "
                    "(compressed, CF labels) to this file")
     s.add_argument("--every", type=float, help="time between trajectory samples (tau)")
-    g = s.add_argument_group("stability (Lyapunov exponents beside the run)")
-    g.add_argument("--stability", action="store_true", help="also the leading Lyapunov exponents of the state, with "
-                   "error bars and a verdict (stable point, torus, chaotic)")
-    g.add_argument("--exponents", type=int, help=f"number of exponents of --stability, 1..2N (default "
-                   f"{stability.DEFAULT_K})")
-    g.add_argument("--reorth-interval", type=float, help="mean re-orthonormalisation interval of --stability in tau "
-                   "(default 8 pi, four forcing periods)")
+    add_stability_options(s)
     s.set_defaults(func=run)
-
-
-# library names of the stability options -> their flags (errors are printed in the command line's terms)
-_STABILITY_FLAGS = {"k (number of Lyapunov exponents)": "--exponents",
-                    "interval (re-orthonormalisation)": "--reorth-interval"}
-
-
-def stability_options(args, params, opts):
-    """The :class:`~hmfreduced.studies.stability.StabilityOptions` of ``--stability`` (None without it), checked
-    against the run before any work; UsageError (one line, in the flags' terms) for bad values."""
-    if not args.stability:
-        for flag, value in (("--exponents", args.exponents), ("--reorth-interval", args.reorth_interval)):
-            if value is not None:
-                raise UsageError(f"{flag} is an option of --stability; give --stability too")
-        return None
-    kw = {"k": args.exponents, "interval": args.reorth_interval}
-    try:
-        st = stability.StabilityOptions(**{k: v for k, v in kw.items() if v is not None})
-        st.check(params.N, opts.method)
-    except ValueError as exc:
-        msg = str(exc)
-        for name, flag in _STABILITY_FLAGS.items():
-            msg = msg.replace(name, flag)
-        raise UsageError(msg) from None
-    return st
 
 
 def trajectory_times(opts, params, every: float) -> np.ndarray:

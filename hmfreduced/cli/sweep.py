@@ -15,11 +15,13 @@ from .common import (
     UsageError,
     add_param_options,
     add_run_options,
+    add_stability_options,
     check_outputs,
     emit,
     params_from_args,
     print_json,
     run_options_from_args,
+    stability_options,
     warn_points_invariants,
 )
 
@@ -43,6 +45,7 @@ def add_parser(sub) -> None:
     s.add_argument("--out", type=Path, help="write the sweep Dataset (.nc netCDF-4 or .zarr)")
     s.add_argument("--figure", type=Path, help="draw the hysteresis figure to this file (.png, .pdf)")
     s.add_argument("--json", action="store_true", help="print the branches, switching points and loops as JSON")
+    add_stability_options(s)      # each point's exponents, in the --out Dataset
     s.set_defaults(func=run)
 
 
@@ -80,6 +83,7 @@ def run(args) -> int:
     if not dirs or any(d not in ("up", "down") for d in dirs) or len(set(dirs)) != len(dirs):
         raise ValueError(f"--directions must be up, down, up,down or down,up; got {args.directions!r}")
     opts, initial = sweep_options(args, params, state_ok=True)
+    stab = stability_options(args, params, opts)
     check_outputs(("--out", args.out), ("--figure", args.figure))
 
     def say(d, v, rec):
@@ -87,7 +91,7 @@ def run(args) -> int:
             print(f"  {d} {axis}={v:.6g}: {rec['regime']}", file=sys.stderr, flush=True)
 
     ds = sweep(params, axis, values, directions=dirs, options=opts.replace(initial=initial), progress=say,
-               ramp_time=ramp_time, precision=precision, log=spec.log)
+               ramp_time=ramp_time, precision=precision, log=spec.log, stability=stab)
     warn_points_invariants(ds)
     if args.out is not None:
         save_dataset(ds, args.out)

@@ -39,11 +39,13 @@ from ..model.contract import Schedule
 from ..model.kernels import ramp_fraction
 from ..params import Params
 from ..regimes import FREQ_TOL
+from ..solve.methods import SolverError
 from ..solve.options import RunOptions
 from ..solve.result import State
 from . import continuation as cont
+from . import stability as stability_
 from .axes import AXES, RAMPABLE, axis_attrs, point_params
-from .record import dataset_attrs, empty_dataset, fill, run_with_record
+from .record import dataset_attrs, empty_dataset, fill, run_with_record, stability_record
 
 __all__ = ["DIRECTIONS", "Point", "sweep", "sweep_history", "history", "switching_points", "same_state", "hysteresis", "report"]
 
@@ -266,7 +268,7 @@ def _branch_index(points, switches) -> dict:
 # --------------------------------------------------------------------------- the sweep
 def sweep(base: Params, axis: str, values, *, directions=DIRECTIONS, options: RunOptions | None = None,
           fixed: dict | None = None, progress=None, ramp_time: float | None = None, ramp_factor: float = 1.0,
-          precision: float | None = cont.DEFAULT_PRECISION, log: bool | None = None):
+          precision: float | None = cont.DEFAULT_PRECISION, log: bool | None = None, stability=None):
     """A quasi-static sweep as an ``xarray.Dataset`` with dimensions (``direction``, ``axis``) (+ ``oscillator``,
     ``source``), its switching points located.
 
@@ -279,6 +281,10 @@ def sweep(base: Params, axis: str, values, *, directions=DIRECTIONS, options: Ru
     log : bool or None
         Whether the values are log-spaced (the coordinate's 'spacing' attribute; None: inferred from 3 or more
         values).
+    stability : int, StabilityOptions or None
+        Also each point's leading Lyapunov exponents (:func:`point_stability`; k of them, or these options): the
+        stability fields of :func:`hmfreduced.studies.record.empty_dataset`. None: none (they cost (k + 1) times a
+        point's run each).
 
     Returns
     -------
@@ -291,11 +297,14 @@ def sweep(base: Params, axis: str, values, *, directions=DIRECTIONS, options: Ru
     if precision is not None:
         precision = cont.check_precision(precision)
     fixed = dict(fixed or {})
+    if stability is not None:       # bad stability options are refused before any work
+        stability_.StabilityOptions.build(stability).check(base.N, opts.method)
     points = history(base, axis, values, dirs, opts, fixed, progress, ramp_time, ramp_factor)
     switches = switching_points(base, axis, points, opts, fixed=fixed, precision=precision, ramp_factor=ramp_factor)
+    n_exponents = 0 if stability is None else point_stability(base, axis, points, opts, stability, fixed=fixed)
     hist = _by_direction(points, dirs, values.size)
     ds = empty_dataset({"direction": np.array(dirs, dtype=object), axis: values},
-                       max(r.get("N", base.N) for recs in hist.values() for r in recs), base)
+                       max(r.get("N", base.N) for recs in hist.values() for r in recs), base, n_exponents=n_exponents)
     ds[axis].attrs.update(axis_attrs(axis, values, log))
     ds["direction"].attrs["long_name"] = "sweep direction: up (ascending values) or down, in the order visited"
     for di, d in enumerate(dirs):
@@ -465,3 +474,44 @@ def report(ds) -> str:
     else:
         lines.append("hysteresis loops: none (the directions reach the same state at every value)")
     return "\n".join(lines)
+
+
+def point_stability(base: Params, axis: str, points, opts: RunOptions, stability, *, fixed: dict | None = None) -> int:
+    """The leading Lyapunov exponents of every visited point's state, added to its record.
+
+    Each point's state is continued from its end (``initial`` = its State) by
+    :func:`hmfreduced.studies.stability.simulate` at the point's parameters: the default transient, over which the
+    tangent vectors align, then the window the exponents are measured over; the sweep's own history is not
+    changed. A point whose run failed, or whose stability run fails, keeps no exponents (its 'stability' says why).
+
+    Parameters
+    ----------
+    base : Params
+    axis : str
+    points : list of Point
+        :func:`history`'s points (their records are updated in place).
+    opts : RunOptions
+        The sweep's run options.
+    stability : int or StabilityOptions
+        k, or the options of :class:`~hmfreduced.studies.stability.StabilityOptions`.
+    fixed : dict, optional
+        Other parameters held fixed, as for :func:`sweep_history`.
+
+    Returns
+    -------
+    int
+        The number of exponents k.
+    """
+    st = stability_.StabilityOptions.build(stability)
+    for pt in points:
+        if pt.state is None:
+            continue
+        p = point_params(base, **dict(fixed or {}), **{axis: pt.value})
+        try:
+            st.check(p.N, opts.method)
+            run = stability_.simulate(p, opts.replace(initial=pt.state), stability=st)
+        except (SolverError, ValueError, ArithmeticError) as exc:      # a failed stability run is recorded
+            pt.record["stability"] = f"not computed: {type(exc).__name__}: {exc}"
+            continue
+        pt.record.update(stability_record(run.stability))
+    return st.k
