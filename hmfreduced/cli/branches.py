@@ -21,7 +21,15 @@ from ..regimes import CLOSED_FORM_REGIMES
 from ..solve.methods import SolverError
 from ..studies.branches import ORDINARY_STOPS, PARAMETERS, branches, loop_edges
 from ..studies.record import save_dataset
-from .common import UsageError, add_param_options, check_outputs, emit, params_from_args, print_json
+from .common import (
+    UsageError,
+    add_param_options,
+    check_outputs,
+    emit,
+    params_from_args,
+    print_json,
+    swept_parameter_default,
+)
 
 NAME = "branches"
 _PARAM_RE = re.compile(r"^\s*(\w+)\s*=\s*([^:]+):([^:]+)\s*$")
@@ -135,6 +143,7 @@ def run(args) -> int:
     if args.max_points < 2:
         raise UsageError(f"--max-points must be >= 2, got {args.max_points}")
     check_outputs(("--out", args.out))
+    swept_parameter_default(args, name, lo)
     params = params_from_args(args, memory_vectors=_BRANCH_VECTORS)
     check_harmonics(args.harmonics, params, args.form)
     ds = branches(params, name, lo, hi, regimes=tuple(args.regime or ("1b", "2")), starts=_starts(args.starts, lo, hi),

@@ -27,6 +27,7 @@ from ..studies import stability
 __all__ = ["UsageError", "cli_terms", "add_param_options", "add_run_options", "params_from_args",
            "run_options_from_args", "check_outputs", "emit", "print_json", "progress_spec", "case_of",
            "warn_invariants", "warn_points_invariants", "add_stability_options", "stability_options",
+           "swept_parameter_default",
            "EXIT_USAGE", "EXIT_SOLVER", "EXIT_OUTPUT", "EXIT_INTERRUPT", "EXIT_PIPE"]
 
 EXIT_USAGE = 2
@@ -587,3 +588,22 @@ def stability_options(args, params, opts):
             msg = msg.replace(name, flag)
         raise UsageError(msg) from None
     return st
+
+
+def swept_parameter_default(args, name: str, value: float) -> None:
+    """A swept or continued F, K or Kbar stands for the option of the same name when that was not given.
+
+    ``sweep --param F=...`` and ``branches --param F=...`` need no ``--F`` of their own: the parameter is set point
+    by point; ``value`` (the first of its values) completes the base parameters.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        With the options of :func:`add_param_options` (changed in place).
+    name : str
+        The swept parameter.
+    value : float
+    """
+    if args.case is None and name in ("F", "K", "Kbar") and getattr(args, name) is None and \
+            (name == "F" or (args.K is None and args.Kbar is None)):
+        setattr(args, name, float(value))

@@ -22,6 +22,7 @@ from .common import (
     print_json,
     run_options_from_args,
     stability_options,
+    swept_parameter_default,
     warn_points_invariants,
 )
 
@@ -59,13 +60,6 @@ def sweep_options(args, params, *, state_ok: bool):
     return opts.replace(progress=False, initial="rest"), initial
 
 
-def _axis_sets_parameter(args, axis, values) -> None:
-    """The swept F, K or Kbar stands for the option of the same name (its first value) when that was not given."""
-    if args.case is None and axis in ("F", "K", "Kbar") and getattr(args, axis) is None and \
-            (axis == "F" or (args.K is None and args.Kbar is None)):
-        setattr(args, axis, float(values[0]))
-
-
 def run(args) -> int:
     axis, values = spec = parse_axis(args.param)
     if axis not in RAMPABLE:
@@ -76,7 +70,7 @@ def run(args) -> int:
         precision = check_precision(args.precision)
     except ValueError as exc:
         raise UsageError(str(exc).replace("ramp time", "--ramp-time").replace("precision", "--precision", 1)) from None
-    _axis_sets_parameter(args, axis, values)
+    swept_parameter_default(args, axis, float(values[0]))
     params = params_from_args(args)
     check_axes(params, [(axis, values)])
     dirs = tuple(d.strip() for d in args.directions.split(","))
