@@ -23,20 +23,23 @@ FIT_PERIODS = 6
 FIT_SAMPLES = 64
 
 
-def fit_t_eval(t_end: float) -> np.ndarray:
+def fit_t_eval(t_end: float, t_start: float = -np.inf) -> np.ndarray:
     """Trajectory sample times over the last FIT_PERIODS periods before ``t_end`` (for :func:`measure_amplitudes`).
 
     Parameters
     ----------
     t_end : float
         End of the run.
+    t_start : float, optional
+        Start of the run: a run shorter than FIT_PERIODS periods is sampled over all of it (the fit then spans
+        fewer periods).
 
     Returns
     -------
     ndarray
         FIT_PERIODS x FIT_SAMPLES + 1 equally spaced times ending at t_end.
     """
-    return np.linspace(t_end - FIT_PERIODS * TWO_PI, t_end, FIT_PERIODS * FIT_SAMPLES + 1)
+    return np.linspace(max(t_end - FIT_PERIODS * TWO_PI, t_start), t_end, FIT_PERIODS * FIT_SAMPLES + 1)
 
 
 def _fit_amplitudes(t, X, w):

@@ -196,15 +196,22 @@ def run_with_record(params: Params, opts: RunOptions, *, schedule: Schedule = CO
     T, W = opts.resolve(params)
     init = opts.initial
     t0 = opts.t0 if opts.t0 is not None else (float(init.t_end) if hasattr(init, "t_end") else 0.0)
-    fit = fit_t_eval(t0 + T + W)
     extra = np.zeros(0) if samples is None else np.asarray(samples, float)
-    extra = extra[extra < fit[0]]
+
+    def sample_times(t_end):     # the extra samples, then the fits' over the run's last periods
+        fit = fit_t_eval(t_end, t0)
+        return np.concatenate([extra[extra < fit[0]], fit])
+
     try:
-        run = stability_.simulate(params, opts, stability=stability, t_eval=np.concatenate([extra, fit]),
-                                  schedule=schedule)
+        if opts.error_target is not None and stability is not None:
+            raise ValueError("a run whose length the state decides (error_target) cannot also measure Lyapunov "
+                             "exponents: give one of them")
+        # a run that reads its length from the state ends when it is stationary: the fits' samples follow its end
+        t_eval = sample_times if opts.error_target is not None else sample_times(t0 + T + W)
+        run = stability_.simulate(params, opts, stability=stability, t_eval=t_eval, schedule=schedule)
     except (SolverError, ValueError, ArithmeticError) as exc:  # a failed point is recorded, not fatal
         return None, failed_record(params, f"{type(exc).__name__}: {exc}")
-    k = extra.size
+    k = max(0, run.t.size - fit_t_eval(0.0).size)      # the fits' samples are the last ones
     fitted = run if k == 0 else dataclasses.replace(run, t=run.t[k:], theta=run.theta[k:], dtheta=run.dtheta[k:])
     return run, point_record(fitted)
 
