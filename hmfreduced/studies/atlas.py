@@ -40,6 +40,7 @@ the next invocation.
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import math
 import sys
@@ -228,13 +229,9 @@ def atlas(base: Params, x, y, *, out, starts=DEFAULT_STARTS, sweep_axis: str = "
     import xarray as xr
 
     (xn, _), (yn, _) = x, y
-    opts = RunOptions.build(options, initial="rest", progress=False, checkpoint=None, t0=None)
-    xv, yv, starts, sname = _check_atlas_args(base, x, y, starts, sweep_axis, initial, opts)
-    depth, criteria = refine.check_refinement(depth, refine_by, len(xv), len(yv), len(starts))
-    RunOptions.build(opts, initial=_initial(initial))  # checks an initial array's form
-    spec = store.spec(base, (xn, xv), (yn, yv), starts, sname, initial, opts, ramp_time, depth, criteria)
+    opts, starts, sname, depth, criteria, spec, fx, fy = _prepare(base, x, y, starts, sweep_axis, initial, options,
+                                                                 ramp_time, depth, refine_by)
     key = store.key(spec)
-    fx, fy = (xn, refine.fine_axis(xv, depth)), (yn, refine.fine_axis(yv, depth))
     out = Path(out)
     lock = store.lock_store(out)
     try:
@@ -250,7 +247,7 @@ def atlas(base: Params, x, y, *, out, starts=DEFAULT_STARTS, sweep_axis: str = "
             if not exists:
                 logs = (getattr(x, "log", None), getattr(y, "log", None))
                 store.create(out, store.template(base, fx, fy, starts, spec, key, opts, mask, logs=logs), yn, xn)
-            try:
+            with _full_disk_is_an_output_error(out):
                 for level in range(depth + 1):
                     if level:       # the next level's points, from the stored ones, on the same engine
                         mask = _refined(out, depth, level, criteria)
@@ -258,19 +255,38 @@ def atlas(base: Params, x, y, *, out, starts=DEFAULT_STARTS, sweep_axis: str = "
                         eng = (engine.Serial() if client == "serial" else engine.Distributed(c)).submit(jobs)
                     _gather(out, eng, jobs, starts, int(mask.sum()) * len(starts),
                             f"{yn} x {xn} x start" + (f", level {level} of {depth}" if depth else ""), progress, say)
-            except OSError as exc:
-                if exc.errno not in (errno.ENOSPC, errno.EDQUOT):
-                    raise
-                # zarr writes each chunk to a temporary file renamed into place: a full disk leaves the
-                # points stored so far whole, and a point not written stays 'not run'
-                raise OutputError(f"no space left on the device of {out} ({exc.strerror}): the points stored so far "
-                                  f"are kept; free space and rerun the same command to resume") from None
         finally:
             eng.cancel()     # what did not run (an interruption, or the store could not be made)
             engine.close(objs, hurry=sys.exc_info()[0] is not None)
         return xr.open_zarr(out, chunks=None).load()     # without dask: the same data, ~3x faster to load
     finally:
         lock.close()      # releases the lock
+
+
+def _prepare(base, x, y, starts, sweep_axis, initial, options, ramp_time, depth, refine_by):
+    """Every argument of :func:`atlas` checked before anything runs (one-line ValueErrors), and what follows from
+    them: (options, starts, the sweep axis's name, depth, criteria, the store's spec, the fine x and y axes)."""
+    (xn, _), (yn, _) = x, y
+    opts = RunOptions.build(options, initial="rest", progress=False, checkpoint=None, t0=None)
+    xv, yv, starts, sname = _check_atlas_args(base, x, y, starts, sweep_axis, initial, opts)
+    depth, criteria = refine.check_refinement(depth, refine_by, len(xv), len(yv), len(starts))
+    RunOptions.build(opts, initial=_initial(initial))  # checks an initial array's form
+    spec = store.spec(base, (xn, xv), (yn, yv), starts, sname, initial, opts, ramp_time, depth, criteria)
+    return opts, starts, sname, depth, criteria, spec, (xn, refine.fine_axis(xv, depth)), (yn, refine.fine_axis(yv, depth))
+
+
+@contextlib.contextmanager
+def _full_disk_is_an_output_error(out: Path):
+    """A full disk (or quota) while the store is written becomes an OutputError of one line: zarr writes each chunk
+    to a temporary file renamed into place, so the points stored so far are whole and a point not written stays
+    'not run'."""
+    try:
+        yield
+    except OSError as exc:
+        if exc.errno not in (errno.ENOSPC, errno.EDQUOT):
+            raise
+        raise OutputError(f"no space left on the device of {out} ({exc.strerror}): the points stored so far "
+                          f"are kept; free space and rerun the same command to resume") from None
 
 
 def _refined(out: Path, depth: int, level: int, criteria) -> np.ndarray:
