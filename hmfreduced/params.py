@@ -174,37 +174,79 @@ class Params:
     # ----------------------------------------------------------------- derived quantities
     @property
     def Kbar(self) -> float:
-        """Kbar = (N-1) K / N, coupling of each oscillator to the Omega-set mean field."""
+        """Kbar = (N-1) K / N, coupling of each oscillator to the Omega-set mean field.
+
+        Returns
+        -------
+        float
+            (N-1) K / N.
+        """
         return (self.N - 1) * self.K / self.N
 
     @property
     def k(self) -> float:
-        """k = K / N, pairwise coupling between oscillator 1 and one Omega-set oscillator."""
+        """k = K / N, pairwise coupling between oscillator 1 and one Omega-set oscillator.
+
+        Returns
+        -------
+        float
+            K / N.
+        """
         return self.K / self.N
 
     @property
     def gamma1(self) -> float:
-        """gamma_1, the damping of the forced oscillator."""
+        """gamma_1, the damping of the forced oscillator.
+
+        Returns
+        -------
+        float
+            gamma[0].
+        """
         return float(self.gamma[0])
 
     @property
     def gamma_omega(self) -> np.ndarray:
-        """Damping of the Omega-set, gamma_n for n = 2..N (shape (N-1,))."""
+        """Damping of the Omega-set, gamma_n for n = 2..N (shape (N-1,)).
+
+        Returns
+        -------
+        ndarray, shape (N-1,)
+            gamma[1:].
+        """
         return self.gamma[1:]
 
     @property
     def gamma_mean(self) -> float:
-        """<gamma>, the mean damping over the Omega-set (the paper's <gamma>)."""
+        """<gamma>, the mean damping over the Omega-set (the paper's <gamma>).
+
+        Returns
+        -------
+        float
+            The mean of gamma_2, ..., gamma_N.
+        """
         return float(np.mean(self.gamma[1:]))
 
     @property
     def sigma_gamma(self) -> float:
-        """Standard deviation of the Omega-set damping (population, ddof=0)."""
+        """Standard deviation of the Omega-set damping (population, ddof=0).
+
+        Returns
+        -------
+        float
+            The standard deviation of gamma_2, ..., gamma_N (0 for identical dampings).
+        """
         return float(np.std(self.gamma[1:]))
 
     @property
     def Gamma(self) -> float:
-        """Gamma = sum over all N oscillators of gamma_n (Eq. (21) (eta1a))."""
+        """Gamma = sum over all N oscillators of gamma_n (Eq. (21) (eta1a)).
+
+        Returns
+        -------
+        float
+            gamma_1 + ... + gamma_N.
+        """
         return float(np.sum(self.gamma))
 
     # ----------------------------------------------------------------- identity and I/O

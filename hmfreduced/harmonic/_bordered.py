@@ -44,16 +44,41 @@ class Bordered:
 
     @property
     def sizes(self) -> tuple[int, int, int]:
-        """(c, m, nh)."""
+        """(c, m, nh).
+
+        Returns
+        -------
+        tuple of int
+            c, the core size; m, the number of blocks; nh, the size of each block.
+        """
         return self.C.shape[-1], self.B.shape[-3], self.B.shape[-1]
 
     @property
     def n(self) -> int:
+        """Size of the system.
+
+        Returns
+        -------
+        int
+            n = c + m nh, the number of unknowns (and of equations).
+        """
         c, m, nh = self.sizes
         return c + m * nh
 
     def combine(self, *others_and_coefficients) -> Bordered:
-        """``self + sum_i a_i X_i`` for pairs (X_i, a_i) of the same structure; ``a_i`` scalars or batch arrays."""
+        """``self + sum_i a_i X_i`` for pairs (X_i, a_i) of the same structure; ``a_i`` scalars or batch arrays.
+
+        Parameters
+        ----------
+        *others_and_coefficients : Bordered and array_like, alternating
+            X_1, a_1, X_2, a_2, ...: systems of the same sizes and scalar or batch-shaped coefficients (an ``a_i``
+            of shape ``s`` multiplies each piece of ``X_i`` as an array of shape ``s`` + the piece's shape).
+
+        Returns
+        -------
+        Bordered
+            The linear combination, piece by piece.
+        """
         out = {f: getattr(self, f) for f in _FIELDS}
         for X, a in zip(others_and_coefficients[::2], others_and_coefficients[1::2]):
             a = np.asarray(a)
@@ -64,19 +89,64 @@ class Bordered:
 
     def extend(self, col_c, col_e, row_c, row_e, corner) -> Bordered:
         """The system bordered by one more unknown and one more equation (a continuation's parameter and its
-        arclength condition): column (col_c (c,), col_e (m, nh)), row (row_c (c,), row_e (m, nh)), corner."""
+        arclength condition): column (col_c (c,), col_e (m, nh)), row (row_c (c,), row_e (m, nh)), corner.
+
+        Parameters
+        ----------
+        col_c : array_like, shape (c,)
+            The new column's core entries.
+        col_e : array_like, shape (m, nh)
+            The new column's block entries.
+        row_c : array_like, shape (c,)
+            The new row's core entries.
+        row_e : array_like, shape (m, nh)
+            The new row's block entries.
+        corner : float
+            The new diagonal entry.
+
+        Returns
+        -------
+        Bordered
+            The system with core size c + 1 and the same blocks B, W (no batch axes).
+        """
         C = np.block([[self.C, np.asarray(col_c)[:, None]], [np.asarray(row_c)[None, :], np.array([[corner]])]])
         R = np.concatenate([self.R, np.asarray(row_e)[None]], axis=0)
         L = np.concatenate([self.L, np.asarray(col_e)[:, :, None]], axis=2)
         return Bordered(C, R, L, self.B, self.W)
 
     def split(self, x):
-        """(core part (..., c, k), block part (..., m, nh, k)) of columns x of shape (..., n, k)."""
+        """(core part (..., c, k), block part (..., m, nh, k)) of columns x of shape (..., n, k).
+
+        Parameters
+        ----------
+        x : ndarray, shape (..., n, k)
+            Columns ordered as the unknowns: the c core entries, then the m blocks of nh.
+
+        Returns
+        -------
+        xc : ndarray, shape (..., c, k)
+            The core part.
+        xe : ndarray, shape (..., m, nh, k)
+            The block part.
+        """
         c, m, nh = self.sizes
         return x[..., :c, :], x[..., c:, :].reshape(x.shape[:-2] + (m, nh, x.shape[-1]))
 
     def join(self, xc, xe):
-        """Inverse of :meth:`split`: columns of shape (..., n, k)."""
+        """Inverse of :meth:`split`: columns of shape (..., n, k).
+
+        Parameters
+        ----------
+        xc : ndarray, shape (..., c, k)
+            The core part.
+        xe : ndarray, shape (..., m, nh, k)
+            The block part.
+
+        Returns
+        -------
+        ndarray, shape (..., n, k)
+            The core rows followed by the blocks' rows.
+        """
         return np.concatenate([xc, xe.reshape(xe.shape[:-3] + (-1, xe.shape[-1]))], axis=-2)
 
     def _flat(self):
@@ -122,7 +192,13 @@ class Bordered:
         return _uncolumns(_solve(self.C, self.L, self.B, lambda Z: R @ Z, lambda Z: W @ Z, _columns(b)), b)
 
     def dense(self) -> np.ndarray:
-        """The matrix A, shape (..., n, n) (for tests and small systems)."""
+        """The matrix A, shape (..., n, n) (for tests and small systems).
+
+        Returns
+        -------
+        ndarray, shape (..., n, n)
+            The dense matrix [[C, R], [L, E]].
+        """
         c, m, nh = self.sizes
         batch = self.C.shape[:-2]
         row = np.moveaxis(self.W, -3, -2).reshape(batch + (1, nh, m * nh))

@@ -115,6 +115,20 @@ class Basis:
 
     @classmethod
     def make(cls, H: int, M: int | None = None) -> Basis:
+        """The basis of H harmonics sampled at M equally spaced phases.
+
+        Parameters
+        ----------
+        H : int
+            Harmonics kept.
+        M : int, optional
+            Samples per period (default :func:`n_samples` (H)).
+
+        Returns
+        -------
+        Basis
+            With its evaluation, projection, derivative and product matrices.
+        """
         M = n_samples(H) if M is None else M
         phi = 2 * np.pi * np.arange(M) / M
         E = eval_matrix(H, phi)
@@ -126,11 +140,31 @@ class Basis:
 
     @property
     def nh(self) -> int:
+        """Number of coefficients.
+
+        Returns
+        -------
+        int
+            2H + 1.
+        """
         return 2 * self.H + 1
 
     def product(self, f, other: Basis | None = None) -> np.ndarray:
         """P diag(f) E for samples f of shape (..., M): shape (..., 2H+1, 2H+1); with ``other`` (sampled at the same
-        phases) P diag(f) E_other, shape (..., 2H+1, 2H'+1)."""
+        phases) P diag(f) E_other, shape (..., 2H+1, 2H'+1).
+
+        Parameters
+        ----------
+        f : array_like, shape (..., M)
+            Samples of a function at the basis's phases.
+        other : Basis, optional
+            A basis of H' harmonics sampled at the same M phases.
+
+        Returns
+        -------
+        ndarray, shape (..., 2H+1, 2H+1) or (..., 2H+1, 2H'+1)
+            The matrix of the multiplication by f on coefficients (from ``other``'s into this basis's).
+        """
         f = np.asarray(f, dtype=float)
         if other is None:
             return (f @ self.T).reshape(f.shape[:-1] + (self.nh, self.nh))
@@ -265,7 +299,18 @@ class Linearization:
     common_v: np.ndarray
 
     def jv_times(self, dq):
-        """(df/dv) dq at each sample, for dq of shape (2 + m, M)."""
+        """(df/dv) dq at each sample, for dq of shape (2 + m, M).
+
+        Parameters
+        ----------
+        dq : ndarray, shape (2 + m, M)
+            Values at the samples of the rows eta, psi, eps_n.
+
+        Returns
+        -------
+        ndarray, shape (2 + m, M)
+            The velocity part of the linearised accelerations applied to ``dq``.
+        """
         out = np.einsum("ijM,jM->iM", self.core_v, dq[:2])
         if self.diag_v.size:
             de = dq[2:]
@@ -356,17 +401,50 @@ class Problem:
 
     @property
     def n(self) -> int:
-        """Number of unknowns."""
+        """Number of unknowns.
+
+        Returns
+        -------
+        int
+            2 (2H+1) core coefficients, 1 for Omega (orbits), and m (2H+1) for the deviations.
+        """
         return self.n_core + self.m * self.nh
 
     def unpack(self, x) -> tuple[np.ndarray, float]:
-        """(U, Omega): coefficients of shape (2 + m, 2H+1) and the frequency (1 at the fixed point)."""
+        """(U, Omega): coefficients of shape (2 + m, 2H+1) and the frequency (1 at the fixed point).
+
+        Parameters
+        ----------
+        x : ndarray, shape (n,)
+            Unknowns (the class docstring's layout).
+
+        Returns
+        -------
+        U : ndarray, shape (2 + m, 2H+1)
+            Coefficients of eta, psi and the deviations.
+        Omega : float
+            The base frequency (1.0 in regime 1a, which has no Omega unknown).
+        """
         nh = self.nh
         core = x[:2 * nh].reshape(2, nh)
         U = np.vstack([core, x[self.n_core:].reshape(self.m, nh)]) if self.m else core
         return U, (float(x[2 * nh]) if self.orbit else 1.0)
 
     def pack(self, U, Om) -> np.ndarray:
+        """Inverse of :meth:`unpack`: the unknowns from the coefficients and the frequency.
+
+        Parameters
+        ----------
+        U : array_like, shape (2 + m, 2H+1)
+            Coefficients of eta, psi and the deviations.
+        Om : float
+            The base frequency (ignored in regime 1a).
+
+        Returns
+        -------
+        ndarray, shape (n,)
+            Unknowns (the class docstring's layout).
+        """
         parts = [np.asarray(U[:2], dtype=float).ravel()]
         if self.orbit:
             parts.append([float(Om)])
@@ -375,11 +453,37 @@ class Problem:
         return np.concatenate(parts)
 
     def lab_state(self, q, v, tau):
-        """The lab-frame state [theta_1, Theta, eps, theta_1', Theta', eps'] of co-rotating samples (q, v at tau)."""
+        """The lab-frame state [theta_1, Theta, eps, theta_1', Theta', eps'] of co-rotating samples (q, v at tau).
+
+        Parameters
+        ----------
+        q, v : ndarray, shape (2 + m, M)
+            Co-rotating positions and velocities: eta, psi (, eps_n).
+        tau : ndarray, shape (M,)
+            Times of the samples.
+
+        Returns
+        -------
+        ndarray, shape (2 (2 + m), M)
+            theta_1 = tau - eta, Theta = tau - psi, eps_n, and their velocities 1 - eta', 1 - psi', eps_n'.
+        """
         return np.vstack([tau - q[0], tau - q[1], q[2:], 1 - v[0], 1 - v[1], v[2:]])
 
     def accelerations(self, q, v, tau):
-        """f(q, v): the co-rotating accelerations (eta'', psi''(, eps_n'')) at the samples."""
+        """f(q, v): the co-rotating accelerations (eta'', psi''(, eps_n'')) at the samples.
+
+        Parameters
+        ----------
+        q, v : ndarray, shape (2 + m, M)
+            Co-rotating positions and velocities.
+        tau : ndarray, shape (M,)
+            Times of the samples.
+
+        Returns
+        -------
+        ndarray, shape (2 + m, M)
+            The accelerations of the reduced model of ``form`` (:mod:`hmfreduced.model.reduced`).
+        """
         y = self.lab_state(q, v, tau)
         if self.m:
             a = second_order_rhs(tau, y, *self.args, self.gamma_n)[self.m + 2:]
@@ -389,7 +493,20 @@ class Problem:
         return a
 
     def linearization(self, q, v, tau) -> Linearization:
-        """df/dq, df/dv at the samples (co-rotating: the core's sign flips cancel in the core block)."""
+        """df/dq, df/dv at the samples (co-rotating: the core's sign flips cancel in the core block).
+
+        Parameters
+        ----------
+        q, v : ndarray, shape (2 + m, M)
+            Co-rotating positions and velocities.
+        tau : ndarray, shape (M,)
+            Times of the samples.
+
+        Returns
+        -------
+        Linearization
+            The derivatives of :meth:`accelerations` (empty deviation parts in the two-body form).
+        """
         y = self.lab_state(q, v, tau)
         M = q.shape[1]
         if not self.m:
@@ -514,7 +631,7 @@ class HBSolution:
     converged : bool
     iterations : int
     residual : float
-        max |G| at the end, relative to the size of the balanced terms.
+        max ``|G|`` at the end, relative to the size of the balanced terms.
     reason : str or None
         Why there is no solution (then every rate is NaN), None when converged inside the ansatz.
     """
@@ -532,33 +649,86 @@ class HBSolution:
     reason: str | None = None
 
     def problem(self) -> Problem:
-        """The equations this solution solves."""
+        """The equations this solution solves.
+
+        Returns
+        -------
+        Problem
+            Made from the solution's params, regime, H and form.
+        """
         return Problem(self.params, self.regime, self.H, self.form)
 
     @property
     def x(self) -> np.ndarray:
-        """The Newton unknowns (:class:`Problem`): eta, psi, Omega (orbits), the deviations (second-order form)."""
+        """The Newton unknowns (:class:`Problem`): eta, psi, Omega (orbits), the deviations (second-order form).
+
+        Returns
+        -------
+        ndarray, shape (n,)
+            As :meth:`Problem.pack` lays them out.
+        """
         prob = self.problem()
         return prob.pack(np.vstack([self.U, self.eps]) if prob.m else self.U, self.Omega)
 
     @property
     def nu(self) -> float:
-        """The precession frequency 1 - Omega (0 at the fixed point)."""
+        """The precession frequency 1 - Omega (0 at the fixed point).
+
+        Returns
+        -------
+        float
+            nu (0.0 in regime 1a).
+        """
         return 1.0 - self.Omega if self.regime != "1a" else 0.0
 
     @property
     def period(self) -> float:
+        """Period of the orbit in tau.
+
+        Returns
+        -------
+        float
+            2 pi / Omega.
+        """
         return 2 * np.pi / self.Omega
 
     def samples(self, M: int = _RATE_SAMPLES, phi=None, deviations: bool = True):
         """(tau, q, v) at M points of one period (or at the phases ``phi``); q, v of shape (N+1, M): eta, psi,
-        eps_2..eps_N (only eta, psi with ``deviations=False``)."""
+        eps_2..eps_N (only eta, psi with ``deviations=False``).
+
+        Parameters
+        ----------
+        M : int
+            Number of equally spaced samples of one period (used when ``phi`` is not given).
+        phi : array_like, optional
+            Phases of the samples (tau = phi / Omega).
+        deviations : bool
+            Include the deviations' rows.
+
+        Returns
+        -------
+        tau : ndarray, shape (M,)
+            Times of the samples.
+        q, v : ndarray, shape (N+1, M) or (2, M)
+            Co-rotating positions and velocities.
+        """
         phi = 2 * np.pi * np.arange(M) / M if phi is None else np.atleast_1d(np.asarray(phi, dtype=float))
         q, v, _ = states(np.vstack([self.U, self.eps]) if deviations else self.U, self.Omega, phi, self.regime)
         return phi / self.Omega, q, v
 
     def rates(self, M: int = _RATE_SAMPLES):
-        """(w_Omega, w_Gamma, w_F), each shape (N,): period averages of the power terms of Eq. (7) (rate)."""
+        """(w_Omega, w_Gamma, w_F), each shape (N,): period averages of the power terms of Eq. (7) (rate).
+
+        Parameters
+        ----------
+        M : int
+            Samples of the period for the average (raised to at least 4H + 8).
+
+        Returns
+        -------
+        w_Omega, w_Gamma, w_F : ndarray, each shape (N,)
+            Rates of oscillator 1 then the Omega-set's oscillators; NaN when there is no solution (``reason``).
+        """
         p = self.params
         N = p.N
         if self.reason is not None:
@@ -583,7 +753,15 @@ class HBSolution:
         return acc[0], acc[1], acc[2]
 
     def quantities(self) -> dict:
-        """Amplitudes and frequencies named as :func:`hmfreduced.harmonic.solve`'s (first harmonics)."""
+        """Amplitudes and frequencies named as :func:`hmfreduced.harmonic.solve`'s (first harmonics).
+
+        Returns
+        -------
+        dict
+            Regime 1a: Phi, eta, eps, harmonics; regime 1b: A, nu, eta_mean, eta_amp, eps_amp, eps_mean,
+            harmonics; regime 2: a1, A, nu, Theta0, eps_amp, eps_mean, harmonics. Values NaN (all but harmonics)
+            when there is no solution (``reason``).
+        """
         bad = self.reason is not None
         U = np.full_like(self.U, np.nan) if bad else self.U
         nan_eps = np.full(self.params.N - 1, np.nan)
@@ -599,7 +777,13 @@ class HBSolution:
                 "eps_amp": eps_amp, "eps_mean": eps_mean, "harmonics": self.H}
 
     def tail(self) -> float:
-        """Largest amplitude of harmonic H relative to that of harmonic 1 (0 at the fixed point)."""
+        """Largest amplitude of harmonic H relative to that of harmonic 1 (0 at the fixed point).
+
+        Returns
+        -------
+        float
+            max over eta, psi of ``|U_H|``, over max of ``|U_1|`` (0.0 for H < 2 or a zero first harmonic).
+        """
         if self.regime == "1a" or self.H < 2:
             return 0.0
         a1 = np.max(amplitude(self.U, 1))

@@ -169,7 +169,13 @@ class HarmonicSolution:
 
     @property
     def w(self) -> np.ndarray:
-        """w_Omega + w_Gamma + w_F, shape (N,): zero in a stationary state (Eq. rate)."""
+        """w_Omega + w_Gamma + w_F, shape (N,): zero in a stationary state (Eq. rate).
+
+        Returns
+        -------
+        ndarray, shape (N,)
+            The total rate of each oscillator, Eq. (7) (rate), index 0 oscillator 1 (NaN with ``reason``).
+        """
         return self.w_Omega + self.w_Gamma + self.w_F
 
     def __str__(self) -> str:
@@ -201,6 +207,19 @@ def closed_form(regime: str, name: str, *, source: str = "paper"):
     "w1_Omega", "wn_Gamma", ... (oscillator 1, the Omega-set). The functions are the SymPy-generated
     code of :mod:`hmfreduced._generated` (derivations/REPORT.md lists each formula); outside a
     regime's domain (:data:`DOMAIN`) they return inf or nan.
+
+    Parameters
+    ----------
+    regime : {"1a", "1b", "2"}
+    name : str
+        A quantity or rate of the regime (a ValueError lists the known names otherwise).
+    source : {"paper", "derived", "consistent", "second-order"}
+        Which version of the formula (:func:`solve`).
+
+    Returns
+    -------
+    callable
+        The generated function, taking the parameters as keyword arguments.
     """
     _check_regime(regime)
     _check_source(source)
@@ -214,7 +233,14 @@ def closed_form(regime: str, name: str, *, source: str = "paper"):
 
 
 def check_domain(params: Params, regime: str) -> None:
-    """ValueError (one line) unless ``params`` is a Params inside the closed forms' domain of ``regime``."""
+    """ValueError (one line) unless ``params`` is a Params inside the closed forms' domain of ``regime``.
+
+    Parameters
+    ----------
+    params : Params
+    regime : {"1a", "1b", "2"}
+        Its closed forms need the parameters of :data:`DOMAIN` [regime] > 0.
+    """
     if not isinstance(params, Params):
         raise ValueError(f"params must be a hmfreduced.Params, got {type(params).__name__}")
     _check_regime(regime)
@@ -233,6 +259,19 @@ def solve(params: Params, regime: str, *, source: str = "paper") -> HarmonicSolu
     ("second-order"); see the module docstring. Where a necessary condition of the regime fails
     (:func:`existence`; in regime 2 also :func:`follow_reason` of its nu) every rate is NaN and ``reason`` says
     why; quantities without a solution are NaN too (e.g. Phi when <gamma> > k): check :func:`conditions`.
+
+    Parameters
+    ----------
+    params : Params
+        Inside the regime's domain (:func:`check_domain`).
+    regime : {"1a", "1b", "2"}
+    source : {"paper", "derived", "consistent", "second-order"}
+
+    Returns
+    -------
+    HarmonicSolution
+        The regime's quantities, the rates w_Omega, w_Gamma, w_F of Eq. (7) (rate) for each oscillator (read-only
+        arrays), the derivation's status, notes on substituted formulas, and ``reason``.
     """
     check_domain(params, regime)
     _check_source(source)
@@ -323,17 +362,53 @@ def follow_reason(params: Params, nu: float) -> str | None:
 
 
 def regime_1a(params: Params, *, source: str = "paper") -> HarmonicSolution:
-    """Regime 1a: Phi, eta (eta1a), eps_n (epsr1a), rates (w1a1), (w1a)."""
+    """Regime 1a: Phi, eta (eta1a), eps_n (epsr1a), rates (w1a1), (w1a).
+
+    Parameters
+    ----------
+    params : Params
+    source : {"paper", "derived", "consistent", "second-order"}
+
+    Returns
+    -------
+    HarmonicSolution
+        ``solve(params, "1a", source=source)``: eta by Eq. (21) (eta1a), eps_n by Eq. (22) (epsr1a), the rates
+        by Eqs. (35) (w1a1) and (36) (w1a).
+    """
     return solve(params, "1a", source=source)
 
 
 def regime_1b(params: Params, *, source: str = "paper") -> HarmonicSolution:
-    """Regime 1b: A (A1b), nu (nu1b), eta (etar1b), eps_n (eps1b), rates (w1b1), (w1b)."""
+    """Regime 1b: A (A1b), nu (nu1b), eta (etar1b), eps_n (eps1b), rates (w1b1), (w1b).
+
+    Parameters
+    ----------
+    params : Params
+    source : {"paper", "derived", "consistent", "second-order"}
+
+    Returns
+    -------
+    HarmonicSolution
+        ``solve(params, "1b", source=source)``: A by Eq. (25) (A1b), nu by Eq. (26) (nu1b), eta by Eq. (27)
+        (etar1b), eps_n by Eq. (28) (eps1b), the rates by Eqs. (37) (w1b1) and (38) (w1b).
+    """
     return solve(params, "1b", source=source)
 
 
 def regime_2(params: Params, *, source: str = "paper") -> HarmonicSolution:
-    """Regime 2: a_1, A (A2), nu (nu2), r (r), Theta_0, eps_n, rates (w21), (w2)."""
+    """Regime 2: a_1, A (A2), nu (nu2), r (r), Theta_0, eps_n, rates (w21), (w2).
+
+    Parameters
+    ----------
+    params : Params
+    source : {"paper", "derived", "consistent", "second-order"}
+
+    Returns
+    -------
+    HarmonicSolution
+        ``solve(params, "2", source=source)``: a_1 by Eq. (31) (a1), A by Eq. (32) (A2), nu by Eq. (33) (nu2),
+        r by Eq. (34) (r), the rates by Eqs. (39) (w21) and (40) (w2).
+    """
     return solve(params, "2", source=source)
 
 
@@ -353,6 +428,18 @@ def conditions(params: Params, regime: str, *, source: str = "paper") -> dict:
     <gamma>/k, Gamma/F, eta, max|eps_n|; 1b: (reg1b) k/<gamma>, A, nu, eta mean and amplitude,
     max|eps_n| amplitude; 2: F/Kbar, F/gamma_1, a_1, A, nu, ``|Theta_0|`` = <gamma> nu/k, max|eps_n|.
     The solution-dependent measures use :func:`solve` with ``source``.
+
+    Parameters
+    ----------
+    params : Params
+    regime : {"1a", "1b", "2"}
+    source : {"paper", "derived", "consistent", "second-order"}
+
+    Returns
+    -------
+    dict
+        For each condition's name a dict: "ratio" (float), "holds" (bool; False for a non-finite ratio),
+        "meaning" (str) and "threshold" (float).
     """
     _check_regime(regime)
     p = params
@@ -405,6 +492,18 @@ def summary(params: Params, regime: str, *, source: str = "paper") -> dict:
     rates (lists of N floats), balance, conditions.
 
     Non-finite numbers (a regime whose solution does not exist) become None.
+
+    Parameters
+    ----------
+    params : Params
+    regime : {"1a", "1b", "2"}
+    source : {"paper", "derived", "consistent", "second-order"}
+
+    Returns
+    -------
+    dict
+        Keys regime, source, params, reason, quantities, w_Omega, w_Gamma, w_F, balance (their sum),
+        conditions (:func:`conditions`), status and notes.
     """
     sol = solve(params, regime, source=source)
     return finite_tree({

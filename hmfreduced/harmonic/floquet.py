@@ -8,7 +8,7 @@ the solution's 2H + 1 harmonics, obeys the quadratic eigenproblem (Hill's method
 
 (:func:`hmfreduced.harmonic.balance.operators`). Its 2 n (2H + 1) eigenvalues (n variables) come in families
 lambda + i h Omega; the *physical* Floquet exponents are one member of each family, the one whose eigenvector is
-centred on the lowest harmonics (the centroid of |p_h|^2 over the complex harmonics h = -H..H nearest 0); the
+centred on the lowest harmonics (the centroid of ``|p_h|^2`` over the complex harmonics h = -H..H nearest 0); the
 multipliers are mu = exp(lambda T), T = 2 pi / Omega. At the fixed point of 1a the coefficients are constant and the
 exponents are the eigenvalues of the constant Jacobian (Hill's method with no harmonic is then exact).
 
@@ -114,7 +114,13 @@ class Stability:
 
     @property
     def deciding_error(self) -> float:
-        """Error bar of the deciding multiplier's modulus (|mu| T times its exponent's bar)."""
+        """Error bar of the deciding multiplier's modulus (``|mu|`` T times its exponent's bar).
+
+        Returns
+        -------
+        float
+            ``|mu| T err``, for the multiplier mu nearest to ``deciding`` and its exponent's error ``err``.
+        """
         i = int(np.argmin(np.abs(self.multipliers - self.deciding)))
         return float(abs(self.multipliers[i]) * self.period * self.errors[i])
 
