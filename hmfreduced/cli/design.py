@@ -47,6 +47,13 @@ NAME = "design"
 
 
 def add_parser(sub) -> None:
+    """Add the ``design`` subcommand.
+
+    Parameters
+    ----------
+    sub : argparse subparsers
+        From ``ArgumentParser.add_subparsers``.
+    """
     p = sub.add_parser(NAME, help="optimise the damping vector for an objective on the closed forms (issue 25), "
                        "optionally checked by the full model")
     add_param_options(p)
@@ -78,7 +85,23 @@ def add_parser(sub) -> None:
 
 
 def parse_set(text: str | None) -> tuple:
-    """``--set`` as oscillator numbers: "2,3,4", "2-10" or both ("2,5-7"); () when not given."""
+    """``--set`` as oscillator numbers: "2,3,4", "2-10" or both ("2,5-7"); () when not given.
+
+    Parameters
+    ----------
+    text : str or None
+        The option's text.
+
+    Returns
+    -------
+    tuple of int
+        The oscillator numbers in the order given (ranges expanded; checked further by the design).
+
+    Raises
+    ------
+    UsageError
+        On an empty item, a non-integer or an empty range.
+    """
     if text is None:
         return ()
     out = []
@@ -97,7 +120,25 @@ def parse_set(text: str | None) -> tuple:
 
 
 def parse_interval(flag: str, text: str | None):
-    """``lo:hi`` as two floats (checked further by the design), None when not given."""
+    """``lo:hi`` as two floats (checked further by the design), None when not given.
+
+    Parameters
+    ----------
+    flag : str
+        The option's name, for the error message.
+    text : str or None
+        The option's text.
+
+    Returns
+    -------
+    tuple of float or None
+        (lo, hi).
+
+    Raises
+    ------
+    UsageError
+        Unless the text is two numbers separated by one colon.
+    """
     if text is None:
         return None
     parts = text.split(":")
@@ -145,6 +186,19 @@ def _arguments(args):
 
 
 def run(args) -> int:
+    """Run ``hmfreduced design``: optimise, optionally verify, then print and write the record.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options.
+
+    Returns
+    -------
+    int
+        The exit status: 0, or 3 (``EXIT_SOLVER``) when the optimiser finds no feasible design (bad input raises
+        :class:`~hmfreduced.cli.common.UsageError`).
+    """
     params, regime, S, kw, opts = _arguments(args)
     try:
         d = design(params, regime, args.objective, S, **kw)

@@ -31,7 +31,18 @@ WIDTH, HEIGHT = 7.0, 3.0
 
 
 def design_title(d: dict) -> str:
-    """What the design optimises, in words: "max dissipate of S = {2, 3, 4}, regime 1b"."""
+    """What the design optimises, in words: "max dissipate of S = {2, 3, 4}, regime 1b".
+
+    Parameters
+    ----------
+    d : dict
+        A design record (``Design.to_dict()``): its 'sense', 'objective', 'S', 'regime' and 'source'.
+
+    Returns
+    -------
+    str
+        The sense and objective, the set S (its first six members), the regime and the source.
+    """
     S = d["S"]
     what = f"{d['sense']} {d['objective']}"
     if S:

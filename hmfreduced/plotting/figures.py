@@ -343,7 +343,30 @@ def save(fig, outdir, stem: str, data: dict, tables: dict | None = None, *, quic
          inputs: str | None = None) -> list[Path]:
     """Write ``stem``.png/.pdf, the data as ``stem``.json (with "quick": whether it is quick-mode
     output, and "inputs": a digest of what it was drawn from) and each table as ``name``.csv, every
-    file atomically."""
+    file atomically.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    outdir : path
+        The folder written to.
+    stem : str
+        The figure's file name without suffix.
+    data : dict
+        The figure's data (made JSON-ready with non-finite numbers as None).
+    tables : dict, optional
+        Table name -> columns (name -> array), each written as a CSV file.
+    quick : bool
+        Recorded in the JSON: quick-mode output.
+    inputs : str, optional
+        Recorded in the JSON: the digest of the figure's inputs.
+
+    Returns
+    -------
+    list of Path
+        The PNG, PDF, JSON and CSV files written.
+    """
     outdir = Path(outdir)
     paths = []
     paths += style.save_both(fig, outdir / stem)
@@ -381,7 +404,18 @@ FIGURES = {"fig1": _draw_fig1, "fig2": _draw_fig2, "fig3": _draw_normalised("fig
 
 
 def outputs(stem: str) -> list[str]:
-    """Names of the files :func:`draw` writes for ``stem``."""
+    """Names of the files :func:`draw` writes for ``stem``.
+
+    Parameters
+    ----------
+    stem : str
+        The figure, "fig1" .. "fig4".
+
+    Returns
+    -------
+    list of str
+        The file names (PNG, PDF, JSON and the CSV tables).
+    """
     tables = {"fig2": ["fig2"], "fig3": [f"fig3_{c}" for c in "ABC"], "fig4": [f"fig4_{c}" for c in "ABC"]}
     return [f"{stem}.{ext}" for ext in ("png", "pdf", "json")] + [f"{t}.csv" for t in tables.get(stem, [])]
 
@@ -389,7 +423,24 @@ def outputs(stem: str) -> list[str]:
 def draw(stem: str, panels: dict, outdir, *, inputs: str | None = None) -> list[Path]:
     """Draw figure ``stem`` ("fig1" .. "fig4") from ``panels`` (:func:`hmfreduced.pipeline.panels` data)
     into ``outdir``; returns the files written (PNG, PDF, JSON and CSV tables). ``inputs`` is recorded
-    in the JSON (the pipeline's digest of the data and code, to skip redrawing a current figure)."""
+    in the JSON (the pipeline's digest of the data and code, to skip redrawing a current figure).
+
+    Parameters
+    ----------
+    stem : str
+        The figure, a key of :data:`FIGURES` (else ValueError).
+    panels : dict
+        Panel name -> data, holding at least the panels of ``NEEDS[stem]``.
+    outdir : path
+        The folder written to.
+    inputs : str, optional
+        The digest recorded in the JSON.
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
     if stem not in FIGURES:
         raise ValueError(f"unknown figure {stem!r}; known: {', '.join(FIGURES)}")
     quick = any(panels[n].get("quick") for n in NEEDS[stem])

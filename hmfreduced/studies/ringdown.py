@@ -143,16 +143,32 @@ class RingDown:
 
     @property
     def ledger_residual(self) -> np.ndarray:
-        """E(tau) - E(t0) - (sum_n W_n^Gamma + W_1^F): zero up to the integration error."""
+        """E(tau) - E(t0) - (sum_n W_n^Gamma + W_1^F): zero up to the integration error.
+
+        Returns
+        -------
+        ndarray, shape (n_t,)
+        """
         return self.E - self.E[0] - (self.W["Gamma"].sum(axis=1) + self.W["F"][:, 0])
 
     @property
     def dissipated(self) -> dict:
-        """Energy dissipated by friction since t0: 'osc1', 'Omega' (summed over n >= 2), shape (n_t,)."""
+        """Energy dissipated by friction since t0: 'osc1', 'Omega' (summed over n >= 2), shape (n_t,).
+
+        Returns
+        -------
+        dict of str -> ndarray, shape (n_t,)
+            -W_1^Gamma and -sum_{n>=2} W_n^Gamma.
+        """
         return {"osc1": -self.W["Gamma"][:, 0], "Omega": -self.W["Gamma"][:, 1:].sum(axis=1)}
 
     def at_switch(self) -> int:
-        """Index of the first sample at or after tau_off."""
+        """Index of the first sample at or after tau_off.
+
+        Returns
+        -------
+        int
+        """
         return int(np.searchsorted(self.t, self.tau_off))
 
     def _headline(self) -> str:
@@ -364,7 +380,18 @@ def _slowest_rate(params: Params) -> float:
 
 # --------------------------------------------------------------------------------- analysis
 def default_rate_window(params: Params) -> float:
-    """RATE_WINDOW_PERIODS periods of the slowest local oscillation (force, relative mode, deviations)."""
+    """RATE_WINDOW_PERIODS periods of the slowest local oscillation (force, relative mode, deviations).
+
+    Parameters
+    ----------
+    params : Params
+        The model; the relative mode counts when it is underdamped, a deviation when Kbar > gamma_n^2/4.
+
+    Returns
+    -------
+    float
+        The window length L of :func:`tapered_rates`, in units of tau.
+    """
     N, Kb, k, g1, gm = _two_body(params)
     periods = [TWO_PI]
     w_rel = g.relative_frequency(N, Kb, k, g1, gm) if g.K_rel(Kb, k) > g.gamma_phi(N, g1, gm) ** 2 / 4 else 0.0
@@ -383,8 +410,21 @@ def tapered_rates(rd: RingDown, window: float | None = None, step: float | None 
     <P>_g(c) = -int g'(s - c) W(s) ds / int g(s - c) ds over [c - L/2, c + L/2], with the bump g of
     :mod:`hmfreduced.averaging` and the sampled cumulative works W (module docstring).
 
-    Returns a dict: 'tau' (window centres, shape (n_c,)), 'window' (L), and for X in Omega, Gamma, F:
-    'w_X' (n_c, N), 'w_X_osc1' and 'w_X_Omega' (group sums, (n_c,)).
+    Parameters
+    ----------
+    rd : RingDown
+        The run (its cumulative works ``W``).
+    window : float, optional
+        The window length L (default :func:`default_rate_window`); it must hold at least 16 samples and fit in
+        the run (else ValueError).
+    step : float, optional
+        The spacing of the window centres (default L/8, rounded to whole samples).
+
+    Returns
+    -------
+    dict
+        'tau' (window centres, shape (n_c,)), 'window' (L, rounded to whole samples), and for X in Omega,
+        Gamma, F: 'w_X' (n_c, N), 'w_X_osc1' and 'w_X_Omega' (group sums, (n_c,)).
     """
     L = default_rate_window(rd.params) if window is None else float(window)
     t = rd.t
@@ -428,8 +468,20 @@ def _turning_points(t, x):
 def libration(rd: RingDown, after: float | None = None) -> dict:
     """Amplitude and frequency of the relative phase phi from its turning points (module docstring).
 
-    Returns 'tau' (mid-times of consecutive opposite extrema), 'a' (half their distance), 'omega'
-    (pi over their separation) and 'backbone' (the closed form omega(a) at the measured a).
+    Parameters
+    ----------
+    rd : RingDown
+        The run (its relative phase ``phi``).
+    after : float, optional
+        Only samples at or after this time are used (default tau_off + ramp).
+
+    Returns
+    -------
+    dict of str -> ndarray
+        'tau' (mid-times of consecutive opposite extrema), 'a' (their geometric-mean magnitude, the envelope
+        at the mid-time), 'omega' (pi over their separation), 'backbone' (the closed form omega(a) at the
+        measured a) and 'backbone_damped' (its damped version, NaN for an overdamped relative mode); all
+        empty when there are fewer than two turning points of librations.
     """
     t0 = rd.tau_off + rd.ramp if after is None else after
     sel = rd.t >= t0
@@ -462,7 +514,22 @@ def analytic_envelope(t, x, trim: float = 0.1) -> dict:
     x must oscillate about zero (subtract a slowly varying offset first). The record is zero-padded to
     twice its length (the FFT-based transform otherwise wraps the decayed end onto the start: 2.2%
     amplitude error at 10% from the ends of a ring-down record, 0.6% with the padding); the first and
-    last ``trim`` of the record are dropped. Returns 'tau', 'amplitude', 'frequency'.
+    last ``trim`` of the record are dropped.
+
+    Parameters
+    ----------
+    t : ndarray, shape (n,)
+        Sample times.
+    x : array_like, shape (n,)
+        The signal.
+    trim : float
+        The fraction of the record dropped at each end.
+
+    Returns
+    -------
+    dict of str -> ndarray
+        'tau' (the kept times), 'amplitude' (``|z|`` of the analytic signal z) and 'frequency' (the
+        derivative of its unwrapped phase).
     """
     from scipy.signal import hilbert
 
@@ -479,6 +546,16 @@ def capture_time(rd: RingDown) -> float:
     """Last time the relative energy phi'^2/2 + K(1 - cos phi) is at or above the separatrix value 2K.
 
     NaN if it never was after tau_off (a libration from the start).
+
+    Parameters
+    ----------
+    rd : RingDown
+        The run (samples from tau_off + ramp on).
+
+    Returns
+    -------
+    float
+        The time (linearly interpolated between samples) on the run's time axis; NaN as above.
     """
     N, Kb, k, g1, gm = _two_body(rd.params)
     Kr = g.K_rel(Kb, k)
@@ -510,12 +587,26 @@ def _linear_integrals(N, Kb, k, g1, gm, Xd0, phi0, phid0):
 def closed_forms(params: Params, Xd0: float, phi0: float, phid0: float, E_dev=0.0) -> dict:
     """The ring-down's closed forms for a switch-off state (X', phi, phi') of the two-body problem.
 
-    E_dev is the energy in the Omega-set's deviations at the switch-off (dissipated in the Omega-set), a
-    float or per oscillator (shape (N-1,)).
-    Returns a dict with 'rotating' (bool), 'E_R', 'E_phi', 'L1' (energy dissipated in oscillator 1),
-    'L_Omega', 'share1' (L1 over the total), 'rigid_rate' (O(d^2)), 'roots' (linear two-body roots),
-    'tau_c' (capture time after the switch-off, NaN for a libration), 'a0' (libration amplitude at the
-    start of the libration), 'tau_lib' (when the libration starts), 'J_lib0'.
+    Parameters
+    ----------
+    params : Params
+        The model (N, Kbar, k, gamma_1, <gamma>).
+    Xd0 : float
+        The centre of mass's velocity X' at the switch-off.
+    phi0, phid0 : float
+        The relative phase phi (wrapped to (-pi, pi]) and its rate.
+    E_dev : float or ndarray, shape (N-1,)
+        The energy in the Omega-set's deviations at the switch-off (dissipated in the Omega-set), in total or
+        per oscillator.
+
+    Returns
+    -------
+    dict
+        'rotating' (bool), 'E_R', 'E_phi', 'E_dev', 'E_dev_n', 'E0' (their total), 'L1' (energy dissipated in
+        oscillator 1), 'L_Omega', 'share1' (L1 over the total), 'rigid_rate' (O(d^2)), 'roots' (linear
+        two-body roots), 'tau_c' (capture time after the switch-off, NaN for a libration), 'J0' (the rotation's
+        action, NaN for a libration), 'a0' (libration amplitude at the start of the libration), 'tau_lib' (when
+        the libration starts), 'J_lib0' (its action then).
     """
     N, Kb, k, g1, gm = _two_body(params)
     Kr = g.K_rel(Kb, k)
@@ -562,7 +653,23 @@ def closed_forms(params: Params, Xd0: float, phi0: float, phid0: float, E_dev=0.
 
 
 def amplitude_closed(params: Params, cf: dict, tau) -> np.ndarray:
-    """Slow-flow libration amplitude at times tau after the switch-off: J(a) = J_lib0 exp(-gamma_phi (tau - tau_lib))."""
+    """Slow-flow libration amplitude at times tau after the switch-off: J(a) = J_lib0 exp(-gamma_phi (tau - tau_lib)).
+
+    Parameters
+    ----------
+    params : Params
+        The model.
+    cf : dict
+        The closed forms of :func:`closed_forms` ('tau_lib', 'J_lib0').
+    tau : float or array_like
+        Times after the switch-off.
+
+    Returns
+    -------
+    ndarray
+        The amplitude a at each time (at least 1-d), NaN before the libration starts or without one; capped just
+        below pi.
+    """
     from scipy.optimize import brentq
 
     N, Kb, k, g1, gm = _two_body(params)
@@ -633,6 +740,12 @@ class RingdownComparison(Comparison):
               "form (full state) vs full (relative; rows marked 'abs' are absolute)")
 
     def header(self) -> list:
+        """The lines above the table: the case, the switch-off and both models' stationary regimes.
+
+        Returns
+        -------
+        list of str
+        """
         return [f"{self.name}: ring-down from regime {self.regime} -- {self.params!r}",
                 f"  force off at tau={self.tau_off:.6g} (ramp {self.ramp:g}); stationary regime: full "
                 f"{self.classification['full']}, reduced {self.classification['reduced']}"]
@@ -661,6 +774,13 @@ class RingdownComparison(Comparison):
         return ds
 
     def extra(self) -> dict:
+        """Fields of the JSON besides the common ones: the switch-off, the closed forms and each run's ledger.
+
+        Returns
+        -------
+        dict
+            'tau_off', 'ramp', 'closed', and 'ledger' (per model: the largest ``|ledger_residual|`` and E(t0)).
+        """
         return {"tau_off": self.tau_off, "ramp": self.ramp, "closed": self.closed,
                 "ledger": {m: {"max_abs_residual": float(np.max(np.abs(r.ledger_residual))), "E0": float(r.E[0])}
                            for m, r in self.runs.items()}}
@@ -850,7 +970,18 @@ MAX_POINTS = 800  # samples per curve written to the figure data (decimated)
 
 
 def figure_cases(quick: bool = False) -> list:
-    """The ring-down figure's cases: (regime, Case) from each regime's stationary state, and a capture case."""
+    """The ring-down figure's cases: (regime, Case) from each regime's stationary state, and a capture case.
+
+    Parameters
+    ----------
+    quick : bool
+        Use N = 20 in every case (a quick build).
+
+    Returns
+    -------
+    list of tuple
+        (regime, :class:`~hmfreduced.cases.Case`) for regimes 1a, 1b, 2 and the capture case (regime 1b).
+    """
     out = []
     for reg in ("1a", "1b", "2"):
         c = regime_case(reg)
@@ -895,7 +1026,22 @@ def _dev_energy(params: Params, cf: dict, t: np.ndarray) -> np.ndarray:
 
 
 def figure_data(regime: str, case) -> dict:
-    """Every number the ring-down figure draws for one case (full, reduced, closed forms), JSON-ready."""
+    """Every number the ring-down figure draws for one case (full, reduced, closed forms), JSON-ready.
+
+    Parameters
+    ----------
+    regime : {"1a", "1b", "2"}
+        The stationary regime the ring-down starts from.
+    case : Case
+        The case (its parameters, name and caption).
+
+    Returns
+    -------
+    dict
+        'name', 'regime', 'caption', 'table', 'comparison', per model ('full', 'reduced') the decimated
+        energies, the libration and the capture time, and 'closed': the closed forms' energy, amplitude and
+        backbone from the full model's switch-off state.
+    """
     params = case.params()
     c = ringdown(params, regime, name=case.name)
     out = {"name": case.name, "regime": regime, "caption": case.caption, "table": c.table(), "comparison": c.to_dict()}

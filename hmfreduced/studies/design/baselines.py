@@ -69,7 +69,22 @@ def _fit_sigma(p: Problem, X: np.ndarray, span: float) -> np.ndarray:
 
 def draws(p: Problem, rng: np.random.Generator, n: int) -> np.ndarray:
     """``n`` random optimiser vectors of the box meeting the linear equality and sigma_gamma (draws that cannot
-    meet sigma_gamma are dropped), shape (<= n, p.n_var), on the full layout."""
+    meet sigma_gamma are dropped), shape (<= n, p.n_var), on the full layout.
+
+    Parameters
+    ----------
+    p : Problem
+        The problem on the full layout.
+    rng : numpy.random.Generator
+        The source of the draws.
+    n : int
+        The number of draws.
+
+    Returns
+    -------
+    ndarray, shape (<= n, p.n_var)
+        The optimiser vectors.
+    """
     lo, hi = bounds(p)
     X = lo + (hi - lo) * rng.random((n, p.n_var))
     span = float(np.max(hi - lo))
@@ -80,7 +95,21 @@ def draws(p: Problem, rng: np.random.Generator, n: int) -> np.ndarray:
 
 
 def ranked_draws(p: Problem, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(indices of the feasible draws, best first; their objective values), all draws evaluated at once."""
+    """(indices of the feasible draws, best first; their objective values), all draws evaluated at once.
+
+    Parameters
+    ----------
+    p : Problem
+    X : ndarray, shape (n, p.n_var)
+        Optimiser vectors (:func:`draws`).
+
+    Returns
+    -------
+    indices : ndarray of int
+        Rows of ``X`` whose conditions hold and whose objective is finite, best first.
+    values : ndarray
+        Their objective values.
+    """
     if X.shape[0] == 0:
         return np.zeros(0, dtype=int), np.zeros(0)
     G = p.gamma(X)
@@ -134,7 +163,18 @@ def _polish(p: Problem, f, z0, bounds, one: bool):
 
 def uniform_baseline(p: Problem):
     """The best design with a uniform Omega-set (gamma_1 fixed or free), on the full layout: (its point, its
-    objective), or (None, the reason there is none)."""
+    objective), or (None, the reason there is none).
+
+    Parameters
+    ----------
+    p : Problem
+        The problem on the full layout.
+
+    Returns
+    -------
+    tuple
+        (point, ndarray of shape (2N - 1,); objective, float), or (None, str).
+    """
     if p.sigma is not None and p.sigma > 0:
         return None, "a fixed sigma_gamma > 0 excludes a uniform damping"
     fixed, fam, rng_s = _uniform_family(p)

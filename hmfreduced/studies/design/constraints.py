@@ -19,6 +19,17 @@ __all__ = ["bounds", "linear_eq", "equalities", "condition_rows", "row_counts", 
 
 
 def bounds(p: Problem) -> tuple[np.ndarray, np.ndarray]:
+    """The box of the optimiser's variables: the damping bounds, and on a relaxed layout 0 <= c_j <= group size.
+
+    Parameters
+    ----------
+    p : Problem
+
+    Returns
+    -------
+    lo, hi : ndarray, shape (p.n_var,)
+        Lower and upper bounds of the optimiser's vector x.
+    """
     lo, hi = np.full(1 + 2 * p.J, p.lo), np.full(1 + 2 * p.J, p.hi)
     lo[0], hi[0] = p.g1_lo, p.g1_hi
     lo[1 + p.J:], hi[1 + p.J:] = 0.0, _group_sizes(p)
@@ -31,7 +42,18 @@ def _group_sizes(p: Problem) -> np.ndarray:
 
 
 def linear_eq(p: Problem):
-    """(a, b) of the one linear equality a . x = b (fixed mean or sum) of a layout with fixed weights, or None."""
+    """(a, b) of the one linear equality a . x = b (fixed mean or sum) of a layout with fixed weights, or None.
+
+    Parameters
+    ----------
+    p : Problem
+        A problem on a layout with fixed weights (a relaxed one raises ValueError).
+
+    Returns
+    -------
+    tuple of (ndarray, float) or None
+        The coefficients over x, shape (p.n_var,), and the right-hand side; None without a fixed mean or sum.
+    """
     if p.layout.relaxed:
         raise ValueError("a relaxed layout's mean is bilinear in its values and weights (see equalities)")
     if p.mean is None and p.total is None:
@@ -45,7 +67,21 @@ def linear_eq(p: Problem):
 
 def equalities(p: Problem, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The equality constraints at the point z, each scaled to O(1), and their Jacobian over z: the fixed mean or
-    sum, a fixed sigma_gamma, and on a relaxed layout the weights of each group summing to its size."""
+    sum, a fixed sigma_gamma, and on a relaxed layout the weights of each group summing to its size.
+
+    Parameters
+    ----------
+    p : Problem
+    z : ndarray, shape (1 + 2J,)
+        The point.
+
+    Returns
+    -------
+    values : ndarray, shape (rows,)
+        The residuals (zero when the equalities hold).
+    jac : ndarray, shape (rows, 1 + 2J)
+        Their Jacobian over z.
+    """
     st = p.forms.stats(z[0], z[1:1 + p.J], z[1 + p.J:])
     span = p.hi - p.lo
     rows = []
@@ -68,7 +104,23 @@ def equalities(p: Problem, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def condition_rows(p: Problem, z: np.ndarray, *, jac: bool = True, working: bool = False):
     """Values (rows on the last axis) and, when ``jac``, the Jacobian over z, shape (rows, 1 + 2J), of the
-    imposed conditions; ``working``: only the rows of the optimiser's working set."""
+    imposed conditions; ``working``: only the rows of the optimiser's working set.
+
+    Parameters
+    ----------
+    p : Problem
+    z : ndarray, shape (1 + 2J,) or (B, 1 + 2J)
+        The point, or a batch of them (then without ``jac``).
+    jac : bool
+        Also return the Jacobian.
+    working : bool
+        Only the rows of ``p.working`` (when it is set).
+
+    Returns
+    -------
+    ndarray or tuple of ndarray
+        The rows' values (>= 0 where a condition holds), and with ``jac`` their Jacobian.
+    """
     J = p.J
     st = p.forms.stats(z[..., 0], z[..., 1:1 + J], z[..., 1 + J:])
     vals, jacs, pos = [], [], 0
@@ -88,18 +140,52 @@ def condition_rows(p: Problem, z: np.ndarray, *, jac: bool = True, working: bool
 
 
 def row_counts(p: Problem) -> dict:
-    """Rows of each imposed condition on this layout."""
+    """Rows of each imposed condition on this layout.
+
+    Parameters
+    ----------
+    p : Problem
+
+    Returns
+    -------
+    dict
+        Condition name -> its number of rows.
+    """
     return {nm: {"max|eps_n|": p.J * (2 if p.regime == "1a" else 1), "eta_mean": 2, "|Theta0|": 2}.get(nm, 1)
             for nm in p.imposed}
 
 
 def conditions_ok(p: Problem, z: np.ndarray):
-    """Whether the conditions hold (a batch gives a boolean array)."""
+    """Whether the conditions hold (a batch gives a boolean array).
+
+    Parameters
+    ----------
+    p : Problem
+    z : ndarray, shape (1 + 2J,) or (B, 1 + 2J)
+        A point or a batch of them.
+
+    Returns
+    -------
+    bool or ndarray of bool, shape (B,)
+        Every row >= -FEASIBILITY.
+    """
     return np.all(condition_rows(p, z, jac=False) >= -FEASIBILITY, axis=-1)
 
 
 def violation(p: Problem, x: np.ndarray) -> float:
-    """The largest relative constraint violation of the optimiser's ``x`` (0 when feasible)."""
+    """The largest relative constraint violation of the optimiser's ``x`` (0 when feasible).
+
+    Parameters
+    ----------
+    p : Problem
+    x : ndarray, shape (p.n_var,)
+        The optimiser's vector.
+
+    Returns
+    -------
+    float
+        The largest of the scaled bound violations, equality residuals and condition violations.
+    """
     lo, hi = bounds(p)
     scale = np.maximum(hi - lo, p.hi - p.lo)
     v = max(0.0, float(np.max((lo - x) / scale)), float(np.max((x - hi) / scale)))

@@ -81,7 +81,12 @@ class Design:
 
     @property
     def gamma(self) -> np.ndarray:
-        """The designed damping vector, shape (N,) (index 0 = oscillator 1)."""
+        """The designed damping vector, shape (N,) (index 0 = oscillator 1).
+
+        Returns
+        -------
+        ndarray, shape (N,)
+        """
         return self.params.gamma
 
     def gain(self, baseline: str) -> float | None:
@@ -101,7 +106,14 @@ class Design:
         return self.predicted / b["predicted"]
 
     def to_dict(self) -> dict:
-        """JSON-ready (lists; None for non-finite numbers). ``gamma`` is what ``--gamma-file`` reads back."""
+        """JSON-ready (lists; None for non-finite numbers). ``gamma`` is what ``--gamma-file`` reads back.
+
+        Returns
+        -------
+        dict
+            The design's damping, statement, prediction, rates, baselines and gains, conditions, optimiser report
+            (without its log), curves and notes.
+        """
         return finite_tree({
             "gamma": self.gamma, "regime": self.regime, "source": self.source, "objective": self.objective,
             "sense": self.sense, "S": list(self.S), "constraints": self.constraints, "predicted": self.predicted,

@@ -75,17 +75,35 @@ class Stats:
 
     @property
     def J(self) -> int:
+        """The number of the profile's values.
+
+        Returns
+        -------
+        int
+        """
         return self.g.shape[-1]
 
     def _num(self, v, grad_g1, grad_rest) -> Num:
         return Num(v, None if self.batched else np.concatenate([[grad_g1], grad_rest]))
 
     def mean_num(self) -> Num:
-        """<gamma> with its gradient."""
+        """<gamma> with its gradient.
+
+        Returns
+        -------
+        Num
+            The weighted mean sum_j w_j g_j / (N - 1), with its gradient over the point (None when batched).
+        """
         return self._num(self.mean, 0.0, None if self.batched else self.grads[0])
 
     def var_num(self) -> Num:
-        """The variance sigma_gamma^2 over the Omega-set, sum_j w_j (g_j - <gamma>)^2 / (N - 1), with its gradient."""
+        """The variance sigma_gamma^2 over the Omega-set, sum_j w_j (g_j - <gamma>)^2 / (N - 1), with its gradient.
+
+        Returns
+        -------
+        Num
+            The variance, with its gradient over the point (None when batched).
+        """
         dev = self.g - np.expand_dims(self.mean, -1)
         var = (self.w * dev**2).sum(axis=-1) / self.m
         if self.batched:
@@ -96,7 +114,13 @@ class Stats:
         return self._num(var, 0.0, np.concatenate([dg, dw]))
 
     def Gamma_num(self) -> Num:
-        """Gamma = gamma_1 + sum_j w_j g_j, with its gradient."""
+        """Gamma = gamma_1 + sum_j w_j g_j, with its gradient.
+
+        Returns
+        -------
+        Num
+            The sum of the dampings, with its gradient over the point (None when batched).
+        """
         G = self.gamma1 + (self.w * self.g).sum(axis=-1)
         return self._num(G, 1.0, None if self.batched else np.concatenate([self.w, self.g]))
 
@@ -113,7 +137,18 @@ class Vec:
     grads: np.ndarray | None
 
     def vjp(self, c: np.ndarray) -> np.ndarray:
-        """c^T J, shape (1 + 2J,) (gamma_1, the values, the weights)."""
+        """c^T J, shape (1 + 2J,) (gamma_1, the values, the weights).
+
+        Parameters
+        ----------
+        c : ndarray, shape (J,)
+            The coefficients of the values' f_j.
+
+        Returns
+        -------
+        ndarray, shape (1 + 2J,)
+            The gradient of sum_j c_j f_j over the point.
+        """
         J = c.size
         out = np.empty(1 + 2 * J)
         out[0] = c @ self.d_g1
@@ -122,7 +157,18 @@ class Vec:
         return out
 
     def jac(self, rows=None) -> np.ndarray:
-        """J, shape (J, 1 + 2J), or its ``rows`` (a boolean mask over the values)."""
+        """J, shape (J, 1 + 2J), or its ``rows`` (a boolean mask over the values).
+
+        Parameters
+        ----------
+        rows : ndarray of bool, shape (J,), optional
+            The values whose rows are formed (default: all).
+
+        Returns
+        -------
+        ndarray, shape (rows, 1 + 2J)
+            The Jacobian df_j/dz of the selected values.
+        """
         idx = np.arange(self.v.size) if rows is None else np.flatnonzero(rows)
         out = np.empty((idx.size, 1 + 2 * self.v.size))
         out[:, 0] = self.d_g1[idx]
@@ -151,6 +197,18 @@ class Num:
         return self._combine(o, self.v / o.v, lambda: (self.grad * o.v - self.v * o.grad) / o.v**2)
 
     def scaled(self, c: float) -> Num:
+        """The number times a constant.
+
+        Parameters
+        ----------
+        c : float
+            The factor.
+
+        Returns
+        -------
+        Num
+            c v with gradient c grad (None if this gradient is None).
+        """
         return Num(c * self.v, None if self.grad is None else c * self.grad)
 
 
@@ -194,6 +252,19 @@ class Forms:
         self.amp_fns = {n: _bind(f"second_order_{regime}_{n}") for n in amps + ("eps_amp2", "eps_mean")}
 
     def stats(self, gamma1, g, w) -> Stats:
+        """The profile of values ``g`` with weights ``w`` and the means its rates depend on.
+
+        Parameters
+        ----------
+        gamma1 : float or ndarray, shape (...)
+            Oscillator 1's damping.
+        g, w : ndarray, shape (..., J)
+            The profile's values and weights.
+
+        Returns
+        -------
+        Stats
+        """
         return Stats(gamma1, g, w, self.a2, self.N - 1)
 
     def _call(self, fa, st: Stats, gamma_n=None):
@@ -205,13 +276,41 @@ class Forms:
             return fn(**{a: vals[a] for a in args})
 
     def vec(self, fa, st: Stats, gamma_n=None) -> Vec:
-        """A per-value form at the profile's values (or at ``gamma_n``, for one oscillator's curve)."""
+        """A per-value form at the profile's values (or at ``gamma_n``, for one oscillator's curve).
+
+        Parameters
+        ----------
+        fa : tuple
+            A generated function and the names of its arguments (an entry of ``rate_fns``).
+        st : Stats
+            The profile.
+        gamma_n : ndarray, optional
+            Dampings at which to evaluate the form instead of the profile's values.
+
+        Returns
+        -------
+        Vec
+            The values and the factored Jacobian.
+        """
         shape = np.broadcast_shapes(np.shape(st.g if gamma_n is None else gamma_n), np.shape(st.mean) + (1,))
         out = [np.broadcast_to(np.asarray(x, dtype=float), shape) for x in self._call(fa, st, gamma_n)]
         return Vec(out[0], out[1], out[2], np.stack(out[3:]), st.grads)
 
     def num(self, fa, st: Stats) -> Num:
-        """A form of oscillator 1 or an amplitude (no gamma_n), with its gradient for one profile."""
+        """A form of oscillator 1 or an amplitude (no gamma_n), with its gradient for one profile.
+
+        Parameters
+        ----------
+        fa : tuple
+            A generated function and the names of its arguments (an entry of ``rate_fns`` or ``amp_fns``).
+        st : Stats
+            The profile.
+
+        Returns
+        -------
+        Num
+            The value (an array for a batched profile, then without gradient) and its gradient over the point.
+        """
         out = self._call(fa, st)
         if st.batched:
             v = np.asarray(out[0], dtype=float)
@@ -220,7 +319,21 @@ class Forms:
         return Num(out[0], np.concatenate([[out[2]], st.grads.T @ np.array(out[3:])]))
 
     def rates(self, st: Stats) -> dict:
-        """The rates of :data:`RATE_NAMES`: the Omega-set's as :class:`Vec`, oscillator 1's as :class:`Num`."""
+        """The rates of :data:`RATE_NAMES`: the Omega-set's as :class:`Vec`, oscillator 1's as :class:`Num`.
+
+        Eqs. (37)/(38) (w1b1)/(w1b) in 1b and (39)/(40) (w21)/(w2) in 2 (``source="paper"``), or their
+        second-order reduction.
+
+        Parameters
+        ----------
+        st : Stats
+            The profile.
+
+        Returns
+        -------
+        dict
+            ``RATE_NAMES`` -> Vec (``wn_*``) or Num (``w1_*``).
+        """
         r = {n: self.vec(self.rate_fns[n], st) for n in ("wn_Omega", "wn_Gamma", "wn_F")}
         r["w1_Gamma"] = self.num(self.rate_fns["w1_Gamma"], st)
         if self.source == "paper":
@@ -232,7 +345,20 @@ class Forms:
         return r
 
     def curves(self, st: Stats, grid: np.ndarray) -> dict:
-        """w_n^X(gamma) of one oscillator of damping ``grid`` in the Omega-set of ``st`` (the figure's lines)."""
+        """w_n^X(gamma) of one oscillator of damping ``grid`` in the Omega-set of ``st`` (the figure's lines).
+
+        Parameters
+        ----------
+        st : Stats
+            The profile (one, not batched) fixing the means.
+        grid : ndarray
+            The oscillator's dampings.
+
+        Returns
+        -------
+        dict
+            "Omega", "Gamma", "F" -> ndarray of the rate on ``grid``.
+        """
         return {k: self.vec(self.rate_fns[f"wn_{k}"], st, grid).v for k in ("Omega", "Gamma", "F")}
 
 
@@ -252,9 +378,34 @@ class Forms1a:
         self.a2 = 1.0  # the moments M_0, M_1 are not used in 1a
 
     def stats(self, gamma1, g, w) -> Stats:
+        """The profile of values ``g`` with weights ``w`` (only <gamma> and Gamma are used in 1a).
+
+        Parameters
+        ----------
+        gamma1 : float or ndarray, shape (...)
+            Oscillator 1's damping.
+        g, w : ndarray, shape (..., J)
+            The profile's values and weights.
+
+        Returns
+        -------
+        Stats
+        """
         return Stats(gamma1, g, w, self.a2, self.N - 1)
 
     def rates(self, st: Stats) -> dict:
+        """The rates of Eqs. (35)/(36) (w1a1)/(w1a), linear in the damping, with constant gradients.
+
+        Parameters
+        ----------
+        st : Stats
+            The profile.
+
+        Returns
+        -------
+        dict
+            ``RATE_NAMES`` -> Vec (``wn_*``) or Num (``w1_*``).
+        """
         c = 1.0 - 1.0 / self.N
         one = np.ones(st.g.shape[-1])
         mean_ = np.expand_dims(st.mean, -1)
@@ -269,10 +420,37 @@ class Forms1a:
                 "w1_Gamma": -g1, "w1_F": G}
 
     def curves(self, st: Stats, grid: np.ndarray) -> dict:
+        """w_n^X(gamma) of one oscillator of damping ``grid`` in the Omega-set of ``st``, Eq. (36) (w1a).
+
+        Parameters
+        ----------
+        st : Stats
+            The profile fixing <gamma>.
+        grid : ndarray
+            The oscillator's dampings.
+
+        Returns
+        -------
+        dict
+            "Omega", "Gamma", "F" -> ndarray of the rate on ``grid``.
+        """
         c = 1.0 - 1.0 / self.N
         return {"Omega": c * (grid - st.mean), "Gamma": -grid, "F": grid / self.N + c * st.mean}
 
 
 def forms(params: Params, regime: str, source: str):
-    """The forms of ``regime``: :class:`Forms1a` in 1a (always the paper's rates), else :class:`Forms`."""
+    """The forms of ``regime``: :class:`Forms1a` in 1a (always the paper's rates), else :class:`Forms`.
+
+    Parameters
+    ----------
+    params : Params
+        The model (N, K, F).
+    regime : {"1a", "1b", "2"}
+    source : {"second-order", "paper"}
+        The closed forms in 1b and 2 (ignored in 1a).
+
+    Returns
+    -------
+    Forms or Forms1a
+    """
     return Forms1a(params) if regime == "1a" else Forms(params, regime, source)

@@ -33,7 +33,17 @@ SUMMED = {"dissipate": "w_Gamma", "receive-F": "w_F", "receive-Omega": "w_Omega"
 
 
 def signs(in_S: np.ndarray) -> np.ndarray:
-    """The signs s_n of the pattern objective: -1 in S (donors), +1 elsewhere (receivers)."""
+    """The signs s_n of the pattern objective: -1 in S (donors), +1 elsewhere (receivers).
+
+    Parameters
+    ----------
+    in_S : ndarray of bool, shape (J,)
+        Which values are those of S.
+
+    Returns
+    -------
+    ndarray, shape (J,)
+    """
     return np.where(in_S, -1.0, 1.0)
 
 

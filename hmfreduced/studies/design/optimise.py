@@ -131,7 +131,28 @@ def local_solve(p: Problem, x0: np.ndarray, method: str, tag) -> tuple[np.ndarra
     """One local solve from the optimiser vector x0 on p's layout: (x, objective or None when infeasible, log).
 
     The condition rows near their threshold at x0 are carried (:data:`WORKING_SET`); rows the result violates
-    join them and the solve is repeated."""
+    join them and the solve is repeated.
+
+    Parameters
+    ----------
+    p : Problem
+        The problem on its layout (its working set is set here).
+    x0 : ndarray, shape (p.n_var,)
+        The start.
+    method : {"SLSQP", "trust-constr"}
+        The scipy method.
+    tag : object
+        A label of the solve in its log entry.
+
+    Returns
+    -------
+    x : ndarray, shape (p.n_var,)
+        The result, clipped to the bounds.
+    value : float or None
+        Its objective, None when it is infeasible.
+    log : dict
+        The start, the number of variables, scipy's success, message and iterations, the violation and the value.
+    """
     pattern = p.objective == "pattern"
     lo, hi = bounds(p)
     box = optimize.Bounds(np.append(lo, -np.inf), np.append(hi, np.inf)) if pattern else optimize.Bounds(lo, hi)
@@ -310,7 +331,25 @@ def _candidates(p: Problem, x: np.ndarray):
 
 
 def exchange(p: Problem, x: np.ndarray, val: float, method: str, log: list):
-    """Discrete local search over the counts of the levels (module docstring): (problem, x, value, solves)."""
+    """Discrete local search over the counts of the levels (module docstring): (problem, x, value, solves).
+
+    Parameters
+    ----------
+    p : Problem
+        The problem on a layout of levels with fixed weights.
+    x : ndarray
+        Its optimised vector.
+    val : float
+        Its objective value.
+    method : {"SLSQP", "trust-constr"}
+    log : list
+        Receives the log entry of every local solve.
+
+    Returns
+    -------
+    tuple
+        (the problem on the best layout found, its vector, its value, the number of local solves).
+    """
     n, improved = 0, True
     while improved and n < EXCHANGES:
         improved = False
@@ -351,7 +390,29 @@ def _from_start(p: Problem, x0: np.ndarray, method: str, tag, log: list):
 
 
 def optimise(p: Problem, starts: list, method: str) -> tuple[np.ndarray, dict]:
-    """Optimise from the full-layout vectors ``starts``: (the best full-layout vector, a report)."""
+    """Optimise from the full-layout vectors ``starts``: (the best full-layout vector, a report).
+
+    Parameters
+    ----------
+    p : Problem
+        The problem on the full layout.
+    starts : list of ndarray
+        Start vectors, each of shape (p.n_var,).
+    method : {"SLSQP", "trust-constr"}
+
+    Returns
+    -------
+    x : ndarray, shape (p.n_var,)
+        The best vector found.
+    info : dict
+        The method, starts, feasible starts, spread of their values, exchanges, levels, the final polish's gain
+        and the log of the local solves.
+
+    Raises
+    ------
+    DesignError
+        When no start reaches a feasible design.
+    """
     log, found = [], []
     for i, x0 in enumerate(starts):
         r = _from_start(p, x0, method, i, log)
@@ -401,7 +462,22 @@ def _linprog(p: Problem, c, A_ub, b_ub, extra: int = 0):
 
 
 def solve_1a(p: Problem) -> tuple[np.ndarray, dict]:
-    """Regime 1a as a linear program (exact): the objective and the conditions are affine in the damping."""
+    """Regime 1a as a linear program (exact): the objective and the conditions are affine in the damping.
+
+    The rates are those of Eqs. (35)/(36) (w1a1)/(w1a); a ratio objective is solved by Dinkelbach's iteration.
+
+    Parameters
+    ----------
+    p : Problem
+        A regime-1a problem on the full layout.
+
+    Returns
+    -------
+    x : ndarray, shape (p.n_var,)
+        The optimum.
+    info : dict
+        The method and the number of linear programs.
+    """
     n = p.n_var
     lo, hi = bounds(p)
     x_ref = 0.5 * (lo + hi)

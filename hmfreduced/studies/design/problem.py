@@ -61,19 +61,55 @@ class Layout:
 
     @property
     def J(self) -> int:
+        """The number of values (groups of oscillators).
+
+        Returns
+        -------
+        int
+        """
         return len(self.members)
 
     @property
     def counts(self) -> np.ndarray:
+        """How many oscillators share each value.
+
+        Returns
+        -------
+        ndarray of float, shape (J,)
+        """
         return np.array([len(m) for m in self.members], dtype=float)
 
     @classmethod
     def full(cls, in_S: np.ndarray) -> Layout:
-        """One value per oscillator."""
+        """One value per oscillator.
+
+        Parameters
+        ----------
+        in_S : ndarray of bool, shape (N - 1,)
+            Whether each Omega-set oscillator (index 0 = oscillator 2) is in S.
+
+        Returns
+        -------
+        Layout
+            A layout with fixed weights whose value j is oscillator j + 2's own.
+        """
         return cls(tuple(np.array([j]) for j in range(in_S.size)), np.asarray(in_S, dtype=bool))
 
     def expand(self, g: np.ndarray, m: int) -> np.ndarray:
-        """The Omega-set's dampings, shape (m,), from the values ``g``."""
+        """The Omega-set's dampings, shape (m,), from the values ``g``.
+
+        Parameters
+        ----------
+        g : ndarray, shape (J,)
+            The layout's values.
+        m : int
+            The size of the Omega-set, N - 1.
+
+        Returns
+        -------
+        ndarray, shape (m,)
+            Each oscillator's damping, that of its value (index 0 = oscillator 2).
+        """
         out = np.empty(m)
         for j, idx in enumerate(self.members):
             out[idx] = g[j]
@@ -104,13 +140,37 @@ class Statement:
 
     @property
     def N(self) -> int:
+        """The number of oscillators N, of ``params``.
+
+        Returns
+        -------
+        int
+        """
         return self.params.N
 
     @property
     def m(self) -> int:
+        """The size of the Omega-set, N - 1.
+
+        Returns
+        -------
+        int
+        """
         return self.params.N - 1
 
     def better(self, a: float, b: float) -> bool:
+        """Whether the objective value ``a`` is better than ``b`` in the problem's sense.
+
+        Parameters
+        ----------
+        a, b : float
+            Objective values.
+
+        Returns
+        -------
+        bool
+            ``a > b`` when the sense is "max", ``a < b`` when it is "min".
+        """
         return a > b if self.sense == "max" else a < b
 
 
@@ -126,25 +186,66 @@ class Problem(Statement):
     # ---- the layout and the variables
     @property
     def J(self) -> int:
+        """The number of values of the problem's layout.
+
+        Returns
+        -------
+        int
+        """
         return self.layout.J
 
     @property
     def variables(self) -> np.ndarray:
-        """Indices into the point z of the optimiser's variables."""
+        """Indices into the point z of the optimiser's variables.
+
+        Returns
+        -------
+        ndarray of int, shape (n_var,)
+            0 (gamma_1) when it is free, the values 1..J, and the weights J+1..2J on a relaxed layout.
+        """
         J = self.J
         idx = [0] if self.g1_free else []
         return np.array(idx + list(range(1, 1 + J)) + (list(range(1 + J, 1 + 2 * J)) if self.layout.relaxed else []))
 
     @property
     def n_var(self) -> int:
+        """The number of the optimiser's variables.
+
+        Returns
+        -------
+        int
+        """
         return self.variables.size
 
     def on(self, layout: Layout) -> Problem:
-        """The same problem on another layout (no working set yet)."""
+        """The same problem on another layout (no working set yet).
+
+        Parameters
+        ----------
+        layout : Layout
+            The new layout of the variables.
+
+        Returns
+        -------
+        Problem
+            A copy with ``layout`` and ``working=None`` (its own list of notes).
+        """
         return replace(self, layout=layout, working=None, notes=list(self.notes))
 
     def gamma(self, x: np.ndarray) -> np.ndarray:
-        """The point z (gamma_1, values, weights) of the optimiser's x (or of a batch of them, shape (B, n_var))."""
+        """The point z (gamma_1, values, weights) of the optimiser's x (or of a batch of them, shape (B, n_var)).
+
+        Parameters
+        ----------
+        x : ndarray, shape (n_var,) or (B, n_var)
+            The optimiser's vector(s).
+
+        Returns
+        -------
+        ndarray, shape (1 + 2J,) or (B, 1 + 2J)
+            The point(s); the entries not in x are gamma_1 of ``params`` (when fixed) and the layout's counts
+            (when the weights are fixed).
+        """
         x = np.asarray(x, dtype=float)
         z = np.broadcast_to(np.concatenate([[self.params.gamma1], np.zeros(self.J), self.layout.counts]),
                             x.shape[:-1] + (1 + 2 * self.J,)).copy()
@@ -152,27 +253,94 @@ class Problem(Statement):
         return z
 
     def x_of(self, z: np.ndarray) -> np.ndarray:
+        """The optimiser's vector of a point (the inverse of :meth:`gamma`).
+
+        Parameters
+        ----------
+        z : ndarray, shape (..., 1 + 2J)
+            A point (gamma_1, values, weights) or a batch of them.
+
+        Returns
+        -------
+        ndarray of float, shape (..., n_var)
+        """
         return np.array(z[..., self.variables], dtype=float)
 
     def xgrad(self, grad: np.ndarray) -> np.ndarray:
+        """The columns of a gradient or Jacobian over z that belong to the optimiser's variables.
+
+        Parameters
+        ----------
+        grad : ndarray, shape (..., 1 + 2J)
+            A gradient (or Jacobian, rows on the leading axes) with respect to the point z.
+
+        Returns
+        -------
+        ndarray, shape (..., n_var)
+        """
         return grad[..., self.variables]
 
     def point(self, gamma: np.ndarray) -> np.ndarray:
-        """The point of a damping vector, shape (N,), on the full layout."""
+        """The point of a damping vector, shape (N,), on the full layout.
+
+        Parameters
+        ----------
+        gamma : ndarray, shape (N,)
+            The damping vector (index 0 = oscillator 1).
+
+        Returns
+        -------
+        ndarray, shape (2N - 1,)
+            (gamma_1, gamma_2..gamma_N, weights 1).
+        """
         return np.concatenate([gamma, np.ones(self.m)])
 
     def expand(self, z: np.ndarray) -> np.ndarray:
-        """The damping vector, shape (N,), of a point of a layout with integer weights."""
+        """The damping vector, shape (N,), of a point of a layout with integer weights.
+
+        Parameters
+        ----------
+        z : ndarray, shape (1 + 2J,)
+            A point (gamma_1, values, weights); the weights are those of the layout's members.
+
+        Returns
+        -------
+        ndarray, shape (N,)
+            The damping vector (index 0 = oscillator 1).
+        """
         return np.concatenate([[z[0]], self.layout.expand(z[1:1 + self.J], self.m)])
 
     # ---- evaluation (a point, or a batch of them: shape (B, 1 + 2J), values only)
     def evaluate(self, z: np.ndarray):
+        """The profile of the point z and its closed-form rates.
+
+        Parameters
+        ----------
+        z : ndarray, shape (1 + 2J,) or (B, 1 + 2J)
+            A point (gamma_1, values, weights) or a batch of them (values only, no gradients).
+
+        Returns
+        -------
+        tuple of (Stats, dict)
+            The profile (:meth:`.forms.Forms.stats`) and its rates (:meth:`.forms.Forms.rates`).
+        """
         J = self.J
         st = self.forms.stats(z[..., 0], z[..., 1:1 + J], z[..., 1 + J:])
         return st, self.forms.rates(st)
 
     def value(self, z: np.ndarray):
-        """The objective (a batch gives an array)."""
+        """The objective (a batch gives an array).
+
+        Parameters
+        ----------
+        z : ndarray, shape (1 + 2J,) or (B, 1 + 2J)
+            A point or a batch of points.
+
+        Returns
+        -------
+        float or ndarray, shape (B,)
+            The objective; for "pattern", the smallest signed w_n^Omega, min_n s_n w_n^Omega.
+        """
         st, r = self.evaluate(z)
         if self.objective == "pattern":
             return np.min(signs(self.layout.in_S) * r["wn_Omega"].v, axis=-1)
@@ -180,7 +348,18 @@ class Problem(Statement):
         return num.v / den.v if den is not None else num.v
 
     def objective_num(self, z: np.ndarray):
-        """The scalar objective (not "pattern") with its gradient over z, for one point."""
+        """The scalar objective (not "pattern") with its gradient over z, for one point.
+
+        Parameters
+        ----------
+        z : ndarray, shape (1 + 2J,)
+            One point.
+
+        Returns
+        -------
+        Num
+            The objective's value and its gradient with respect to z.
+        """
         st, r = self.evaluate(z)
         num, den = parts(self.objective, self.layout.in_S, r, st)
         return num / den if den is not None else num
@@ -353,11 +532,37 @@ def build(params, regime, objective, S=None, *, sense="max", bounds=None, mean=N
           gamma1_bounds=None, sigma=None, conditions="default", source="second-order") -> Problem:
     """Validate a design problem (one-line ValueError) and set it up on the full layout; no optimisation yet.
 
-    Parameters are those of :func:`hmfreduced.studies.design.design`.
+    Parameters
+    ----------
+    params : Params
+        N, K, F and gamma_1 (kept when ``gamma1="fixed"``).
+    regime : {"1a", "1b", "2"}
+        The regime whose closed forms are optimised.
+    objective : str
+        One of :data:`~.objectives.OBJECTIVES`.
+    S : int or sequence of int, optional
+        The set of Omega-set oscillators, n = 2..N; none for "absorb".
+    sense : {"max", "min"}
+    bounds : (lo, hi)
+        Bounds on every gamma_n, n >= 2 (required), 0 < lo < hi.
+    mean, total : float, optional
+        A fixed <gamma> over the Omega-set, or a fixed sum Gamma (not both).
+    gamma1 : {"fixed", "free"}
+    gamma1_bounds : (lo, hi), optional
+        Bounds on a free gamma_1 (default ``bounds``).
+    sigma : float, optional
+        A fixed sigma_gamma; not in 1a.
+    conditions : {"default", "all", "none"}
+        Which a-priori conditions to impose.
+    source : {"second-order", "paper"}
+        Closed forms in 1b and 2 (1a always uses the paper's).
+
+    These are those of :func:`hmfreduced.studies.design.design`.
 
     Returns
     -------
     Problem
+        The problem on the full layout, with its notes and imposed conditions.
     """
     if not isinstance(params, Params):
         raise ValueError(f"params must be a hmfreduced.Params, got {type(params).__name__}")

@@ -90,7 +90,12 @@ class Verification:
         return (self.full - b["full"] > margin) if self.design.sense == "max" else (b["full"] - self.full > margin)
 
     def to_dict(self) -> dict:
-        """JSON-ready: the design's record, the full model's objective and rates, the baselines' verdicts."""
+        """JSON-ready: the design's record, the full model's objective and rates, the baselines' verdicts.
+
+        Returns
+        -------
+        dict
+        """
         return finite_tree({"design": self.design.to_dict(), "full": self.full, "full_err": self.full_err,
                             "error": self.error, "error_rms": self.error_rms, "within_goal": self.within_goal,
                             "regime": self.regime, "reason": self.reason, "rates": self.rates,
@@ -186,7 +191,12 @@ class FullModelOptimum:
     message: str
 
     def to_dict(self) -> dict:
-        """JSON-ready (lists; None for non-finite numbers)."""
+        """JSON-ready (lists; None for non-finite numbers).
+
+        Returns
+        -------
+        dict
+        """
         return finite_tree({"gamma": self.gamma, "full": self.full, "design_full": self.design_full, "gap": self.gap,
                             "nfev": self.nfev, "regime": self.regime, "message": self.message})
 
