@@ -66,7 +66,14 @@ COMMANDS = (simulate, analytic, validate, figures, derive, sweep, atlas, ringdow
 
 
 def build_parser() -> Parser:
-    """The argparse parser of every subcommand (one-line errors, exit status 2)."""
+    """The argparse parser of every subcommand (one-line errors, exit status 2).
+
+    Returns
+    -------
+    Parser
+        An :class:`argparse.ArgumentParser` (one-line errors, exit status 2) with one subparser per module of
+        :data:`COMMANDS`, each setting ``func`` to its command's ``run``.
+    """
     p = Parser(prog="hmfreduced", description="Energy exchange in globally coupled mechanical phase oscillators "
                "(Sosa & Zanette, PRE 102, 2020): full model, reduced models, closed forms.")
     p.add_argument("--version", action="version", version=f"hmfreduced {__version__}")
@@ -84,7 +91,21 @@ def _show_warning(command: str):
 
 
 def main(argv=None) -> int:
-    """Run the command line with ``argv`` (default ``sys.argv[1:]``); return the exit status."""
+    """Run the command line with ``argv`` (default ``sys.argv[1:]``); return the exit status.
+
+    Parameters
+    ----------
+    argv : list of str or None
+        The arguments after the program name; None: ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        The exit status: the command's (0 on success), the ``SystemExit`` code of ``--help``/``--version`` or of a
+        usage error (:data:`EXIT_USAGE`), :data:`EXIT_INTERRUPT` on an interrupt, or the status of the error's kind
+        (:data:`EXIT_OUTPUT` for an output error, :data:`EXIT_SOLVER` for a solver or cluster failure, ...), with a
+        one-line message on stderr.
+    """
     try:
         args = build_parser().parse_args(argv)
     except SystemExit as exc:                       # --help, --version, or a usage error (already printed)

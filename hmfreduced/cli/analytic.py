@@ -22,6 +22,17 @@ _ANALYTIC_VECTORS = 40
 
 
 def add_parser(sub) -> None:
+    """Add the ``analytic`` subcommand.
+
+    Parameters
+    ----------
+    sub : argparse subparsers
+        From ``ArgumentParser.add_subparsers``.
+
+    Returns
+    -------
+    None
+    """
     a = sub.add_parser(NAME, help="closed-form amplitudes, frequencies and rates of one regime")
     add_param_options(a)
     a.add_argument("--regime", choices=CLOSED_FORM_REGIMES, help="regime (default with --case: the case's)")
@@ -36,6 +47,20 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
+    """Run ``hmfreduced analytic``: print the regime's closed forms (or, with ``--harmonics``, its harmonic
+    balance and Floquet stability), as text or JSON.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options.
+
+    Returns
+    -------
+    int
+        The exit status (0; a bad input raises UsageError, a harmonic balance whose Newton does not converge
+        raises SolverError, mapped by :func:`hmfreduced.cli.main`).
+    """
     params = params_from_args(args, memory_vectors=_ANALYTIC_VECTORS)
     regime = args.regime
     if regime is None:

@@ -38,6 +38,17 @@ _BRANCH_VECTORS = 64
 
 
 def add_parser(sub) -> None:
+    """Add the ``branches`` subcommand.
+
+    Parameters
+    ----------
+    sub : argparse subparsers
+        From ``ArgumentParser.add_subparsers``.
+
+    Returns
+    -------
+    None
+    """
     b = sub.add_parser(NAME, help="steady-state branches of the reduced models by harmonic balance and pseudo-arclength "
                        "continuation: stability, folds, torus and period-doubling points")
     add_param_options(b)
@@ -139,6 +150,20 @@ def _text(d: dict, name: str, lo: float, hi: float, out) -> str:
 
 
 def run(args) -> int:
+    """Run ``hmfreduced branches``: continue the reduced models' branches along ``--param`` and print them
+    (text or JSON), optionally writing the Dataset to ``--out``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options.
+
+    Returns
+    -------
+    int
+        The exit status (0; a branch stopped by anything but an ordinary stop raises SolverError, after the
+        output is printed and written; errors are mapped by :func:`hmfreduced.cli.main`).
+    """
     name, lo, hi = parse_param(args.param)
     if args.max_points < 2:
         raise UsageError(f"--max-points must be >= 2, got {args.max_points}")

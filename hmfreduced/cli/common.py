@@ -227,6 +227,20 @@ def params_from_args(args, *, memory_vectors: int = 0):
 
     ``memory_vectors``: float64 vectors of length N the command will hold; refused before the draw if
     they would not fit in memory.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of :func:`add_param_options` (``case``, ``N``, ``K``, ``Kbar``, ``F``, ``gamma_mean``,
+        ``gamma_std``, ``seed``, ``gamma_file``, ``gamma1``).
+    memory_vectors : int
+        Number of float64 vectors of length N the command will hold (0: no check).
+
+    Returns
+    -------
+    Params
+        The case's parameters, or those given (N defaults to :data:`DEFAULT_N`; the damping coefficients drawn, or
+        read from ``--gamma-file``).
     """
     have = given(args, PARAM_DESTS)
     if args.case is not None:
@@ -389,7 +403,25 @@ def progress_spec(args):
 
 def run_options_from_args(args, params, *, fields=RUN_FIELDS) -> tuple[object, dict]:
     """(RunOptions, the fields given on the command line): one options object, its defaults and its method rules
-    its own (``RunOptions`` refuses an option the method does not take; the message is put in the flags' terms)."""
+    its own (``RunOptions`` refuses an option the method does not take; the message is put in the flags' terms).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of :func:`add_run_options`.
+    params : Params
+        The parameters of the run (N for an ``--initial`` file; the resolved transient and window).
+    fields : tuple of str
+        The RunOptions fields to take from ``args`` (default :data:`RUN_FIELDS`).
+
+    Returns
+    -------
+    opts : RunOptions
+        The options (with the progress display of :func:`progress_spec`).
+    given : dict
+        The fields given on the command line, by name (``initial`` as 'rest', 'corotating', a State or an array of
+        2N values).
+    """
     given_ = given(args, [f for f in fields if f != "initial"])
     init = _initial_from_args(args, params.N) if "initial" in fields else None
     if init is not None:

@@ -11,6 +11,17 @@ NAME = "figures"
 
 
 def add_parser(sub) -> None:
+    """Add the ``figures`` subcommand.
+
+    Parameters
+    ----------
+    sub : argparse subparsers
+        From ``ArgumentParser.add_subparsers``.
+
+    Returns
+    -------
+    None
+    """
     f = sub.add_parser(NAME, help="regenerate every figure of the paper and the validation summary (main job)")
     f.add_argument("--quick", action="store_true", help="low-cost version (small N, short windows)")
     f.add_argument("--outdir", type=Path, help="where to write the figures (default: figures/)")
@@ -19,6 +30,18 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
+    """Run ``hmfreduced figures``: :func:`hmfreduced.pipeline.run_all`; print the files written and the wall time.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options.
+
+    Returns
+    -------
+    int
+        The exit status (0; errors are raised and mapped by :func:`hmfreduced.cli.main`).
+    """
     if args.outdir is not None:
         out = Path(args.outdir)
         if out.exists() and not out.is_dir():

@@ -18,6 +18,17 @@ NAME = "ringdown"
 
 
 def add_parser(sub) -> None:
+    """Add the ``ringdown`` subcommand.
+
+    Parameters
+    ----------
+    sub : argparse subparsers
+        From ``ArgumentParser.add_subparsers``.
+
+    Returns
+    -------
+    None
+    """
     r = sub.add_parser(NAME, help="switch the force off in a stationary state: full vs reduced vs closed forms")
     r.add_argument("--from-regime", choices=CLOSED_FORM_REGIMES, required=True,
                    help="stationary regime to start from; without --K/--Kbar/--F its paper panel (1a: Fig. 2 at "
@@ -44,6 +55,19 @@ def _panel(regime: str, N: int | None):
 
 
 def run(args) -> int:
+    """Run ``hmfreduced ringdown``: :func:`hmfreduced.studies.ringdown.ringdown` from the stationary state
+    of ``--from-regime``; print the table (or JSON), optionally write both runs to ``--out``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options.
+
+    Returns
+    -------
+    int
+        The exit status (0; errors are raised and mapped by :func:`hmfreduced.cli.main`).
+    """
     if args.case is not None or given(args, [d for d in PARAM_DESTS if d != "N"]):
         params, name = params_from_args(args), (args.case or "custom")
     else:

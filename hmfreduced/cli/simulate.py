@@ -33,6 +33,17 @@ NAME = "simulate"
 
 
 def add_parser(sub) -> None:
+    """Add the ``simulate`` subcommand.
+
+    Parameters
+    ----------
+    sub : argparse subparsers
+        From ``ArgumentParser.add_subparsers``.
+
+    Returns
+    -------
+    None
+    """
     s = sub.add_parser(NAME, help="integrate the full model and print the stationary rates")
     add_param_options(s)
     add_run_options(s, checkpoint=True)
@@ -47,7 +58,23 @@ def add_parser(sub) -> None:
 
 
 def trajectory_times(opts, params, every: float) -> np.ndarray:
-    """Sample times every ``every`` over the whole run (UsageError if too many to hold)."""
+    """Sample times every ``every`` over the whole run (UsageError if too many to hold).
+
+    Parameters
+    ----------
+    opts : RunOptions
+        The run's options (transient, window, ``t0`` and ``initial``: the run starts at ``t0``, else at a State's
+        ``t_end``, else at 0).
+    params : Params
+        The parameters (N, and the resolved transient and window).
+    every : float
+        Time between samples (tau), finite and > 0 (else UsageError).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        The times t0, t0 + every, ... up to the run's end t0 + transient + window (the last clipped to it).
+    """
     if not (math.isfinite(every) and every > 0):
         raise UsageError(f"--every must be a finite time > 0, got {every:g}")
     T, W = opts.resolve(params)
@@ -65,6 +92,21 @@ def trajectory_times(opts, params, every: float) -> np.ndarray:
 
 
 def run(args) -> int:
+    """Run ``hmfreduced simulate``: integrate the full model, Eqs. (4)/(5) (mot1)/(motn), print the
+    stationary rates of Eq. (7) (rate), the regime and, with ``--stability``, the Lyapunov exponents;
+    optionally write the end state and the trajectory.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options.
+
+    Returns
+    -------
+    int
+        The exit status (0; an output that could not be written raises OutputError after the others are
+        written; errors are mapped by :func:`hmfreduced.cli.main`).
+    """
     if args.every is not None and args.trajectory is None:
         raise UsageError("--every sets the sampling of --trajectory; give --trajectory FILE.nc too")
     if args.trajectory is not None and args.every is None:

@@ -30,6 +30,17 @@ NAME = "sweep"
 
 
 def add_parser(sub) -> None:
+    """Add the ``sweep`` subcommand.
+
+    Parameters
+    ----------
+    sub : argparse subparsers
+        From ``ArgumentParser.add_subparsers``.
+
+    Returns
+    -------
+    None
+    """
     s = sub.add_parser(NAME, help="quasi-static sweep along one parameter, up and down (hysteresis, located edges)")
     add_param_options(s)
     add_run_options(s)
@@ -51,7 +62,24 @@ def add_parser(sub) -> None:
 
 
 def sweep_options(args, params, *, state_ok: bool):
-    """RunOptions (progress and checkpoint off: the commands report per point) and the initial condition."""
+    """RunOptions (progress and checkpoint off: the commands report per point) and the initial condition.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options of :func:`hmfreduced.cli.common.add_run_options` (its checkpoint is not taken).
+    params : Params
+        The base parameters.
+    state_ok : bool
+        Whether ``--initial`` may be a state file (a State); False: UsageError for one.
+
+    Returns
+    -------
+    opts : RunOptions
+        The options with ``progress=False`` and ``initial='rest'``.
+    initial : str, State or ndarray
+        The initial condition given (default 'rest').
+    """
     opts, given = run_options_from_args(args, params, fields=tuple(f for f in RUN_FIELDS if f != "checkpoint"))
     initial = given.get("initial", "rest")
     if isinstance(initial, State) and not state_ok:
@@ -61,6 +89,19 @@ def sweep_options(args, params, *, state_ok: bool):
 
 
 def run(args) -> int:
+    """Run ``hmfreduced sweep``: :func:`hmfreduced.studies.sweep.sweep` along ``--param`` in the
+    ``--directions``; print the report (or the hysteresis JSON), optionally write the Dataset and the figure.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options.
+
+    Returns
+    -------
+    int
+        The exit status (0; errors are raised and mapped by :func:`hmfreduced.cli.main`).
+    """
     axis, values = spec = parse_axis(args.param)
     if axis not in RAMPABLE:
         raise UsageError(f"--param {axis}: a sweep cannot ramp {axis} (a state cannot be carried from one {axis} to "

@@ -27,6 +27,17 @@ NAME = "validate"
 
 
 def add_parser(sub) -> None:
+    """Add the ``validate`` subcommand.
+
+    Parameters
+    ----------
+    sub : argparse subparsers
+        From ``ArgumentParser.add_subparsers``.
+
+    Returns
+    -------
+    None
+    """
     v = sub.add_parser(NAME, help="full vs reduced vs analytic, term by term, for a paper case or parameters")
     v.add_argument("--regime", choices=CLOSED_FORM_REGIMES, help="regime to validate (default: the case's)")
     add_param_options(v, required=False)
@@ -37,6 +48,19 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
+    """Run ``hmfreduced validate``: :func:`hmfreduced.studies.validate.validate` for ``--case`` or the
+    parameters and ``--regime``; print the table (or JSON), optionally write it as CSV.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options.
+
+    Returns
+    -------
+    int
+        The exit status (0; errors are raised and mapped by :func:`hmfreduced.cli.main`).
+    """
     if args.case is not None:
         params = params_from_args(args)
         regime, name = args.regime or case_of(args).regime, args.case

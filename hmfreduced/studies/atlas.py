@@ -99,7 +99,20 @@ def _point(spec: dict) -> dict:
 def run_point(spec: dict) -> dict:
     """Task: one grid point from one start. ``spec``: {"base": Params.to_dict(), "values": {axis: value},
     "options": RunOptions fields, "initial": 'rest' | 'corotating' | list of 2N floats}. Returns the record, with
-    the warnings of the run under "warnings"."""
+    the warnings of the run under "warnings".
+
+    Parameters
+    ----------
+    spec : dict
+        {"base": Params.to_dict(), "values": {axis: value}, "options": RunOptions fields,
+        "initial": 'rest' | 'corotating' | list of 2N floats}.
+
+    Returns
+    -------
+    dict
+        The point's record (:func:`hmfreduced.studies.record.run_with_record`; regime 'failed' with the reason when
+        the parameters or options are refused), with "warnings": [(category, message)].
+    """
     return _with_warnings(lambda: _point(spec))
 
 

@@ -125,12 +125,22 @@ class Axis(tuple):
 
     @property
     def name(self) -> str:
-        """The axis's name."""
+        """The axis's name.
+
+        Returns
+        -------
+        str
+        """
         return self[0]
 
     @property
     def values(self) -> np.ndarray:
-        """The axis's values."""
+        """The axis's values.
+
+        Returns
+        -------
+        ndarray
+        """
         return self[1]
 
 

@@ -326,7 +326,12 @@ class Comparison:
 
     @property
     def sources(self) -> tuple:
-        """The closed-form columns present in the rows (a tuple of names)."""
+        """The closed-form columns present in the rows (a tuple of names).
+
+        Returns
+        -------
+        tuple of str
+        """
         return _keys_of(self.rows, "closed")
 
     def row(self, quantity: str) -> Row:

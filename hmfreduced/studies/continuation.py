@@ -90,12 +90,34 @@ MAX_HOLD_DOUBLINGS = 3
 
 # --------------------------------------------------------------------------- checks
 def check_ramp_time(value) -> float:
-    """A ramp time > 0 and finite (ValueError, one line)."""
+    """A ramp time > 0 and finite (ValueError, one line).
+
+    Parameters
+    ----------
+    value : float
+        The ramp time (tau).
+
+    Returns
+    -------
+    float
+        ``value`` as a float.
+    """
     return check_number("ramp time", value, positive=True)
 
 
 def check_precision(value) -> float:
-    """A relative precision in (0, :data:`MAX_PRECISION`) (ValueError, one line)."""
+    """A relative precision in (0, :data:`MAX_PRECISION`) (ValueError, one line).
+
+    Parameters
+    ----------
+    value : float
+        The relative precision.
+
+    Returns
+    -------
+    float
+        ``value`` as a float.
+    """
     v = check_number("precision", value, positive=True)
     if v >= MAX_PRECISION:
         raise ValueError(f"precision must be in (0, {MAX_PRECISION:g}) (relative to the parameter), got {v:g}")
@@ -205,7 +227,20 @@ class Signature:
     R: float
 
     def differs(self, other: Signature) -> str | None:
-        """How ``other`` left this branch ('oscillator 1 locks to the force', ...), or None if it did not."""
+        """How ``other`` left this branch ('oscillator 1 locks to the force', ...), or None if it did not.
+
+        Parameters
+        ----------
+        other : Signature
+            The signature of a later state.
+
+        Returns
+        -------
+        str or None
+            How it differs, checked in order: oscillator 1's frequency (beyond :data:`FREQ_JUMP`; locking to or slipping
+            against the force, or a jump), the Omega-set's frequency (beyond :data:`FREQ_JUMP`), R (beyond
+            :data:`R_JUMP`: collapses or recovers); None if by none of them.
+        """
         d1 = other.frequency_1 - self.frequency_1
         if abs(d1) > FREQ_JUMP:
             if abs(other.frequency_1 - 1.0) < FREQ_JUMP:
@@ -223,7 +258,18 @@ class Signature:
 
 
 def record_signature(rec: dict) -> Signature | None:
-    """The :class:`Signature` of a point's stationary record (None for a failed point)."""
+    """The :class:`Signature` of a point's stationary record (None for a failed point).
+
+    Parameters
+    ----------
+    rec : dict
+        A point's record (:func:`hmfreduced.studies.record.point_record`).
+
+    Returns
+    -------
+    Signature or None
+        Its 'frequency_1', 'frequency_omega' and 'R_min'; None if its regime is missing, 'failed' or empty.
+    """
     if rec.get("regime") in (None, "failed", ""):
         return None
     return Signature(float(rec["frequency_1"]), float(rec["frequency_omega"]), float(rec["R_min"]))
@@ -231,13 +277,35 @@ def record_signature(rec: dict) -> Signature | None:
 
 def changed(rec_a: dict, rec_b: dict) -> str | None:
     """How the state of record ``rec_b`` differs coarsely from that of ``rec_a`` (None: the same branch, or either
-    failed)."""
+    failed).
+
+    Parameters
+    ----------
+    rec_a, rec_b : dict
+        Two points' records.
+
+    Returns
+    -------
+    str or None
+        :meth:`Signature.differs` of their signatures (:func:`record_signature`).
+    """
     a, b = record_signature(rec_a), record_signature(rec_b)
     return None if a is None or b is None else a.differs(b)
 
 
 def strobe_times(t0: float, t1: float) -> np.ndarray:
-    """Sample times t0 + 2 pi j in [t0, t1]: one per forcing period, at the force's phase of t0."""
+    """Sample times t0 + 2 pi j in [t0, t1]: one per forcing period, at the force's phase of t0.
+
+    Parameters
+    ----------
+    t0, t1 : float
+        The interval (tau).
+
+    Returns
+    -------
+    ndarray
+        t0 + 2 pi j for j = 0, 1, ... while within [t0, t1].
+    """
     n = int(math.floor((t1 - t0) / TWO_PI * (1 + 1e-12)))
     return t0 + TWO_PI * np.arange(n + 1)
 
@@ -275,6 +343,21 @@ def departure(reference: Signature, theta: np.ndarray, t: np.ndarray) -> tuple[f
 
     The first window whose signature differs from the reference and is followed by PERSIST_WINDOWS - 1 more that
     differ; the time is that window's end (the state had left by then).
+
+    Parameters
+    ----------
+    reference : Signature
+        The branch's signature.
+    theta : ndarray, shape (n_t, N)
+        Unwrapped phases at the stroboscopic times ``t``.
+    t : ndarray, shape (n_t,)
+        The stroboscopic times.
+
+    Returns
+    -------
+    (float, str) or None
+        The end time of the first differing window and how it differs (:meth:`Signature.differs`); None if the state
+        did not leave the branch (or the samples hold too few windows).
     """
     ends, sigs = sample_signatures(theta, t)
     run = 0

@@ -200,7 +200,18 @@ class Serial:
     """Runs the tasks in this process, in submission order (the reference of the distributed runs)."""
 
     def submit(self, jobs):
-        """Keep ``jobs`` (dicts with 'fn', 'spec', 'label') to run in order; returns self."""
+        """Keep ``jobs`` (dicts with 'fn', 'spec', 'label') to run in order; returns self.
+
+        Parameters
+        ----------
+        jobs : iterable of dict
+            The jobs, each with 'fn' (the task), 'spec' (its argument) and 'label' (where its warnings are reported).
+
+        Returns
+        -------
+        Serial
+            This runner.
+        """
         self.jobs, self.seen = list(jobs), set()
         return self
 
@@ -229,7 +240,19 @@ class Distributed:
         self.client, self.futs, self.lost, self.seen = client, {}, 0, set()
 
     def submit(self, jobs):
-        """Submit every job (dicts with 'fn', 'spec', 'key', 'label', 'priority') at once; returns self."""
+        """Submit every job (dicts with 'fn', 'spec', 'key', 'label', 'priority') at once; returns self.
+
+        Parameters
+        ----------
+        jobs : iterable of dict
+            The jobs, each with 'fn' (the task), 'spec' (its argument), 'key' (the task's key on the cluster), 'label'
+            (where its warnings are reported) and optionally 'priority' (default 0).
+
+        Returns
+        -------
+        Distributed
+            This runner.
+        """
         for job in jobs:
             self.futs[self._submit(job, job["key"])] = job
         return self

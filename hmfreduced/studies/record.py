@@ -103,7 +103,20 @@ def _wrap(phase: float) -> float:
 
 
 def failed_record(params: Params, reason: str) -> dict:
-    """The record of a point whose run failed: regime 'failed', the reason, nothing else."""
+    """The record of a point whose run failed: regime 'failed', the reason, nothing else.
+
+    Parameters
+    ----------
+    params : Params
+        The point's parameters.
+    reason : str
+        Why the run failed.
+
+    Returns
+    -------
+    dict
+        {'regime': 'failed', 'reason': reason, 'N': N, 'gamma': the damping coefficients, ndarray shape (N,)}.
+    """
     return {"regime": "failed", "reason": reason, "N": params.N, "gamma": np.asarray(params.gamma, float)}
 
 
@@ -115,6 +128,16 @@ def point_record(run) -> dict:
     quantity, or for 'other'); the per-oscillator arrays of :data:`PER_OSCILLATOR` (shape (N,)); 'N'.
     The amplitudes need trajectory samples over the last periods (``t_eval=fit_t_eval(t_end)``). A run with
     ``run.stability`` adds :func:`stability_record`.
+
+    Parameters
+    ----------
+    run : Run
+        A full-model run.
+
+    Returns
+    -------
+    dict
+        The record described above.
     """
     p = run.params
     c = classify(run)
@@ -163,7 +186,19 @@ def point_record(run) -> dict:
 
 def stability_record(st) -> dict:
     """The fields of :data:`STABILITY` and :data:`PER_EXPONENT`, and 'stability' (the verdict), of a
-    :class:`~hmfreduced.studies.stability.Stability`."""
+    :class:`~hmfreduced.studies.stability.Stability`.
+
+    Parameters
+    ----------
+    st : Stability
+        The state's Lyapunov exponents.
+
+    Returns
+    -------
+    dict
+        'stability' (the verdict), 'lambda_max' and 'lambda_max_err' (the largest exponent and its error bar),
+        'n_zero', and 'exponents', 'exponents_err' (ndarray, shape (k,)).
+    """
     i = int(np.argmax(st.exponents))
     return {"stability": st.verdict, "lambda_max": float(st.exponents[i]), "lambda_max_err": float(st.exponents_err[i]),
             "n_zero": float(st.n_zero), "exponents": np.asarray(st.exponents, float).copy(),
@@ -356,7 +391,25 @@ def _padded(rec: dict, names, n: int) -> dict:
 
 def record_arrays(rec: dict, n_osc: int, n_exponents: int = 0) -> dict:
     """{variable: value} of one point, as stored (strings, codes, padded per-oscillator arrays; with
-    ``n_exponents`` the stability fields)."""
+    ``n_exponents`` the stability fields).
+
+    Parameters
+    ----------
+    rec : dict
+        A point's record (:func:`point_record` or :func:`failed_record`).
+    n_osc : int
+        Length of the per-oscillator arrays (padded with nan).
+    n_exponents : int
+        Length of the per-exponent arrays (padded with nan); 0: no stability fields.
+
+    Returns
+    -------
+    dict
+        The stored variables by name: 'regime', 'reason', 'regime_code', 'stationary', 'order', 'n_oscillators',
+        the scalars of :data:`SCALARS` (nan where missing), the errors of :data:`ERRORS` (ndarray over
+        ``harmonic.SOURCES``), the arrays of :data:`PER_OSCILLATOR` (shape (n_osc,)); with ``n_exponents`` also
+        'stability', 'stability_code', :data:`STABILITY` and :data:`PER_EXPONENT` (shape (n_exponents,)).
+    """
     out = {"regime": rec["regime"], "reason": rec.get("reason", ""),
            "regime_code": CODES.get(rec["regime"], -1), "stationary": int(rec.get("stationary", -1)),
            "order": rec.get("order", math.nan), "n_oscillators": int(rec.get("N", -1))}
@@ -374,7 +427,21 @@ def record_arrays(rec: dict, n_osc: int, n_exponents: int = 0) -> dict:
 
 
 def fill(ds, index: dict, rec: dict) -> None:
-    """Write one point's record into ``ds`` at the integer position ``index`` ({dim: i})."""
+    """Write one point's record into ``ds`` at the integer position ``index`` ({dim: i}).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The Dataset (with an 'oscillator' dimension, and an 'exponent' dimension for the stability fields).
+    index : dict
+        {dimension: integer position} of the point.
+    rec : dict
+        The point's record (stored by :func:`record_arrays`).
+
+    Returns
+    -------
+    None
+    """
     for k, v in record_arrays(rec, ds.sizes["oscillator"], ds.sizes.get("exponent", 0)).items():
         ds[k][index] = v
 

@@ -58,7 +58,7 @@ relative to them degrades as they decay within an interval), and a rounding floo
 is not included (it has no tolerance; compare with an adaptive method), as for the rates. The exponents are reported
 in decreasing order (within a cluster the QR method has not resolved, its i-th vector need not carry the i-th largest
 exponent). Measured against the exact exponents of regime 1a (bench/lyapunov_coverage.py: N = 6 (all 12 exponents),
-8 (k = 4), 20 (k = 6), 8 damping draws each, 2-3 seeds: 480 exponents): |error| / error bar at most 0.91 with an
+8 (k = 4), 20 (k = 6), 8 damping draws each, 2-3 seeds: 480 exponents): ``|error|`` / error bar at most 0.91 with an
 alignment of 900 tau, 0.76 with 1608 (one default window); with 300, 3 of 480 exceeded their bars (by up to 1.3):
 exponents closer than ~1/align to each other, or to the first uncomputed one, come out mixed, and neither the blocks
 nor the excursion see it (the mixing is steady over the window).
@@ -257,18 +257,46 @@ class StabilityOptions:
 
     @classmethod
     def build(cls, stability) -> StabilityOptions:
-        """``stability`` itself if it is a StabilityOptions, else the defaults with k = ``stability``."""
+        """``stability`` itself if it is a StabilityOptions, else the defaults with k = ``stability``.
+
+        Parameters
+        ----------
+        stability : int or StabilityOptions
+            The number of exponents k, or the options.
+
+        Returns
+        -------
+        StabilityOptions
+        """
         return stability if isinstance(stability, cls) else cls(k=stability)
 
     def check(self, N: int, method: str) -> None:
-        """ValueError (one line) if these options do not fit a run of N oscillators with ``method``."""
+        """ValueError (one line) if these options do not fit a run of N oscillators with ``method``.
+
+        Parameters
+        ----------
+        N : int
+            Number of oscillators (k must be <= 2N).
+        method : str
+            The integrator (error_norm 'state' needs 'dop853').
+
+        Returns
+        -------
+        None
+        """
         if self.k > 2 * N:
             raise ValueError(f"k (number of Lyapunov exponents) must be <= 2N = {2 * N}, got {self.k}")
         if self.error_norm == "state" and method != "dop853":
             raise ValueError(f"error_norm 'state' applies to method 'dop853' only, not to method {method!r}")
 
     def to_dict(self) -> dict:
-        """The options as a JSON-safe dictionary."""
+        """The options as a JSON-safe dictionary.
+
+        Returns
+        -------
+        dict
+            The fields by name.
+        """
         return dataclasses.asdict(self)
 
 
@@ -297,7 +325,7 @@ class Stability:
     tau0, t_end : float
         The window (the run's averaging window).
     max_cancellation : float
-        Largest log(|v_i| / R_ii) over the window's intervals (loss of precision to cancellation, in e-folds).
+        Largest ``log(|v_i| / R_ii)`` over the window's intervals (loss of precision to cancellation, in e-folds).
     max_decay : float
         Largest decay -log R_ii of a vector's orthogonal part within one of the window's intervals (e-folds; the
         tangent vectors' relative tolerance degrades by its exponential).
@@ -332,7 +360,13 @@ class Stability:
     settings: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
-        """JSON-safe record: exponents, their errors, the verdict, the sub-window estimates, settings and cost."""
+        """JSON-safe record: exponents, their errors, the verdict, the sub-window estimates, settings and cost.
+
+        Returns
+        -------
+        dict
+            The fields except ``t_qr`` and ``log_growth``, arrays as lists (non-finite values as None).
+        """
         return finite_tree({
             "k": self.k, "exponents": self.exponents, "exponents_err": self.exponents_err, "verdict": self.verdict,
             "n_zero": self.n_zero, "reason": self.reason, "sub": self.sub, "interval": self.interval,
@@ -341,7 +375,14 @@ class Stability:
         })
 
     def summary(self) -> str:
-        """The exponents with their error bars and the verdict, one per line."""
+        """The exponents with their error bars and the verdict, one per line.
+
+        Returns
+        -------
+        str
+            A header line (k, the window, the sub-windows, interval, alignment), one line per exponent, and the verdict
+            with its reason.
+        """
         lines = [f"Lyapunov exponents (k={self.k}) over tau [{self.tau0:.6g}, {self.t_end:.6g}] in "
                  f"{self.sub.shape[0]} sub-windows, re-orthonormalised every {self.interval:.4g} (mean), aligned over "
                  f"{self.align:.4g}:"]
@@ -689,7 +730,7 @@ class Floquet:
     exponents : ndarray, shape (2N,)
         Their real parts: the Lyapunov spectrum of the locked state (largest first).
     residual : float
-        max_n |force on n| at phi (zero at the locked state).
+        ``max_n |force on n|`` at phi (zero at the locked state).
     iterations : int
         Newton iterations taken.
     stable : bool
@@ -705,11 +746,29 @@ class Floquet:
     stable: bool
 
     def state(self, tau: float = 0.0) -> np.ndarray:
-        """The lab-frame state [theta, theta'] of the locked solution at time tau."""
+        """The lab-frame state [theta, theta'] of the locked solution at time tau.
+
+        Parameters
+        ----------
+        tau : float
+            The time.
+
+        Returns
+        -------
+        ndarray, shape (2N,)
+            theta = tau + phi, then theta' = 1.
+        """
         return np.concatenate([tau + self.phi, np.ones(self.params.N)])
 
     def to_dict(self) -> dict:
-        """JSON-safe record of the locked state and its spectrum."""
+        """JSON-safe record of the locked state and its spectrum.
+
+        Returns
+        -------
+        dict
+            'phi', 'eigenvalues_real', 'eigenvalues_imag', 'exponents', 'residual', 'iterations', 'stable' (arrays as
+            lists, non-finite values as None).
+        """
         return finite_tree({"phi": self.phi, "eigenvalues_real": self.eigenvalues.real,
                             "eigenvalues_imag": self.eigenvalues.imag, "exponents": self.exponents,
                             "residual": self.residual, "iterations": self.iterations, "stable": self.stable})

@@ -341,6 +341,15 @@ def same_state(a, b) -> bool:
     when their mean frequencies differ beyond the sum of their error bars (plus regimes.FREQ_TOL), or when w_1^Omega, w_1^Gamma
     or w_1^F of Eq. (7) (rate) differ beyond the sum of their error bars (plus :data:`RATE_RTOL` relative). A failed
     point is the same as nothing: False.
+
+    Parameters
+    ----------
+    a, b : dict or xarray.Dataset
+        Two records (both dicts), or a sweep Dataset's selections at one point.
+
+    Returns
+    -------
+    bool
     """
     get = (lambda r, k: float(r.get(k, math.nan))) if isinstance(a, dict) else _value
     if any(str(r["regime"] if isinstance(r, dict) else r["regime"].values) in ("failed", "") for r in (a, b)):
@@ -390,6 +399,17 @@ def hysteresis(ds) -> dict:
     * ``loops``: [{from, to, from_precision, to_precision, located, grid: [first, last], regimes}]: the ranges of
       consecutive values where the two directions are in different states (:func:`same_state`), bounded by the
       located switching points (an edge at the end of the grid is open: 'open_below' / 'open_above').
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A sweep Dataset (:func:`sweep`), with a 'direction' dimension.
+
+    Returns
+    -------
+    dict
+        {'axis': the swept parameter, 'branches': {direction: [...]}, 'switches': {direction: [...]},
+        'loops': [...]}, as described above (loops only with two or more directions, from the first two).
     """
     axis = ds.attrs.get("sweep_axis") or [d for d in ds["regime"].dims if d != "direction"][0]
     x = np.asarray(ds[axis].values, dtype=float)
@@ -439,7 +459,18 @@ def _fmt_edge(v, prec, open_) -> str:
 
 
 def report(ds) -> str:
-    """Readable report of a sweep: per direction the regimes and frequencies; branches, switches, loops."""
+    """Readable report of a sweep: per direction the regimes and frequencies; branches, switches, loops.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A sweep Dataset (:func:`sweep`).
+
+    Returns
+    -------
+    str
+        The report, one line per point and per branch, switching point and loop (:func:`hysteresis`).
+    """
     h = hysteresis(ds)
     axis = h["axis"]
     lines = []
