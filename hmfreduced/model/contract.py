@@ -79,12 +79,24 @@ class Schedule:
 
     @property
     def constant(self) -> bool:
-        """True when the parameters never change (no start, or a ramp that never begins)."""
+        """True when the parameters never change (no start, or a ramp that never begins).
+
+        Returns
+        -------
+        bool
+            ``start is None`` or ``t_a`` is inf.
+        """
         return self.start is None or self.t_a == math.inf
 
     @property
     def end(self) -> float:
-        """When the model's own parameters are reached (t_a + T; inf for a constant schedule)."""
+        """When the model's own parameters are reached (t_a + T; inf for a constant schedule).
+
+        Returns
+        -------
+        float
+            t_a + T.
+        """
         return self.t_a + self.T
 
     def arrays(self, params: Params, hold: str | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -90,7 +90,26 @@ def _rhs_threaded(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_s
 @numba.njit(cache=True)
 def kernel(tau, y, ydot, args):
     """:func:`_rhs` with packed args = (gamma_a, gamma_b, gamma_t, schedule, work, acc, tau0, sub_len, n_sub): the
-    parameters at tau from the schedule (:func:`~hmfreduced.model.kernels.ramped`)."""
+    parameters at tau from the schedule (:func:`~hmfreduced.model.kernels.ramped`).
+
+    Eqs. (4)/(5) (mot1)/(motn) with the parameters of the schedule at tau.
+
+    Parameters
+    ----------
+    tau : float
+        The time.
+    y : ndarray
+        The state [theta, theta'] (2N values), then the window's extra states, if any.
+    ydot : ndarray
+        Receives dy/dtau: [theta', theta''] in its first 2N entries, then, by its length, what the window needs
+        (nothing, the integrands Q or the tapered blocks: :mod:`hmfreduced.model.kernels`).
+    args : tuple
+        (gamma_a, gamma_b, gamma_t, schedule, work, acc, tau0, sub_len, n_sub): the damping before and after the
+        ramp and a work array for it during the ramp (shape (N,) each); the schedule array, shape (8,)
+        (:meth:`~hmfreduced.model.contract.Schedule.arrays`); work, shape (2, N), for the sines and cosines of the
+        phases; acc (bool), whether ydot carries the window's outputs; tau0, sub_len, n_sub the window
+        (:func:`~hmfreduced.model.full.window_args`).
+    """
     gamma_a, gamma_b, gamma_t, schedule, work, acc, tau0, sub_len, n_sub = args
     _, gamma, Kbar, k, F = ramped(tau, schedule, gamma_a, gamma_b, gamma_t)
     _rhs(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub)
@@ -98,7 +117,24 @@ def kernel(tau, y, ydot, args):
 
 @numba.njit(cache=True)
 def kernel_threaded(tau, y, ydot, args):
-    """:func:`kernel` on numba's threads (same args, bitwise the same ydot); used for N >= THREADED_MIN_N."""
+    """:func:`kernel` on numba's threads (same args, bitwise the same ydot); used for N >= THREADED_MIN_N.
+
+    Parameters
+    ----------
+    tau : float
+        The time.
+    y : ndarray
+        The state [theta, theta'] (2N values), then the window's extra states, if any.
+    ydot : ndarray
+        Receives dy/dtau: [theta', theta''] in its first 2N entries, then, by its length, what the window needs
+        (nothing, the integrands Q or the tapered blocks: :mod:`hmfreduced.model.kernels`).
+    args : tuple
+        (gamma_a, gamma_b, gamma_t, schedule, work, acc, tau0, sub_len, n_sub): the damping before and after the
+        ramp and a work array for it during the ramp (shape (N,) each); the schedule array, shape (8,)
+        (:meth:`~hmfreduced.model.contract.Schedule.arrays`); work, shape (2, N), for the sines and cosines of the
+        phases; acc (bool), whether ydot carries the window's outputs; tau0, sub_len, n_sub the window
+        (:func:`~hmfreduced.model.full.window_args`).
+    """
     gamma_a, gamma_b, gamma_t, schedule, work, acc, tau0, sub_len, n_sub = args
     _, gamma, Kbar, k, F = ramped(tau, schedule, gamma_a, gamma_b, gamma_t)
     _rhs_threaded(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub)

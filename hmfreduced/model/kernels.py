@@ -79,6 +79,20 @@ def ramp_fraction(tau, t_a, T):
 
     S(x) = e^{-1/x} / (e^{-1/x} + e^{-1/(1-x)}), x = (tau - t_a)/T, so that an adaptive solver sees a smooth
     right-hand side. T = 0 switches at t_a (s(t_a) = 1); t_a = inf never switches.
+
+    Parameters
+    ----------
+    tau : float
+        The time.
+    t_a : float
+        Start of the ramp (inf: never).
+    T : float
+        Its length (<= 0: a switch at t_a).
+
+    Returns
+    -------
+    float
+        s in [0, 1].
     """
     if tau < t_a:
         return 0.0
@@ -94,7 +108,20 @@ def ramp_fraction(tau, t_a, T):
 
 @numba.njit(cache=True)
 def blend(a, b, s):
-    """(1 - s) a + s b: a at s = 0 and b at s = 1, exactly."""
+    """(1 - s) a + s b: a at s = 0 and b at s = 1, exactly.
+
+    Parameters
+    ----------
+    a, b : float
+        The values at s = 0 and s = 1.
+    s : float
+        The ramp's fraction (:func:`ramp_fraction`).
+
+    Returns
+    -------
+    float
+        (1 - s) a + s b.
+    """
     return (1.0 - s) * a + s * b
 
 
@@ -104,6 +131,26 @@ def ramped(tau, schedule, gamma_a, gamma_b, gamma_t):
 
     gamma is gamma_a before the ramp, gamma_b after it, and gamma_t (filled) during it; a constant model passes the
     same array as gamma_a and gamma_b and t_a = inf.
+
+    Parameters
+    ----------
+    tau : float
+        The time.
+    schedule : ndarray, shape (8,)
+        [t_a, T, Kbar_a, Kbar_b, k_a, k_b, F_a, F_b] (:meth:`hmfreduced.model.contract.Schedule.arrays`).
+    gamma_a, gamma_b : ndarray, shape (N,)
+        The damping before and after the ramp.
+    gamma_t : ndarray, shape (N,)
+        Work array, filled with the blended damping when 0 < s < 1.
+
+    Returns
+    -------
+    s : float
+        The ramp's fraction at tau (:func:`ramp_fraction`).
+    gamma : ndarray, shape (N,)
+        gamma_a (s = 0), gamma_b (s = 1) or gamma_t.
+    Kbar, k, F : float
+        The blended parameters (:func:`blend`).
     """
     s = ramp_fraction(tau, schedule[0], schedule[1])
     Kbar = blend(schedule[2], schedule[3], s)
@@ -135,7 +182,17 @@ def _sincos_block(theta, sn, cn, lo, hi):
 
 @numba.njit(cache=True)
 def mean_field_body(b, args):
-    """Block b of the mean-field sums: args = (theta, sn, cn, part); part[b] = (sum cos, sum sin)."""
+    """Block b of the mean-field sums: args = (theta, sn, cn, part); part[b] = (sum cos, sum sin).
+
+    Parameters
+    ----------
+    b : int
+        The block: oscillators of the Omega-set (indices 1..N-1) in blocks of
+        :data:`~hmfreduced.model.parallel.MEAN_FIELD_BLOCK`.
+    args : tuple
+        (theta, sn, cn, part): the phases, shape (N,); sn, cn, shape (N,), receive the sines and cosines of the
+        block's phases; part, shape (blocks, 2), receives the block's sums of cos and sin (in index order) in part[b].
+    """
     theta, sn, cn, part = args
     lo, hi = block_bounds(b, MEAN_FIELD_BLOCK, 1, theta.shape[0])
     c, s = _sincos_block(theta, sn, cn, lo, hi)
@@ -145,14 +202,41 @@ def mean_field_body(b, args):
 
 @numba.njit(cache=True)
 def mean_field_parts(theta, sn, cn):
-    """sin, cos of oscillator 1 into sn[0], cn[0], and the block-sum array for the Omega-set's blocks."""
+    """sin, cos of oscillator 1 into sn[0], cn[0], and the block-sum array for the Omega-set's blocks.
+
+    Parameters
+    ----------
+    theta : ndarray, shape (N,)
+        The phases.
+    sn, cn : ndarray, shape (N,)
+        Receive sin and cos of theta_1 in their first entries.
+
+    Returns
+    -------
+    ndarray, shape (blocks, 2)
+        Uninitialised, one row per mean-field block of the N - 1 oscillators of the Omega-set (for
+        :func:`mean_field_body`).
+    """
     sn[0], cn[0] = sincos(theta[0])
     return np.empty((n_blocks(theta.shape[0] - 1, MEAN_FIELD_BLOCK), 2))
 
 
 @numba.njit(cache=True)
 def mean_field_total(part, N):
-    """C = R cos Theta, S = R sin Theta of Eq. (3) (Z) from the block sums, added in block order."""
+    """C = R cos Theta, S = R sin Theta of Eq. (3) (Z) from the block sums, added in block order.
+
+    Parameters
+    ----------
+    part : ndarray, shape (blocks, 2)
+        The block sums of cos and sin (:func:`mean_field_body`).
+    N : int
+        Number of oscillators (the sums are divided by N - 1).
+
+    Returns
+    -------
+    C, S : float
+        R cos Theta and R sin Theta.
+    """
     C = 0.0
     S = 0.0
     for b in range(part.shape[0]):
@@ -166,6 +250,18 @@ def mean_field(theta, sn, cn):
     """C = R cos Theta, S = R sin Theta of Eq. (3) (Z), in fixed blocks (see the module docstring).
 
     Also fills sn, cn (shape (N,)) with sin and cos of every theta_n.
+
+    Parameters
+    ----------
+    theta : ndarray, shape (N,)
+        The phases, index 0 = oscillator 1.
+    sn, cn : ndarray, shape (N,)
+        Receive sin and cos of every phase.
+
+    Returns
+    -------
+    C, S : float
+        R cos Theta and R sin Theta, Eq. (3) (Z), over the Omega-set (oscillators 2..N).
     """
     part = mean_field_parts(theta, sn, cn)
     for b in range(part.shape[0]):
@@ -176,7 +272,18 @@ def mean_field(theta, sn, cn):
 # ------------------------------------------------------------------ force terms, derivative, integrands
 @numba.njit(cache=True)
 def integrand_size(N):
-    """Length of the window's integrands Q = [P^Omega, P^Gamma, P^F, theta' (N each), 1]: half the accumulators."""
+    """Length of the window's integrands Q = [P^Omega, P^Gamma, P^F, theta' (N each), 1]: half the accumulators.
+
+    Parameters
+    ----------
+    N : int
+        Number of oscillators.
+
+    Returns
+    -------
+    int
+        4N + 1.
+    """
     return _Q_BLOCKS * N + 1
 
 
@@ -196,6 +303,30 @@ def full_rhs_block(tau, theta, p, gamma, Kbar, k, F, C, S, sn, cn, yd, qd, gs, g
     yd (length >= 2N) receives [theta', theta''] at [lo, hi) and [N + lo, N + hi); qd the extra states' part by its
     length (module docstring): nothing, the three powers, the window's integrands Q or the tapered blocks g_s Q,
     g_w Q (gs, gw: the tapers at tau). The constant entries of Q are :func:`finish_window`'s.
+
+    Parameters
+    ----------
+    tau : float
+        The time.
+    theta, p : ndarray, shape (N,)
+        Phases and velocities, index 0 = oscillator 1.
+    gamma : ndarray, shape (N,)
+        The damping.
+    Kbar, k, F : float
+        Coupling to the Omega-set, coupling to oscillator 1 and the drive's amplitude.
+    C, S : float
+        The mean field, Eq. (3) (Z) (:func:`mean_field`).
+    sn, cn : ndarray, shape (N,)
+        sin and cos of every phase.
+    yd : ndarray, length >= 2N
+        Receives theta' and theta'' of the block.
+    qd : ndarray
+        Receives the extra states' part; its length (0, 3N, 4N + 1 or 8N + 2) says which (module docstring);
+        the powers are P_n^X = f_n^X theta_n' of Eq. (7) (rate).
+    gs, gw : float
+        The sub-window and whole-window tapers at tau (used for length 8N + 2 only).
+    lo, hi : int
+        The block of oscillators [lo, hi).
     """
     N = theta.shape[0]
     m = hi - lo
@@ -243,7 +374,15 @@ def _taper_block(qd, B, gs, gw, lo, hi):
 
 @numba.njit(cache=True)
 def full_rhs_body(b, args):
-    """Block b of :func:`full_rhs_block`; args as its arguments but lo, hi, then the block length."""
+    """Block b of :func:`full_rhs_block`; args as its arguments but lo, hi, then the block length.
+
+    Parameters
+    ----------
+    b : int
+        The block: oscillators [b block, min((b + 1) block, N)).
+    args : tuple
+        (tau, theta, p, gamma, Kbar, k, F, C, S, sn, cn, yd, qd, gs, gw, block).
+    """
     tau, theta, p, gamma, Kbar, k, F, C, S, sn, cn, yd, qd, gs, gw, block = args
     lo, hi = block_bounds(b, block, 0, theta.shape[0])
     full_rhs_block(tau, theta, p, gamma, Kbar, k, F, C, S, sn, cn, yd, qd, gs, gw, lo, hi)
@@ -254,6 +393,28 @@ def window_outputs(tau, ydot, offset, N, acc, tau0, sub_len, n_sub):
     """(qd, gs, gw): the part of ydot after ``offset`` that a window's kernel fills, and the tapers if it is tapered.
 
     Without acc, or with a ydot of length ``offset`` (a DOP853 stage that needs no integrands), qd is empty.
+
+    Parameters
+    ----------
+    tau : float
+        The time.
+    ydot : ndarray
+        The kernel's output.
+    offset : int
+        Where the extra states' part begins (after the dynamical derivatives).
+    N : int
+        Number of oscillators.
+    acc : bool
+        Whether the phase has a window.
+    tau0, sub_len, n_sub : float, float, int
+        The window (:mod:`hmfreduced.averaging`).
+
+    Returns
+    -------
+    qd : ndarray
+        ``ydot[offset:]`` (a view), or an empty slice without acc.
+    gs, gw : float
+        The tapers at tau (:func:`accumulate_weights`) when qd has the tapered blocks' length 2 (4N + 1), else 0.
     """
     qd = ydot[offset:] if acc else ydot[offset:offset]
     if qd.shape[0] == 2 * integrand_size(N):
@@ -264,7 +425,17 @@ def window_outputs(tau, ydot, offset, N, acc, tau0, sub_len, n_sub):
 
 @numba.njit(cache=True)
 def finish_window(qd, N, gs, gw):
-    """The constant entries of the window's output: Q's 1, or the tapers themselves in the tapered blocks."""
+    """The constant entries of the window's output: Q's 1, or the tapers themselves in the tapered blocks.
+
+    Parameters
+    ----------
+    qd : ndarray
+        The window's output (:func:`window_outputs`); left alone unless of length 4N + 1 or 2 (4N + 1).
+    N : int
+        Number of oscillators.
+    gs, gw : float
+        The tapers at the time of the evaluation.
+    """
     B = integrand_size(N)
     if qd.shape[0] == B:
         qd[B - 1] = 1.0
@@ -279,6 +450,21 @@ def force_terms(tau, theta, p, gamma, Kbar, k, F, fO, fG, fF, sn, cn):
 
     theta, p : phases and velocities, shape (N,), index 0 = oscillator 1. The terms are the powers of
     :func:`full_rhs_block` divided by theta' (computed here with theta' = 1).
+
+    Parameters
+    ----------
+    tau : float
+        The time.
+    theta, p : ndarray, shape (N,)
+        Phases and velocities.
+    gamma : ndarray, shape (N,)
+        The damping.
+    Kbar, k, F : float
+        Coupling to the Omega-set, coupling to oscillator 1 and the drive's amplitude.
+    fO, fG, fF : ndarray, shape (N,)
+        Receive the terms f^Omega, f^Gamma = -gamma_n theta_n' and f^F of Eqs. (4)/(5) (mot1)/(motn).
+    sn, cn : ndarray, shape (N,)
+        Work arrays (left holding sin and cos of the phases).
     """
     N = theta.shape[0]
     C, S = mean_field(theta, sn, cn)
@@ -293,14 +479,43 @@ def force_terms(tau, theta, p, gamma, Kbar, k, F, fO, fG, fF, sn, cn):
 # ------------------------------------------------------------------ the tapers
 @numba.njit(cache=True)
 def accumulate_weights(tau, tau0, sub_len, n_sub):
-    """(g_s, g_w): the sub-window and the whole-window taper weights at tau (:mod:`hmfreduced.averaging`)."""
+    """(g_s, g_w): the sub-window and the whole-window taper weights at tau (:mod:`hmfreduced.averaging`).
+
+    Parameters
+    ----------
+    tau : float
+        The time.
+    tau0 : float
+        The window's start.
+    sub_len : float
+        Length of a sub-window (the whole window is n_sub of them).
+    n_sub : int
+        Number of sub-windows.
+
+    Returns
+    -------
+    g_s, g_w : float
+        The sub-window taper and the whole-window taper at tau.
+    """
     return taper(tau, tau0, sub_len, n_sub), taper(tau, tau0, sub_len * n_sub, 1)
 
 
 @numba.njit(cache=True)
 def quadrature_weights(t, spec, g, col):
     """The weights of the extra states' blocks at t into g[:, col]: spec = [tau0, sub_len, n_sub] of a window (the
-    two tapers, :func:`accumulate_weights`), or empty (one block of plain integrals: weight 1)."""
+    two tapers, :func:`accumulate_weights`), or empty (one block of plain integrals: weight 1).
+
+    Parameters
+    ----------
+    t : float
+        The time.
+    spec : ndarray, shape (3,) or (0,)
+        [tau0, sub_len, n_sub], or empty.
+    g : ndarray, shape (m, columns)
+        Receives the weights in column col: g[0, col] (and g[1, col] for a window).
+    col : int
+        The column.
+    """
     if spec.shape[0] == 0:
         g[0, col] = 1.0
     else:

@@ -172,7 +172,25 @@ def _check_form(form: str) -> int:
 
 def rhs(tau: float, y: np.ndarray, params: Params, form: str = "two-body") -> np.ndarray:
     """d/dtau of the reduced state y (shape (2N+2,)): Eqs. (m1a)/(mna)/(mea), (m1r1)/(mnr1)/(mea), or the
-    second-order reduction (``form="second-order"``, see the module docstring)."""
+    second-order reduction (``form="second-order"``, see the module docstring).
+
+    Parameters
+    ----------
+    tau : float
+        The time.
+    y : ndarray, shape (2N+2,)
+        The reduced state [theta_1, Theta, eps_2..eps_N, theta_1', Theta', eps_2'..eps_N'].
+    params : Params
+        The parameters.
+    form : {'two-body', 'linearised', 'second-order'}
+        Eqs. (13)-(15) (m1a)/(mna)/(mea); Eqs. (18)/(19) (m1r1)/(mnr1) with Eq. (15) (mea); or the
+        O(sigma_gamma^2) reduction.
+
+    Returns
+    -------
+    ndarray, shape (2N+2,)
+        dy/dtau.
+    """
     code = _check_form(form)
     N = params.N
     y = np.ascontiguousarray(y, dtype=float)
@@ -188,6 +206,19 @@ def to_reduced_state(y_full: np.ndarray, N: int) -> np.ndarray:
     """Map a full state [theta, theta'] (2N) to [theta_1, Theta, eps, theta_1', Theta', eps'] (2N+2).
 
     Theta is the arithmetic mean phase <theta> of the Omega-set, as in the paper's reduction.
+
+    Parameters
+    ----------
+    y_full : array_like, shape (2N,)
+        The full state [theta_1..theta_N, theta_1'..theta_N'] (entries after the first 2N are ignored).
+    N : int
+        Number of oscillators.
+
+    Returns
+    -------
+    ndarray, shape (2N+2,)
+        [theta_1, Theta, eps_2..eps_N, theta_1', Theta', eps_2'..eps_N'], eps_n = theta_n - Theta (and its velocity
+        counterpart).
     """
     y = np.asarray(y_full, dtype=float)
     th, v = y[:N], y[N:2 * N]
@@ -272,6 +303,21 @@ def two_body_rhs(tau, y, Kbar, k, F, gamma1, gamma_mean):
     Theta''   = -<gamma> Theta' + k sin(theta_1 - Theta)                                (mna)
 
     ``y`` may carry extra trailing axes (vectorised: shape (4, m)).
+
+    Parameters
+    ----------
+    tau : float
+        The time.
+    y : ndarray, shape (4,) or (4, m)
+        [theta_1, Theta, theta_1', Theta'].
+    Kbar, k, F, gamma1, gamma_mean : float
+        Coupling to the Omega-set, coupling to oscillator 1, the drive's amplitude, gamma_1 and <gamma>
+        (:func:`two_body_args`).
+
+    Returns
+    -------
+    ndarray, shape (4,) or (4, m)
+        dy/dtau, Eqs. (13)/(14) (m1a)/(mna).
     """
     th1, Th, v1, V = y[0], y[1], y[2], y[3]
     return np.array([v1, V,
@@ -280,7 +326,23 @@ def two_body_rhs(tau, y, Kbar, k, F, gamma1, gamma_mean):
 
 
 def two_body_jac(tau, y, Kbar, k, F, gamma1, gamma_mean):
-    """Jacobian d(two_body_rhs)/dy, shape (4, 4) (or (4, 4, m) for ``y`` of shape (4, m))."""
+    """Jacobian d(two_body_rhs)/dy, shape (4, 4) (or (4, 4, m) for ``y`` of shape (4, m)).
+
+    Parameters
+    ----------
+    tau : float
+        The time.
+    y : ndarray, shape (4,) or (4, m)
+        [theta_1, Theta, theta_1', Theta'].
+    Kbar, k, F, gamma1, gamma_mean : float
+        Coupling to the Omega-set, coupling to oscillator 1, the drive's amplitude, gamma_1 and <gamma>
+        (:func:`two_body_args`).
+
+    Returns
+    -------
+    ndarray, shape (4, 4) or (4, 4, m)
+        J[i, j] = d(dy_i/dtau)/dy_j of Eqs. (13)/(14) (m1a)/(mna).
+    """
     th1, Th = np.asarray(y[0], dtype=float), np.asarray(y[1], dtype=float)
     c = np.cos(Th - th1)
     cf = np.cos(tau - th1)
@@ -296,6 +358,21 @@ def linearised_rhs(tau, y, Kbar, k, F, gamma1, gamma_mean):
 
     eta''   = Kbar sin(tau - Theta) - gamma_1 (eta' - 1) - F eta                         (m1r1)
     Theta'' = -<gamma> Theta' + k sin(tau - Theta)                                       (mnr1)
+
+    Parameters
+    ----------
+    tau : float
+        The time.
+    y : ndarray, shape (4,) or (4, m)
+        [theta_1, Theta, theta_1', Theta'].
+    Kbar, k, F, gamma1, gamma_mean : float
+        Coupling to the Omega-set, coupling to oscillator 1, the drive's amplitude, gamma_1 and <gamma>
+        (:func:`two_body_args`).
+
+    Returns
+    -------
+    ndarray, shape (4,) or (4, m)
+        dy/dtau, Eqs. (18)/(19) (m1r1)/(mnr1).
     """
     th1, Th, v1, V = y[0], y[1], y[2], y[3]
     return np.array([v1, V,
@@ -304,7 +381,22 @@ def linearised_rhs(tau, y, Kbar, k, F, gamma1, gamma_mean):
 
 
 def linearised_jac(tau, y, Kbar, k, F, gamma1, gamma_mean):
-    """Jacobian d(linearised_rhs)/dy, shape (4, 4)."""
+    """Jacobian d(linearised_rhs)/dy, shape (4, 4).
+
+    Parameters
+    ----------
+    tau : float
+        The time.
+    y : ndarray, shape (4,)
+        [theta_1, Theta, theta_1', Theta'].
+    Kbar, k, F, gamma1, gamma_mean : float
+        As for :func:`linearised_rhs`.
+
+    Returns
+    -------
+    ndarray, shape (4, 4)
+        J[i, j] = d(dy_i/dtau)/dy_j of Eqs. (18)/(19) (m1r1)/(mnr1).
+    """
     c = np.cos(tau - y[1])
     return np.array([[0.0, 0.0, 1.0, 0.0],
                      [0.0, 0.0, 0.0, 1.0],
@@ -319,6 +411,26 @@ def deviation_rhs(tau, y, Theta_dot, Kbar, gamma_n, gamma_mean):
 
     ``Theta_dot`` is Theta'(tau): a number or a callable of tau (e.g. a dense solution of
     :func:`two_body_rhs`); ``gamma_n`` the Omega-set's damping, shape (N-1,).
+
+    Parameters
+    ----------
+    tau : float
+        The time.
+    y : ndarray, shape (2(N-1),)
+        [eps_2..eps_N, eps_2'..eps_N'].
+    Theta_dot : float or callable
+        Theta' at tau, or a function of tau that gives it.
+    Kbar : float
+        Coupling to the Omega-set.
+    gamma_n : array_like, shape (N-1,)
+        The Omega-set's damping gamma_2..gamma_N.
+    gamma_mean : float
+        <gamma>.
+
+    Returns
+    -------
+    ndarray, shape (2(N-1),)
+        dy/dtau, Eq. (15) (mea).
     """
     g = np.asarray(gamma_n, dtype=float)
     m = g.shape[0]
@@ -329,7 +441,7 @@ def deviation_rhs(tau, y, Theta_dot, Kbar, gamma_n, gamma_mean):
 
 def second_order_rhs(tau, y, Kbar, k, F, gamma1, gamma_n):
     """The O(sigma_gamma^2) reduction (module docstring): d/dtau of y = [theta_1, Theta, eps_2..eps_N, theta_1',
-    Theta', eps_2'..eps_N'] (2N + 2 states), ``gamma_n`` the Omega-set's damping, shape (N-1,), <gamma> its mean.
+    Theta', eps_2'..eps_N'] (2N + 2 states), ``gamma_n`` the Omega-set's damping, shape (N-1,), <gamma> its mean::
 
     theta_1'' = Kbar R sin(Theta - theta_1) - gamma_1 theta_1' + F sin(tau - theta_1)
     Theta''   = -<gamma> Theta' - C + k R sin(theta_1 - Theta)
@@ -470,5 +582,17 @@ def second_order_jac(tau, y, Kbar, k, F, gamma1, gamma_n) -> SecondOrderJacobian
 
 
 def two_body_args(params: Params) -> tuple:
-    """(Kbar, k, F, gamma_1, <gamma>) of a Params, in the order the functions above take them."""
+    """(Kbar, k, F, gamma_1, <gamma>) of a Params, in the order the functions above take them.
+
+    Parameters
+    ----------
+    params : Params
+        The parameters.
+
+    Returns
+    -------
+    tuple of float
+        (Kbar, k, F, gamma_1, <gamma>), for :func:`two_body_rhs`, :func:`two_body_jac`, :func:`linearised_rhs` and
+        :func:`linearised_jac`.
+    """
     return (float(params.Kbar), float(params.k), float(params.F), float(params.gamma1), float(params.gamma_mean))

@@ -43,6 +43,15 @@ def tangent_sums_body(b, args):
     """Pair b = j nm + m: vector j's sums over mean-field block m, (-sum sin theta dtheta, sum cos theta dtheta).
 
     args = (sn, cn, y, part, nm): sines and cosines of the phases, the extended state, part[b] receives the pair.
+
+    Parameters
+    ----------
+    b : int
+        The pair j nm + m (vector j, mean-field block m of the Omega-set).
+    args : tuple
+        (sn, cn, y, part, nm): sn, cn, shape (N,), sin and cos of the phases; y the extended state (module
+        docstring); part, shape (n_vec nm, 2), receives (-sum sin theta dtheta, sum cos theta dtheta) in part[b];
+        nm the number of mean-field blocks.
     """
     sn, cn, y, part, nm = args
     N = sn.shape[0]
@@ -61,7 +70,24 @@ def tangent_sums_body(b, args):
 @numba.njit(cache=True)
 def tangent_totals(part, n_vec, nm, N):
     """dC, dS (shape (n_vec,)) of every tangent vector from the block sums of :func:`tangent_sums_body`, in block
-    order."""
+    order.
+
+    Parameters
+    ----------
+    part : ndarray, shape (n_vec nm, 2)
+        The block sums, vector-major.
+    n_vec : int
+        Number of tangent vectors.
+    nm : int
+        Number of mean-field blocks per vector.
+    N : int
+        Number of oscillators (the sums are divided by N - 1).
+
+    Returns
+    -------
+    dC, dS : ndarray, shape (n_vec,)
+        The variations of C and S of Eq. (3) (Z) along each tangent vector.
+    """
     dC = np.empty(n_vec)
     dS = np.empty(n_vec)
     for j in range(n_vec):
@@ -77,7 +103,31 @@ def tangent_totals(part, n_vec, nm, N):
 
 @numba.njit(cache=True)
 def tangent_block(gamma, Kbar, k, Fc1, C, S, dC, dS, sn, cn, v, vdot, lo, hi):
-    """vdot = J v over oscillators [lo, hi) (module docstring); Fc1 = F cos(tau - theta_1); v, vdot of length 2N."""
+    """vdot = J v over oscillators [lo, hi) (module docstring); Fc1 = F cos(tau - theta_1); v, vdot of length 2N.
+
+    J is the Jacobian of Eqs. (4)/(5) (mot1)/(motn).
+
+    Parameters
+    ----------
+    gamma : ndarray, shape (N,)
+        The damping.
+    Kbar, k : float
+        Coupling to the Omega-set and to oscillator 1.
+    Fc1 : float
+        F cos(tau - theta_1).
+    C, S : float
+        The state's mean field, Eq. (3) (Z).
+    dC, dS : float
+        The tangent vector's variations of C and S (:func:`tangent_totals`).
+    sn, cn : ndarray, shape (N,)
+        sin and cos of the phases.
+    v : ndarray, shape (2N,)
+        The tangent vector (dtheta, dp).
+    vdot : ndarray, shape (2N,)
+        Receives J v at the entries [lo, hi) and [N + lo, N + hi).
+    lo, hi : int
+        The block of oscillators [lo, hi).
+    """
     N = gamma.shape[0]
     for n in range(lo, hi):
         vdot[n] = v[N + n]
@@ -94,7 +144,17 @@ def tangent_block(gamma, Kbar, k, Fc1, C, S, dC, dS, sn, cn, v, vdot, lo, hi):
 @numba.njit(cache=True)
 def tangent_body(b, args):
     """Pair b = j nb + i: J v_j over element block i. args = (gamma, Kbar, k, Fc1, C, S, dC, dS, sn, cn, y, ydot, nb,
-    block)."""
+    block).
+
+    Parameters
+    ----------
+    b : int
+        The pair j nb + i (vector j, block i of ``block`` oscillators).
+    args : tuple
+        (gamma, Kbar, k, Fc1, C, S, dC, dS, sn, cn, y, ydot, nb, block): those of :func:`tangent_block` with dC, dS of
+        shape (n_vec,) (:func:`tangent_totals`), the extended state y and its derivative ydot in place of v and vdot,
+        the number of blocks per vector and the block length.
+    """
     gamma, Kbar, k, Fc1, C, S, dC, dS, sn, cn, y, ydot, nb, block = args
     N = gamma.shape[0]
     j = b // nb

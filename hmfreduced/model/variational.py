@@ -89,7 +89,22 @@ def _rhs_threaded(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_s
 def kernel(tau, y, ydot, args):
     """:func:`_rhs` with packed args = (gamma_a, gamma_b, gamma_t, schedule, work, acc, tau0, sub_len, n_sub, n_vec):
     those of :func:`hmfreduced.model.full.kernel` and the number of tangent vectors; the parameters at tau from the
-    schedule (:func:`~hmfreduced.model.kernels.ramped`)."""
+    schedule (:func:`~hmfreduced.model.kernels.ramped`).
+
+    Parameters
+    ----------
+    tau : float
+        The time.
+    y : ndarray
+        The extended state [theta, p, v_1, ..., v_n_vec] (2N (n_vec + 1) values), then the window's extra states of
+        the state, if any (layout: :mod:`hmfreduced.model.tangent`).
+    ydot : ndarray
+        Receives dy/dtau of the same layout: Eqs. (4)/(5) (mot1)/(motn) for the state, J v_j for the tangent vectors,
+        then, by its length, what the window needs (:mod:`hmfreduced.model.kernels`).
+    args : tuple
+        (gamma_a, gamma_b, gamma_t, schedule, work, acc, tau0, sub_len, n_sub, n_vec): those of
+        :func:`hmfreduced.model.full.kernel`, then the number of tangent vectors (int).
+    """
     gamma_a, gamma_b, gamma_t, schedule, work, acc, tau0, sub_len, n_sub, n_vec = args
     _, gamma, Kbar, k, F = ramped(tau, schedule, gamma_a, gamma_b, gamma_t)
     _rhs(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub, n_vec)
@@ -97,7 +112,22 @@ def kernel(tau, y, ydot, args):
 
 @numba.njit(cache=True)
 def kernel_threaded(tau, y, ydot, args):
-    """:func:`kernel` on numba's threads (same args, bitwise the same ydot)."""
+    """:func:`kernel` on numba's threads (same args, bitwise the same ydot).
+
+    Parameters
+    ----------
+    tau : float
+        The time.
+    y : ndarray
+        The extended state [theta, p, v_1, ..., v_n_vec] (2N (n_vec + 1) values), then the window's extra states of
+        the state, if any (layout: :mod:`hmfreduced.model.tangent`).
+    ydot : ndarray
+        Receives dy/dtau of the same layout: Eqs. (4)/(5) (mot1)/(motn) for the state, J v_j for the tangent vectors,
+        then, by its length, what the window needs (:mod:`hmfreduced.model.kernels`).
+    args : tuple
+        (gamma_a, gamma_b, gamma_t, schedule, work, acc, tau0, sub_len, n_sub, n_vec): those of
+        :func:`hmfreduced.model.full.kernel`, then the number of tangent vectors (int).
+    """
     gamma_a, gamma_b, gamma_t, schedule, work, acc, tau0, sub_len, n_sub, n_vec = args
     _, gamma, Kbar, k, F = ramped(tau, schedule, gamma_a, gamma_b, gamma_t)
     _rhs_threaded(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub, n_vec)

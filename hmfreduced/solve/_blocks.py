@@ -44,13 +44,34 @@ FSAL_ROW = int(WIDE[N_STAGES])
 
 @numba.njit(cache=True)
 def nb(n):
-    """Blocks of :data:`BLOCK` components that cover n components."""
+    """Blocks of :data:`BLOCK` components that cover n components.
+
+    Parameters
+    ----------
+    n : int
+        Number of components.
+
+    Returns
+    -------
+    int
+        ceil(n / BLOCK).
+    """
     return n_blocks(n, BLOCK)
 
 
 @numba.njit(cache=True)
 def stage_body(b, args):
-    """Block b of stage s's argument ystage = y + hh sum_j a_sj k_j. args = (s, hh, y, Kw, Kd, ystage, n_dyn)."""
+    """Block b of stage s's argument ystage = y + hh sum_j a_sj k_j. args = (s, hh, y, Kw, Kd, ystage, n_dyn).
+
+    Parameters
+    ----------
+    b : int
+        The block of :data:`BLOCK` components of the n_dyn dynamical ones.
+    args : tuple
+        (s, hh, y, Kw, Kd, ystage, n_dyn): the stage (int), the step size, the state, the two stage arrays
+        (:class:`hmfreduced.solve.steppers.Dop853Work`), ystage (receives the argument) and the number of
+        dynamical components.
+    """
     s, hh, y, Kw, Kd, ystage, n_dyn = args
     lo, hi = block_bounds(b, BLOCK, 0, n_dyn)
     stage_argument(s, hh, y, Kw, Kd, ystage, lo, hi)
@@ -59,7 +80,18 @@ def stage_body(b, args):
 @numba.njit(cache=True)
 def solution_body(b, args):
     """Block b of the 8th-order solution ynew and of the error sums, into part[b].
-    args = (hh, y, Kw, Kd, ynew, rtol, atol, n_err, n_dyn, part)."""
+    args = (hh, y, Kw, Kd, ynew, rtol, atol, n_err, n_dyn, part).
+
+    Parameters
+    ----------
+    b : int
+        The block of :data:`BLOCK` components of the n_dyn dynamical ones.
+    args : tuple
+        (hh, y, Kw, Kd, ynew, rtol, atol, n_err, n_dyn, part): the step size, the state, the stage arrays, ynew
+        (receives the solution), the tolerances, the number of leading components in the error norm, the number of
+        dynamical components, and part, shape (blocks, 2), whose row b receives the block's sums of the squared
+        scaled 5th- and 3rd-order error estimates.
+    """
     hh, y, Kw, Kd, ynew, rtol, atol, n_err, n_dyn, part = args
     lo, hi = block_bounds(b, BLOCK, 0, n_dyn)
     e5, e3 = solution_and_error(hh, y, Kw, Kd, ynew, rtol, atol, lo, hi, n_err)
@@ -69,7 +101,17 @@ def solution_body(b, args):
 
 @numba.njit(cache=True)
 def dense_body(b, args):
-    """Block b of the dense output's coefficients F. args = (hh, y, ynew, Kw, Kd, F, n_out)."""
+    """Block b of the dense output's coefficients F. args = (hh, y, ynew, Kw, Kd, F, n_out).
+
+    Parameters
+    ----------
+    b : int
+        The block of :data:`BLOCK` components of the n_out sampled ones.
+    args : tuple
+        (hh, y, ynew, Kw, Kd, F, n_out): the step size, the states at the step's start and end, the stage arrays
+        (with the three extra stages), F, shape (7, n_out), which receives the 7th-order interpolant's
+        coefficients, and the number of sampled components.
+    """
     hh, y, ynew, Kw, Kd, F, n_out = args
     lo, hi = block_bounds(b, BLOCK, 0, n_out)
     dense_coefficients(hh, y, ynew, Kw, Kd, F, lo, hi)
@@ -77,7 +119,17 @@ def dense_body(b, args):
 
 @numba.njit(cache=True)
 def quadrature_step_weights(hh, g, wq):
-    """wq[k, jj] = hh b_j g_k(t_j) for the quadrature's stages j = QUAD_STAGES[jj] (g: the weights per Kw row)."""
+    """wq[k, jj] = hh b_j g_k(t_j) for the quadrature's stages j = QUAD_STAGES[jj] (g: the weights per Kw row).
+
+    Parameters
+    ----------
+    hh : float
+        The step size.
+    g : ndarray, shape (m, N_WIDE)
+        The quadrature's weights at each Kw row's time.
+    wq : ndarray, shape (m, len(QUAD_STAGES))
+        Receives the step's weights.
+    """
     for k in range(wq.shape[0]):
         for jj in range(QUAD_STAGES.shape[0]):
             j = QUAD_STAGES[jj]
@@ -88,7 +140,17 @@ def quadrature_step_weights(hh, g, wq):
 def accept_body(b, args):
     """Block b of an accepted step: dynamical blocks (b < nd) y <- ynew, then the quadrature's blocks, the extra states
     y[n_dyn:] += the step's weighted sum of Q; in both, the FSAL stage becomes stage 0. args = (y, ynew, Kw, wq,
-    n_dyn, nd)."""
+    n_dyn, nd).
+
+    Parameters
+    ----------
+    b : int
+        The block: b < nd a block of the dynamical components, else block b - nd of the quadrature's integrands.
+    args : tuple
+        (y, ynew, Kw, wq, n_dyn, nd): the state (updated in place), the step's solution, the wide stage array, the
+        step's quadrature weights (:func:`quadrature_step_weights`), the number of dynamical components and of
+        their blocks.
+    """
     y, ynew, Kw, wq, n_dyn, nd = args
     if b < nd:
         lo, hi = block_bounds(b, BLOCK, 0, n_dyn)

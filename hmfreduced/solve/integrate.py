@@ -25,14 +25,15 @@ it starts at ``run.t_end`` from ``run``'s state) sees the force's phase continue
 **Run length from the state** (``RunOptions(error_target=e)``): after the minimum transient (``transient``, default
 0), the run is a sequence of *blocks*, each a complete averaging window of two sub-windows of L forcing periods
 (both tapers, so each block gives rates and error bars exactly as a fixed window does). With v_k the block averages
-(the rates w_n^Omega, w_n^Gamma, w_n^F of every oscillator and the mean frequencies) and D_k = |v_k - v_(k-1)| per
-component, the state is **stationary** at block k >= 2 when every component satisfies D_k <= tol and either
+(the rates w_n^Omega, w_n^Gamma, w_n^F of every oscillator and the mean frequencies) and D_k = ``|v_k - v_(k-1)|``
+per component, the state is **stationary** at block k >= 2 when every component satisfies D_k <= tol and either
 D_k <= tol / 8 (the drift per block is an eighth of the target) or the drift decays geometrically (q = D_k / D_(k-1)
 < 1) and the extrapolated rest of it, D_k q / (1 - q), is <= tol: an exponential relaxation at any rate is caught
-(q is its decay per block), and a slow linear drift is not called stationary. tol is e x |w_1^X| for oscillator
-1's rates, e x RMS_n |w_n^X| for the Omega-set's (their individual rates cross zero) and min(e |f| + 1e-9, 1e-6) for
-a frequency f (the classifier's stationarity threshold is 1e-5). The **window** is then the last block, as long
-as the target needs: while its error bar exceeds tol (the sub-window taper's leakage bound falls fast with L),
+(q is its decay per block), and a slow linear drift is not called stationary. tol is e x ``|w_1^X|`` for
+oscillator 1's rates, e x RMS_n ``|w_n^X|`` for the Omega-set's (their individual rates cross zero) and
+min(e ``|f|`` + 1e-9, 1e-6) for a frequency f (the classifier's stationarity threshold is 1e-5). The **window** is
+then the last block, as long as the target needs: while its error bar exceeds tol (the sub-window taper's leakage
+bound falls fast with L),
 L doubles from 16 up to 64 periods. Its error bars are the block's, at least the extrapolated rest of the drift
 (D_k q / (1 - q), or D_k when it did not decay). A run never integrates longer than the fixed run's default
 transient + window (it stops before a block that would pass that); one that stops there without being stationary

@@ -47,9 +47,9 @@ DEFAULT_ATOL = 1e-12
 
 #: Set by the runner's SIGINT handler (Ctrl-C): the adapters stop within a compiled chunk.
 INTERRUPT = threading.Event()
-#: A failure is blamed on the kernels' sin/cos range (|x| <= model.sincos.LIMIT, NaN beyond) when a phase, or tau minus
-#: a phase, is within this fraction of the limit: 1.3e4 rad, far more than the phases move between the state an
-#: adapter last saw and the failing step (|theta'| times an output interval: < 1e3 here), far less than the limit.
+#: A failure is blamed on the kernels' sin/cos range (``|x|`` <= model.sincos.LIMIT, NaN beyond) when a phase, or tau
+#: minus a phase, is within this fraction of the limit: 1.3e4 rad, far more than the phases move between the state an
+#: adapter last saw and the failing step (``|theta'|`` times an output interval: < 1e3 here), far less than the limit.
 PHASE_LIMIT_MARGIN = 1e-3
 
 
@@ -153,8 +153,23 @@ class _Compiled(_Method):
 
 
 def phase_extent(model, t: float, y) -> float:
-    """The largest |theta_n| or |t - theta_n| of a model's state y: what the kernels take sin and cos of (up to the
-    differences of phases, which are smaller)."""
+    """The largest ``|theta_n|`` or ``|t - theta_n|`` of a model's state y: what the kernels take sin and cos of (up to
+    the differences of phases, which are smaller).
+
+    Parameters
+    ----------
+    model : Model
+        The model (its ``phases`` and ``n_state``).
+    t : float
+        The time.
+    y : array_like
+        The model's state (its first ``n_state`` entries are used).
+
+    Returns
+    -------
+    float
+        The largest of ``|theta_n|`` and ``|t - theta_n|``; 0.0 if a phase is not finite.
+    """
     theta = np.asarray(model.phases(np.asarray(y, dtype=float)[:model.n_state]), dtype=float)
     if not np.all(np.isfinite(theta)):
         return 0.0

@@ -169,7 +169,13 @@ class Run:
     @property
     def y(self) -> np.ndarray:
         """The trajectory samples as scipy's ``solve_ivp`` returns them: shape (2N, n_t), rows theta_1..theta_N,
-        theta_1'..theta_N', columns the times ``t``."""
+        theta_1'..theta_N', columns the times ``t``.
+
+        Returns
+        -------
+        ndarray, shape (2N, n_t)
+            ``theta`` and ``dtheta`` side by side, transposed.
+        """
         return np.concatenate([self.theta, self.dtheta], axis=1).T
 
     #: a Run exists only for a run that reached its end (a failure raises SolverError): as solve_ivp's fields
@@ -179,17 +185,35 @@ class Run:
 
     @property
     def y_final(self) -> np.ndarray:
-        """The model's state at ``t_end`` (alias of ``state``; pass the Run itself to continue)."""
+        """The model's state at ``t_end`` (alias of ``state``; pass the Run itself to continue).
+
+        Returns
+        -------
+        ndarray, shape (n_state,)
+            ``state``.
+        """
         return self.state
 
     @property
     def balance(self) -> np.ndarray:
-        """w_Omega + w_Gamma + w_F per oscillator: zero in a stationary state (never imposed)."""
+        """w_Omega + w_Gamma + w_F per oscillator: zero in a stationary state (never imposed).
+
+        Returns
+        -------
+        ndarray, shape (N,)
+            The sum of the three rates of Eq. (7) (rate).
+        """
         return self.w_Omega + self.w_Gamma + self.w_F
 
     @property
     def balance_err(self) -> np.ndarray:
-        """Error estimate of :attr:`balance`: the sum of the three rates' error bars."""
+        """Error estimate of :attr:`balance`: the sum of the three rates' error bars.
+
+        Returns
+        -------
+        ndarray, shape (N,)
+            w_Omega_err + w_Gamma_err + w_F_err.
+        """
         return self.w_Omega_err + self.w_Gamma_err + self.w_F_err
 
     @property
@@ -199,7 +223,7 @@ class Run:
         Returns
         -------
         dict
-            'balance_excess': max over n of |w_n^Omega + w_n^Gamma + w_n^F| / (the sum of the three bars);
+            'balance_excess': max over n of ``|w_n^Omega + w_n^Gamma + w_n^F|`` / (the sum of the three bars);
             'sum_rule': sum_{n>=2} w_n^Omega, 'sum_rule_err': the sum of its bars, 'sum_rule_excess': their ratio;
             'ok': both excesses <= :data:`INVARIANT_TOLERANCE` (a value beyond a zero bar is an infinite excess).
         """
@@ -414,6 +438,18 @@ def save_state(source, path) -> None:
     Format ``hmfreduced-state-1``: an .npz with 'format', 'tau' (float), 'model' (str), 'state'
     (n_state,), 'theta' and 'dtheta' (N,), 'params' (JSON text), 'method' and 'h_last' (the step size
     to go on with) and 'sha256' of the numbers.
+
+    Parameters
+    ----------
+    source : Run or State
+        The run whose end state (:meth:`Run.end_state`) is saved, or the state itself.
+    path : str or path-like
+        The file to write.
+
+    Raises
+    ------
+    ValueError
+        If ``source`` is neither a Run nor a State.
     """
     st = source.end_state() if isinstance(source, Run) else source
     if not isinstance(st, State):
@@ -435,7 +471,24 @@ def _digest(arrays: dict, model: str) -> str:
 
 
 def load_state(path) -> State:
-    """Read a state written by :func:`save_state`; ValueError (one line) if it is not one or is corrupt."""
+    """Read a state written by :func:`save_state`; ValueError (one line) if it is not one or is corrupt.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file.
+
+    Returns
+    -------
+    State
+        The saved end state (its params as a dict, empty if they cannot be parsed).
+
+    Raises
+    ------
+    ValueError
+        If the file does not exist, is not a state file, is truncated, fails its checksum or holds non-finite
+        values.
+    """
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"state file {path} does not exist")

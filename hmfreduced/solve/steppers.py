@@ -130,7 +130,36 @@ class Rk4Work(NamedTuple):
 def dop853_work(n_dyn: int, n_q: int, m: int, spec: np.ndarray, n_out: int, *, rtol: float, atol: float, n_err: int,
                 max_chunk: int, threaded: bool, h0: float = 0.0) -> Dop853Work:
     """A :class:`Dop853Work` for n_dyn stored components and m quadrature blocks of n_q (weights of ``spec``),
-    n_out sampled (the dense output's F is allocated by :func:`with_dense_output`)."""
+    n_out sampled (the dense output's F is allocated by :func:`with_dense_output`).
+
+    Parameters
+    ----------
+    n_dyn : int
+        Number of components integrated by the stages (the dynamical ones, and any sampled densely).
+    n_q : int
+        Length of a quadrature block (the integrands Q the kernel writes after the n_dyn derivatives; 0: none).
+    m : int
+        Number of quadrature blocks (0, 1 or 2).
+    spec : ndarray
+        The weights' parameters (:func:`hmfreduced.model.kernels.quadrature_weights`).
+    n_out : int
+        Number of leading components sampled.
+    rtol, atol : float
+        The tolerances.
+    n_err : int
+        Number of leading components in the error norm.
+    max_chunk : int
+        Steps per call of :func:`dop853_chunk` at most.
+    threaded : bool
+        Whether the element-wise pieces run on numba's threads.
+    h0 : float
+        The first step size (<= 0: chosen by :func:`dop853_initial_step`).
+
+    Returns
+    -------
+    Dop853Work
+        Zeroed stage arrays, stats [0, 0, 0], h = [h0, 1e-4], F of shape (7, 0).
+    """
     return Dop853Work(Kw=np.zeros((N_WIDE, n_dyn + n_q)), Kd=np.zeros((N_NARROW, n_dyn)), g=np.zeros((m, N_WIDE)),
                       wq=np.zeros((m, QUAD_STAGES.shape[0])), spec=np.ascontiguousarray(spec, dtype=float),
                       ystage=np.empty(n_dyn), ynew=np.empty(n_dyn), F=np.empty((7, 0)), part=np.empty((nb(n_dyn), 2)),
@@ -139,12 +168,40 @@ def dop853_work(n_dyn: int, n_q: int, m: int, spec: np.ndarray, n_out: int, *, r
 
 
 def with_dense_output(w: Dop853Work) -> Dop853Work:
-    """``w`` with the dense output's coefficient array allocated (7 x n_out), for a chunk that holds samples."""
+    """``w`` with the dense output's coefficient array allocated (7 x n_out), for a chunk that holds samples.
+
+    Parameters
+    ----------
+    w : Dop853Work
+        The work arrays.
+
+    Returns
+    -------
+    Dop853Work
+        ``w`` itself if its F has n_out columns already, else a copy with a new F (the other arrays shared).
+    """
     return w if w.F.shape[1] == w.n_out else w._replace(F=np.empty((7, w.n_out)))
 
 
 def rk4_work(n: int, n_out: int, *, dt: float, max_chunk: int) -> Rk4Work:
-    """An :class:`Rk4Work` for states of n components, n_out sampled."""
+    """An :class:`Rk4Work` for states of n components, n_out sampled.
+
+    Parameters
+    ----------
+    n : int
+        Number of components of the state.
+    n_out : int
+        Number of leading components sampled.
+    dt : float
+        The step size.
+    max_chunk : int
+        Steps per call of :func:`rk4_chunk` at most.
+
+    Returns
+    -------
+    Rk4Work
+        Uninitialised stage arrays, stats [0, 0, 0].
+    """
     return Rk4Work(*(np.empty(n) for _ in range(5)), stats=np.zeros(3, np.int64), dt=float(dt), n_out=int(n_out),
                    max_chunk=int(max_chunk))
 
@@ -235,6 +292,31 @@ def dop853_initial_step(fun, args, t, y, f0, rtol, atol, n_err, y1, f1):
     """Hairer's starting step (scipy's ``select_initial_step``), from the first n_err components.
 
     f0 holds f(t, y) for the first n_err components; y1 and f1 (>= n_err) are work arrays.
+
+    Parameters
+    ----------
+    fun : callable
+        The compiled kernel ``fun(t, y, ydot, args)``.
+    args : tuple
+        Its argument tuple.
+    t : float
+        The time.
+    y : ndarray
+        The state.
+    f0 : ndarray
+        f(t, y).
+    rtol, atol : float
+        The tolerances.
+    n_err : int
+        Number of leading components in the norm.
+    y1, f1 : ndarray
+        Work arrays (length >= n_err): y1 receives y + h0 f0 in its first n_err entries and is passed to fun,
+        f1 receives fun's output there.
+
+    Returns
+    -------
+    float
+        The starting step size (one extra evaluation of fun).
     """
     d0 = 0.0
     d1 = 0.0
@@ -323,10 +405,38 @@ def _chunk_status(t, t_stop, steps, w, limit, h):
 def dop853_chunk(fun, args, w, y, t, t_stop, limit, samples, i_sample, out):
     """Advance y (in place) from t towards t_stop with DOP853 (module docstring).
 
-    Parameters: fun(t, y, ydot, args) the kernel; w a :class:`Dop853Work`; y float64[n]; limit the total of
-    accepted and rejected steps (w.stats) at which to stop with status -1; samples (increasing times) and out
-    (their states, first w.n_out components), filled from index i_sample for the samples in (t, t_stop].
-    Returns (status, t, i_sample).
+    Parameters
+    ----------
+    fun : callable
+        The compiled kernel ``fun(t, y, ydot, args)``.
+    args : tuple
+        Its argument tuple.
+    w : Dop853Work
+        The work arrays (step size, stages and stats carried between calls).
+    y : ndarray, float64, shape (n,)
+        The state at t, advanced in place.
+    t : float
+        The time.
+    t_stop : float
+        Where to stop.
+    limit : int
+        The total of accepted and rejected steps (w.stats) at which to stop with status -1.
+    samples : ndarray
+        Sample times, increasing.
+    i_sample : int
+        The first sample not yet filled.
+    out : ndarray, shape (len(samples), n_out)
+        Receives the states (first w.n_out components) at the samples in (t, t_stop].
+
+    Returns
+    -------
+    status : int
+        0 reached t_stop, 1 w.max_chunk steps done, -1 too many steps, -2 step size underflow, -3 non-finite
+        state (:data:`STATUS_TEXT`).
+    t : float
+        The time reached.
+    i_sample : int
+        The next sample to fill.
     """
     h = w.h[0]
     facold = w.h[1]
@@ -380,6 +490,38 @@ def rk4_chunk(fun, args, w, y, t, t_stop, limit, samples, i_sample, out):
 
     Same call as :func:`dop853_chunk` (``limit`` is unused: a fixed-step method has no step limit). Returns
     (status, t, i_sample).
+
+    Parameters
+    ----------
+    fun : callable
+        The compiled kernel ``fun(t, y, ydot, args)``.
+    args : tuple
+        Its argument tuple.
+    w : Rk4Work
+        The work arrays.
+    y : ndarray, float64, shape (n,)
+        The state at t, advanced in place (left at the last finite state on status -3).
+    t : float
+        The time.
+    t_stop : float
+        Where to stop.
+    limit : int
+        Unused.
+    samples : ndarray
+        Sample times, increasing.
+    i_sample : int
+        The first sample not yet filled.
+    out : ndarray, shape (len(samples), n_out)
+        Receives the states (first w.n_out components) at the samples in (t, t_stop].
+
+    Returns
+    -------
+    status : int
+        0 reached t_stop, 1 w.max_chunk steps done, -3 non-finite state (:data:`STATUS_TEXT`).
+    t : float
+        The time reached.
+    i_sample : int
+        The next sample to fill.
     """
     n = y.shape[0]
     steps = 0
