@@ -443,10 +443,10 @@ def second_order_rhs(tau, y, Kbar, k, F, gamma1, gamma_n):
     """The O(sigma_gamma^2) reduction (module docstring): d/dtau of y = [theta_1, Theta, eps_2..eps_N, theta_1',
     Theta', eps_2'..eps_N'] (2N + 2 states), ``gamma_n`` the Omega-set's damping, shape (N-1,), <gamma> its mean::
 
-    theta_1'' = Kbar R sin(Theta - theta_1) - gamma_1 theta_1' + F sin(tau - theta_1)
-    Theta''   = -<gamma> Theta' - C + k R sin(theta_1 - Theta)
-    eps_n''   = -Kbar eps_n - gamma_n eps_n' - (gamma_n - <gamma>) Theta' + C
-                - k cos(theta_1 - Theta) eps_n - (k/2) sin(theta_1 - Theta) (eps_n^2 - m2)
+        theta_1'' = Kbar R sin(Theta - theta_1) - gamma_1 theta_1' + F sin(tau - theta_1)
+        Theta''   = -<gamma> Theta' - C + k R sin(theta_1 - Theta)
+        eps_n''   = -Kbar eps_n - gamma_n eps_n' - (gamma_n - <gamma>) Theta' + C
+                    - k cos(theta_1 - Theta) eps_n - (k/2) sin(theta_1 - Theta) (eps_n^2 - m2)
 
     with m2 = <eps^2>, R = 1 - m2/2, C = <(gamma_n - <gamma>) eps_n'>. The same equations as the compiled kernel
     (:func:`rhs` with ``form="second-order"``), as plain arrays.
