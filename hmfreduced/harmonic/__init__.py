@@ -43,7 +43,7 @@ from .closed import (
 
 __all__ = ["closed_form", "check_domain", "DOMAIN", "REGIMES", "SOURCES", "RATE_KINDS", "HarmonicSolution", "solve",
            "regime_1a", "regime_1b", "regime_2", "conditions", "summary", "existence", "follow_reason", "MUCH_LESS",
-           "LESS", "SMALL", "MEASURED", "balance", "closed", "floquet", "hb_form"]
+           "LESS", "SMALL", "MEASURED", "hb_form"]
 
 
 def hb_form(source: str) -> str:

@@ -42,7 +42,7 @@ BOUNDARY_LINES = (
     ("2", "F/Kbar", (0, (3, 1, 1, 1, 1, 1)), r"Eq. (29): $F = \bar K/10$"),
     ("2", "F/gamma1", (0, (3, 3)), r"Eq. (29): $F = \gamma_1/10$"),
 )
-#: the bands of the validity map: log10 of |relative error| (errors below 1e-6 are drawn in the lowest band)
+#: the bands of the validity map: log10 of ``|relative error|`` (errors below 1e-6 are drawn in the lowest band)
 ERROR_BOUNDS = (-6, -3, -2, -1, 0)
 # a cell label is written in white on the darkest bands of the colour map (the two lowest), else in black
 _DARK_BANDS = 2
@@ -208,7 +208,7 @@ def _error_panel(ax, ds, xe, ye, err, reg, norm, cmap, level=None):
 
 @style.styled
 def plot_validity_map(ds, path=None, *, start: str = "rest"):
-    """Validity map: the closed forms' |relative error| in the regime reached from ``start``, per source (rows).
+    """Validity map: the closed forms' ``|relative error|`` in the regime reached from ``start``, per source (rows).
 
     Parameters
     ----------

@@ -1,6 +1,7 @@
 """The package's one figure style, and the one way figures are written.
 
-Every figure the package draws (:mod:`.figures`, :mod:`.maps`, :mod:`.ringdown`, and any later module of
+Every figure the package draws (:mod:`hmfreduced.plotting.figures`, :mod:`hmfreduced.plotting.maps`,
+:mod:`hmfreduced.plotting.ringdown`, and any later module of
 :mod:`hmfreduced.plotting`) is made by :func:`figure` and written by :func:`save_figure` / :func:`save_both`:
 
 * **size**: the Physical Review E column widths, :data:`COLUMN_WIDTH` = 3.4 in and :data:`PAGE_WIDTH` = 7.0 in,

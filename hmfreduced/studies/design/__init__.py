@@ -18,7 +18,7 @@ model itself (derivative-free, small N) to confirm a closed-form optimum.
 Modules: :mod:`.forms` (the closed forms with gradients, for profiles of weighted values), :mod:`.objectives`,
 :mod:`.conditions` (the regime's a-priori conditions as constraints), :mod:`.problem` (validation, constraints,
 variables), :mod:`.baselines`, :mod:`.optimise` (SLSQP on profiles of a few levels, the exchange search over their
-counts, a polish on the whole vector; 1a's linear program), :mod:`.core` (:func:`design`), :mod:`.verify`.
+counts, a polish on the whole vector; 1a's linear program), :mod:`.core` (:func:`design`), :mod:`.verification`.
 
 Examples
 --------
@@ -34,7 +34,7 @@ from .core import CURVE_POINTS, DRAWS, STARTS, Design, design
 from .objectives import OBJECTIVES, SENSES, objective_value
 from .optimise import METHODS
 from .problem import CONDITION_SETS, REGIMES, SOURCES, DesignError
-from .verify import GOAL, FullModelOptimum, Verification, full_model_optimum, verify
+from .verification import GOAL, FullModelOptimum, Verification, full_model_optimum, verify
 
 __all__ = ["design", "verify", "full_model_optimum", "objective_value", "Design", "Verification", "FullModelOptimum",
            "DesignError", "OBJECTIVES", "SENSES", "SOURCES", "REGIMES", "METHODS", "CONDITION_SETS", "GOAL", "DRAWS",

@@ -6,7 +6,7 @@ LESS for "a < b"): regime 1b, (reg1b) k/<gamma> <= 0.1 and A, nu, eta (etar1b), 
 a_1, A (A2), nu (nu2), Theta_0 and eps_n small; regime 1a, (reg1a) <gamma> < k, Gamma < F, eta (eta1a) and
 eps_n (epsr1a) small; everywhere sigma_gamma/<gamma> <= 0.1. The amplitudes are those of the second-order
 solution (1a: Eqs. (21), (22)). max|eps_n| is a row per value of the profile, imposed smoothly as
-amp_n^2 + mean_n^2 <= SMALL^2/2, which implies amp_n + |mean_n| <= SMALL, the measure of harmonic.conditions.
+amp_n^2 + mean_n^2 <= SMALL^2/2, which implies ``amp_n + |mean_n| <= SMALL``, the measure of harmonic.conditions.
 
 Rows are on the last axis of the values (a batch of profiles gives shape (B, rows)); Jacobians, shape
 (rows, 1 + 2J) over the profile's point (gamma_1, values, weights), are formed for one profile.

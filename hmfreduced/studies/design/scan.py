@@ -2,7 +2,7 @@
 
 The designs of docs/findings.md (Sect. 14) put the set S at one value and the rest of the Omega-set at two levels
 (one often at a bound). :func:`two_level_scan` searches that family without the optimiser of :mod:`.optimise`:
-for every count n_1 = 1 .. M - 1 of the rest (M = N - 1 - |S| oscillators) at the level v_1, the others at the
+for every count n_1 = 1 .. M - 1 of the rest (M = N - 1 - ``|S|`` oscillators) at the level v_1, the others at the
 value the fixed mean then sets, it minimises over (s, v_1) by bounded Nelder-Mead from a few starts. A design that
 is no worse than this scan has found the best two-level profile (or a better one with more levels).
 """

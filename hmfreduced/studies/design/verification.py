@@ -45,13 +45,13 @@ class Verification:
     full, full_err : float
         The objective the full model reaches at the design, and its error bar (from the run's averaging errors).
     error : float
-        (full - predicted) / |predicted|.
+        ``(full - predicted) / |predicted|``.
     error_rms : float
-        (full - predicted) over the objective's natural scale: |S| times the RMS over the Omega-set of the full
+        (full - predicted) over the objective's natural scale: ``|S|`` times the RMS over the Omega-set of the full
         model's rate the objective sums (w_n^Gamma, w_n^F or w_n^Omega; for a pattern w_n^Omega), the measure of
-        docs/findings.md for rates that cross zero; |full| for absorb and share.
+        docs/findings.md for rates that cross zero; ``|full|`` for absorb and share.
     within_goal : bool
-        |error| <= :data:`GOAL`.
+        ``|error| <= GOAL`` (:data:`GOAL`).
     regime, reason : str
         The regime :func:`hmfreduced.classify` finds, and why.
     rates : dict of str -> ndarray, shape (N,)
@@ -175,7 +175,7 @@ class FullModelOptimum:
     design_full : float
         The full model's objective at the closed-form design.
     gap : float
-        (full - design_full) / |design_full|, signed so that > 0 means the full-model optimum is better.
+        ``(full - design_full) / |design_full|``, signed so that > 0 means the full-model optimum is better.
     nfev : int
     regime : str
         The classifier's regime at the full-model optimum.
