@@ -311,6 +311,16 @@ def test_a_second_writer_of_one_store_is_refused(tmp_path, capsys):
         lock.close()
 
 
+def _cmdline(process) -> str:
+    """A child's command line, '' for one that ended (or became a zombie) while the tree was read."""
+    import psutil
+
+    try:
+        return " ".join(process.cmdline())
+    except (psutil.NoSuchProcess, psutil.AccessDenied):    # ZombieProcess is a NoSuchProcess
+        return ""
+
+
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads the process tree")
 def test_ctrl_c_on_the_command_stops_promptly_and_resumes(tmp_path):
     """SIGINT to `hmfreduced atlas` on its own LocalCluster while points are in flight: exit 130 with
@@ -327,7 +337,7 @@ def test_ctrl_c_on_the_command_stops_promptly_and_resumes(tmp_path):
 
     def started():                                       # the store is made once the tasks are submitted
         workers[:] = [c for c in psutil.Process(proc.pid).children(recursive=True)
-                      if "multiprocessing" in " ".join(c.cmdline())]
+                      if "multiprocessing" in _cmdline(c)]
         return len(workers) >= 2 and out.exists()
 
     # settle: the workers are inside their sweeps (several s each)

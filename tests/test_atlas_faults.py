@@ -151,6 +151,7 @@ def test_scheduler_killed_mid_atlas_exits_3_in_one_line_and_resumes(serial, pair
     _rerun_completes(out, pairs, serial, done)
 
 
+@pytest.mark.slow     # ~15-75 s: a real cluster killed and rerun
 def test_client_killed_with_sigkill_resumes(serial, pairs, tmp_path):
     """SIGKILL gives the command no chance to clean up: its lock dies with it (a rerun is not refused), the points
     stored stay stored, the rerun runs only the others."""
@@ -261,6 +262,7 @@ WORKER_LIMIT = "400MB"
 HOG_BYTES = 1_000_000_000
 
 
+@pytest.mark.slow     # ~11 s: a worker grows past 1 GB
 def test_a_worker_over_its_memory_limit_fails_the_task_with_the_reason():
     """The nanny kills a worker that exceeds its memory limit; the scheduler retries the task on a restarted worker
     and, after dask's allowed failures, gives up: the engine returns the task as an error naming KilledWorker (what

@@ -4,6 +4,7 @@ each variable still opens with ``xr.open_zarr``."""
 import os
 
 import numpy as np
+import pytest
 import xarray as xr
 
 import hmfreduced as h
@@ -14,6 +15,7 @@ N_GRID = 100
 STARTS = ("rest", "corotating", "up", "down")
 
 
+@pytest.mark.slow     # ~16 s: writes every chunk of a 100 x 100 store
 def test_a_100_by_100_atlas_is_a_few_thousand_files(tmp_path):
     base = h.Params.from_Kbar(4, 0.8, 1.0, h.draw_gamma(4, 0.2, 0.05, seed=1, gamma1=0.22))
     x, y = ("F", np.geomspace(0.1, 300, N_GRID)), ("Kbar", np.geomspace(0.1, 100, N_GRID))
