@@ -57,23 +57,60 @@ class ForceTerms(NamedTuple):
 
 
 @numba.njit(cache=True)
-def _rhs(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub):
-    """Right-hand side of Eqs. (4)/(5); with acc also what the window needs after ydot[2N] (by ydot's length:
-    :mod:`hmfreduced.model.kernels`). work: (2, N), sin and cos of the phases."""
+def state_rhs(tau, y, ydot, offset, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub):
+    """Eqs. (4)/(5) (mot1)/(motn) of the state y[:2N] into ydot[:2N] and, with acc, what the window needs at
+    ydot[offset:] (by ydot's length: :mod:`hmfreduced.model.kernels`); the full model's and the tangent model's
+    (:mod:`hmfreduced.model.variational`) state part.
+
+    Parameters
+    ----------
+    tau : float
+    y, ydot : ndarray
+        The state (at least 2N values) and its derivative.
+    offset : int
+        Where the window's outputs start in ydot (2N for the full model; after the tangent vectors for the tangent
+        model).
+    gamma : ndarray, shape (N,)
+    Kbar, k, F : float
+    work : ndarray, shape (2, N)
+        Receives sin and cos of the phases.
+    acc : bool
+        Whether the window's outputs are wanted.
+    tau0, sub_len : float
+    n_sub : int
+        The window (:mod:`hmfreduced.averaging`).
+
+    Returns
+    -------
+    C, S : float
+        The mean field of Eq. (3) (Z).
+    """
     N = gamma.shape[0]
     theta = y[:N]
     p = y[N:2 * N]
     sn, cn = work[0], work[1]
     C, S = mean_field(theta, sn, cn)
-    qd, gs, gw = window_outputs(tau, ydot, 2 * N, N, acc, tau0, sub_len, n_sub)
+    qd, gs, gw = window_outputs(tau, ydot, offset, N, acc, tau0, sub_len, n_sub)
     full_rhs_block(tau, theta, p, gamma, Kbar, k, F, C, S, sn, cn, ydot, qd, gs, gw, 0, N)
     finish_window(qd, N, gs, gw)
+    return C, S
 
 
 @numba.njit(cache=True)
-def _rhs_threaded(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub):
-    """:func:`_rhs` on numba's threads, bitwise the same result: the mean field's blocks, then the oscillators'
-    blocks (forces, derivatives, window outputs), each handed out dynamically (:mod:`hmfreduced.model.parallel`)."""
+def state_rhs_threaded(tau, y, ydot, offset, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub):
+    """:func:`state_rhs` on numba's threads, bitwise the same result: the mean field's blocks, then the oscillators'
+    blocks (forces, derivatives, window outputs), each handed out dynamically (:mod:`hmfreduced.model.parallel`).
+
+    Parameters
+    ----------
+    tau, y, ydot, offset, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub
+        As :func:`state_rhs`.
+
+    Returns
+    -------
+    C, S : float
+        The mean field of Eq. (3) (Z).
+    """
     N = gamma.shape[0]
     theta = y[:N]
     p = y[N:2 * N]
@@ -81,10 +118,23 @@ def _rhs_threaded(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_s
     part = mean_field_parts(theta, sn, cn)
     _threaded.mean_field_blocks(part.shape[0], (theta, sn, cn, part))
     C, S = mean_field_total(part, N)
-    qd, gs, gw = window_outputs(tau, ydot, 2 * N, N, acc, tau0, sub_len, n_sub)
+    qd, gs, gw = window_outputs(tau, ydot, offset, N, acc, tau0, sub_len, n_sub)
     _threaded.full_rhs_blocks(n_blocks(N, BLOCK), (tau, theta, p, gamma, Kbar, k, F, C, S, sn, cn, ydot, qd, gs, gw,
                                                    BLOCK))
     finish_window(qd, N, gs, gw)
+    return C, S
+
+
+@numba.njit(cache=True)
+def _rhs(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub):
+    """Right-hand side of Eqs. (4)/(5); with acc also what the window needs after ydot[2N] (:func:`state_rhs`)."""
+    state_rhs(tau, y, ydot, 2 * gamma.shape[0], gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub)
+
+
+@numba.njit(cache=True)
+def _rhs_threaded(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub):
+    """:func:`_rhs` on numba's threads, bitwise the same result (:func:`state_rhs_threaded`)."""
+    state_rhs_threaded(tau, y, ydot, 2 * gamma.shape[0], gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub)
 
 
 @numba.njit(cache=True)

@@ -27,7 +27,7 @@ import numpy as np
 from ..params import Params
 from . import _threaded, full
 from .contract import CONSTANT, Model, Phase, Schedule
-from .kernels import finish_window, full_rhs_block, mean_field, mean_field_parts, mean_field_total, ramped, window_outputs
+from .kernels import ramped
 from .parallel import BLOCK, MEAN_FIELD_BLOCK, n_blocks
 from .sincos import sincos
 from .tangent import tangent_body, tangent_sums_body, tangent_totals
@@ -43,15 +43,12 @@ ERROR_NORMS = ("all", "state")
 
 @numba.njit(cache=True)
 def _rhs(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub, n_vec):
-    """The extended state's derivative (module docstring); with acc also the state's accumulators."""
+    """The extended state's derivative (module docstring): the state's part is the full model's
+    (:func:`hmfreduced.model.full.state_rhs`, the window's outputs after the tangent vectors), then J v_j."""
     N = gamma.shape[0]
     theta = y[:N]
-    p = y[N:2 * N]
     sn, cn = work[0], work[1]
-    C, S = mean_field(theta, sn, cn)
-    qd, gs, gw = window_outputs(tau, ydot, 2 * N * (n_vec + 1), N, acc, tau0, sub_len, n_sub)
-    full_rhs_block(tau, theta, p, gamma, Kbar, k, F, C, S, sn, cn, ydot, qd, gs, gw, 0, N)
-    finish_window(qd, N, gs, gw)
+    C, S = full.state_rhs(tau, y, ydot, 2 * N * (n_vec + 1), gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub)
     nm = n_blocks(N - 1, MEAN_FIELD_BLOCK)
     part = np.empty((n_vec * nm, 2))
     for b in range(n_vec * nm):
@@ -68,15 +65,10 @@ def _rhs_threaded(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_s
     tangent sums by (vector, mean-field block), added in block order; the tangent products by (vector, block)."""
     N = gamma.shape[0]
     theta = y[:N]
-    p = y[N:2 * N]
     sn, cn = work[0], work[1]
-    part = mean_field_parts(theta, sn, cn)
-    _threaded.mean_field_blocks(part.shape[0], (theta, sn, cn, part))
-    C, S = mean_field_total(part, N)
-    qd, gs, gw = window_outputs(tau, ydot, 2 * N * (n_vec + 1), N, acc, tau0, sub_len, n_sub)
+    C, S = full.state_rhs_threaded(tau, y, ydot, 2 * N * (n_vec + 1), gamma, Kbar, k, F, work, acc, tau0, sub_len,
+                                   n_sub)
     nb = n_blocks(N, BLOCK)
-    _threaded.full_rhs_blocks(nb, (tau, theta, p, gamma, Kbar, k, F, C, S, sn, cn, ydot, qd, gs, gw, BLOCK))
-    finish_window(qd, N, gs, gw)
     nm = n_blocks(N - 1, MEAN_FIELD_BLOCK)
     tpart = np.empty((n_vec * nm, 2))
     _threaded.tangent_sums_blocks(n_vec * nm, (sn, cn, y, tpart, nm))
