@@ -15,12 +15,14 @@ import numpy as np
 
 from ..model.full import order_parameter
 
-__all__ = ["measure_amplitudes", "fit_t_eval", "FIT_PERIODS", "FIT_SAMPLES"]
+__all__ = ["measure_amplitudes", "fit_t_eval", "FIT_PERIODS", "FIT_SAMPLES", "FIT_N"]
 
 TWO_PI = 2 * math.pi
 #: periods at the end of the window sampled for amplitude fits, and samples per period
 FIT_PERIODS = 6
 FIT_SAMPLES = 64
+#: the number of samples of :func:`fit_t_eval`
+FIT_N = FIT_PERIODS * FIT_SAMPLES + 1
 
 
 def fit_t_eval(t_end: float, t_start: float = -np.inf) -> np.ndarray:
@@ -39,7 +41,7 @@ def fit_t_eval(t_end: float, t_start: float = -np.inf) -> np.ndarray:
     ndarray
         FIT_PERIODS x FIT_SAMPLES + 1 equally spaced times ending at t_end.
     """
-    return np.linspace(max(t_end - FIT_PERIODS * TWO_PI, t_start), t_end, FIT_PERIODS * FIT_SAMPLES + 1)
+    return np.linspace(max(t_end - FIT_PERIODS * TWO_PI, t_start), t_end, FIT_N)
 
 
 def _fit_amplitudes(t, X, w):

@@ -32,7 +32,7 @@ from ..solve.methods import SolverError
 from ..solve.options import RunOptions
 from . import stability as stability_
 from .compare import rel, rms_rel
-from .measure import fit_t_eval, measure_amplitudes
+from .measure import FIT_N, fit_t_eval, measure_amplitudes
 
 __all__ = ["SCALARS", "ERRORS", "PER_OSCILLATOR", "point_record", "failed_record", "run_with_record", "empty_dataset",
            "record_arrays", "fill", "dataset_attrs", "dataset_base", "save_dataset", "STABILITY", "PER_EXPONENT",
@@ -246,7 +246,7 @@ def run_with_record(params: Params, opts: RunOptions, *, schedule: Schedule = CO
         run = stability_.simulate(params, opts, stability=stability, t_eval=t_eval, schedule=schedule)
     except (SolverError, ValueError, ArithmeticError) as exc:  # a failed point is recorded, not fatal
         return None, failed_record(params, f"{type(exc).__name__}: {exc}")
-    k = max(0, run.t.size - fit_t_eval(0.0).size)      # the fits' samples are the last ones
+    k = max(0, run.t.size - FIT_N)      # the fits' samples are the last ones
     fitted = run if k == 0 else dataclasses.replace(run, t=run.t[k:], theta=run.theta[k:], dtheta=run.dtheta[k:])
     return run, point_record(fitted)
 
