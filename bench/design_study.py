@@ -143,7 +143,8 @@ def one_design(name, p, regime, obj, S, sense, kw, run_kw) -> dict:
     rec["wall_s"] = {"design": t1 - t0, "verify": time.perf_counter() - t1}
     b = v.baselines
     print(f"{name}: predicted {d.predicted:.6g}, full {v.full:.6g} ({v.error:+.3%}; rates' scale "
-          f"{v.error_rms:+.2%}), regime {v.regime}; uniform {b.get('uniform', {}).get('full', float('nan')):.6g}, "
+          f"{v.error_rms:+.2%}; harmonic balance {v.error_refined:+.2e}), regime {v.regime}; "
+          f"uniform {b.get('uniform', {}).get('full', float('nan')):.6g}, "
           f"random {b.get('random', {}).get('full', float('nan')):.6g}; beats {v.beats('uniform')}/"
           f"{v.beats('random')}; rest levels {rec['structure']['rest_counts']} "
           f"({t1 - t0:.1f} s + {time.perf_counter() - t1:.1f} s)", flush=True)

@@ -481,3 +481,38 @@ def test_derivative_free_full_model_optimum_confirms_the_design():
     assert o.regime == "1b"
     assert o.gap <= dz.GOAL, (o.full, o.design_full)
     assert abs(d.gamma[1] - o.gamma[1]) <= 0.05 * d.gamma[1]
+
+
+# ----------------------------------------------------------------------------- refined prediction (harmonic balance)
+def test_refined_prediction_removes_the_closed_forms_truncation_in_regime_2():
+    # Fig. 4A's regime (Kbar = 0.8, F = 0.5, gamma_1 = 10) violates F << Kbar of Eq. (29); the design that starves
+    # S of oscillator 1's power puts S at the lower bound, where the one-harmonic closed forms miss by ~1 %. The
+    # refined value is the same second-order reduction solved by harmonic balance to convergence: it must equal the
+    # reduction integrated in time (an independent code path) and the full model far better than the closed forms.
+    p = h.Params.from_Kbar(12, 0.8, 0.5, h.draw_gamma(12, 0.2, 0.05, seed=1, gamma1=10.0))
+    d = dz.design(p, "2", "receive-F", (2, 3), sense="min", mean=0.2, bounds=(0.02, 1.0), draws=200)
+    r = d.refined
+    assert r["converged"] and r["change"] <= 1e-10 and 2 <= r["H"] <= 8, r
+    red = h.simulate_reduced(d.params, "second-order")
+    reduced, reduced_err = dz.objective_value("receive-F", (2, 3), red.w_Omega, red.w_Gamma, red.w_F,
+                                              errors=(red.w_Omega_err, red.w_Gamma_err, red.w_F_err))
+    assert abs(r["predicted"] - reduced) <= 1e-9 * abs(reduced) + 3 * reduced_err
+    v = dz.verify(d, baselines=False)
+    assert v.regime == "2", v.reason
+    assert abs(v.error) > 5e-3                  # the closed forms' truncation (F/Kbar = 0.625)
+    assert abs(v.error_refined) < 1e-4          # what is left: the O(sigma_gamma^3) reduction, ~2e-5 here
+    assert v.within_goal and d.best_prediction == r["predicted"]
+    assert "harmonic balance, H = " in str(d) and "refined" in str(v)
+
+
+def test_refined_prediction_is_recorded_closer_to_the_full_model_and_can_be_turned_off():
+    p = params(12, 0.8, 0.2)
+    d = dz.design(p, "1b", "dissipate", (2,), mean=0.2, bounds=(0.02, 1.0), draws=50, refine=False)
+    assert d.refined is None and d.best_prediction == d.predicted
+    d = dz.design(p, "1b", "dissipate", (2,), mean=0.2, bounds=(0.02, 1.0), draws=50)
+    rec = d.to_dict()
+    assert rec["refined"]["converged"] and len(rec["refined"]["rates"]["w_F"]) == 12
+    # regime 1b at N = 12 with the dispersion the design leaves (sigma/<gamma> = 0.56): the closed forms miss the full
+    # model by ~5e-3, the harmonic balance of the same reduction by ~6e-4 (measured; N = 100: 7e-5 and 9e-6)
+    v = dz.verify(d, baselines=False)
+    assert v.regime == "1b" and abs(v.error_refined) < 0.3 * abs(v.error), (v.error, v.error_refined)

@@ -85,7 +85,9 @@ def _title(record: dict, d: dict, gamma: np.ndarray) -> str:
     # two lines: the problem, then the numbers (one line of both is wider than the page)
     title = rf"{design_title(d)}" + "\n" + rf"$\gamma_1$ = {gamma[0]:.3g}; predicted {d['predicted']:.4g}"
     if "design" in record:
-        title += f", full model {record['full']:.4g} ({record['error']:+.2%})"
+        title += f", full model {record['full']:.4g} ({record['error']:+.2%}"
+        refined = record.get("error_refined")
+        title += ")" if refined is None else f"; harmonic balance {refined:+.1e})"
     return title
 
 

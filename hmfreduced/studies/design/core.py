@@ -18,6 +18,7 @@ from .baselines import ranked_draws, uniform_baseline
 from .constraints import bounds, equalities
 from .optimise import METHODS, optimise, solve_1a
 from .problem import DesignError, Problem, build
+from .refined import refine as refine_value
 
 __all__ = ["Design", "design", "DRAWS", "STARTS", "CURVE_POINTS"]
 
@@ -62,6 +63,10 @@ class Design:
     curves : dict
         Closed-form w_n^X(gamma) of one oscillator of damping ``curves["gamma"]`` in the designed Omega-set.
     notes : tuple of str
+    refined : dict or None
+        The objective at the design on the second-order reduction solved by harmonic balance to convergence in the
+        harmonics (:func:`.refined.refine`: "predicted", "H", "converged", "reason", "rates"), free of the closed
+        forms' one-harmonic truncation; None when not computed (``design(..., refine=False)``).
     """
 
     params: Params
@@ -78,6 +83,18 @@ class Design:
     optimizer: dict
     curves: dict
     notes: tuple = ()
+    refined: dict | None = None
+
+    @property
+    def best_prediction(self) -> float:
+        """The most accurate prediction of the objective: the refined one when it converged, else the closed forms'.
+
+        Returns
+        -------
+        float
+        """
+        r = self.refined
+        return float(r["predicted"]) if r is not None and r.get("converged") else self.predicted
 
     @property
     def gamma(self) -> np.ndarray:
@@ -120,14 +137,22 @@ class Design:
             "params": self.params.to_dict(), "rates": self.rates, "baselines": self.baselines,
             "gains": {b: self.gain(b) for b in ("uniform", "random")}, "conditions": self.conditions,
             "optimizer": {k: v for k, v in self.optimizer.items() if k != "log"}, "curves": self.curves,
-            "notes": list(self.notes)})
+            "notes": list(self.notes), "refined": self.refined})
+
+    def _refined_text(self) -> str:
+        r = self.refined
+        if r is None:
+            return ""
+        if not r.get("converged"):
+            return f" (no refined value: {r.get('reason')})"
+        return f" (harmonic balance, H = {r['H']}: {r['predicted']:.6g})"
 
     def __str__(self) -> str:
         g = self.gamma[1:]
         lines = [f"design: {self.sense} {self.objective}" + (f" of S = {list(self.S)}" if self.S else "")
                  + f", regime {self.regime} ({self.source} closed forms), N = {self.params.N}",
-                 f"  predicted {self.predicted:.6g}; gamma_1 = {self.gamma[0]:.6g}; Omega-set <gamma> = {g.mean():.6g}, "
-                 f"sigma = {g.std():.4g}, range [{g.min():.4g}, {g.max():.4g}]"]
+                 f"  predicted {self.predicted:.6g}{self._refined_text()}; gamma_1 = {self.gamma[0]:.6g}; "
+                 f"Omega-set <gamma> = {g.mean():.6g}, sigma = {g.std():.4g}, range [{g.min():.4g}, {g.max():.4g}]"]
         if self.S:
             lines.append(f"  gamma_n in S: {', '.join(f'{self.gamma[n - 1]:.5g}' for n in self.S[:12])}"
                          + (" ..." if len(self.S) > 12 else ""))
@@ -183,8 +208,8 @@ def _check_not_constant(p: Problem, points: list) -> None:
                      f"constraints: it does not depend on the damping in any feasible direction")
 
 
-def _result(p: Problem, x: np.ndarray, info: dict, baselines: dict, gamma1: str) -> Design:
-    """The :class:`Design` of the optimiser's vector x (full layout)."""
+def _result(p: Problem, x: np.ndarray, info: dict, baselines: dict, gamma1: str, refine: bool) -> Design:
+    """The :class:`Design` of the optimiser's vector x (full layout), with its refined prediction if asked."""
     z = p.gamma(np.clip(x, *bounds(p)))
     newp = p.params.replace(gamma=z[:p.N])
     pred = float(p.value(z))
@@ -200,14 +225,15 @@ def _result(p: Problem, x: np.ndarray, info: dict, baselines: dict, gamma1: str)
     constraints = {"bounds": [p.lo, p.hi], "mean": p.mean, "total": p.total, "gamma1": gamma1,
                    "gamma1_bounds": [p.g1_lo, p.g1_hi] if p.g1_free else None, "sigma": p.sigma,
                    "conditions": list(p.imposed)}
+    refined = refine_value(newp, p.regime, p.objective, p.S) if refine else None
     return Design(newp, p.regime, p.source, p.objective, p.sense, p.S, constraints, pred, rates, baselines, conds, info,
-                  curves, tuple(notes))
+                  curves, tuple(notes), refined)
 
 
 def design(params: Params, regime: str, objective: str, S=None, *, sense: str = "max", bounds=None,
            mean: float | None = None, total: float | None = None, gamma1: str = "fixed", gamma1_bounds=None,
            sigma: float | None = None, conditions: str = "default", source: str = "second-order",
-           method: str = "SLSQP", starts: int = STARTS, draws: int = DRAWS, seed: int = 0) -> Design:
+           method: str = "SLSQP", starts: int = STARTS, draws: int = DRAWS, seed: int = 0, refine: bool = True) -> Design:
     """Optimise the damping vector for an objective under constraints, on the closed forms.
 
     Parameters
@@ -242,6 +268,9 @@ def design(params: Params, regime: str, objective: str, S=None, *, sense: str = 
     draws : int
         Random feasible draws of the baseline.
     seed : int
+    refine : bool
+        Also evaluate the design on the second-order reduction by harmonic balance (:func:`.refined.refine`,
+        ~0.1 s at N = 100): :attr:`Design.refined`, the prediction :func:`~.verification.verify` judges.
 
     Returns
     -------
@@ -277,4 +306,4 @@ def design(params: Params, regime: str, objective: str, S=None, *, sense: str = 
                               "relax them")
         x, info = optimise(p, start_x[:starts], method)
     info["wall_time"] = time.perf_counter() - t0
-    return _result(p, x, info, baselines, gamma1)
+    return _result(p, x, info, baselines, gamma1, bool(refine))

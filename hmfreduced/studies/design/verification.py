@@ -9,6 +9,7 @@ only meaningful in the regime it was designed for.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,7 +27,7 @@ from .problem import build
 
 __all__ = ["Verification", "verify", "FullModelOptimum", "full_model_optimum", "GOAL"]
 
-#: The goal of issue 25: the full model's objective within 1 % of the closed forms' prediction.
+#: The goal of issue 25: the full model's objective within 1 % of the design's prediction.
 GOAL = 0.01
 # COBYQA's trust region, as fractions of the bounds' range: it starts at a tenth of it (the designs' levels are
 # that far apart) and stops at 1e-6 of it, where the full model's averaging errors (~1e-9 relative) still resolve
@@ -45,19 +46,22 @@ class Verification:
     full, full_err : float
         The objective the full model reaches at the design, and its error bar (from the run's averaging errors).
     error : float
-        ``(full - predicted) / |predicted|``.
+        ``(full - predicted) / |predicted|``, against the closed forms' prediction.
     error_rms : float
         (full - predicted) over the objective's natural scale: ``|S|`` times the RMS over the Omega-set of the full
         model's rate the objective sums (w_n^Gamma, w_n^F or w_n^Omega; for a pattern w_n^Omega), the measure of
         docs/findings.md for rates that cross zero; ``|full|`` for absorb and share.
     within_goal : bool
-        ``|error| <= GOAL`` (:data:`GOAL`).
+        The full model within :data:`GOAL` of the design's best prediction (:attr:`Design.best_prediction`: the
+        harmonic balance's when it converged, else the closed forms').
     regime, reason : str
         The regime :func:`hmfreduced.classify` finds, and why.
     rates : dict of str -> ndarray, shape (N,)
         Full-model w_Omega, w_Gamma, w_F and their errors (``*_err``).
     baselines : dict
         Per baseline: predicted, full, full_err, regime.
+    error_refined : float
+        ``(full - refined) / |refined|`` against :attr:`Design.refined`'s prediction (NaN without one).
     """
 
     design: Design
@@ -70,6 +74,7 @@ class Verification:
     reason: str
     rates: dict
     baselines: dict
+    error_refined: float = float("nan")
 
     def beats(self, baseline: str) -> bool | None:
         """The design's full-model objective better than the baseline's by more than both error bars.
@@ -97,15 +102,17 @@ class Verification:
         dict
         """
         return finite_tree({"design": self.design.to_dict(), "full": self.full, "full_err": self.full_err,
-                            "error": self.error, "error_rms": self.error_rms, "within_goal": self.within_goal,
+                            "error": self.error, "error_rms": self.error_rms, "error_refined": self.error_refined,
+                            "within_goal": self.within_goal,
                             "regime": self.regime, "reason": self.reason, "rates": self.rates,
                             "baselines": self.baselines, "beats": {b: self.beats(b) for b in self.baselines}})
 
     def __str__(self) -> str:
         d = self.design
+        refined = "" if np.isnan(self.error_refined) else f"; refined {self.error_refined:+.2e}"
         lines = [str(d), f"  full model: {self.full:.6g} +- {self.full_err:.2g} (predicted {d.predicted:.6g}: "
-                 f"{self.error:+.3%}, goal {GOAL:.0%}: {'met' if self.within_goal else 'NOT met'}; on the rates' "
-                 f"scale {self.error_rms:+.2%}); regime "
+                 f"{self.error:+.3%}, on the rates' scale {self.error_rms:+.2%}{refined}; goal {GOAL:.0%}: "
+                 f"{'met' if self.within_goal else 'NOT met'}); regime "
                  f"{self.regime}" + ("" if self.regime == d.regime else f" (designed for {d.regime}: {self.reason})")]
         for b, v in self.baselines.items():
             lines.append(f"  baseline {b} in the full model: {v['full']:.6g} (regime {v['regime']}); design beats it: "
@@ -125,6 +132,10 @@ def _rates_scale(d: Design, run, full: float) -> float:
     if key is None:
         return abs(full)
     return (1 if d.objective == "pattern" else len(d.S)) * rms(getattr(run, key)[1:])
+
+
+def _error(full: float, predicted: float) -> float:
+    return rel(full, predicted) if predicted != 0 else float("inf")
 
 
 def verify(d: Design, options=None, *, baselines: bool = True, **overrides) -> Verification:
@@ -149,7 +160,8 @@ def verify(d: Design, options=None, *, baselines: bool = True, **overrides) -> V
     run = simulate(d.params, options, **overrides)
     c = classify(run)
     full, err = _full_objective(d, run)
-    error = rel(full, d.predicted) if d.predicted != 0 else float("inf")
+    error = _error(full, d.predicted)
+    error_refined = _error(full, d.refined["predicted"]) if d.refined is not None and d.refined["converged"] else math.nan
     scale = _rates_scale(d, run, full)
     error_rms = (full - d.predicted) / scale if scale > 0 else float("inf")
     rates = {k: getattr(run, k) for k in ("w_Omega", "w_Gamma", "w_F", "w_Omega_err", "w_Gamma_err", "w_F_err")}
@@ -160,7 +172,8 @@ def verify(d: Design, options=None, *, baselines: bool = True, **overrides) -> V
         rb = simulate(d.params.replace(gamma=b["gamma"]), options, **overrides)
         fb, eb = _full_objective(d, rb)
         out[name] = {"predicted": b["predicted"], "full": fb, "full_err": eb, "regime": classify(rb).regime}
-    return Verification(d, full, err, error, error_rms, bool(abs(error) <= GOAL), c.regime, c.reason, rates, out)
+    within = abs(_error(full, d.best_prediction)) <= GOAL
+    return Verification(d, full, err, error, error_rms, bool(within), c.regime, c.reason, rates, out, error_refined)
 
 
 @dataclass(frozen=True)
