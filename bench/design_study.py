@@ -25,8 +25,10 @@ of docs/findings.md Sect. 14.5: Fig. 4A's "receive-F min" design re-run at rtol 
 through both reduced models, and the error of S's w_n^F against S's damping (the rest uniform at the mean) in
 regime 2, full model against the second-order closed forms and the second-order reduced model, and that error at
 F = 0.5, 0.25, 0.1 (``--only doubts_F``).
-Each record is ``Verification.to_dict()`` (what ``hmfreduced.plotting.design.draw_design`` draws), with the
-structure of the designed profile (distinct damping levels of the rest of the Omega-set and their counts).
+Every design's prediction is also refined by harmonic balance of the same second-order reduction (``Design.refined``,
+``Verification.error_refined``; the doubts' rows carry it as ``refined``). Each record is ``Verification.to_dict()``
+(what ``hmfreduced.plotting.design.draw_design`` draws), with the structure of the designed profile (distinct damping
+levels of the rest of the Omega-set and their counts).
 """
 
 from __future__ import annotations
@@ -51,6 +53,7 @@ from hmfreduced.studies import design as dz  # noqa: E402
 from hmfreduced.studies.design.objectives import objective_value  # noqa: E402
 from hmfreduced.studies.design.optimise import LEVEL_TOL  # noqa: E402
 from hmfreduced.studies.design.problem import build  # noqa: E402
+from hmfreduced.studies.design.refined import refine  # noqa: E402
 from hmfreduced.studies.design.scan import two_level_scan  # noqa: E402
 
 S3 = (2, 3, 4)
@@ -176,14 +179,17 @@ def full_model_optima() -> dict:
 
 
 def _set_rates(params, regime, run, S=S3) -> dict:
-    """S's receive-F in a run (full or reduced) and on the second-order closed forms, and the rest's w_n^F error."""
+    """S's receive-F in a run (full or reduced), on the second-order closed forms and on the same reduction by
+    harmonic balance (``refined``), and the rest's w_n^F error."""
     sol = harmonic.solve(params, regime, source="second-order")
+    hb = refine(params, regime, "receive-F", S)
     f, fe = objective_value("receive-F", S, run.w_Omega, run.w_Gamma, run.w_F,
                             errors=(run.w_Omega_err, run.w_Gamma_err, run.w_F_err))
     c, _ = objective_value("receive-F", S, sol.w_Omega, sol.w_Gamma, sol.w_F)
     rest = np.setdiff1d(np.arange(1, params.N), np.asarray(S) - 1)
     rms = float(np.sqrt(np.mean(run.w_F[1:] ** 2)))
     return {"value": f, "error_bar": fe, "closed": c, "closed_minus_value": (c - f) / abs(f),
+            "refined": hb["predicted"], "refined_H": hb["H"], "refined_minus_value": (hb["predicted"] - f) / abs(f),
             "rest_w_F_rms_error": float(np.sqrt(np.mean((sol.w_F[rest] - run.w_F[rest]) ** 2))) / rms}
 
 
