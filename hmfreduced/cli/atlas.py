@@ -14,18 +14,20 @@ import numpy as np
 from .._io import check_output_path
 from ..solve.options import MAX_ERROR_TARGET
 from ..studies.atlas import atlas, boundary_markdown, map_table
-from ..studies.axes import check_axes, parse_axis
+from ..studies.axes import check_axes, parse_axis, point_params
 from ..studies.continuation import check_ramp_time
-from ..studies.record import save_dataset
+from ..studies.record import check_stability, save_dataset
 from ..studies.refine import CRITERIA, check_refinement
 from ..studies.store import STATUS_FAILED
 from .common import (
     UsageError,
     add_param_options,
     add_run_options,
+    add_stability_options,
     check_outputs,
     emit,
     params_from_args,
+    stability_options,
     warn_points_invariants,
 )
 from .sweep import sweep_options
@@ -72,6 +74,7 @@ def add_parser(sub) -> None:
     a.add_argument("--netcdf", type=Path, help="also write the Dataset as one netCDF-4 file")
     a.add_argument("--figures", type=Path, help="draw regime_map and validity_map (.png, 300 dpi, and .pdf) into this "
                    "folder")
+    add_stability_options(a)      # every point's exponents, in the store (about k + 1 runs per point)
     a.set_defaults(func=run)
 
     m = sub.add_parser("map", help="the atlas with one start (rest, corotating or the --initial file): "
@@ -96,12 +99,13 @@ def _axes(args, params):
     return x, y
 
 
-def _run_atlas(args, params, x, y, starts, initial, opts, out, workers, ramp_time=None, depth=0, refine_by=CRITERIA):
+def _run_atlas(args, params, x, y, starts, initial, opts, out, workers, ramp_time=None, depth=0, refine_by=CRITERIA,
+               stability=None):
     say = (lambda line: print(line, file=sys.stderr, flush=True)) if args.progress else None
     with _quiet_dask_logs():
         ds = atlas(params, x, y, out=out, starts=starts, sweep_axis=getattr(args, "sweep_axis", "x"), initial=initial,
                    options=opts, scheduler=getattr(args, "scheduler", None), workers=workers, progress=True,
-                   on_event=say, ramp_time=ramp_time, depth=depth, refine_by=refine_by)
+                   on_event=say, ramp_time=ramp_time, depth=depth, refine_by=refine_by, stability=stability)
     emit(map_table(ds) + "\n\n" + boundary_markdown(ds))
     _warn_failed(ds)
     warn_points_invariants(ds)
@@ -152,10 +156,13 @@ def run(args) -> int:
     x, y = _axes(args, params)
     starts = tuple(s.strip() for s in args.starts.split(","))
     opts, initial = sweep_options(args, params, state_ok=False)
+    n_axis = [v for name, v in (x, y) if name == "N"]      # k <= 2N at the grid's smallest N
+    stab = stability_options(args, point_params(params, N=int(min(n_axis[0]))) if n_axis else params, opts)
     try:
         ramp_time = None if args.ramp_time is None else check_ramp_time(args.ramp_time)
         if args.error_target is not None:
             opts = opts.replace(error_target=args.error_target)
+        check_stability(stab, params.N, opts)           # with --error-target: refused
     except ValueError as exc:
         raise UsageError(str(exc).replace("ramp time", "--ramp-time").replace("error_target", "--error-target")
                          .replace("drop window", "drop --window")) from None
@@ -167,7 +174,8 @@ def run(args) -> int:
         check_refinement(args.depth, refine_by, len(x[1]), len(y[1]), len(starts))
     except ValueError as exc:
         raise UsageError(str(exc).replace("depth", "--depth", 1).replace("refinement criterion", "--refine criterion")) from None
-    ds = _run_atlas(args, params, x, y, starts, initial, opts, args.out, args.workers, ramp_time, args.depth, refine_by)
+    ds = _run_atlas(args, params, x, y, starts, initial, opts, args.out, args.workers, ramp_time, args.depth, refine_by,
+                    stab)
     if args.netcdf is not None:
         save_dataset(ds, args.netcdf)
     if args.figures is not None:

@@ -20,6 +20,11 @@ with the classifier's reason. The a-priori conditions of :func:`hmfreduced.harmo
 are stored at every point (``cond_ratio``, ``cond_holds``); :func:`boundary_table` measures how well
 each predicts where its regime is found, and the figures draw them as curves.
 
+With ``stability=k`` every point also records the state's k leading Lyapunov exponents, their error bars and the
+verdict (stable point, torus, chaotic; :mod:`hmfreduced.studies.stability`), as a sweep's points do: a point start's
+run is the stability run itself, an up/down point's exponents come from a run continued from its state on the
+branch (:func:`hmfreduced.studies.sweep.point_stability`). Each point then costs about k + 1 plain runs.
+
 Storage: an xarray Dataset in a zarr store (format 2, consolidated metadata), dimensions (y axis,
 x axis, ``start``) plus ``oscillator`` and ``source`` where needed; parameters, settings, the package
 version and the arguments' key are attributes. The store is created complete (every point "not run")
@@ -54,7 +59,8 @@ from ..params import Params
 from ..solve.options import RunOptions
 from . import engine, refine, store
 from .axes import check_axes, point_params
-from .record import run_with_record
+from .record import check_stability, run_with_record
+from .stability import StabilityOptions
 from .store import STATUS_DONE, STATUS_FAILED, STATUS_NOT_RUN
 from .sweep import sweep_history
 
@@ -94,7 +100,13 @@ def _point(spec: dict) -> dict:
         opts = RunOptions(**spec["options"], initial=_initial(spec["initial"]))
     except ValueError as exc:
         return {"regime": "failed", "reason": f"ValueError: {exc}", "N": base.N}
-    return run_with_record(p, opts)[1]
+    return run_with_record(p, opts, stability=_stability(spec))[1]
+
+
+def _stability(spec: dict):
+    """The StabilityOptions of a task's spec (its plain 'stability' dict), None without."""
+    d = spec.get("stability")
+    return None if d is None else StabilityOptions(**d)
 
 
 def run_point(spec: dict) -> dict:
@@ -106,7 +118,8 @@ def run_point(spec: dict) -> dict:
     ----------
     spec : dict
         {"base": Params.to_dict(), "values": {axis: value}, "options": RunOptions fields,
-        "initial": 'rest' | 'corotating' | list of 2N floats}.
+        "initial": 'rest' | 'corotating' | list of 2N floats}, and optionally "stability": StabilityOptions
+        fields (the point's run is then :func:`hmfreduced.studies.stability.simulate`'s, with its exponents).
 
     Returns
     -------
@@ -125,7 +138,9 @@ def run_sweep_line(spec: dict) -> dict:
     ----------
     spec : dict
         {"base": Params.to_dict(), "axis": name, "values": ascending values, "fixed": {other axis: value},
-        "options": RunOptions fields, "initial": start of the up sweep, "ramp_time": float or None}.
+        "options": RunOptions fields, "initial": start of the up sweep, "ramp_time": float or None}, and optionally
+        "stability": StabilityOptions fields (each point's exponents, from its state on the branch:
+        :func:`hmfreduced.studies.sweep.point_stability`).
 
     Returns
     -------
@@ -135,7 +150,8 @@ def run_sweep_line(spec: dict) -> dict:
     base = Params.from_dict(spec["base"])
     opts = RunOptions(**spec["options"], initial=_initial(spec["initial"]))
     return _with_warnings(lambda: sweep_history(base, spec["axis"], spec["values"], directions=("up", "down"),
-                                                options=opts, fixed=spec["fixed"], ramp_time=spec.get("ramp_time")))
+                                                options=opts, fixed=spec["fixed"], ramp_time=spec.get("ramp_time"),
+                                                stability=_stability(spec)))
 
 
 def _rewarn(result, seen: set) -> None:
@@ -196,7 +212,7 @@ def _existing_status(out: Path, key: str, shape) -> tuple[bool, np.ndarray]:
 def atlas(base: Params, x, y, *, out, starts=DEFAULT_STARTS, sweep_axis: str = "x", initial="rest",
           options: RunOptions | None = None, client=None, scheduler: str | None = None, workers: int | None = None,
           progress: bool = False, on_event=None, ramp_time: float | None = None, depth: int = 0,
-          refine_by=refine.CRITERIA):
+          refine_by=refine.CRITERIA, stability=None):
     """Run (or resume) the atlas of ``base`` over the axes ``x`` = (name, values) and ``y`` into the zarr store ``out``.
 
     Parameters
@@ -233,6 +249,13 @@ def atlas(base: Params, x, y, *, out, starts=DEFAULT_STARTS, sweep_axis: str = "
         -1 where none ran).
     refine_by : sequence of str
         The criteria of disagreement (:data:`hmfreduced.studies.refine.CRITERIA`).
+    stability : int, StabilityOptions or None
+        Also every point's leading Lyapunov exponents (k of them, or these options;
+        :mod:`hmfreduced.studies.stability`): the stability fields of
+        :func:`hmfreduced.studies.record.empty_dataset` ('exponent' dimension of size k). A point start's run is then
+        the stability run itself; an up/down point's exponents come from a run continued from its state on the branch
+        (:func:`hmfreduced.studies.sweep.point_stability`, as ``hmfreduced sweep``). They are part of the store's
+        arguments (a store is resumed with the same ones only). None: none (they cost about k + 1 times a run each).
 
     Returns
     -------
@@ -243,7 +266,7 @@ def atlas(base: Params, x, y, *, out, starts=DEFAULT_STARTS, sweep_axis: str = "
 
     (xn, _), (yn, _) = x, y
     opts, starts, sname, depth, criteria, spec, fx, fy = _prepare(base, x, y, starts, sweep_axis, initial, options,
-                                                                 ramp_time, depth, refine_by)
+                                                                 ramp_time, depth, refine_by, stability)
     key = store.key(spec)
     out = Path(out)
     lock = store.lock_store(out)
@@ -276,7 +299,7 @@ def atlas(base: Params, x, y, *, out, starts=DEFAULT_STARTS, sweep_axis: str = "
         lock.close()      # releases the lock
 
 
-def _prepare(base, x, y, starts, sweep_axis, initial, options, ramp_time, depth, refine_by):
+def _prepare(base, x, y, starts, sweep_axis, initial, options, ramp_time, depth, refine_by, stability=None):
     """Every argument of :func:`atlas` checked before anything runs (one-line ValueErrors), and what follows from
     them: (options, starts, the sweep axis's name, depth, criteria, the store's spec, the fine x and y axes)."""
     (xn, _), (yn, _) = x, y
@@ -284,7 +307,10 @@ def _prepare(base, x, y, starts, sweep_axis, initial, options, ramp_time, depth,
     xv, yv, starts, sname = _check_atlas_args(base, x, y, starts, sweep_axis, initial, opts)
     depth, criteria = refine.check_refinement(depth, refine_by, len(xv), len(yv), len(starts))
     RunOptions.build(opts, initial=_initial(initial))  # checks an initial array's form
-    spec = store.spec(base, (xn, xv), (yn, yv), starts, sname, initial, opts, ramp_time, depth, criteria)
+    # k <= 2N at the smallest N of the grid (an N axis) holds at every point
+    n_min = min(point_params(base, **{xn: float(a), yn: float(b)}).N for a in (xv[0], xv[-1]) for b in (yv[0], yv[-1]))
+    st = check_stability(stability, n_min, opts)
+    spec = store.spec(base, (xn, xv), (yn, yv), starts, sname, initial, opts, ramp_time, depth, criteria, st)
     return opts, starts, sname, depth, criteria, spec, (xn, refine.fine_axis(xv, depth)), (yn, refine.fine_axis(yv, depth))
 
 
@@ -354,7 +380,7 @@ def _jobs(spec, key, status, starts, x, y, sname, mask, level):
             jobs.append({"fn": run_point, "key": f"atlas-{key[:16]}-point-{j}-{i}-{s}",
                          "label": f"{yn}={yv[j]:.4g} {xn}={xv[i]:.4g} from {s}", "cells": [(j, i, si)],
                          "spec": {"base": base, "values": {xn: float(xv[i]), yn: float(yv[j])},
-                                  "options": spec["options"], "initial": init}})
+                                  "options": spec["options"], "initial": init, "stability": spec.get("stability")}})
     sweep_idx = [starts.index(s) for s in SWEEP_STARTS if s in starts]
     if sweep_idx:
         along, other = ((xn, xv), (yn, yv)) if sname == xn else ((yn, yv), (xn, xv))
@@ -375,7 +401,8 @@ def _jobs(spec, key, status, starts, x, y, sname, mask, level):
                              "index": where,
                              "spec": {"base": base, "axis": along[0], "values": [float(along[1][n]) for n in idx],
                                       "fixed": {other[0]: float(other[1][m])}, "options": spec["options"],
-                                      "initial": spec["initial"], "ramp_time": spec.get("ramp_time")}})
+                                      "initial": spec["initial"], "ramp_time": spec.get("ramp_time"),
+                                      "stability": spec.get("stability")}})
     # longest first, so that the workers finish together (a short task is what fills the last gap):
     # the sweeps (a whole history each), then the points by their estimated cost
     points = [jb for jb in jobs if jb["fn"] is run_point]
@@ -421,7 +448,8 @@ def _store(w: store.Writer, job, result, error, starts):
 
 def _describe(job, result) -> str:
     if job["fn"] is run_point:
-        return f"{result['regime']}" + (f" ({result['reason']})" if result["regime"] in ("other", "failed") else "")
+        return (f"{result['regime']}" + (f" ({result['reason']})" if result["regime"] in ("other", "failed") else "")
+                + (f", {result['stability']}" if "stability" in result else ""))
     return "; ".join(f"{d}: " + " ".join(r["regime"] for r in recs) for d, recs in result.items() if d != "warnings")
 
 

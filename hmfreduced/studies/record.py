@@ -36,7 +36,7 @@ from .measure import FIT_N, fit_t_eval, measure_amplitudes
 
 __all__ = ["SCALARS", "ERRORS", "PER_OSCILLATOR", "point_record", "failed_record", "run_with_record", "empty_dataset",
            "record_arrays", "fill", "dataset_attrs", "dataset_base", "save_dataset", "STABILITY", "PER_EXPONENT",
-           "STABILITY_CODES", "stability_record"]
+           "STABILITY_CODES", "stability_record", "check_stability"]
 
 TWO_PI = 2.0 * math.pi
 #: the measured quantities of a record with closed-form errors (the others of harmonic.MEASURED: per oscillator)
@@ -205,6 +205,32 @@ def stability_record(st) -> dict:
             "exponents_err": np.asarray(st.exponents_err, float).copy()}
 
 
+def check_stability(stability, N: int, opts: RunOptions):
+    """The :class:`~hmfreduced.studies.stability.StabilityOptions` of ``stability`` checked against a run of N
+    oscillators with ``opts`` (None for None): one-line ValueError for k > 2N, and for a run whose length the state
+    decides (``error_target``), which cannot also measure Lyapunov exponents over a window fixed in advance.
+
+    Parameters
+    ----------
+    stability : int, StabilityOptions or None
+    N : int
+        Number of oscillators of the run (the largest k is 2N).
+    opts : RunOptions
+
+    Returns
+    -------
+    StabilityOptions or None
+    """
+    if stability is None:
+        return None
+    if opts.error_target is not None:
+        raise ValueError("a run whose length the state decides (error_target) cannot also measure Lyapunov "
+                         "exponents: give one of them")
+    st = stability_.StabilityOptions.build(stability)
+    st.check(N, opts.method)
+    return st
+
+
 def run_with_record(params: Params, opts: RunOptions, *, schedule: Schedule = CONSTANT, samples=None, stability=None):
     """One full-model run with the samples the amplitude fits need, and its record.
 
@@ -238,9 +264,7 @@ def run_with_record(params: Params, opts: RunOptions, *, schedule: Schedule = CO
         return np.concatenate([extra[extra < fit[0]], fit])
 
     try:
-        if opts.error_target is not None and stability is not None:
-            raise ValueError("a run whose length the state decides (error_target) cannot also measure Lyapunov "
-                             "exponents: give one of them")
+        check_stability(stability, params.N, opts)
         # a run that reads its length from the state ends when it is stationary: the fits' samples follow its end
         t_eval = sample_times if opts.error_target is not None else sample_times(t0 + T + W)
         run = stability_.simulate(params, opts, stability=stability, t_eval=t_eval, schedule=schedule)

@@ -65,7 +65,7 @@ def options_dict(opts) -> dict:
     return d
 
 
-def spec(base, x, y, starts, sweep_axis, initial, opts, ramp_time=None, depth=0, criteria=()) -> dict:
+def spec(base, x, y, starts, sweep_axis, initial, opts, ramp_time=None, depth=0, criteria=(), stability=None) -> dict:
     """The atlas's arguments as plain data (what keys a store: a rerun with the same spec resumes it).
 
     Parameters
@@ -85,6 +85,9 @@ def spec(base, x, y, starts, sweep_axis, initial, opts, ramp_time=None, depth=0,
         The refinement depth (:mod:`hmfreduced.studies.refine`; part of the spec when > 0, with ``criteria``).
     criteria : sequence of str
         The refinement criteria.
+    stability : StabilityOptions, optional
+        The Lyapunov exponents of every point (part of the spec when given, so that a store is resumed with the same
+        exponents only; without, the spec of the stores made before them).
 
     Returns
     -------
@@ -98,6 +101,8 @@ def spec(base, x, y, starts, sweep_axis, initial, opts, ramp_time=None, depth=0,
         d["ramp_time"] = float(ramp_time)
     if depth:
         d.update(depth=int(depth), refine=list(criteria))
+    if stability is not None:
+        d["stability"] = stability.to_dict()
     return d
 
 
@@ -163,8 +168,9 @@ def template(base, x, y, starts, spec, key, opts, level0=None, *, logs=(None, No
     (xn, xv), (yn, yv) = x, y
     x_log, y_log = (is_log(v) if lg is None else bool(lg) for v, lg in zip((xv, yv), logs))
     n_osc = max(point_params(base, **{xn: xx, yn: yy}).N for xx in (min(xv), max(xv)) for yy in (min(yv), max(yv)))
+    n_exponents = spec["stability"]["k"] if "stability" in spec else 0
     ds = empty_dataset({yn: np.asarray(yv, float), xn: np.asarray(xv, float),
-                        "start": np.array(starts, dtype=object)}, n_osc, base)
+                        "start": np.array(starts, dtype=object)}, n_osc, base, n_exponents=n_exponents)
     ds[xn].attrs.update(axis_attrs(xn, xv, x_log))
     ds[yn].attrs.update(axis_attrs(yn, yv, y_log))
     ds["start"].attrs["long_name"] = ("initial condition: rest, corotating, given (the initial array), "
@@ -283,6 +289,8 @@ class Writer:
         self.out = str(out)
         self.g = zarr.open_group(self.out, mode="r+", zarr_format=ZARR_FORMAT)
         self.n_osc = self.g["oscillator"].shape[0]
+        # the stability fields are stored where the store was made with them (record.empty_dataset's 'exponent')
+        self.n_exponents = self.g["exponent"].shape[0] if "exponent" in self.g else 0
         self._arrays = {}
         self._group = None
 
@@ -305,7 +313,7 @@ class Writer:
             :func:`hmfreduced.studies.record.point_record`.
         """
         async def point():
-            items = [(await self._array(k), v) for k, v in record_arrays(rec, self.n_osc).items()]
+            items = [(await self._array(k), v) for k, v in record_arrays(rec, self.n_osc, self.n_exponents).items()]
             await asyncio.gather(*(a.setitem((j, i, s), v) for a, v in items))
             status = await self._array("status")
             await status.setitem((j, i, s), STATUS_FAILED if rec["regime"] == "failed" else STATUS_DONE)

@@ -159,7 +159,7 @@ def history(base: Params, axis: str, values, dirs, opts: RunOptions, fixed: dict
 
 def sweep_history(base: Params, axis: str, values, *, directions=DIRECTIONS, options: RunOptions | None = None,
                   fixed: dict | None = None, progress=None, ramp_time: float | None = None,
-                  ramp_factor: float = 1.0) -> dict:
+                  ramp_factor: float = 1.0, stability=None) -> dict:
     """Run one continuous quasi-static history along ``axis``: {direction: [record per value, in ascending order]}.
 
     Parameters
@@ -180,6 +180,9 @@ def sweep_history(base: Params, axis: str, values, *, directions=DIRECTIONS, opt
         The ramp time between points (default: :func:`hmfreduced.studies.continuation.ramp_time`'s rule).
     ramp_factor : float
         Multiplies the rule's ramp times (2: half the ramp rate).
+    stability : int, StabilityOptions or None
+        Also each point's leading Lyapunov exponents (:func:`point_stability`, as :func:`sweep`): the records get
+        :func:`hmfreduced.studies.record.stability_record`. None: none.
 
     Returns
     -------
@@ -190,7 +193,10 @@ def sweep_history(base: Params, axis: str, values, *, directions=DIRECTIONS, opt
     """
     opts = RunOptions.build(options, progress=False, checkpoint=None)
     values, dirs = _check_history_args(axis, values, directions, ramp_time, ramp_factor)
-    points = history(base, axis, values, dirs, opts, dict(fixed or {}), progress, ramp_time, ramp_factor)
+    fixed = dict(fixed or {})
+    points = history(base, axis, values, dirs, opts, fixed, progress, ramp_time, ramp_factor)
+    if stability is not None:
+        point_stability(base, axis, points, opts, stability, fixed=fixed)
     return _by_direction(points, dirs, values.size)
 
 
