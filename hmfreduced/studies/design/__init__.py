@@ -18,7 +18,8 @@ model itself (derivative-free, small N) to confirm a closed-form optimum.
 Modules: :mod:`.forms` (the closed forms with gradients, for profiles of weighted values), :mod:`.objectives`,
 :mod:`.conditions` (the regime's a-priori conditions as constraints), :mod:`.problem` (validation, constraints,
 variables), :mod:`.baselines`, :mod:`.optimise` (SLSQP on profiles of a few levels, the exchange search over their
-counts, a polish on the whole vector; 1a's linear program), :mod:`.core` (:func:`design`), :mod:`.verification`.
+counts, a polish on the whole vector; 1a's linear program), :mod:`.core` (:func:`design`), :mod:`.refined` (the design's
+objective on the reduction solved by harmonic balance), :mod:`.verification`.
 
 Examples
 --------
