@@ -110,9 +110,15 @@ def _setup_axes(ax, ds, *, xlabel: bool = True, ylabel: bool = True):
 
 
 def _params_title(ds) -> str:
+    """The base parameters that are not axes of the map (an axis's base value is not what the map shows)."""
     p = dataset_base(ds)
-    return (rf"$N = {p.N}$, $\langle\gamma\rangle = {p.gamma_mean:.3g}$, $\sigma_\gamma = {p.sigma_gamma:.2g}$, "
-            rf"$\gamma_1 = {p.gamma1:.3g}$")
+    axes = {ds.attrs["x_axis"], ds.attrs["y_axis"]}
+    if "K" in axes:
+        axes.add("Kbar")
+    parts = [("N", rf"$N = {p.N}$"), ("Kbar", rf"$\bar K = {p.Kbar:.3g}$"), ("F", rf"$F = {p.F:.3g}$"),
+             ("gamma_mean", rf"$\langle\gamma\rangle = {p.gamma_mean:.3g}$"),
+             ("sigma_gamma", rf"$\sigma_\gamma = {p.sigma_gamma:.2g}$"), ("gamma1", rf"$\gamma_1 = {p.gamma1:.3g}$")]
+    return ", ".join(text for name, text in parts if name not in axes)
 
 
 def _strip(x0, x1, s, ns, log):
