@@ -33,6 +33,7 @@ import numpy as np
 import xarray as xr
 
 ROOT = Path(__file__).resolve().parents[1]
+STATUS_NOT_RUN = 0      # hmfreduced.studies.store.STATUS_NOT_RUN (not imported: the reference tree's stores are read too)
 PLANE = ["--N", "100", "--Kbar", "0.8", "--F", "100", "--gamma-mean", "0.2", "--gamma-std", "0.05", "--seed", "1",
          "--gamma1", "0.22", "--x", "F=0.1:300:10:log", "--y", "Kbar=0.1:100:8:log"]
 QUICK = ["--N", "20", "--Kbar", "0.8", "--F", "100", "--gamma-mean", "0.2", "--gamma-std", "0.05", "--seed", "1",
@@ -72,9 +73,8 @@ def load(store: Path) -> xr.Dataset:
 
 
 def points(ds: xr.Dataset) -> int:
-    """Point-starts computed (a refined store has cells never needed: status empty)."""
-    st = np.asarray(ds["status"].values, dtype=object)
-    return int(np.sum((st != "") & (st != "not run")))
+    """Point-starts computed (a refined store has points never needed: status 0, not run)."""
+    return int(np.sum(np.asarray(ds["status"].values) != STATUS_NOT_RUN))
 
 
 def deviation(ds: xr.Dataset, ref: xr.Dataset) -> dict:

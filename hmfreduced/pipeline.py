@@ -572,9 +572,12 @@ def run_all(*, quick: bool = False, outdir=None, check_derivations: bool = True,
             written += _unless_current(figdir / "ringdown.json", [figdir / "ringdown.png", figdir / "ringdown.pdf"],
                                        lambda: ringdown_figure(figdir, recompute=False, say=say), say)
             adir = summary.parent / "atlas"
-            written += _unless_current(adir / ATLAS_DATA, [adir / f"{stem}.{ext}" for stem in ATLAS_FIGURES
-                                                           for ext in ("png", "pdf")],
-                                       lambda: atlas_figures(adir, say=say), say, extra=[adir / SWEEP_DATA])
+            for data, prefix in ATLASES:
+                written += _unless_current(adir / data, [adir / f"{prefix}{stem}.{ext}" for stem in ATLAS_MAPS
+                                                         for ext in ("png", "pdf")],
+                                           lambda data=data, prefix=prefix: atlas_maps(adir, data, prefix, say=say), say)
+            written += _unless_current(adir / SWEEP_DATA, [adir / f"{HYSTERESIS}.{ext}" for ext in ("png", "pdf")],
+                                       lambda: hysteresis_figure(adir, say=say), say)
             bdir = summary.parent / "branches"
             written += _unless_current(bdir / BRANCH_DATA[0][0], [bdir / f"{BIFURCATION}.png", bdir / f"{BIFURCATION}.pdf"],
                                        lambda: bifurcation_figure(bdir, adir, say=say), say,
@@ -648,39 +651,82 @@ def ringdown_figure(outdir, *, quick: bool = False, recompute: bool = True, verb
 
 
 ATLAS_DATA = "atlas_N100.nc"
+#: the atlases of docs/atlas (docs/findings.md Sect. 9): (data, prefix of their maps' files): the (F, Kbar) plane on the
+#: 10 x 8 grid, the same plane refined to depth 3, and the (F, gamma_1) plane
+ATLASES = ((ATLAS_DATA, ""), ("atlas_N100_fine.nc", "fine_"), ("atlas_gamma1_F_N100.nc", "gamma1_F_"))
 SWEEP_DATA = "sweep_F_Kbar0.1_N100.nc"
-#: the figures of docs/atlas, each as .png (300 dpi) and .pdf
-ATLAS_FIGURES = ("regime_map", "validity_map", "hysteresis_F_Kbar0.1_N100")
+#: the maps drawn of each atlas and the hysteresis figure, each as .png (300 dpi) and .pdf
+ATLAS_MAPS = ("regime_map", "validity_map")
+HYSTERESIS = "hysteresis_F_Kbar0.1_N100"
 
 
-def atlas_figures(atlas_dir, *, say=None) -> list:
-    """The regime map, the validity map and the hysteresis figure, from docs/atlas's committed data.
+def atlas_maps(atlas_dir, data: str = ATLAS_DATA, prefix: str = "", *, say=None) -> list:
+    """The regime map and the validity map of one atlas, from docs/atlas's committed data.
 
-    The data are recomputed by the commands in docs/findings.md (``hmfreduced atlas``/``sweep``);
-    when they are missing, this says so and draws nothing (the atlas takes ~30 min on 2 cores).
+    The data are recomputed by the commands in docs/findings.md Sect. 9 (``hmfreduced atlas``); when they are missing,
+    this says so and draws nothing (an atlas takes 5-60 min on 2 cores).
+
+    Parameters
+    ----------
+    atlas_dir : path
+        The folder of the data and of the figures.
+    data : str
+        The atlas's netCDF file in it (one of :data:`ATLASES`).
+    prefix : str
+        Prefix of the figures' file names (``{prefix}regime_map.png`` ...).
+    say : callable, optional
+        Progress lines.
+
+    Returns
+    -------
+    list of Path
+        The files written.
     """
-    import xarray as xr
-
-
     say = say or (lambda line: print(line, file=sys.stderr, flush=True))
     atlas_dir = Path(atlas_dir)
+    ds = _committed(atlas_dir / data, "atlas", say)
+    if ds is None:
+        return []
     out = []
-    a, sw = atlas_dir / ATLAS_DATA, atlas_dir / SWEEP_DATA
-    if a.exists():
-        with xr.open_dataset(a) as ds:
-            ds = ds.load()
-        for fn, stem in ((maps.plot_regime_map, ATLAS_FIGURES[0]), (maps.plot_validity_map, ATLAS_FIGURES[1])):
-            out += style.save_both(fn(ds), atlas_dir / stem)
-        say(f"  atlas: regime and validity maps drawn from {a}")
-    else:
-        say(f"  atlas: {a} is missing; compute it with the `hmfreduced atlas` command of docs/findings.md")
-    if sw.exists():
-        with xr.open_dataset(sw) as ds:
-            ds = ds.load()
-        out += style.save_both(maps.plot_hysteresis(ds), atlas_dir / ATLAS_FIGURES[2])
-        say(f"  atlas: hysteresis figure drawn from {sw}")
-    else:
-        say(f"  atlas: {sw} is missing; compute it with the `hmfreduced sweep` command of docs/findings.md")
+    for fn, stem in ((maps.plot_regime_map, ATLAS_MAPS[0]), (maps.plot_validity_map, ATLAS_MAPS[1])):
+        out += style.save_both(fn(ds), atlas_dir / f"{prefix}{stem}")
+    say(f"  atlas: regime and validity maps drawn from {atlas_dir / data}")
+    return out
+
+
+def _committed(path: Path, command: str, say):
+    """The Dataset of a committed netCDF file, loaded; None (and a line saying how to compute it) when missing."""
+    import xarray as xr
+
+    if not path.exists():
+        say(f"  atlas: {path} is missing; compute it with the `hmfreduced {command}` command of docs/findings.md")
+        return None
+    with xr.open_dataset(path) as ds:
+        return ds.load()
+
+
+def hysteresis_figure(atlas_dir, *, say=None) -> list:
+    """The hysteresis figure of the weak-coupling sweep, from docs/atlas's committed data.
+
+    Parameters
+    ----------
+    atlas_dir : path
+        The folder of :data:`SWEEP_DATA` and of the figure.
+    say : callable, optional
+        Progress lines.
+
+    Returns
+    -------
+    list of Path
+        The files written (none when the data are missing: the ``hmfreduced sweep`` command of docs/findings.md).
+    """
+    say = say or (lambda line: print(line, file=sys.stderr, flush=True))
+    sw = Path(atlas_dir) / SWEEP_DATA
+    ds = _committed(sw, "sweep", say)
+    if ds is None:
+        return []
+    out = style.save_both(maps.plot_hysteresis(ds), Path(atlas_dir) / HYSTERESIS)
+    say(f"  atlas: hysteresis figure drawn from {sw}")
     return out
 
 

@@ -321,3 +321,18 @@ def test_workers_end_with_a_killed_parent(tmp_path):
     proc.wait(timeout=5)
     proc.stderr.close()
     assert _gone(tag, 10.0)
+
+
+def test_every_committed_atlas_is_drawn_with_its_prefix_and_a_missing_one_is_named(tmp_path):
+    import shutil
+    lines = []
+    for data, prefix in pipeline.ATLASES:
+        src = ROOT / "docs" / "atlas" / data
+        assert src.exists(), f"{data} is listed in pipeline.ATLASES but not committed in docs/atlas"
+    shutil.copy(ROOT / "docs" / "atlas" / pipeline.ATLAS_DATA, tmp_path / pipeline.ATLAS_DATA)
+    out = pipeline.atlas_maps(tmp_path, pipeline.ATLAS_DATA, "x_", say=lines.append)
+    assert sorted(p.name for p in out) == sorted(f"x_{m}.{e}" for m in pipeline.ATLAS_MAPS for e in ("png", "pdf"))
+    assert all(p.stat().st_size > 10_000 for p in out)
+    assert pipeline.atlas_maps(tmp_path, "absent.nc", "y_", say=lines.append) == []
+    assert "absent.nc is missing" in lines[-1] and "hmfreduced atlas" in lines[-1]
+    assert pipeline.hysteresis_figure(tmp_path, say=lines.append) == [] and "hmfreduced sweep" in lines[-1]
