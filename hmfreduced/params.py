@@ -23,7 +23,7 @@ import numpy as np
 from ._checks import check_number
 from ._io import require_memory
 
-__all__ = ["Params", "draw_gamma", "nondimensionalize"]
+__all__ = ["Params", "draw_gamma", "nondimensionalize", "require_oscillators"]
 
 # A non-positive draw from the normal damping distribution is redrawn (the distribution is
 # truncated to gamma > 0). Redrawing too often means the requested distribution is not one with
@@ -33,6 +33,23 @@ _MAX_REDRAW_FRACTION = 0.05
 # them, the closed forms of hmfreduced.harmonic, holds some 40 float64 vectors of length N (a run needs
 # ~260). Checked before drawing, so that draw_gamma(10**9) is refused at once with the estimate.
 _MIN_USE_BYTES_PER_OSCILLATOR = 40 * 8
+
+
+def require_oscillators(N: int, what: str) -> None:
+    """ValueError (one line, with the estimate) unless N oscillators' cheapest use fits in the memory available now.
+
+    Parameters
+    ----------
+    N : int
+        Number of oscillators.
+    what : str
+        What needs them (the message's subject).
+
+    Returns
+    -------
+    None
+    """
+    require_memory(_MIN_USE_BYTES_PER_OSCILLATOR * N, what)
 
 
 def _check_N(N: Any) -> int:
@@ -313,8 +330,8 @@ def draw_gamma(N: int, mean: float, std: float, *, seed: int | None = 0,
     N = _check_N(N)
     mean = check_number("gamma mean", mean, positive=True)
     std = check_number("gamma std", std, nonnegative=True)
-    require_memory(_MIN_USE_BYTES_PER_OSCILLATOR * N, f"N={N} damping coefficients (the draw and the closed forms "
-                 f"that are the cheapest use of them)")
+    require_oscillators(N, f"N={N} damping coefficients (the draw and the closed forms that are the cheapest use of "
+                        f"them)")
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
         raise ValueError(f"seed must be a non-negative integer or None, got {seed!r}")
     lo, hi = 0.0, math.inf

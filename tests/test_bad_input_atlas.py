@@ -33,3 +33,17 @@ BAD = [
 def test_bad_atlas_options(extra, word, capsys, tmp_path):
     _check(["atlas", *P, *AX, "--out", tmp_path / "a.zarr", *extra], 2, capsys, word)
     assert not (tmp_path / "a.zarr").exists()
+
+
+# an N axis whose largest value cannot fit: refused with the estimate before any array of that size is made (a
+# property test once drew N ~ 3e9, and the resampling of the damping then took 24 GB and the machine's memory)
+BAD_N = [
+    (["--x", "F=1:2:2", "--y", "N=2:3e9:2"], "needs about"),
+    (["--x", "N=10:1e12:3:log", "--y", "F=1:2:2"], "axis value N=1000000000000"),
+]
+
+
+@pytest.mark.parametrize("axes, word", BAD_N, ids=[" ".join(b[0]) for b in BAD_N])
+def test_an_N_axis_that_cannot_fit_is_refused_in_one_line(axes, word, capsys, tmp_path):
+    _check(["atlas", *P, *axes, "--out", tmp_path / "a.zarr"], 2, capsys, word)
+    assert not (tmp_path / "a.zarr").exists()

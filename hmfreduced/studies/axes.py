@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from ..params import Params
+from ..params import Params, require_oscillators
 
 __all__ = ["AXES", "RAMPABLE", "Axis", "point_params", "parse_axis", "check_axes", "axis_attrs", "is_log", "axis_is_log"]
 
@@ -32,6 +32,7 @@ _ORDER = ("N", "K", "Kbar", "F", "gamma1", "gamma_mean", "sigma_gamma")
 def _resample_gamma(base: Params, N: int) -> np.ndarray:
     if N == base.N:
         return base.gamma.copy()
+    require_oscillators(N, f"axis value N={N} (its damping coefficients and the cheapest use of them)")
     om = np.sort(base.gamma_omega)
     new = np.quantile(om, (np.arange(N - 1) + 0.5) / (N - 1))
     if new.size > 1 and new.std() > 0:
