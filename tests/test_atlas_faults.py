@@ -129,6 +129,7 @@ def _rerun_completes(out: Path, pairs, serial, n_before: int):
     assert_bitwise_equal(ds.drop_attrs(), serial.drop_attrs())
 
 
+@pytest.mark.slow        # ~24 s with its set-up (make test-slow)
 def test_scheduler_killed_mid_atlas_exits_3_in_one_line_and_resumes(serial, pairs, tmp_path):
     out = tmp_path / "a.zarr"
     pair = pairs()

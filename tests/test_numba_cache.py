@@ -15,6 +15,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -25,6 +27,7 @@ def _figures(pkg: Path, out: Path, tmp: Path):
                           timeout=600)
 
 
+@pytest.mark.slow        # ~60 s: three fresh interpreters compiling the stepper wrappers (make test-slow)
 def test_cache_written_by_two_workers_at_once_loads_in_new_processes(tmp_path):
     pkg = tmp_path / "pkg"
     shutil.copytree(ROOT / "hmfreduced", pkg / "hmfreduced", ignore=shutil.ignore_patterns("__pycache__"))

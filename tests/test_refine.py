@@ -55,6 +55,7 @@ def test_refined_equals_the_uniform_fine_grid(refined, tmp_path):
     assert "refined:" in map_table(ds)
 
 
+@pytest.mark.slow        # ~25 s (make test-slow); the stability atlas's resume test stays in the default run
 def test_resumed_refined_atlas_equals_an_uninterrupted_one(tmp_path):
     """Interrupted inside level 1 (points and an up sweep along the refined F values), then resumed."""
     kw = dict(starts=("rest", "up"), options=OPTS, client="serial", depth=1, refine_by=BY)
@@ -113,6 +114,7 @@ def test_refined_atlas_on_a_users_client_equals_serial(refined, cluster, tmp_pat
     assert_bitwise_equal(ds, refined[1])
 
 
+@pytest.mark.slow        # ~16 s (make test-slow)
 def test_cli_refined_atlas_with_the_run_length_from_the_state(tmp_path, capsys):
     """``hmfreduced atlas --depth 1 --error-target ...``: the store holds the levels, the figures are drawn from
     the refined points, the table shows the given grid and says how many points refined it."""

@@ -18,7 +18,8 @@ import math
 
 import numpy as np
 
-from ..params import Params, require_oscillators
+from .._io import require_memory
+from ..params import RUN_BYTES_PER_OSCILLATOR, Params, require_oscillators
 
 __all__ = ["AXES", "RAMPABLE", "Axis", "point_params", "parse_axis", "check_axes", "axis_attrs", "is_log", "axis_is_log"]
 
@@ -34,7 +35,10 @@ def _resample_gamma(base: Params, N: int) -> np.ndarray:
         return base.gamma.copy()
     require_oscillators(N, f"axis value N={N} (its damping coefficients and the cheapest use of them)")
     om = np.sort(base.gamma_omega)
-    new = np.quantile(om, (np.arange(N - 1) + 0.5) / (N - 1))
+    # the quantiles at (i + 1/2)/(N - 1) with linear interpolation (np.quantile's default), by np.interp: the same
+    # values to rounding, at ~1 % of np.quantile's cost for many quantiles (1 s at N = 1e6)
+    q = (np.arange(N - 1) + 0.5) / (N - 1)
+    new = np.interp(q * (om.size - 1), np.arange(om.size), om)
     if new.size > 1 and new.std() > 0:
         new = base.gamma_mean + (new - new.mean()) * (base.sigma_gamma / new.std())
     else:
@@ -226,6 +230,10 @@ def check_axes(base: Params, axes, options=None) -> None:
         values = np.asarray(values, dtype=float)
         if values.ndim != 1 or values.size < 1 or not np.all(np.isfinite(values)):
             raise ValueError(f"axis {name}: need a non-empty one-dimensional array of finite values")
+    if options is not None and "N" in names:       # the runs at the largest N must fit (checked before resampling)
+        n_max = float(np.max(np.asarray(dict(axes)["N"], dtype=float)))
+        if n_max.is_integer():
+            require_memory(RUN_BYTES_PER_OSCILLATOR * n_max, f"a run at axis value N={n_max:.0f}")
     corners = [dict(zip(names, c)) for c in _corners([np.asarray(v, float) for _, v in axes])]
     for c in corners:
         try:
