@@ -41,7 +41,7 @@ QUICK = ["--N", "20", "--Kbar", "0.8", "--F", "100", "--gamma-mean", "0.2", "--g
 RATES = ("w1_Omega", "w1_Gamma", "w1_F")
 
 
-def command(job: str, tree: Path, plane: list, starts: str | None, target: float, store: Path) -> list:
+def command(job: str, plane: list, starts: str | None, target: float, store: Path) -> list:
     """The argv of one job."""
     argv = [sys.executable, "-m", "hmfreduced", "atlas", *plane, "--out", str(store), "--quiet"]
     if starts:
@@ -84,13 +84,12 @@ def deviation(ds: xr.Dataset, ref: xr.Dataset) -> dict:
     for d in axes:
         if not np.allclose(ds[d].values, ref[d].values, rtol=1e-9):
             raise SystemExit(f"the two atlases' {d} axes differ")
-    common = ref
-    r1, r2 = np.asarray(ds["regime"].values, dtype=object), np.asarray(common["regime"].values, dtype=object)
+    r1, r2 = np.asarray(ds["regime"].values, dtype=object), np.asarray(ref["regime"].values, dtype=object)
     same = (r1 == r2) & np.isin(r1, ["1a", "1b", "2"])
     out = {"common": int(same.sum()), "regime_differs": int(np.sum((r1 != r2) & (r2 != "") & (r1 != "")))}
     for k in RATES:
-        a, b = ds[k].values[same], common[k].values[same]
-        bars = ds[k + "_err"].values[same] + common[k + "_err"].values[same]
+        a, b = ds[k].values[same], ref[k].values[same]
+        bars = ds[k + "_err"].values[same] + ref[k + "_err"].values[same]
         out[k] = {"max_rel": float(np.max(np.abs(a - b) / np.abs(b))) if a.size else None,
                   "max_over_bars": float(np.max(np.abs(a - b) / np.maximum(bars, 1e-300))) if a.size else None}
     return out
@@ -111,16 +110,18 @@ def main(argv=None) -> int:
     plane = QUICK if a.quick else PLANE
     a.workdir.mkdir(parents=True, exist_ok=True)
     results = {j: [] for j in jobs}
+    stores = {}       # each job's store of its last round, loaded once
     for rep in range(a.repeat):
         for j in jobs:
             tree = a.reference_tree.resolve() if j == "ref" else ROOT
             store = a.workdir / f"{j}.zarr"
-            r = run_job(command(j, tree, plane, a.starts, a.target, store), tree, store)
-            r["points"] = points(load(store))
+            r = run_job(command(j, plane, a.starts, a.target, store), tree, store)
+            stores[j] = load(store)
+            r["points"] = points(stores[j])
             results[j].append(r)
             print(f"round {rep + 1} {j}: {r['cpu_s']:.1f} CPU s, {r['wall_s']:.1f} s, {r['points']} point-starts",
                   flush=True)
-    ref = load(a.workdir / "ref.zarr") if "ref" in jobs else None
+    ref = stores.get("ref")
     rows = []
     for j in jobs:
         cpu = float(np.median([r["cpu_s"] for r in results[j]]))
@@ -128,7 +129,7 @@ def main(argv=None) -> int:
         row = {"job": j, "cpu_s": cpu, "wall_s": float(np.median([r["wall_s"] for r in results[j]])), "points": n,
                "points_per_cpu_hour": 3600 * n / cpu, "runs": results[j]}
         if ref is not None and j != "ref":
-            row["vs_ref"] = deviation(load(a.workdir / f"{j}.zarr"), ref)
+            row["vs_ref"] = deviation(stores[j], ref)
         rows.append(row)
     base = next((r for r in rows if r["job"] == "ref"), None)
     print("\n| job | CPU s (median) | wall s | point-starts | points per CPU-hour | vs ref | max rel. dev. w_1 | "
