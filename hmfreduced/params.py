@@ -23,7 +23,7 @@ import numpy as np
 from ._checks import check_number
 from ._io import require_memory
 
-__all__ = ["Params", "draw_gamma", "nondimensionalize", "require_oscillators", "RUN_BYTES_PER_OSCILLATOR"]
+__all__ = ["Params", "draw_gamma", "nondimensionalize", "require_oscillators"]
 
 # A non-positive draw from the normal damping distribution is redrawn (the distribution is
 # truncated to gamma > 0). Redrawing too often means the requested distribution is not one with
@@ -33,26 +33,29 @@ _MAX_REDRAW_FRACTION = 0.05
 # them, the closed forms of hmfreduced.harmonic, holds some 40 float64 vectors of length N (a run needs
 # ~260). Checked before drawing, so that draw_gamma(10**9) is refused at once with the estimate.
 _MIN_USE_BYTES_PER_OSCILLATOR = 40 * 8
-#: Memory per oscillator of one full-model run (the estimate above: ~260 float64 vectors of length N), what a grid of
-#: runs (an atlas's or a sweep's N axis) needs at its largest N.
-RUN_BYTES_PER_OSCILLATOR = 260 * 8
+# Memory per oscillator of one full-model run (the estimate above: ~260 float64 vectors of length N), what a grid of
+# runs (an atlas's N axis) needs at its largest N.
+_RUN_BYTES_PER_OSCILLATOR = 260 * 8
 
 
-def require_oscillators(N: int, what: str) -> None:
-    """ValueError (one line, with the estimate) unless N oscillators' cheapest use fits in the memory available now.
+def require_oscillators(N: int, what: str, *, run: bool = False) -> None:
+    """ValueError (one line, with the estimate) unless N oscillators fit in the memory available now.
 
     Parameters
     ----------
-    N : int
+    N : int or float
         Number of oscillators.
     what : str
         What needs them (the message's subject).
+    run : bool
+        For a full-model run at N (~260 float64 vectors of length N) instead of their cheapest use (~40: the
+        damping draw and the closed forms).
 
     Returns
     -------
     None
     """
-    require_memory(_MIN_USE_BYTES_PER_OSCILLATOR * N, what)
+    require_memory((_RUN_BYTES_PER_OSCILLATOR if run else _MIN_USE_BYTES_PER_OSCILLATOR) * N, what)
 
 
 def _check_N(N: Any) -> int:

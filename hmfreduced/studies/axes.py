@@ -18,8 +18,7 @@ import math
 
 import numpy as np
 
-from .._io import require_memory
-from ..params import RUN_BYTES_PER_OSCILLATOR, Params, require_oscillators
+from ..params import Params, require_oscillators
 
 __all__ = ["AXES", "RAMPABLE", "Axis", "point_params", "parse_axis", "check_axes", "axis_attrs", "is_log", "axis_is_log"]
 
@@ -233,7 +232,7 @@ def check_axes(base: Params, axes, options=None) -> None:
     if options is not None and "N" in names:       # the runs at the largest N must fit (checked before resampling)
         n_max = float(np.max(np.asarray(dict(axes)["N"], dtype=float)))
         if n_max.is_integer():
-            require_memory(RUN_BYTES_PER_OSCILLATOR * n_max, f"a run at axis value N={n_max:.0f}")
+            require_oscillators(n_max, f"a run at axis value N={n_max:.0f}", run=True)
     corners = [dict(zip(names, c)) for c in _corners([np.asarray(v, float) for _, v in axes])]
     for c in corners:
         try:
