@@ -620,6 +620,11 @@ def script_main(stem: str, argv=None) -> int:
 
 
 # --------------------------------------------------------------------------- studies beyond the panels
+def _to_stderr(line: str) -> None:
+    """The default progress sink of the figure functions: one line on stderr."""
+    print(line, file=sys.stderr, flush=True)
+
+
 def ringdown_figure(outdir, *, quick: bool = False, recompute: bool = True, verbose: bool = False,
                     say=None) -> list:
     """The ring-down figure (issue: the force switched off): figures/ringdown.{png,pdf,json}.
@@ -627,7 +632,7 @@ def ringdown_figure(outdir, *, quick: bool = False, recompute: bool = True, verb
     ``recompute=False`` redraws from ``ringdown.json`` when it exists and is intact (the main job);
     otherwise the data are computed (:func:`hmfreduced.studies.ringdown.figure_data`, ~10 min at N = 100).
     """
-    say = say or (lambda line: print(line, file=sys.stderr, flush=True))
+    say = say or _to_stderr
     outdir = Path(outdir)
     base = outdir / "ringdown"
     data_file = base.with_suffix(".json")
@@ -682,7 +687,7 @@ def atlas_maps(atlas_dir, data: str = ATLAS_DATA, prefix: str = "", *, say=None)
     list of Path
         The files written.
     """
-    say = say or (lambda line: print(line, file=sys.stderr, flush=True))
+    say = say or _to_stderr
     atlas_dir = Path(atlas_dir)
     ds = _committed(atlas_dir / data, "atlas", say)
     if ds is None:
@@ -720,7 +725,7 @@ def hysteresis_figure(atlas_dir, *, say=None) -> list:
     list of Path
         The files written (none when the data are missing: the ``hmfreduced sweep`` command of docs/findings.md).
     """
-    say = say or (lambda line: print(line, file=sys.stderr, flush=True))
+    say = say or _to_stderr
     sw = Path(atlas_dir) / SWEEP_DATA
     ds = _committed(sw, "sweep", say)
     if ds is None:
@@ -764,7 +769,7 @@ def bifurcation_figure(branch_dir, atlas_dir, *, say=None) -> list:
     """
     import xarray as xr
 
-    say = say or (lambda line: print(line, file=sys.stderr, flush=True))
+    say = say or _to_stderr
     files = _bifurcation_inputs(branch_dir, atlas_dir)
     if not all(f.exists() for f in files[::2]):
         say(f"  branches: {', '.join(str(f) for f in files[::2] if not f.exists())} missing; compute with "
@@ -803,7 +808,7 @@ def design_figures(design_dir, *, say=None) -> list:
     -------
     list of Path
     """
-    say = say or (lambda line: print(line, file=sys.stderr, flush=True))
+    say = say or _to_stderr
     data = Path(design_dir) / DESIGN_DATA
     if not data.exists():
         say(f"  design: {data} is missing; compute it with `python bench/design_study.py`")
