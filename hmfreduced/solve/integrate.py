@@ -66,7 +66,7 @@ from .methods import INTERRUPT, METHOD_TABLE, check_memory
 from .options import MIN_PERIODS_PER_SUB, RunOptions, default_transient, default_window
 from .result import Run, State
 
-__all__ = ["Segment", "run_segments", "run_model", "start_state", "SegmentsResult", "stationary_plan",
+__all__ = ["Segment", "run_segments", "run_model", "start_state", "SegmentsResult", "StopSegments", "stationary_plan",
            "transient_segments", "check_run", "window_keep", "continued_step", "assemble_run"]
 
 TWO_PI = 2.0 * math.pi
@@ -129,6 +129,8 @@ class SegmentsResult:
         'nsteps', 'nrejected', 'nfev', 'wall_time' in all and per segment label; 'h_last' the last step size.
     records : list of ndarray
         The records returned by ``between`` (one per call that returned one), in segment order.
+    stopped : bool
+        True if ``between`` ended the run early (:class:`StopSegments`).
     """
 
     seg_done: int
@@ -140,6 +142,13 @@ class SegmentsResult:
     stats: dict
     times: np.ndarray = None
     records: list = field(default_factory=list)
+    stopped: bool = False
+
+
+class StopSegments(Exception):
+    """Raised by a :func:`run_segments` ``between`` hook to end the run after the segment just finished: the result
+    is returned with ``stopped`` set, its state that segment's end state (unchanged by the hook), no checkpoint
+    written for it."""
 
 
 # --------------------------------------------------------------------------- Ctrl-C
@@ -284,7 +293,8 @@ def run_segments(model: Model, segments, t0: float, y0: np.ndarray, options: Run
         re-orthonormalisation of tangent vectors). ``y_new`` (None: unchanged) is the state to go on with, and the
         method restarts there with its last step size; ``record`` (a 1-D array of the same size at every call, or
         None) is appended to ``SegmentsResult.records``. Records are checkpointed with the state, so ``between``
-        must depend on its arguments only: a resumed run does not repeat the calls before its checkpoint.
+        must depend on its arguments only: a resumed run does not repeat the calls before its checkpoint. Raising
+        :class:`StopSegments` ends the run there (``SegmentsResult.stopped``).
 
     Returns
     -------
@@ -369,7 +379,12 @@ def _loop(model, segments, opts, t_eval, pr, keep, say, bar, ckpt, key, h0, betw
             bar.update(seg.t_end - pr.t)
         pr.t, pr.y = seg.t_end, ys[-1]
         if between is not None:
-            new, record = between(i, pr.t, pr.y)
+            try:
+                new, record = between(i, pr.t, pr.y)
+            except StopSegments:
+                pr.seg_done, pr.stopped = i + 1, True
+                pr.stats["h_last"] = float(driver.last_step)
+                return
             if record is not None:
                 pr.records.append(np.array(record, dtype=float).ravel())
             if new is not None:
