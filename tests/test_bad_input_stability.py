@@ -38,6 +38,10 @@ BAD = [
     (["--stability", "--reorth-interval", "x"], "invalid float"),
     (["--exponents", "2"], "--exponents is an option of --stability"),
     (["--reorth-interval", "1"], "--reorth-interval is an option of --stability"),
+    (["--exact-exponents", "never"], "--exact-exponents is an option of --stability"),
+    (["--stability", "--exact-exponents", "always"], "invalid choice"),
+    (["--stability", "--exact-exponents", ""], "invalid choice"),
+    (["--stability", "--exact-exponents"], "expected one argument"),
 ]
 
 
@@ -83,6 +87,9 @@ def test_good_stability_options_are_accepted(capsys):
     st = d["stability"]
     assert st["k"] == 2 and len(st["exponents"]) == 2 and st["interval"] == 3.0
     assert st["verdict"] in stability.VERDICTS and err == ""
+    out, err = _check(["simulate", *P, *RS, "--stability", "--exact-exponents", "never", "--exponents", "1",
+                       "--json"], 0, capsys)
+    assert json.loads(out)["stability"]["method"] == "lyapunov"
     out, err = _check(["simulate", *P, *R, "--stability", "--exponents", "6"], 0, capsys)
     assert "lambda_6" in out and "stability:" in out
     assert err.count("\n") == 1 and "warning: the tangent vectors align over only 0 tau" in err
@@ -106,6 +113,8 @@ API_BAD = [
     ("tangent_rtol=1e-20", lambda: stability.StabilityOptions(tangent_rtol=1e-20)),
     ("tangent_rtol=1", lambda: stability.StabilityOptions(tangent_rtol=1.0)),
     ("error_norm", lambda: stability.StabilityOptions(error_norm="tangents")),
+    ("exact", lambda: stability.StabilityOptions(exact="always")),
+    ("exact=None", lambda: stability.StabilityOptions(exact=None)),
     ("k > 2N", lambda: h.simulate(h.Params(N=2, K=1.0, F=1.0, gamma=[0.2, 0.2]), stability=5)),
     ("stability='4'", lambda: h.simulate(h.Params(N=2, K=1.0, F=1.0, gamma=[0.2, 0.2]), stability="4")),
     ("state norm + rk4", lambda: h.simulate(h.Params(N=2, K=1.0, F=1.0, gamma=[0.2, 0.2]), method="rk4",

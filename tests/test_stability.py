@@ -305,7 +305,8 @@ def test_floquet_locked_state_from_a_run():
 def test_lyapunov_reproduces_the_exact_1a_exponents():
     p = _locked_case()
     fl = floquet_1a(p)
-    r = lyapunov(p, initial="corotating")
+    r = lyapunov(p, initial="corotating", exact="never")
+    assert r.method == "lyapunov"
     assert np.all(_covered(r.exponents, r.exponents_err, fl.exponents[:4])), (r.exponents, r.exponents_err,
                                                                                fl.exponents[:4])
     assert r.verdict == "stable point" and r.n_zero == 0
@@ -315,9 +316,9 @@ def test_lyapunov_reproduces_the_exact_1a_exponents():
 
 def test_refining_interval_and_tolerances_changes_less_than_the_error_bars():
     p = _locked_case()
-    base = lyapunov(p, initial="corotating")
-    finer = lyapunov(p, initial="corotating", interval=TWO_PI)
-    tighter = lyapunov(p, initial="corotating", rtol=1e-12, atol=1e-14, tangent_rtol=1e-9)
+    base = lyapunov(p, initial="corotating", exact="never")
+    finer = lyapunov(p, initial="corotating", interval=TWO_PI, exact="never")
+    tighter = lyapunov(p, initial="corotating", rtol=1e-12, atol=1e-14, tangent_rtol=1e-9, exact="never")
     assert tighter.stats["window"]["nsteps"] > 1.5 * base.stats["window"]["nsteps"]
     assert finer.t_qr.size > 3.5 * base.t_qr.size
     for other in (finer, tighter):
@@ -332,7 +333,7 @@ def test_the_tangent_vectors_must_be_in_the_error_norm():
     fl = floquet_1a(p)
     pair = 2 * fl.exponents[0]
     assert fl.exponents[0] == fl.exponents[1]
-    good = lyapunov(p, initial="corotating")
+    good = lyapunov(p, initial="corotating", exact="never")
     bad = lyapunov(p, initial="corotating", error_norm="state")
     assert bad.stats["window"]["nsteps"] < good.stats["window"]["nsteps"] / 2
     err_good = abs(good.exponents[:2].sum() - pair)
@@ -347,10 +348,80 @@ def test_lyapunov_reproduces_the_exact_1a_exponents_N100():
     p = h.Params.from_Kbar(100, 50.0, 100.0, h.draw_gamma(100, 0.2, 0.05, seed=1, gamma1=0.22))
     fl = floquet_1a(p)
     assert fl.stable
-    r = lyapunov(p, initial="corotating")
+    r = lyapunov(p, initial="corotating", exact="never")
     assert np.all(_covered(r.exponents, r.exponents_err, fl.exponents[:4])), (r.exponents, r.exponents_err,
                                                                                fl.exponents[:4])
     assert r.verdict == "stable point"
+
+
+# ----------------------------------------------------------------------------- exact='auto': a locked state's exact exponents
+def test_a_locked_state_gets_its_exact_exponents_beside_the_plain_runs_rates():
+    """From the co-rotating start the state locks during the alignment; the run then goes on without tangent vectors,
+    over the plain run's own window, and reports the exact exponents (which the tangent vectors reproduce within their
+    error bars, above)."""
+    p = _locked_case()
+    kw = dict(initial="corotating", window=4 * 16 * TWO_PI, n_sub=4)
+    plain, run = h.simulate(p, **kw), h.simulate(p, stability=4, **kw)
+    st = run.stability
+    assert st.method == "exact" and st.verdict == "stable point" and st.n_zero == 0
+    exact = floquet_1a(p).exponents[:4]                   # numpy's eigvals on the Newton state of the closed form
+    assert np.all(np.abs(st.exponents - exact) <= st.exponents_err), (st.exponents, st.exponents_err, exact)
+    assert np.all(st.exponents_err < 1e-9)
+    assert run.t_start == plain.t_start and run.t_end == plain.t_end          # the plain run's window
+    assert np.array_equal(run.boundary_t, plain.boundary_t)
+    for name in ("w_Omega", "w_Gamma", "w_F", "frequency"):
+        a, b, e = getattr(plain, name), getattr(run, name), getattr(plain, name + "_err") + getattr(run, name + "_err")
+        assert np.all(np.abs(a - b) <= e), name
+    assert t0_lock(st) > run.t_start and t0_lock(st) < st.tau0
+    assert st.stats["window"]["nsteps"] == run.stats["window"]["nsteps"] <= 1.05 * plain.stats["window"]["nsteps"]
+    tangents = h.simulate(p, stability=stability.StabilityOptions(k=4, exact="never"), **kw)
+    assert tangents.stability.method == "lyapunov"
+    assert tangents.stats["nsteps"] > 1.5 * run.stats["nsteps"]               # what the exact exponents save
+    d = json.loads(json.dumps(run.to_dict()))
+    assert d["stability"]["method"] == "exact" and len(d["stability"]["exponents"]) == 4
+    assert "exact" in st.summary() and record.stability_record(st)["stability"] == "stable point"
+
+
+def t0_lock(st):
+    return st.settings["locked_at"]
+
+
+def test_the_exact_error_bars_cover_a_high_precision_spectrum():
+    """The error bars of the exact exponents (LAPACK's backward error over the eigenvalues' condition numbers, and
+    Newton's last correction) cover the eigenvalues of the same Jacobian computed in 40 digits (mpmath)."""
+    mpmath = pytest.importorskip("mpmath")
+    p = _locked_case()
+    fl = floquet_1a(p)
+    mu, err = stability._exact_spectrum(p, fl.phi, fl.residual)
+    J = jacobian(0.0, fl.state(0.0), p)
+    with mpmath.workdps(40):
+        ref = np.array([complex(z) for z in mpmath.eig(mpmath.matrix(J.tolist()))[0]])
+    for m, e in zip(mu, err):
+        assert np.min(np.abs(ref - m)) <= e, (m, e)
+    assert np.max(err) < 1e-10            # and they are useful: far below the gaps between the exponents
+
+
+def test_a_state_not_locked_gets_tangent_vectors_under_auto():
+    g = h.draw_gamma(10, 0.2, 0.05, seed=1, gamma1=0.22)
+    run = stability.simulate(h.Params.from_Kbar(10, 0.8, 100.0, g), stability=2, window=4 * 16 * TWO_PI, n_sub=4)
+    assert h.classify(run).regime == "1b" and run.stability.method == "lyapunov"
+
+
+def test_a_locked_state_that_is_left_is_repeated_with_tangent_vectors():
+    """An unstable locked state (oscillator 1 at the other root of sin eta = Gamma/F): the run starts on it within
+    rounding, counts as locked, leaves it in the window; the run is then repeated with tangent vectors, which see the
+    state it goes to."""
+    p = _locked_case()
+    fl = floquet_1a(p)
+    phi = fl.phi.copy()
+    phi[0] = math.pi - phi[0] + 2 * (fl.phi[1:].mean())     # eta -> pi - eta about the Omega-set
+    saddle = floquet_1a(p, start=phi)
+    assert not saddle.stable and saddle.exponents[0] > 0.05
+    kw = dict(initial=saddle.state(0.0), transient=0.0, window=4 * 16 * TWO_PI, n_sub=4)
+    with pytest.warns(RuntimeWarning, match="repeated with tangent vectors"):
+        run = h.simulate(p, stability=stability.StabilityOptions(k=1, align=0), **kw)
+    assert run.stability.method == "lyapunov"
+    assert abs(run.t_end - run.t_start - 4 * 16 * TWO_PI) < 1e-9
 
 
 # ----------------------------------------------------------------------------- the verdict
@@ -370,10 +441,12 @@ def test_verdicts_of_the_three_regimes_at_small_N():
              "2": (h.Params.from_Kbar(10, 0.8, 0.5, np.concatenate([[10.0], g[1:]])), "rest", "torus", 1),
              "1a": (_locked_case(), "corotating", "stable point", 0)}
     for regime, (p, init, name, n_zero) in cases.items():
-        run = stability.simulate(p, stability=2, initial=init)
-        assert h.classify(run).regime == regime
-        st = run.stability
-        assert (st.verdict, st.n_zero) == (name, n_zero), (regime, st.summary())
+        for exact in ("auto", "never"):
+            run = stability.simulate(p, stability=stability.StabilityOptions(k=2, exact=exact), initial=init)
+            assert h.classify(run).regime == regime
+            st = run.stability
+            assert (st.verdict, st.n_zero) == (name, n_zero), (regime, exact, st.summary())
+            assert st.method == ("exact" if (regime, exact) == ("1a", "auto") else "lyapunov")
 
 
 # the atlas's Kbar and F axes (docs/atlas/atlas_N100.nc: geomspace(0.1, 100, 8), geomspace(0.1, 300, 10))
@@ -437,23 +510,27 @@ def test_alignment_is_taken_from_the_transient():
     p = _random_params(3, 8)
     W = 2 * 12 * TWO_PI
     with pytest.warns(RuntimeWarning, match="align over only 50 tau"):
-        short = lyapunov(p, k=1, transient=50.0, window=W, n_sub=2)
+        short = lyapunov(p, k=1, transient=50.0, window=W, n_sub=2, exact="never")
     assert short.align == pytest.approx(50.0) and short.stats["transient"]["nsteps"] == 0
-    long = lyapunov(p, k=1, transient=400.0, window=W, n_sub=2, align=100.0)
+    long = lyapunov(p, k=1, transient=400.0, window=W, n_sub=2, align=100.0, exact="never")
     assert long.align == pytest.approx(100.0) and long.stats["transient"]["nsteps"] > 0
     assert long.t_qr[0] == pytest.approx(300.0)
     W = 2 * 60 * TWO_PI                                         # longer than the default transient, 50 periods
     assert h.default_transient(p) < W
-    run = h.simulate(p, stability=1, window=W, n_sub=2)
+    run = h.simulate(p, stability=stability.StabilityOptions(k=1, exact="never"), window=W, n_sub=2)
     assert run.stability.align == pytest.approx(W) and run.settings["transient"] == pytest.approx(W)
 
 
-def test_stability_checkpoint_resumes(tmp_path):
+@pytest.mark.parametrize("exact", ["never", "auto"])
+def test_stability_checkpoint_resumes(tmp_path, exact):
+    """(This case locks: with exact='auto' the run after the lock has its own checkpoint, run.locked.npz.)"""
     p = _random_params(3, 9)
-    kw = dict(transient=300.0, window=2 * 12 * TWO_PI, n_sub=2, align=100.0, k=2)
+    kw = dict(transient=300.0, window=2 * 12 * TWO_PI, n_sub=2, align=100.0, k=2, exact=exact)
     ck = tmp_path / "run.npz"
     a = lyapunov(p, checkpoint=ck, **kw)
-    assert ck.exists() and (tmp_path / "run.transient.npz").exists()
+    assert a.method == ("lyapunov" if exact == "never" else "exact")
+    assert (tmp_path / "run.transient.npz").exists()
+    assert ck.exists() if exact == "never" else (tmp_path / "run.locked.npz").exists()
     b = lyapunov(p, checkpoint=ck, **kw)                # every segment done: nothing is integrated again
     assert np.array_equal(a.exponents, b.exponents) and np.array_equal(a.log_growth, b.log_growth)
 

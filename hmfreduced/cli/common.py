@@ -569,7 +569,7 @@ def warn_points_invariants(ds) -> None:
 
 def add_stability_options(s) -> None:
     """The options of the leading Lyapunov exponents (:mod:`hmfreduced.studies.stability`): ``--stability``,
-    ``--exponents``, ``--reorth-interval``.
+    ``--exponents``, ``--reorth-interval``, ``--exact-exponents``.
 
     Parameters
     ----------
@@ -583,6 +583,9 @@ def add_stability_options(s) -> None:
                    f"{stability.DEFAULT_K})")
     g.add_argument("--reorth-interval", type=float, help="mean re-orthonormalisation interval of --stability in tau "
                    "(default 8 pi, four forcing periods)")
+    g.add_argument("--exact-exponents", choices=stability.EXACT_CHOICES, help="'auto' (default): --stability gives "
+                   f"a state locked to the force (regime 1a, N <= {stability.EXACT_MAX_N}) its exact exponents and "
+                   "integrates tangent vectors for any other; 'never': tangent vectors always")
 
 
 # library names of the stability options -> their flags (errors are printed in the command line's terms)
@@ -606,11 +609,12 @@ def stability_options(args, params, opts):
     StabilityOptions or None
     """
     if not args.stability:
-        for flag, value in (("--exponents", args.exponents), ("--reorth-interval", args.reorth_interval)):
+        for flag, value in (("--exponents", args.exponents), ("--reorth-interval", args.reorth_interval),
+                            ("--exact-exponents", args.exact_exponents)):
             if value is not None:
                 raise UsageError(f"{flag} is an option of --stability; give --stability too")
         return None
-    kw = {"k": args.exponents, "interval": args.reorth_interval}
+    kw = {"k": args.exponents, "interval": args.reorth_interval, "exact": args.exact_exponents}
     try:
         st = stability.StabilityOptions(**{k: v for k, v in kw.items() if v is not None})
         st.check(params.N, opts.method)

@@ -63,6 +63,20 @@ alignment of 900 tau, 0.76 with 1608 (one default window); with 300, 3 of 480 ex
 exponents closer than ~1/align to each other, or to the first uncomputed one, come out mixed, and neither the blocks
 nor the excursion see it (the mixing is steady over the window).
 
+**Exact exponents of a locked state** (``StabilityOptions.exact`` = 'auto', the default). A state locked to the force
+(regime 1a) is a fixed point of the co-rotating frame, and its Lyapunov exponents are the real parts of the
+eigenvalues of J_rot there: exact, and far cheaper than tangent vectors, which must resolve the libration about the
+locked phases (period ~1 tau) while the state alone is a uniform rotation that the method steps over (3-8x a plain
+run's cost, bench/README.md). So, for N <= :data:`EXACT_MAX_N`, the run checks whether its state is locked (velocities
+within :data:`LOCK_TOL` of 1, and Newton's method from its phases lands within LOCK_TOL of them) at the end of the
+tangent-free transient and at the end of every alignment interval. Once it is, the tangent vectors are dropped and the
+run goes on as the plain run (over the plain run's own window when it locks before it: the same rates as
+:func:`hmfreduced.simulate`); the exponents are those of the locked state, Newton-converged, with error bars from
+LAPACK's backward error over each eigenvalue's condition number (tests/test_stability.py checks them against a
+40-digit spectrum), and the state must still be within LOCK_TOL of the locked state at the window's end (else the run
+is repeated with tangent vectors, with a RuntimeWarning). Every other state, and exact = 'never', gets tangent
+vectors. ``Stability.method`` says which ('exact' or 'lyapunov').
+
 **Verdict** (:func:`verdict`): chaotic if an exponent is positive beyond its error bar; otherwise a stable point if
 every exponent is negative beyond its error bar, else a torus with the number of exponents zero within their error
 bars.
@@ -89,6 +103,7 @@ from ..model.variational import ERROR_NORMS
 from ..params import Params
 from ..solve.integrate import (
     Segment,
+    StopSegments,
     assemble_run,
     check_run,
     continued_step,
@@ -161,6 +176,20 @@ NEWTON_MAX_ITER = 60
 PROGRESS_SECONDS = 1.0
 
 VERDICTS = ("stable point", "torus", "chaotic")
+#: When the exact exponents replace tangent vectors (:class:`StabilityOptions`, ``exact``): 'auto' gives a state locked
+#: to the force (regime 1a, a fixed point of the co-rotating frame) its exact exponents and integrates tangent vectors
+#: for every other state; 'never' integrates tangent vectors always.
+EXACT_CHOICES = ("auto", "never")
+#: Largest N for which 'auto' takes the exact exponents of a locked state: the dense 2N x 2N eigenproblem with left
+#: and right eigenvectors (for the error bars) is O(N^3), 0.02 s at N = 100, 0.5 s at 400, 2.6 s at 800 here, about
+#: the cost of the plain run at N = 800 (bench/README.md), while tangent vectors on a locked state cost 3-8x a plain
+#: run. Beyond it the tangent vectors are integrated.
+EXACT_MAX_N = 1000
+#: A state counts as locked, for exact='auto', when its velocities are within LOCK_TOL of the force's (theta_n' = 1) and
+#: Newton's method from its co-rotating phases reaches a locked state within LOCK_TOL of them (radians): at the end of
+#: the tangent-free transient and again at the end of the window (the state must still be there; else the tangent
+#: vectors are integrated after all, and a RuntimeWarning says so).
+LOCK_TOL = 1e-6
 
 
 # --------------------------------------------------------------------------- the verdict
@@ -235,6 +264,12 @@ class StabilityOptions:
     error_norm : {'all', 'state'}
         Components in the adaptive step-size control (:data:`hmfreduced.model.variational.ERROR_NORMS`); 'state'
         (dop853 only) exists to show that the state alone does not control the tangent vectors' error.
+    exact : {'auto', 'never'}
+        :data:`EXACT_CHOICES`. 'auto' (default): a state locked to the force at the end of the tangent-free transient
+        (:data:`LOCK_TOL`), with N <= :data:`EXACT_MAX_N`, gets the exact exponents of its locked state (the run goes
+        on without tangent vectors; :func:`floquet_1a`'s spectrum, with error bars from the eigenvalues' condition
+        numbers); every other state, tangent vectors. 'never': tangent vectors always (as error_norm 'state'
+        implies).
     """
 
     k: int = DEFAULT_K
@@ -243,6 +278,7 @@ class StabilityOptions:
     seed: int = 0
     tangent_rtol: float = DEFAULT_TANGENT_RTOL
     error_norm: str = "all"
+    exact: str = "auto"
 
     def __post_init__(self) -> None:
         set_ = lambda name, v: object.__setattr__(self, name, v)  # noqa: E731 - frozen dataclass
@@ -254,6 +290,8 @@ class StabilityOptions:
         set_("tangent_rtol", check_number("tangent_rtol", self.tangent_rtol, at_least=MIN_RTOL, below=1.0))
         if self.error_norm not in ERROR_NORMS:
             raise ValueError(f"error_norm must be one of {', '.join(ERROR_NORMS)}, got {self.error_norm!r}")
+        if self.exact not in EXACT_CHOICES:
+            raise ValueError(f"exact (exponents) must be one of {', '.join(EXACT_CHOICES)}, got {self.exact!r}")
 
     @classmethod
     def build(cls, stability) -> StabilityOptions:
@@ -338,7 +376,14 @@ class Stability:
         'nsteps', 'nrejected', 'nfev', 'wall_time' per stage ('transient' without tangent vectors, 'align',
         'window').
     settings : dict
-        The options (:class:`StabilityOptions`) and the tangent vectors' scale.
+        The options (:class:`StabilityOptions`) and the tangent vectors' scale; for method 'exact' also the locked
+        state's co-rotating phases 'phi', Newton's 'residual' and the run's largest 'distance' from the locked state
+        at the end of the transient and of the window.
+    method : {'lyapunov', 'exact'}
+        'lyapunov': tangent vectors integrated beside the state (QR method); 'exact': the state is locked to the force
+        and the exponents are the real parts of its co-rotating Jacobian's eigenvalues (:func:`floquet_1a`), with the
+        error bars of their condition numbers; then ``sub`` repeats them, ``t_qr`` = [tau0] and ``log_growth`` is
+        zero, and ``interval``, ``align``, ``max_cancellation``, ``max_decay`` are 0.
     """
 
     k: int
@@ -358,6 +403,7 @@ class Stability:
     log_growth: np.ndarray
     stats: dict
     settings: dict = field(default_factory=dict)
+    method: str = "lyapunov"
 
     def to_dict(self) -> dict:
         """JSON-safe record: exponents, their errors, the verdict, the sub-window estimates, settings and cost.
@@ -371,7 +417,7 @@ class Stability:
             "k": self.k, "exponents": self.exponents, "exponents_err": self.exponents_err, "verdict": self.verdict,
             "n_zero": self.n_zero, "reason": self.reason, "sub": self.sub, "interval": self.interval,
             "align": self.align, "tau0": self.tau0, "t_end": self.t_end, "max_cancellation": self.max_cancellation,
-            "max_decay": self.max_decay, "stats": self.stats, "settings": self.settings,
+            "max_decay": self.max_decay, "stats": self.stats, "settings": self.settings, "method": self.method,
         })
 
     def summary(self) -> str:
@@ -383,9 +429,14 @@ class Stability:
             A header line (k, the window, the sub-windows, interval, alignment), one line per exponent, and the verdict
             with its reason.
         """
-        lines = [f"Lyapunov exponents (k={self.k}) over tau [{self.tau0:.6g}, {self.t_end:.6g}] in "
-                 f"{self.sub.shape[0]} sub-windows, re-orthonormalised every {self.interval:.4g} (mean), aligned over "
-                 f"{self.align:.4g}:"]
+        if self.method == "exact":
+            lines = [f"Lyapunov exponents (k={self.k}), exact: the state is locked to the force over tau "
+                     f"[{self.tau0:.6g}, {self.t_end:.6g}] (regime 1a; the real parts of its co-rotating Jacobian's "
+                     f"eigenvalues):"]
+        else:
+            lines = [f"Lyapunov exponents (k={self.k}) over tau [{self.tau0:.6g}, {self.t_end:.6g}] in "
+                     f"{self.sub.shape[0]} sub-windows, re-orthonormalised every {self.interval:.4g} (mean), aligned "
+                     f"over {self.align:.4g}:"]
         for i, (v, e) in enumerate(zip(self.exponents, self.exponents_err)):
             lines.append(f"  lambda_{i + 1} = {v: .6e} +- {e:.1e}")
         lines.append(f"stability: {self.verdict} ({self.reason})")
@@ -434,6 +485,7 @@ def simulate(params: Params, options: RunOptions | None = None, *, stability=Non
     check_run(tan, opts, W, t_eval)                 # memory of the extended state, before anything is allocated
     t0, y0 = start_state(tan, opts)
     carried = _carried_tangents(y0, params.N, st.k)
+    as_plain = (T, dict(opts.settings(params), t_start=t0))   # the plain run's transient, for a locked state
     opts, T, A = _alignment(opts, st, T, W, carried is not None)
     first, second, tau_a = _plans(plain, opts, st, t0, T, W, A)
     t_eval = np.zeros(0) if t_eval is None else np.asarray(t_eval, dtype=float).ravel()
@@ -446,13 +498,28 @@ def simulate(params: Params, options: RunOptions | None = None, *, stability=Non
                            t_eval=t_eval[t_eval <= tau_a], settings=settings, h0=h0)
         y0 = np.concatenate([pr1.y[:2 * params.N], np.zeros(y0.size - 2 * params.N)])
         h0 = float(pr1.stats.get("h_last", 0.0))
+    exact = st.exact == "auto" and st.error_norm == "all" and params.N <= EXACT_MAX_N
+    spans = (t0, T, W, as_plain)
+    if exact:
+        locked = _locked(tau_a, y0[:2 * params.N], params)
+        if locked is not None:
+            run = _exact_run(params, plain, opts, st, spans, locked, tau_a, y0[:2 * params.N], [pr1], t_eval,
+                             settings, h0)
+            return run if run is not None else _repeated(params, options, st, t_eval, threaded, schedule, overrides)
     scale = 1.0 if (st.error_norm == "state" or opts.method == "rk4") else opts.atol / st.tangent_rtol
     y0[2 * params.N:] = _initial_tangents(carried, params.N, st, scale)
+    between = _reorthonormalise(2 * params.N, st.k, scale)
+    if exact:
+        between = _watch_lock(between, second, params)
     pr2 = run_segments(tan, second, tau_a, y0, opts.replace(progress=_throttled(opts.progress)),
                        t_eval=t_eval[t_eval > tau_a] if first else t_eval, keep=window_keep(tan),
                        keep_initial=second[0].label == "window",
-                       settings=dict(settings, stability=st.to_dict(), scale=scale), h0=h0,
-                       between=_reorthonormalise(2 * params.N, st.k, scale))
+                       settings=dict(settings, stability=st.to_dict(), scale=scale), h0=h0, between=between)
+    if pr2.stopped:
+        state = pr2.y[:2 * params.N].copy()
+        run = _exact_run(params, plain, opts, st, spans, _locked(pr2.t, state, params), pr2.t, state, [pr1, pr2],
+                         t_eval, settings, float(pr2.stats.get("h_last", 0.0)))
+        return run if run is not None else _repeated(params, options, st, t_eval, threaded, schedule, overrides)
     stages = _stages(pr1, pr2)
     _merge_samples(pr1, pr2)
     run = assemble_run(tan, second, t0, pr2, settings)
@@ -462,8 +529,8 @@ def simulate(params: Params, options: RunOptions | None = None, *, stability=Non
 
 def lyapunov(params: Params, options: RunOptions | None = None, *, k: int = DEFAULT_K,
              interval: float = DEFAULT_INTERVAL, align: float | None = None, seed: int = 0,
-             tangent_rtol: float = DEFAULT_TANGENT_RTOL, error_norm: str = "all", threaded: bool | None = None,
-             schedule: Schedule = CONSTANT, **overrides) -> Stability:
+             tangent_rtol: float = DEFAULT_TANGENT_RTOL, error_norm: str = "all", exact: str = "auto",
+             threaded: bool | None = None, schedule: Schedule = CONSTANT, **overrides) -> Stability:
     """The leading k Lyapunov exponents of the state a run reaches, with error bars and a verdict.
 
     Parameters
@@ -471,8 +538,8 @@ def lyapunov(params: Params, options: RunOptions | None = None, *, k: int = DEFA
     params : Params
     options, threaded, schedule, **overrides
         The run, as :func:`simulate` (its window is the exponents' window; ``initial=run`` continues a run).
-    k, interval, align, seed, tangent_rtol, error_norm
-        :class:`StabilityOptions`.
+    k, interval, align, seed, tangent_rtol, error_norm, exact
+        :class:`StabilityOptions` (exact='never' integrates tangent vectors on a locked state too).
 
     Returns
     -------
@@ -480,8 +547,138 @@ def lyapunov(params: Params, options: RunOptions | None = None, *, k: int = DEFA
         ``simulate(params, options, stability=...).stability``.
     """
     st = StabilityOptions(k=k, interval=interval, align=align, seed=seed, tangent_rtol=tangent_rtol,
-                          error_norm=error_norm)
+                          error_norm=error_norm, exact=exact)
     return simulate(params, options, stability=st, threaded=threaded, schedule=schedule, **overrides).stability
+
+
+def _repeated(params: Params, options, st: StabilityOptions, t_eval, threaded, schedule, overrides) -> Run:
+    """The stability run again with tangent vectors (a state that left its locked state within the window)."""
+    return simulate(params, options, stability=dataclasses.replace(st, exact="never"),
+                    t_eval=t_eval if t_eval.size else None, threaded=threaded, schedule=schedule, **overrides)
+
+
+class _Locked(StopSegments):
+    """The state became locked to the force during the alignment (exact 'auto')."""
+
+
+def _watch_lock(between, plan, params: Params):
+    """``between`` that also ends the run (:class:`StopSegments`) at the first alignment interval whose end state is
+    locked to the force (:func:`_locked`); a cheap test of the velocities first, Newton's method only then."""
+    N = params.N
+
+    def watch(i, t, y):
+        if plan[i].label == "align" and np.max(np.abs(y[N:2 * N] - 1.0)) <= LOCK_TOL and \
+                _locked(t, y[:2 * N], params) is not None:
+            raise _Locked
+        return between(i, t, y)
+    return watch
+
+
+def _exact_run(params: Params, plain, opts: RunOptions, st: StabilityOptions, spans: tuple, locked: tuple,
+               t_lock: float, state: np.ndarray, pieces: list, t_eval: np.ndarray, settings: dict,
+               h0: float) -> Run | None:
+    """exact='auto' on a state locked to the force at t_lock: the rest of the run without tangent vectors and the
+    exact exponents of the locked state; None if the state leaves it within the window (with a RuntimeWarning; the
+    caller repeats the run with tangent vectors).
+
+    ``spans`` = (t0, T, W, (T_plain, settings_plain)): the run's start, transient (lengthened for the alignment),
+    window, and the plain run's transient with its settings: when the state is locked before the plain run's window,
+    the rest of the run is the plain run's (the same window as :func:`hmfreduced.simulate`). ``pieces``: the results
+    of the run so far (None for a stage not run), whose statistics and samples come first.
+    """
+    t0, T, W, (T_plain, settings_plain) = spans
+    phi, residual, d_start = locked
+    if t_lock <= t0 + T_plain:
+        T, settings = T_plain, settings_plain
+    slack = 1e-12 * max(1.0, abs(t_lock))
+    rest = tuple(seg for seg in stationary_plan(plain, t0, T, W, opts.n_sub) if seg.t_end > t_lock + slack)
+    ck = None if opts.checkpoint is None else _sibling(opts.checkpoint, "locked")
+    pr = run_segments(plain, rest, t_lock, state, opts.replace(checkpoint=ck),
+                      t_eval=t_eval[t_eval > t_lock + slack], keep=window_keep(plain),
+                      keep_initial=rest[0].label == "window", settings=dict(settings, stability=st.to_dict()), h0=h0)
+    N = params.N
+    d_end = _distance(pr.t, pr.y[:2 * N], phi)
+    if not d_end <= LOCK_TOL:
+        warnings.warn(f"the state was locked to the force at tau={t_lock:.6g} but is {d_end:.2g} from it at the "
+                      f"window's end (tau={pr.t:.6g}): the run is repeated with tangent vectors", RuntimeWarning,
+                      stacklevel=3)
+        return None
+    zero = {"nsteps": 0, "nrejected": 0, "nfev": 0, "wall_time": 0.0}
+    keys = tuple(zero)
+    done = [p for p in pieces if p is not None]
+    add = lambda *ds: {k: sum(d[k] for d in ds) for k in keys}  # noqa: E731
+    stages = {"transient": add(zero, *(p.stats.get("transient", zero) for p in done), pr.stats.get("transient", zero)),
+              "align": add(zero, *(p.stats.get("align", zero) for p in done)),
+              "window": add(pr.stats["window"])}
+    before = add(stages["transient"], stages["align"])
+    pr.stats = {"transient": before, "window": dict(stages["window"]), **add(before, stages["window"]),
+                "h_last": pr.stats.get("h_last", 0.0)}
+    for a, b in zip(done, done[1:] + [pr]):
+        _merge_samples(a, b)
+    run = assemble_run(plain, rest, t0, pr, settings)
+    mu, err = _exact_spectrum(params, phi, residual)
+    k = st.k
+    lam, e = mu.real[:k].copy(), err[:k].copy()
+    name, n_zero, reason = verdict(lam, e)
+    tau0 = t0 + T
+    stab = Stability(k=k, exponents=lam, exponents_err=e, sub=np.tile(lam, (opts.n_sub, 1)), verdict=name,
+                     n_zero=n_zero, reason=reason, interval=0.0, align=0.0, tau0=float(tau0), t_end=float(pr.t),
+                     max_cancellation=0.0, max_decay=0.0, t_qr=np.array([tau0]), log_growth=np.zeros((1, k)),
+                     stats=stages, settings=dict(st.to_dict(), scale=0.0, phi=phi.tolist(), residual=residual,
+                                                 distance=max(d_start, d_end), locked_at=float(t_lock)),
+                     method="exact")
+    return dataclasses.replace(run, stability=stab)
+
+
+def _distance(t: float, y: np.ndarray, phi: np.ndarray) -> float:
+    """Largest distance of the state y = [theta, theta'] at time t from the locked state theta = tau + phi,
+    theta' = 1 (radians and units of the force's frequency)."""
+    N = phi.size
+    if not np.all(np.isfinite(y)):
+        return math.inf
+    dphi = np.angle(np.exp(1j * (y[:N] - t - phi)))
+    return float(max(np.max(np.abs(dphi)), np.max(np.abs(y[N:2 * N] - 1.0))))
+
+
+def _locked(t: float, y: np.ndarray, params: Params) -> tuple | None:
+    """(phi, residual, distance) of the locked state within LOCK_TOL of the state y at time t, else None."""
+    N = params.N
+    if not (np.all(np.isfinite(y)) and np.max(np.abs(y[N:2 * N] - 1.0)) <= LOCK_TOL):
+        return None
+    try:
+        phi, residual, _ = _newton_locked(params, np.angle(np.exp(1j * (y[:N] - t))))
+    except ValueError:
+        return None
+    d = _distance(t, y, phi)
+    return (phi, residual, d) if d <= LOCK_TOL else None
+
+
+def _exact_spectrum(params: Params, phi: np.ndarray, residual: float) -> tuple:
+    """Eigenvalues of the co-rotating Jacobian at the locked phases phi (decreasing real part) and error bars.
+
+    A computed eigenvalue is exact for a matrix J + E with ||E|| ~ p(n) eps ||J|| (LAPACK's backward error; p(n) = n
+    here, generous), and the locked phases are exact up to Newton's last correction, which moves J by at most
+    (4 K + F) |delta phi| (every entry's derivative is bounded by K/N, F); to first order an eigenvalue moves by
+    ||E|| / s_i, s_i = |y_i^H x_i| / (|y_i| |x_i|) its condition (left and right eigenvectors y_i, x_i; the left
+    ones are the rows of X^-1, for which y_i^H x_i = 1).
+    """
+    N = params.N
+    J = jacobian(0.0, np.concatenate([phi, np.ones(N)]), params)
+    A = J[N:, :N]
+    G = _locked_force(phi, params)
+    try:
+        dphi = float(np.max(np.abs(np.linalg.solve(A, G))))
+    except np.linalg.LinAlgError:
+        dphi = math.inf
+    mu, X = np.linalg.eig(J)
+    try:
+        s = 1.0 / (np.linalg.norm(X, axis=0) * np.linalg.norm(np.linalg.inv(X), axis=1))
+    except np.linalg.LinAlgError:               # a defective J: no error bar can be trusted
+        s = np.full(mu.size, np.finfo(float).eps)
+    E = 2 * N * np.finfo(float).eps * np.linalg.norm(J) + (4 * params.K + params.F) * dphi
+    err = E / np.maximum(s, np.finfo(float).tiny)
+    order = np.lexsort((-mu.imag, -mu.real))
+    return mu[order], err[order]
 
 
 def _sibling(path, stage: str) -> Path:
@@ -821,7 +1018,16 @@ def floquet_1a(params: Params, start=None) -> Floquet:
     N = params.N
     if N > DENSE_MAX_N:
         raise ValueError(f"floquet_1a forms the dense 2N x 2N Jacobian: N must be <= {DENSE_MAX_N}, got {N}")
-    phi = np.angle(np.exp(1j * _start_phases(params, start)))
+    phi, residual, it = _newton_locked(params, np.angle(np.exp(1j * _start_phases(params, start))))
+    mu = np.linalg.eigvals(jacobian(0.0, np.concatenate([phi, np.ones(N)]), params))
+    mu = mu[np.lexsort((-mu.imag, -mu.real))]
+    return Floquet(params, phi, mu, mu.real.copy(), residual, it, bool(np.all(mu.real < 0)))
+
+
+def _newton_locked(params: Params, phi: np.ndarray) -> tuple:
+    """(phi, residual, iterations): Newton's method for the locked co-rotating phases from phi (ValueError if it
+    fails)."""
+    N = params.N
     scale = max(params.F, params.Kbar, params.Gamma, 1e-300)
     G = _locked_force(phi, params)
     it = 0
@@ -839,7 +1045,4 @@ def floquet_1a(params: Params, start=None) -> Floquet:
         if not np.all(np.isfinite(G)):
             raise ValueError("Newton's method diverged: the state is not in regime 1a, or give a better start")
         it += 1
-    phi = np.angle(np.exp(1j * phi))
-    mu = np.linalg.eigvals(jacobian(0.0, np.concatenate([phi, np.ones(N)]), params))
-    mu = mu[np.lexsort((-mu.imag, -mu.real))]
-    return Floquet(params, phi, mu, mu.real.copy(), float(np.max(np.abs(G))), it, bool(np.all(mu.real < 0)))
+    return np.angle(np.exp(1j * phi)), float(np.max(np.abs(G))), it
