@@ -7,6 +7,9 @@ Problem: Fig. 3A's case (regime 1b: Kbar = 0.8, F = 100, gamma = draw_gamma(N, 0
 and, at N <= 1000, Fig. 2's damping at Kbar = 50 (regime 1a, locked; also with the tangent vectors at a looser
 tolerance, 1e-4). Side by side in one process, interleaved repetitions, medians:
 
+On the locked state the default (``exact='auto'``) takes the exact exponents; ``exact=never`` rows integrate tangent
+vectors there too.
+
 * the same span (``--periods`` forcing periods) from a warm state (a run of 300 tau from rest, or co-rotating for 1a,
   then continued: the force's phase is continuous): ``plain`` = :func:`hmfreduced.simulate` (the window with its
   accumulators, 2 sub-windows); ``k = ...`` = the same run with ``stability=StabilityOptions(k, align=0)``: the state
@@ -51,15 +54,21 @@ def span_jobs(p, warm, span: float, ks, locked: bool) -> dict:
     for k in ks:
         jobs[f"k={k}"] = (k, lambda k=k: h.simulate(p, stability=StabilityOptions(k=k, align=0), **kw))
         if locked:
-            st = StabilityOptions(k=k, align=0, tangent_rtol=LOOSE_TANGENT_RTOL)
-            jobs[f"k={k} tangent_rtol={LOOSE_TANGENT_RTOL:g}"] = (k, lambda st=st: h.simulate(p, stability=st, **kw))
+            st = StabilityOptions(k=k, align=0, exact="never")
+            jobs[f"k={k} exact=never"] = (k, lambda st=st: h.simulate(p, stability=st, **kw))
+            st = StabilityOptions(k=k, align=0, tangent_rtol=LOOSE_TANGENT_RTOL, exact="never")
+            jobs[f"k={k} exact=never tangent_rtol={LOOSE_TANGENT_RTOL:g}"] = (
+                k, lambda st=st: h.simulate(p, stability=st, **kw))
     return jobs
 
 
-def whole_jobs(p, init: str, ks) -> dict:
+def whole_jobs(p, init: str, ks, locked: bool) -> dict:
     jobs = {"plain (whole run)": (0, lambda: h.simulate(p, initial=init))}
     for k in ks:
         jobs[f"k={k} (whole run)"] = (k, lambda k=k: h.simulate(p, initial=init, stability=k))
+        if locked:
+            st = StabilityOptions(k=k, exact="never")
+            jobs[f"k={k} exact=never (whole run)"] = (k, lambda st=st: h.simulate(p, initial=init, stability=st))
     return jobs
 
 
@@ -89,9 +98,10 @@ def report(N: int, name: str, jobs: dict, res: dict, base_job: str, rows: list) 
                "ratio": med / base, "cpu_s": cpu, "cpu_ratio": cpu / base_cpu, "goal": None if k == 0 else k + 1,
                "exponents": None if st is None else st.exponents.tolist(),
                "exponents_err": None if st is None else st.exponents_err.tolist(),
-               "tau": run.t_end - run.t_start}
+               "tau": run.t_end - run.t_start, "method": None if st is None else st.method}
         rows.append(row)
-        extra = "" if st is None else f"  max err {st.exponents_err.max():.1e}, lambda_1 {st.exponents[0]:.4g}"
+        extra = "" if st is None else (f"  {st.method}: max err {st.exponents_err.max():.1e}, lambda_1 "
+                                       f"{st.exponents[0]:.4g}")
         print(f"N={N:6d} {name:22s} {j:28s} {med:8.3f} s ({lo:.3f}-{hi:.3f})  steps {steps:7d}  ratio "
               f"{med / base:5.2f}, CPU {cpu:.3f} s ratio {cpu / base_cpu:5.2f}" + ("" if k == 0 else f" (goal <= {k + 1})")
               + extra, flush=True)
@@ -115,7 +125,7 @@ def main():
             jobs = span_jobs(p, warm, span, a.k, locked="1a" in name)
             report(N, name, jobs, measure(jobs, a.reps), "plain", rows)
             if a.whole and N <= 1000:
-                jobs = whole_jobs(p, init, a.k)
+                jobs = whole_jobs(p, init, a.k, locked="1a" in name)
                 report(N, name, jobs, measure(jobs, a.reps), "plain (whole run)", rows)
     meta = {"machine": platform.platform(), "processor": platform.processor(), "reps": a.reps, "span_tau": span,
             "warm_tau": a.warm, "hmfreduced": h.__version__}
