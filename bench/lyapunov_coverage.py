@@ -44,7 +44,8 @@ def main():
             fl = floquet_1a(p)
             for seed in range(seeds):
                 kw = {n: v for n, v in (("interval", a.interval), ("tangent_rtol", a.tangent_rtol)) if v is not None}
-                r = lyapunov(p, k=k, initial=fl.state(0.0) + 1e-3, transient=a.transient, align=a.align, seed=seed, **kw)
+                r = lyapunov(p, k=k, initial=fl.state(0.0) + 1e-3, transient=a.transient, align=a.align, seed=seed,
+                             exact="never", **kw)
                 z = np.abs(r.exponents - fl.exponents[:k]) / r.exponents_err
                 z_all.extend(z)
                 rows.append({"N": N, "k": k, "draw": draw, "seed": seed, "z": z.tolist(),

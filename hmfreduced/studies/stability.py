@@ -58,8 +58,8 @@ relative to them degrades as they decay within an interval), and a rounding floo
 is not included (it has no tolerance; compare with an adaptive method), as for the rates. The exponents are reported
 in decreasing order (within a cluster the QR method has not resolved, its i-th vector need not carry the i-th largest
 exponent). Measured against the exact exponents of regime 1a (bench/lyapunov_coverage.py: N = 6 (all 12 exponents),
-8 (k = 4), 20 (k = 6), 8 damping draws each, 2-3 seeds: 480 exponents): ``|error|`` / error bar at most 0.91 with an
-alignment of 900 tau, 0.76 with 1608 (one default window); with 300, 3 of 480 exceeded their bars (by up to 1.3):
+8 (k = 4), 20 (k = 6), 8 damping draws each, 2-3 seeds: 480 exponents): ``|error|`` / error bar at most 0.99 with an
+alignment of 900 tau, 0.71 with 1608 (one default window; re-measured Dec 18, bench/results-lyapunov-coverage*.json); with 300, 3 of 480 exceeded their bars (by up to 1.3):
 exponents closer than ~1/align to each other, or to the first uncomputed one, come out mixed, and neither the blocks
 nor the excursion see it (the mixing is steady over the window).
 
@@ -119,7 +119,8 @@ from ..solve.result import Run, State
 from ..solve.simulate import simulate as simulate_plain
 
 __all__ = ["StabilityOptions", "Stability", "Floquet", "simulate", "lyapunov", "floquet_1a", "jacobian", "verdict",
-           "VERDICTS", "DEFAULT_K", "DEFAULT_INTERVAL", "DEFAULT_TANGENT_RTOL", "DENSE_MAX_N"]
+           "VERDICTS", "DEFAULT_K", "DEFAULT_INTERVAL", "DEFAULT_TANGENT_RTOL", "DENSE_MAX_N", "EXACT_CHOICES",
+           "EXACT_MAX_N", "LOCK_TOL"]
 
 TWO_PI = 2.0 * math.pi
 
@@ -140,7 +141,7 @@ DEFAULT_INTERVAL = 4 * TWO_PI
 #: dimensions lacks ~(k/2) log(2N/k) e-folds of volume against the leading directions, spent at the rates of the gaps
 #: between exponents. On the exact 1a spectra of bench/lyapunov_coverage.py (complex pairs 1e-3 - 3e-3 apart) an
 #: alignment of 300 tau left 3 of 480 exponents outside their error bars (by up to 1.3 bars); 900 tau none (at most
-#: 0.91), one window (1608) none (at most 0.76).
+#: 0.99, re-measured: too close to 1 to shorten the default), one window (1608) none (at most 0.71).
 ALIGN_WINDOWS = 1.0
 #: Relative spread of the re-orthonormalisation intervals (uniform in [1 - JITTER/2, 1 + JITTER/2] times the mean).
 #: With a fixed interval of one forcing period, a periodic orbit of the co-rotating frame with period 2 pi/(1 - nu),
