@@ -59,9 +59,9 @@ is not included (it has no tolerance; compare with an adaptive method), as for t
 in decreasing order (within a cluster the QR method has not resolved, its i-th vector need not carry the i-th largest
 exponent). Measured against the exact exponents of regime 1a (bench/lyapunov_coverage.py: N = 6 (all 12 exponents),
 8 (k = 4), 20 (k = 6), 8 damping draws each, 2-3 seeds: 480 exponents): ``|error|`` / error bar at most 0.99 with an
-alignment of 900 tau, 0.71 with 1608 (one default window; re-measured Dec 18, bench/results-lyapunov-coverage*.json); with 300, 3 of 480 exceeded their bars (by up to 1.3):
-exponents closer than ~1/align to each other, or to the first uncomputed one, come out mixed, and neither the blocks
-nor the excursion see it (the mixing is steady over the window).
+alignment of 900 tau, 0.71 with 1608 (one default window; bench/results-lyapunov-coverage*.json); with 300, 3 of 480
+exceeded their bars (by up to 1.3): exponents closer than ~1/align to each other, or to the first uncomputed one, come
+out mixed, and neither the blocks nor the excursion see it (the mixing is steady over the window).
 
 **Exact exponents of a locked state** (``StabilityOptions.exact`` = 'auto', the default). A state locked to the force
 (regime 1a) is a fixed point of the co-rotating frame, and its Lyapunov exponents are the real parts of the
