@@ -504,6 +504,19 @@ def test_the_stability_run_is_the_plain_run_with_exponents():
     assert more.stability.exponents.shape == (2,)
 
 
+@pytest.mark.parametrize("exact", ["never", "auto"])
+def test_trajectory_samples_of_a_stability_run_are_the_states(exact):
+    """Samples across the tangent-free transient, the alignment and the window: the state's phases and velocities
+    (not the tangent vectors), as the plain run's within the integration tolerance."""
+    p = _random_params(4, 3, F=40.0, K=1.0)
+    kw = dict(transient=300.0, window=2 * 12 * TWO_PI, n_sub=2)
+    t = np.linspace(50.0, 300.0 + 2 * 12 * TWO_PI, 9)
+    plain = h.simulate(p, t_eval=t, **kw)
+    run = h.simulate(p, t_eval=t, stability=stability.StabilityOptions(k=2, align=100.0, exact=exact), **kw)
+    assert run.theta.shape == plain.theta.shape == (t.size, 4) and np.array_equal(run.t, plain.t)
+    assert np.max(np.abs(run.theta - plain.theta)) < 1e-6 and np.max(np.abs(run.dtheta - plain.dtheta)) < 1e-6
+
+
 def test_alignment_is_taken_from_the_transient():
     """The tangent vectors align over the end of the transient: a default transient shorter than the alignment is
     lengthened, a given one kept (and the short alignment warned about)."""

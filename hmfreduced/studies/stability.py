@@ -513,7 +513,7 @@ def simulate(params: Params, options: RunOptions | None = None, *, stability=Non
     if exact:
         between = _watch_lock(between, second, params)
     pr2 = run_segments(tan, second, tau_a, y0, opts.replace(progress=_throttled(opts.progress)),
-                       t_eval=t_eval[t_eval > tau_a] if first else t_eval, keep=window_keep(tan),
+                       t_eval=t_eval[t_eval > tau_a] if first else t_eval, n_out=2 * params.N, keep=window_keep(tan),
                        keep_initial=second[0].label == "window",
                        settings=dict(settings, stability=st.to_dict(), scale=scale), h0=h0, between=between)
     if pr2.stopped:
