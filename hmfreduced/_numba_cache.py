@@ -16,6 +16,8 @@ import hashlib
 import os
 from pathlib import Path
 
+import numpy as np
+
 __all__ = ["ready", "refresh", "lock", "call", "COMPILED_DIRS"]
 
 _PKG = Path(__file__).resolve().parent
@@ -121,6 +123,24 @@ def ready() -> None:
     _READY = True
 
 
+def _signature(a):
+    """A key of the numba type an argument gets, at least as fine as ``numba.typeof`` (arrays by dtype, dimensions,
+    contiguity, writeability and alignment; tuples by class and elements; Python numbers by type; anything else by
+    identity) and ~20x cheaper: a stability run calls the compiled loops a few hundred times, and ``numba.typeof`` of
+    the work tuples cost ~0.3 ms a call."""
+    t = type(a)
+    if t is float or t is int or t is bool or a is None:
+        return t
+    if isinstance(a, np.ndarray):
+        f = a.flags
+        return a.dtype.str, a.ndim, f.c_contiguous, f.f_contiguous, f.writeable, f.aligned
+    if isinstance(a, tuple):
+        return t, tuple(_signature(x) for x in a)
+    if isinstance(a, np.generic):
+        return a.dtype.str
+    return t, id(a)
+
+
 def call(fn, *args):
     """``fn(*args)`` for a numba dispatcher, after :func:`ready`; its first call with these argument types holds
     :func:`lock`.
@@ -136,10 +156,8 @@ def call(fn, *args):
     object
         What ``fn`` returns.
     """
-    import numba
-
     ready()
-    key = (id(fn), tuple(numba.typeof(a) for a in args))
+    key = (id(fn), tuple(_signature(a) for a in args))
     if key in _SEEN:
         return fn(*args)
     with lock():
