@@ -263,10 +263,19 @@ def mean_field(theta, sn, cn):
     C, S : float
         R cos Theta and R sin Theta, Eq. (3) (Z), over the Omega-set (oscillators 2..N).
     """
-    part = mean_field_parts(theta, sn, cn)
-    for b in range(part.shape[0]):
-        mean_field_body(b, (theta, sn, cn, part))
-    return mean_field_total(part, theta.shape[0])
+    # mean_field_parts, mean_field_body per block and mean_field_total (the threaded kernel's pieces) inline: the
+    # same operations in the same order, so bitwise the same, without the block-sum array and the argument tuple
+    # (~0.15 us a call, most of a small system's kernel)
+    N = theta.shape[0]
+    sn[0], cn[0] = sincos(theta[0])
+    C = 0.0
+    S = 0.0
+    for b in range(n_blocks(N - 1, MEAN_FIELD_BLOCK)):
+        lo, hi = block_bounds(b, MEAN_FIELD_BLOCK, 1, N)
+        c, s = _sincos_block(theta, sn, cn, lo, hi)
+        C += c
+        S += s
+    return C / (N - 1), S / (N - 1)
 
 
 # ------------------------------------------------------------------ force terms, derivative, integrands
