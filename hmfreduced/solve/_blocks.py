@@ -32,7 +32,8 @@ from ._tableau import (
 )
 
 __all__ = ["N_STAGES", "N_STAGES_EXTENDED", "B", "C", "BLOCK", "N_WIDE", "N_NARROW", "WIDE", "NARROW", "QUAD_STAGES",
-           "FSAL_ROW", "nb", "stage_body", "solution_body", "dense_body", "accept_body", "quadrature_step_weights"]
+           "FSAL_ROW", "nb", "stage_body", "solution_body", "dense_body", "accept_body", "stage_block", "solution_block",
+           "accept_block", "quadrature_step_weights"]
 
 N_STAGES = _c.N_STAGES                      # 12
 N_STAGES_EXTENDED = _c.N_STAGES_EXTENDED    # 16
@@ -73,6 +74,13 @@ def stage_body(b, args):
         dynamical components.
     """
     s, hh, y, Kw, Kd, ystage, n_dyn = args
+    stage_block(b, s, hh, y, Kw, Kd, ystage, n_dyn)
+
+
+@numba.njit(cache=True)
+def stage_block(b, s, hh, y, Kw, Kd, ystage, n_dyn):
+    """:func:`stage_body` with its arguments spelled out (the serial steps call it directly: an argument tuple per
+    block costs ~0.1 us, a tenth of a small system's kernel call)."""
     lo, hi = block_bounds(b, BLOCK, 0, n_dyn)
     stage_argument(s, hh, y, Kw, Kd, ystage, lo, hi)
 
@@ -93,6 +101,12 @@ def solution_body(b, args):
         scaled 5th- and 3rd-order error estimates.
     """
     hh, y, Kw, Kd, ynew, rtol, atol, n_err, n_dyn, part = args
+    solution_block(b, hh, y, Kw, Kd, ynew, rtol, atol, n_err, n_dyn, part)
+
+
+@numba.njit(cache=True)
+def solution_block(b, hh, y, Kw, Kd, ynew, rtol, atol, n_err, n_dyn, part):
+    """:func:`solution_body` with its arguments spelled out (the serial steps call it directly)."""
     lo, hi = block_bounds(b, BLOCK, 0, n_dyn)
     e5, e3 = solution_and_error(hh, y, Kw, Kd, ynew, rtol, atol, lo, hi, n_err)
     part[b, 0] = e5
@@ -152,6 +166,12 @@ def accept_body(b, args):
         their blocks.
     """
     y, ynew, Kw, wq, n_dyn, nd = args
+    accept_block(b, y, ynew, Kw, wq, n_dyn, nd)
+
+
+@numba.njit(cache=True)
+def accept_block(b, y, ynew, Kw, wq, n_dyn, nd):
+    """:func:`accept_body` with its arguments spelled out (the serial steps call it directly)."""
     if b < nd:
         lo, hi = block_bounds(b, BLOCK, 0, n_dyn)
         y[lo:hi] = ynew[lo:hi]

@@ -58,12 +58,12 @@ from ._blocks import (
     QUAD_STAGES,
     WIDE,
     C,
-    accept_body,
+    accept_block,
     dense_body,
     nb,
     quadrature_step_weights,
-    solution_body,
-    stage_body,
+    solution_block,
+    stage_block,
 )
 
 __all__ = ["Dop853Work", "Rk4Work", "dop853_work", "with_dense_output", "rk4_work", "dop853_chunk",
@@ -211,24 +211,22 @@ def rk4_work(n: int, n_out: int, *, dt: float, max_chunk: int) -> Rk4Work:
 def _stage_argument(s, hh, y, w):
     """ystage of stage s (generated tableau, :mod:`hmfreduced.solve._tableau`)."""
     n_dyn = w.Kd.shape[1]
-    args = (s, hh, y, w.Kw, w.Kd, w.ystage, n_dyn)
     if w.threaded:
-        _threaded.stage_blocks(nb(n_dyn), args)
+        _threaded.stage_blocks(nb(n_dyn), (s, hh, y, w.Kw, w.Kd, w.ystage, n_dyn))
     else:
         for b in range(nb(n_dyn)):
-            stage_body(b, args)
+            stage_block(b, s, hh, y, w.Kw, w.Kd, w.ystage, n_dyn)
 
 
 @numba.njit(cache=True)
 def _solution_sums(hh, y, w):
     """ynew and (err5, err3) over the error-norm components, in fixed blocks added in block order."""
     n_dyn = w.Kd.shape[1]
-    args = (hh, y, w.Kw, w.Kd, w.ynew, w.rtol, w.atol, w.n_err, n_dyn, w.part)
     if w.threaded:
-        _threaded.solution_blocks(w.part.shape[0], args)
+        _threaded.solution_blocks(w.part.shape[0], (hh, y, w.Kw, w.Kd, w.ynew, w.rtol, w.atol, w.n_err, n_dyn, w.part))
     else:
         for b in range(w.part.shape[0]):
-            solution_body(b, args)
+            solution_block(b, hh, y, w.Kw, w.Kd, w.ynew, w.rtol, w.atol, w.n_err, n_dyn, w.part)
     err5 = 0.0
     err3 = 0.0
     for b in range(w.part.shape[0]):
@@ -243,13 +241,12 @@ def _accept(y, w, hh):
     n_dyn = w.Kd.shape[1]
     quadrature_step_weights(hh, w.g, w.wq)
     nd = nb(n_dyn)
-    args = (y, w.ynew, w.Kw, w.wq, n_dyn, nd)
     n_all = nd + nb(w.Kw.shape[1] - n_dyn)
     if w.threaded:
-        _threaded.accept_blocks(n_all, args)
+        _threaded.accept_blocks(n_all, (y, w.ynew, w.Kw, w.wq, n_dyn, nd))
     else:
         for b in range(n_all):
-            accept_body(b, args)
+            accept_block(b, y, w.ynew, w.Kw, w.wq, n_dyn, nd)
     for k in range(w.g.shape[0]):
         w.g[k, 0] = w.g[k, FSAL_ROW]
 
