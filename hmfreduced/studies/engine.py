@@ -69,7 +69,10 @@ def connect(client, scheduler, workers):
     n = _cores() if not workers else int(workers)
     if n < 1:
         raise ValueError(f"workers must be >= 1, got {n}")
-    cluster = local_cluster(n)
+    # Its processes log only CRITICAL: they share the command's stderr, where an interrupted or lost scheduler made a
+    # worker log a failed heartbeat after the command's one line (seen under load); what fails in a task reaches
+    # the caller through its future (a failed point, ClusterError), in the command's terms.
+    cluster = local_cluster(n, silence_logs=logging.CRITICAL)
     c = Client(cluster)
     return c, [c, cluster]
 

@@ -617,7 +617,8 @@ def _exact_run(params: Params, plain, opts: RunOptions, st: StabilityOptions, sp
     for a, b in zip(done, done[1:] + [pr]):
         _merge_samples(a, b)
     run = assemble_run(plain, rest, t0, pr, settings)
-    mu, err = _exact_spectrum(params, phi, residual)
+    with _one_blas_thread():
+        mu, err = _exact_spectrum(params, phi, residual)
     k = st.k
     lam, e = mu.real[:k].copy(), err[:k].copy()
     name, n_zero, reason = verdict(lam, e)
@@ -641,13 +642,23 @@ def _distance(t: float, y: np.ndarray, phi: np.ndarray) -> float:
     return float(max(np.max(np.abs(dphi)), np.max(np.abs(y[N:2 * N] - 1.0))))
 
 
+def _one_blas_thread():
+    """The linear algebra of the exact exponents on one BLAS thread: for these 2N <= 2000 problems OpenBLAS's
+    threads gain little, and after a call its second thread spun on, taking the core the run (or an atlas's other
+    worker) was using; a dense eigenproblem of N = 100 took 0.17 s instead of 0.018 s with the other core busy."""
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1, user_api="blas")
+
+
 def _locked(t: float, y: np.ndarray, params: Params) -> tuple | None:
     """(phi, residual, distance) of the locked state within LOCK_TOL of the state y at time t, else None."""
     N = params.N
     if not (np.all(np.isfinite(y)) and np.max(np.abs(y[N:2 * N] - 1.0)) <= LOCK_TOL):
         return None
     try:
-        phi, residual, _ = _newton_locked(params, np.angle(np.exp(1j * (y[:N] - t))))
+        with _one_blas_thread():
+            phi, residual, _ = _newton_locked(params, np.angle(np.exp(1j * (y[:N] - t))))
     except ValueError:
         return None
     d = _distance(t, y, phi)
