@@ -459,16 +459,27 @@ ATLAS_F_CHAOS = 0.5925071727239736
 def test_verdicts_at_N100_and_the_other_states():
     """Fig. 3A's damping at N = 100: regimes 1b and 2 (Fig. 4A) are limit cycles; two of the atlas's 'other' states
     (docs/findings.md, Sect. 13): at Kbar = 0.72, F = 1.44 a 1:6 locked periodic orbit (one zero exponent, oscillator 1
-    slipping once per six slips of the Omega-set), at F = 0.59 from co-rotating a weakly chaotic regime-2 state."""
+    slipping once per six slips of the Omega-set), reached after chaotic transients of different lengths from
+    different starts, at F = 0.59 from co-rotating a weakly chaotic regime-2 state.
+
+    How long the chaotic transient before the orbit lasts from a given start depends on the last bits of the
+    integration (with tangent vectors in the error norm the state's steps differ too), so the test continues a
+    plain run from rest until its frequencies are the orbit's, then asks for the exponents there."""
     base = case_params("fig3A")
     for p in (base, case_params("fig4A")):
         r = lyapunov(p)
         assert (r.verdict, r.n_zero) == ("torus", 1), r.summary()
     p = base.replace(Kbar=ATLAS_KBAR, F=ATLAS_F_LOCKED)
-    locked = h.simulate(p, initial=h.simulate(p, initial="corotating"), stability=4)   # from the atlas's run
+    ratio = lambda r: (1 - r.frequency[0]) / (1 - r.frequency[1:].mean())  # noqa: E731
+    run = h.simulate(p, initial="rest")
+    for _ in range(8):                                   # the atlas's run, continued until on the orbit
+        if abs(ratio(run) - 1 / 6) < 1e-6:
+            break
+        run = h.simulate(p, initial=run)
+    assert abs(ratio(run) - 1 / 6) < 1e-6, ratio(run)
+    locked = h.simulate(p, initial=run, stability=4)
     assert (locked.stability.verdict, locked.stability.n_zero) == ("torus", 1), locked.stability.summary()
-    f1, fO = locked.frequency[0], locked.frequency[1:].mean()
-    assert abs((1 - f1) / (1 - fO) - 1 / 6) < 1e-6
+    assert abs(ratio(locked) - 1 / 6) < 1e-6
     p = base.replace(Kbar=ATLAS_KBAR, F=ATLAS_F_CHAOS)
     st = stability.StabilityOptions(k=4, align=h.default_window())
     chaos = h.simulate(p, initial=h.simulate(p, initial="corotating"), stability=st, window=8 * h.default_window())
