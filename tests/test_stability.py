@@ -18,7 +18,7 @@ from hmfreduced.averaging import accumulator_size
 from hmfreduced.cases import case_params
 from hmfreduced.model import full, variational
 from hmfreduced.model.contract import WINDOW_OFF, Phase, Schedule
-from hmfreduced.solve.integrate import Segment, run_segments
+from hmfreduced.solve.integrate import Segment, StopSegments, run_segments
 from hmfreduced.solve.options import RunOptions
 from hmfreduced.solve.simulate import simulate as plain_simulate
 from hmfreduced.studies import record, stability
@@ -149,6 +149,27 @@ def test_threaded_stability_run_is_bitwise_the_serial_one():
 # ----------------------------------------------------------------------------- the runner's hook
 def _hook_plan(p):
     return [Segment(t, WINDOW_OFF, label="run") for t in (1.0, 2.5, 4.0, 6.0)]
+
+
+def test_between_may_stop_the_run_after_a_segment():
+    """StopSegments from ``between`` ends the run at that segment's end, its state unchanged by the hook (the state
+    of a run of the segments up to there), with ``stopped`` set; nothing after it is integrated."""
+    p = _random_params(3, 4)
+    m = full.model(p, False)
+    y0 = np.linspace(-1, 1, 6)
+    calls = []
+
+    def stop_at_2(i, t, y):
+        calls.append(i)
+        if i == 1:
+            raise StopSegments
+        return None, None
+
+    plan = _hook_plan(p)
+    pr = run_segments(m, plan, 0.0, y0, RunOptions(), between=stop_at_2)
+    assert pr.stopped and pr.seg_done == 2 and pr.t == 2.5 and calls == [0, 1]
+    assert np.array_equal(pr.y, run_segments(m, plan[:2], 0.0, y0, RunOptions()).y)
+    assert not run_segments(m, plan, 0.0, y0, RunOptions()).stopped
 
 
 def test_between_replaces_the_state_and_its_records_are_checkpointed(tmp_path):
