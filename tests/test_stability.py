@@ -151,12 +151,16 @@ def _hook_plan(p):
     return [Segment(t, WINDOW_OFF, label="run") for t in (1.0, 2.5, 4.0, 6.0)]
 
 
+def _hook_case():
+    """(model, start state, plan) of the between-hook tests: 3 oscillators, four segments."""
+    p = _random_params(3, 4)
+    return full.model(p, False), np.linspace(-1, 1, 6), _hook_plan(p)
+
+
 def test_between_may_stop_the_run_after_a_segment():
     """StopSegments from ``between`` ends the run at that segment's end, its state unchanged by the hook (the state
     of a run of the segments up to there), with ``stopped`` set; nothing after it is integrated."""
-    p = _random_params(3, 4)
-    m = full.model(p, False)
-    y0 = np.linspace(-1, 1, 6)
+    m, y0, plan = _hook_case()
     calls = []
 
     def stop_at_2(i, t, y):
@@ -165,7 +169,6 @@ def test_between_may_stop_the_run_after_a_segment():
             raise StopSegments
         return None, None
 
-    plan = _hook_plan(p)
     pr = run_segments(m, plan, 0.0, y0, RunOptions(), between=stop_at_2)
     assert pr.stopped and pr.seg_done == 2 and pr.t == 2.5 and calls == [0, 1]
     assert np.array_equal(pr.y, run_segments(m, plan[:2], 0.0, y0, RunOptions()).y)
@@ -175,9 +178,7 @@ def test_between_may_stop_the_run_after_a_segment():
 def test_between_replaces_the_state_and_its_records_are_checkpointed(tmp_path):
     """``between`` acts on the state between segments (the method restarts there with its last step: bitwise a run
     restarted by hand) and its records survive an interruption."""
-    p = _random_params(3, 4)
-    m = full.model(p, False)
-    y0 = np.linspace(-1, 1, 6)
+    m, y0, plan = _hook_case()
     seen = []
 
     def halve(i, t, y):
@@ -185,7 +186,6 @@ def test_between_replaces_the_state_and_its_records_are_checkpointed(tmp_path):
         return y * 0.5, np.array([i, t])
 
     opts = RunOptions()
-    plan = _hook_plan(p)
     ref = run_segments(m, plan, 0.0, y0, opts, between=halve)
     assert seen == [1.0, 2.5, 4.0, 6.0]
     assert np.array_equal(np.array(ref.records), [[0, 1.0], [1, 2.5], [2, 4.0], [3, 6.0]])
