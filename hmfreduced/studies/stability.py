@@ -188,8 +188,8 @@ EXACT_CHOICES = ("auto", "never")
 EXACT_MAX_N = 1000
 #: A state counts as locked, for exact='auto', when its velocities are within LOCK_TOL of the force's (theta_n' = 1) and
 #: Newton's method from its co-rotating phases reaches a locked state within LOCK_TOL of them (radians): at the end of
-#: the tangent-free transient and again at the end of the window (the state must still be there; else the tangent
-#: vectors are integrated after all, and a RuntimeWarning says so).
+#: the tangent-free transient or of an alignment interval, and again at the end of the window (the state must still be
+#: there; else the run is repeated with tangent vectors, and a RuntimeWarning says so).
 LOCK_TOL = 1e-6
 
 
@@ -266,11 +266,11 @@ class StabilityOptions:
         Components in the adaptive step-size control (:data:`hmfreduced.model.variational.ERROR_NORMS`); 'state'
         (dop853 only) exists to show that the state alone does not control the tangent vectors' error.
     exact : {'auto', 'never'}
-        :data:`EXACT_CHOICES`. 'auto' (default): a state locked to the force at the end of the tangent-free transient
-        (:data:`LOCK_TOL`), with N <= :data:`EXACT_MAX_N`, gets the exact exponents of its locked state (the run goes
-        on without tangent vectors; :func:`floquet_1a`'s spectrum, with error bars from the eigenvalues' condition
-        numbers); every other state, tangent vectors. 'never': tangent vectors always (as error_norm 'state'
-        implies).
+        :data:`EXACT_CHOICES`. 'auto' (default): a state locked to the force (:data:`LOCK_TOL`) at the end of the
+        tangent-free transient or of an alignment interval, with N <= :data:`EXACT_MAX_N`, gets the exact exponents of
+        its locked state (from there the run goes on without tangent vectors; :func:`floquet_1a`'s spectrum, with
+        error bars from the eigenvalues' condition numbers); every other state, tangent vectors. 'never': tangent
+        vectors always (as error_norm 'state' implies).
     """
 
     k: int = DEFAULT_K
