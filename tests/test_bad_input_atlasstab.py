@@ -29,6 +29,8 @@ BAD = [
     (AX, ["--stability", "--reorth-interval", "inf"], "--reorth-interval must be finite"),
     (AX, ["--exponents", "2"], "--exponents is an option of --stability"),
     (AX, ["--reorth-interval", "3"], "--reorth-interval is an option of --stability"),
+    (AX, ["--exact-exponents", "never"], "--exact-exponents is an option of --stability"),
+    (AX, ["--stability", "--exact-exponents", "sometimes"], "invalid choice"),
     (AX, ["--stability", "--error-target", "1e-3"], "--error-target"),
     # an N axis: k <= 2N holds at its smallest N (3 here), not only at the base's N = 5
     (["--x", "F=1:2:2", "--y", "N=3:5:2"], ["--N", "5", "--stability", "--exponents", "8"],

@@ -69,6 +69,8 @@ P = ["--N", "3", "--Kbar", "0.5", "--seed", "1", "--transient", "0", "--window",
     (["--stability", "--exponents", "7"], "--exponents"),
     (["--stability", "--reorth-interval", "-1"], "--reorth-interval"),
     (["--stability", "--exponents", "x"], "--exponents"),
+    (["--exact-exponents", "never"], "--stability"),
+    (["--stability", "--exact-exponents", "yes"], "--exact-exponents"),
 ])
 def test_sweep_stability_bad_input(extra, word, capsys):
     assert main(["sweep", *P, *extra]) == 2
