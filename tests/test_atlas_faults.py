@@ -200,7 +200,8 @@ def test_two_atlases_on_one_store_the_second_is_refused(tmp_path, capsys):
 # the soak: 200 points (10 x 10 x 2 starts), a worker killed every KILL_EVERY s while they run
 SOAK_X = ("F", np.geomspace(0.4, 30.0, 10))
 SOAK_Y = ("Kbar", np.geomspace(0.1, 1.0, 10))
-SOAK_OPTS = h.RunOptions(method="cvode", transient=50.0, window=4 * 12 * TWO_PI, n_sub=4)
+# (window 8 x 12 periods: with 4 x 12 the faster kernels of Dec 18 finished the 200 points in ~20 s, two kills)
+SOAK_OPTS = h.RunOptions(method="cvode", transient=50.0, window=8 * 12 * TWO_PI, n_sub=4)
 # a killed worker's restart (a fresh process importing the package) takes 2-10 s here: kills more often than that
 # only stall the atlas (measured: at 1.5-6 s, 53 of 200 points in 4 min)
 KILL_EVERY = 8.0
