@@ -9,11 +9,13 @@ docs/findings.md Sect. 9; ~5-60 min per job on 2 cores)::
 
 Jobs: ``ref`` the reference tree's atlas at its defaults (the fixed run length, 10 x 8 grid); ``level0`` this tree's
 atlas on the same grid with the run length from the state (``--error-target``, default 1e-3); ``depth3`` the same
-with ``--depth 3`` (boundaries 8x finer). Jobs run one after the other, interleaved over the repetitions, so that the
-load of the shared machine falls on all of them; each is timed in CPU seconds of the command and its worker
-processes (``resource.getrusage(RUSAGE_CHILDREN)``), and in wall seconds. Reported per job: CPU and wall time, the
-point-starts computed and points per CPU-hour, and, for every job against ``ref``, the largest deviation of
-oscillator 1's rates at their common point-starts in regime 1a/1b/2 (relative, and over the two runs' error bars).
+with ``--depth 3`` (boundaries 8x finer); ``level0-tol`` level0 with the integration tolerance matched to the error
+target (``--rtol 1e-7 --atol 1e-9``, :data:`LOOSE_RTOL`, instead of the defaults 1e-10, 1e-12). Jobs run one after
+the other, interleaved over the repetitions, so that the load of the shared machine falls on all of them; each is
+timed in CPU seconds of the command and its worker processes (``resource.getrusage(RUSAGE_CHILDREN)``), and in wall
+seconds. Reported per job: CPU and wall time, the point-starts computed and points per CPU-hour, and, for every job
+against ``ref``, the largest deviation of oscillator 1's rates at their common point-starts in regime 1a/1b/2
+(relative, and over the two runs' error bars).
 Output: a markdown table on stdout, JSON with ``--out``; the stores are kept in ``--workdir`` (removed before each run).
 """
 
@@ -33,6 +35,8 @@ import numpy as np
 import xarray as xr
 
 ROOT = Path(__file__).resolve().parents[1]
+#: the level0-tol job's rtol: four orders below the error target 1e-3 (its atol two orders below that)
+LOOSE_RTOL = 1e-7
 STATUS_NOT_RUN = 0      # hmfreduced.studies.store.STATUS_NOT_RUN (not imported: the reference tree's stores are read too)
 PLANE = ["--N", "100", "--Kbar", "0.8", "--F", "100", "--gamma-mean", "0.2", "--gamma-std", "0.05", "--seed", "1",
          "--gamma1", "0.22", "--x", "F=0.1:300:10:log", "--y", "Kbar=0.1:100:8:log"]
@@ -50,6 +54,8 @@ def command(job: str, plane: list, starts: str | None, target: float, store: Pat
         argv += ["--error-target", str(target)]
     if job == "depth3":
         argv += ["--depth", "3"]
+    if job == "level0-tol":
+        argv += ["--rtol", str(LOOSE_RTOL), "--atol", str(LOOSE_RTOL * 1e-2)]
     return argv
 
 
@@ -98,7 +104,8 @@ def deviation(ds: xr.Dataset, ref: xr.Dataset) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--reference-tree", type=Path, required=True, help="the other implementation's source tree")
-    ap.add_argument("--jobs", default="ref,level0", help="comma-separated of ref, level0, depth3 (default ref,level0)")
+    ap.add_argument("--jobs", default="ref,level0",
+                    help="comma-separated of ref, level0, level0-tol, depth3 (default ref,level0)")
     ap.add_argument("--starts", default=None, help="the atlas's --starts (default: its own default)")
     ap.add_argument("--target", type=float, default=1e-3, help="--error-target of this tree's jobs")
     ap.add_argument("--repeat", type=int, default=1)
