@@ -15,6 +15,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -38,3 +39,26 @@ def test_cache_written_by_two_workers_at_once_loads_in_new_processes(tmp_path):
     warm = _figures(pkg, tmp_path / "out", tmp_path)
     assert warm.returncode == 0, warm.stderr[-2000:]
     assert "computed" in warm.stderr
+
+
+def test_call_keys_are_at_least_as_fine_as_numba_types():
+    """``call`` holds the first-call lock per key of its arguments (a cheap structural signature, not numba.typeof):
+    arguments numba types differently must never share a key, or a compilation would run without the lock."""
+    import collections
+
+    import numba
+
+    from hmfreduced._numba_cache import _signature
+
+    Pair = collections.namedtuple("Pair", "a b")
+    a = np.zeros((4, 3))
+    ro = np.zeros(5)
+    ro.setflags(write=False)
+    samples = [1.0, 2, True, None, np.float64(1.0), np.int32(3), np.zeros(3), np.zeros(3, np.int64), np.zeros((2, 2)),
+               a, a[:, 1], a.T, np.asfortranarray(a), ro, (np.zeros(3), 1.0), (np.zeros(3), 1), (1.0, np.zeros(3)),
+               Pair(np.zeros(3), 1.0), (np.zeros(3), (1.0, np.zeros(2))), (np.zeros(3), (1.0, np.zeros((2, 2))))]
+    by_key = {}
+    for s in samples:
+        by_key.setdefault(repr(_signature(s)), set()).add(str(numba.typeof(s)))
+    assert all(len(types) == 1 for types in by_key.values()), by_key
+    assert len({str(numba.typeof(s)) for s in samples}) <= len(by_key)
