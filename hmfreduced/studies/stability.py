@@ -510,18 +510,19 @@ def simulate(params: Params, options: RunOptions | None = None, *, stability=Non
     scale = 1.0 if (st.error_norm == "state" or opts.method == "rk4") else opts.atol / st.tangent_rtol
     y0[2 * params.N:] = _initial_tangents(carried, params.N, st, scale)
     between = _reorthonormalise(2 * params.N, st.k, scale)
+    found = []
     if exact:
-        between = _watch_lock(between, second, params)
+        between = _watch_lock(between, second, params, found)
     pr2 = run_segments(tan, second, tau_a, y0, opts.replace(progress=_throttled(opts.progress)),
                        t_eval=t_eval[t_eval > tau_a] if first else t_eval, n_out=2 * params.N, keep=window_keep(tan),
                        keep_initial=second[0].label == "window",
                        settings=dict(settings, stability=st.to_dict(), scale=scale), h0=h0, between=between)
     if pr2.stopped:
         state = pr2.y[:2 * params.N].copy()
-        run = _exact_run(params, plain, opts, st, spans, _locked(pr2.t, state, params), pr2.t, state, [pr1, pr2],
-                         t_eval, settings, float(pr2.stats.get("h_last", 0.0)))
+        run = _exact_run(params, plain, opts, st, spans, found[-1], pr2.t, state, [pr1, pr2], t_eval, settings,
+                         float(pr2.stats.get("h_last", 0.0)))
         return run if run is not None else _repeated(params, options, st, t_eval, threaded, schedule, overrides)
-    stages = _stages(pr1, pr2)
+    stages = _stages([pr1], pr2)
     _merge_samples(pr1, pr2)
     run = assemble_run(tan, second, t0, pr2, settings)
     stab = _exponents(pr2, second, tau_a, W, st, scale, stages, METHOD_TABLE[opts.method].floor_rtol(settings))
@@ -562,15 +563,18 @@ class _Locked(StopSegments):
     """The state became locked to the force during the alignment (exact 'auto')."""
 
 
-def _watch_lock(between, plan, params: Params):
+def _watch_lock(between, plan, params: Params, found: list):
     """``between`` that also ends the run (:class:`StopSegments`) at the first alignment interval whose end state is
-    locked to the force (:func:`_locked`); a cheap test of the velocities first, Newton's method only then."""
+    locked to the force (:func:`_locked`, which tests the velocities before it tries Newton's method), appending what
+    :func:`_locked` found to ``found``."""
     N = params.N
 
     def watch(i, t, y):
-        if plan[i].label == "align" and np.max(np.abs(y[N:2 * N] - 1.0)) <= LOCK_TOL and \
-                _locked(t, y[:2 * N], params) is not None:
-            raise _Locked
+        if plan[i].label == "align":
+            locked = _locked(t, y[:2 * N], params)
+            if locked is not None:
+                found.append(locked)
+                raise _Locked
         return between(i, t, y)
     return watch
 
@@ -604,16 +608,8 @@ def _exact_run(params: Params, plain, opts: RunOptions, st: StabilityOptions, sp
                       f"window's end (tau={pr.t:.6g}): the run is repeated with tangent vectors", RuntimeWarning,
                       stacklevel=3)
         return None
-    zero = {"nsteps": 0, "nrejected": 0, "nfev": 0, "wall_time": 0.0}
-    keys = tuple(zero)
+    stages = _stages(pieces, pr)
     done = [p for p in pieces if p is not None]
-    add = lambda *ds: {k: sum(d[k] for d in ds) for k in keys}  # noqa: E731
-    stages = {"transient": add(zero, *(p.stats.get("transient", zero) for p in done), pr.stats.get("transient", zero)),
-              "align": add(zero, *(p.stats.get("align", zero) for p in done)),
-              "window": add(pr.stats["window"])}
-    before = add(stages["transient"], stages["align"])
-    pr.stats = {"transient": before, "window": dict(stages["window"]), **add(before, stages["window"]),
-                "h_last": pr.stats.get("h_last", 0.0)}
     for a, b in zip(done, done[1:] + [pr]):
         _merge_samples(a, b)
     run = assemble_run(plain, rest, t0, pr, settings)
@@ -802,18 +798,17 @@ def _throttled(progress):
     return say
 
 
-def _stages(pr1, pr2) -> dict:
-    """Solver work per stage (the Stability's), and pr2's statistics rewritten as a plain run's: the alignment and
-    the tangent-free transient are the run's 'transient'."""
+def _stages(pieces, last) -> dict:
+    """Solver work per stage (the Stability's): 'transient' (without tangent vectors), 'align' and 'window', summed
+    over ``pieces`` (the run's earlier results in order, None for one not run) and ``last`` (the one that ends with
+    the window); ``last``'s statistics are rewritten as a plain run's, where the alignment is part of the 'transient'."""
     zero = {"nsteps": 0, "nrejected": 0, "nfev": 0, "wall_time": 0.0}
-    keys = tuple(zero)
-    stages = {"transient": {k: pr1.stats[k] for k in keys} if pr1 is not None else dict(zero),
-              "align": dict(pr2.stats.get("align", zero)), "window": dict(pr2.stats.get("window", zero))}
-    run_stats = {"transient": {k: stages["transient"][k] + stages["align"][k] for k in keys},
-                 "window": stages["window"]}
-    run_stats.update({k: run_stats["transient"][k] + run_stats["window"][k] for k in keys})
-    run_stats["h_last"] = pr2.stats.get("h_last", 0.0)
-    pr2.stats = run_stats
+    done = [p for p in pieces if p is not None] + [last]
+    stages = {label: {k: sum(p.stats.get(label, zero)[k] for p in done) for k in zero}
+              for label in ("transient", "align", "window")}
+    before = {k: stages["transient"][k] + stages["align"][k] for k in zero}
+    last.stats = {"transient": before, "window": dict(stages["window"]),
+                  **{k: before[k] + stages["window"][k] for k in zero}, "h_last": last.stats.get("h_last", 0.0)}
     return stages
 
 
