@@ -35,7 +35,7 @@ import numpy as np
 
 from .parallel import MEAN_FIELD_BLOCK, block_bounds
 
-__all__ = ["tangent_sums_body", "tangent_totals", "tangent_block", "tangent_body"]
+__all__ = ["tangent_sums_body", "tangent_block_sums", "tangent_totals", "tangent_block", "tangent_body"]
 
 
 @numba.njit(cache=True)
@@ -57,14 +57,36 @@ def tangent_sums_body(b, args):
     N = sn.shape[0]
     j = b // nm
     lo, hi = block_bounds(b - j * nm, MEAN_FIELD_BLOCK, 1, N)
-    off = 2 * N * (j + 1)
+    part[b, 0], part[b, 1] = tangent_block_sums(sn, cn, y, 2 * N * (j + 1), lo, hi)
+
+
+@numba.njit(cache=True)
+def tangent_block_sums(sn, cn, y, off, lo, hi):
+    """(-sum sin theta_m dtheta_m, sum cos theta_m dtheta_m) over m in [lo, hi), in index order, of the tangent
+    vector at y[off:] (the serial kernel calls it per block directly, the threaded one through
+    :func:`tangent_sums_body`).
+
+    Parameters
+    ----------
+    sn, cn : ndarray, shape (N,)
+        sin and cos of the phases.
+    y : ndarray
+        The extended state.
+    off : int
+        Where the tangent vector starts in y.
+    lo, hi : int
+        The block of oscillators.
+
+    Returns
+    -------
+    c, s : float
+    """
     c = 0.0
     s = 0.0
     for m in range(lo, hi):
         c -= sn[m] * y[off + m]
         s += cn[m] * y[off + m]
-    part[b, 0] = c
-    part[b, 1] = s
+    return c, s
 
 
 @numba.njit(cache=True)

@@ -30,7 +30,7 @@ from .contract import CONSTANT, Model, Phase, Schedule
 from .kernels import ramped
 from .parallel import BLOCK, MEAN_FIELD_BLOCK, block_bounds, n_blocks
 from .sincos import sincos
-from .tangent import tangent_block, tangent_totals
+from .tangent import tangent_block, tangent_block_sums, tangent_totals
 
 __all__ = ["kernel", "kernel_threaded", "model", "jvp", "ERROR_NORMS"]
 
@@ -51,21 +51,17 @@ def _rhs(tau, y, ydot, gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub, n_vec
     C, S = full.state_rhs(tau, y, ydot, 2 * N * (n_vec + 1), gamma, Kbar, k, F, work, acc, tau0, sub_len, n_sub)
     nm = n_blocks(N - 1, MEAN_FIELD_BLOCK)
     Fc1 = F * sincos(tau - theta[0])[1]
-    # The threaded kernel's sums (tangent_sums_body per (vector, block), tangent_totals in block order) and products
-    # (tangent_body), inline: the same operations in the same order, so bitwise the same, without the per-call
-    # block-sum array, argument tuples and views that cost ~0.4 us a call at N = 100 (a stability run's steps are
-    # dispatch-bound there).
+    # The threaded kernel's sums (tangent_block_sums per (vector, block), added in block order as tangent_totals does)
+    # and products (tangent_block), called directly: the same operations in the same order, so bitwise the same,
+    # without the per-call block-sum array, argument tuples and views that cost ~0.4 us a call at N = 100 (a stability
+    # run's steps are dispatch-bound there).
     for j in range(n_vec):
         off = 2 * N * (j + 1)
         c = 0.0
         s = 0.0
         for b in range(nm):
             lo, hi = block_bounds(b, MEAN_FIELD_BLOCK, 1, N)
-            cb = 0.0
-            sb = 0.0
-            for m in range(lo, hi):
-                cb -= sn[m] * y[off + m]
-                sb += cn[m] * y[off + m]
+            cb, sb = tangent_block_sums(sn, cn, y, off, lo, hi)
             c += cb
             s += sb
         tangent_block(gamma, Kbar, k, Fc1, C, S, c / (N - 1), s / (N - 1), sn, cn, y[off:off + 2 * N],
